@@ -1,0 +1,105 @@
+"""Steps to goal: how many steps a group needs from a random start to form its shape.
+
+An evaluation of ``K`` episodes with seed ``s`` is split into blocks of ``EVAL_BLOCK``
+episodes; block ``b`` draws from the stream ``(EVAL, b)`` of ``s`` (``shapeform.seeding``),
+so its numbers do not depend on how the blocks are run (in one loop, with a progress bar,
+or on several workers). An episode that reaches the step cap is *censored*: it counts
+with the cap as its value (so the mean is then a lower bound) and is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from shapeform import kernels
+from shapeform.policy import UNIFORM_CUM, Policy
+from shapeform.seeding import EVAL, stream_state
+from shapeform.task import Task
+
+EVAL_BLOCK = 250
+DEFAULT_MAX_STEPS = 10_000_000
+
+
+@dataclass(frozen=True)
+class StepsToGoal:
+    """Summary statistics of one evaluation (steps; censored episodes at the cap)."""
+
+    mean: float
+    median: float
+    std: float
+    sem: float
+    p90: float
+    max: int
+    episodes: int
+    censored: int
+    max_steps: int
+    seconds: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def policy_arrays(policy: Policy | None, greedy: bool = False) -> tuple[np.ndarray, bool]:
+    """``(cum, uniform)`` as the kernels take them; ``None`` is the uniform policy."""
+    if policy is None:
+        return UNIFORM_CUM, True
+    return policy.cumulative(greedy), False
+
+
+def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: int,
+              max_steps: int, seed: int) -> np.ndarray:
+    """Episodes of block ``block``: int64 steps, censored ones as ``-1 - max_steps``."""
+    out = np.zeros(episodes, dtype=np.int64)
+    kernels.steps_to_goal(
+        task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
+        task.goal_info, task.padded_width, task.world.width, task.world.height, cum,
+        uniform, task.n_agents, episodes, max_steps, stream_state(seed, EVAL, block), out)
+    return out
+
+
+def blocks(episodes: int) -> list[tuple[int, int]]:
+    """``(block index, episodes in it)`` for an evaluation of ``episodes`` episodes."""
+    return [(b, min(EVAL_BLOCK, episodes - b * EVAL_BLOCK))
+            for b in range((episodes + EVAL_BLOCK - 1) // EVAL_BLOCK)]
+
+
+def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
+                  max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
+                  on_block: Callable[[int], None] | None = None) -> np.ndarray:
+    """Raw per-episode results (see ``run_block``), deterministic for ``seed``.
+
+    ``on_block(k)`` is called after each block with the number of episodes it ran.
+    """
+    cum, uniform = policy_arrays(policy, greedy)
+    parts = []
+    for b, k in blocks(episodes):
+        parts.append(run_block(task, cum, uniform, b, k, max_steps, seed))
+        if on_block is not None:
+            on_block(k)
+    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+
+
+def summarise(raw: np.ndarray, max_steps: int, seconds: float) -> StepsToGoal:
+    """Statistics of raw results: censored episodes count at the cap."""
+    censored = raw < 0
+    steps = np.where(censored, -1 - raw, raw).astype(np.float64)
+    n = len(steps)
+    std = float(steps.std(ddof=1)) if n > 1 else 0.0
+    return StepsToGoal(
+        mean=float(steps.mean()), median=float(np.median(steps)), std=std,
+        sem=std / np.sqrt(n) if n > 1 else 0.0, p90=float(np.percentile(steps, 90)),
+        max=int(steps.max()), episodes=n, censored=int(censored.sum()), max_steps=max_steps,
+        seconds=seconds)
+
+
+def steps_to_goal(task: Task, policy: Policy | None, episodes: int, seed: int,
+                  max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
+                  on_block: Callable[[int], None] | None = None) -> StepsToGoal:
+    """Evaluate ``policy`` (None: uniform random) on ``episodes`` random starts."""
+    start = time.perf_counter()
+    raw = episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block)
+    return summarise(raw, max_steps, time.perf_counter() - start)

@@ -1,0 +1,221 @@
+"""The simulator's hot loops, compiled with numba.
+
+Every kernel takes plain arrays (see ``shapeform.task.Task`` for their layout) and has a
+plain-Python twin in ``shapeform.reference`` that the tests hold it equal to, draw for
+draw. All randomness comes from one SplitMix64 stream whose 64-bit state lives in a
+``uint64[1]`` array that the kernel advances; the twin runs the same stream, so a seeded
+run gives the same trajectory in both, on any machine and any backend.
+
+Random draws, in order, per call:
+- a random start: for ``i = 0 .. n-1`` one draw ``j = i + floor(u * (m - i))``
+  (a partial Fisher-Yates shuffle of the free cells, kept in place in ``free_idx``);
+- a time step: one draw ``u`` per agent, in agent order, mapped to an action through the
+  cumulative policy row of that agent's observation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
+_MIX2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
+
+
+@njit(cache=True, inline="always")
+def next_u64(state):
+    """Advance the SplitMix64 stream ``state`` (uint64[1]) and return its next output."""
+    s = state[0] + _GOLDEN
+    state[0] = s
+    z = (s ^ (s >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def uniform01(state):
+    """A float in [0, 1) with 53 random bits."""
+    return np.float64(next_u64(state) >> _S11) * _TO_UNIT
+
+
+@njit(cache=True, inline="always")
+def observe(grid, p, nbr):
+    """Observation code of an agent at padded cell ``p``: ``sum_k grid[p+nbr[k]] 3**k``."""
+    code = 0
+    weight = 1
+    for k in range(8):
+        code += grid[p + nbr[k]] * weight
+        weight *= 3
+    return code
+
+
+@njit(cache=True, inline="always")
+def sample_action(cum, table, y, u):
+    """The action whose cumulative probability interval in ``cum[table, y]`` holds ``u``."""
+    a = 0
+    while a < 4 and u >= cum[table, y, a]:
+        a += 1
+    return a
+
+
+@njit(cache=True)
+def is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
+    """True if the occupied cells equal some goal variant translated inside the grid."""
+    first = pos[0]
+    for i in range(1, pos.shape[0]):
+        if pos[i] < first:
+            first = pos[i]
+    r = first // wp - 1
+    c = first % wp - 1
+    for v in range(goal_offsets.shape[0]):
+        c0 = c - goal_info[v, 0]
+        if c0 < 0 or c0 + goal_info[v, 1] > width or r + goal_info[v, 2] > height:
+            continue
+        ok = True
+        for k in range(goal_offsets.shape[1]):
+            if grid[first + goal_offsets[v, k]] != 1:
+                ok = False
+                break
+        if ok:
+            return True
+    return False
+
+
+@njit(cache=True)
+def random_start(grid, pos, free_idx, state):
+    """Clear the agents at ``pos`` from ``grid`` and place them on distinct random free
+    cells, uniformly over ordered placements (partial Fisher-Yates on ``free_idx``)."""
+    n = pos.shape[0]
+    m = free_idx.shape[0]
+    for i in range(n):
+        if pos[i] >= 0:
+            grid[pos[i]] = 0
+    for i in range(n):
+        j = i + np.int64(uniform01(state) * (m - i))
+        tmp = free_idx[i]
+        free_idx[i] = free_idx[j]
+        free_idx[j] = tmp
+        pos[i] = free_idx[i]
+        grid[pos[i]] = 1
+
+
+@njit(cache=True, inline="always")
+def apply_actions(grid, pos, actions, moves):
+    """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
+    an agent moves iff its target cell is empty at that moment."""
+    for i in range(pos.shape[0]):
+        a = actions[i]
+        if a == 4:
+            continue
+        q = pos[i] + moves[a]
+        if grid[q] == 0:
+            grid[pos[i]] = 0
+            grid[q] = 1
+            pos[i] = q
+
+
+@njit(cache=True, inline="always")
+def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
+    """Every agent observes and draws its action from the same state (step 1).
+
+    ``uniform``: the policy ignores observations; ``cum[0, 0]`` is its cumulative row and
+    ``obs`` is left as it is. Otherwise agent ``i`` uses table ``i`` of ``cum``
+    (``cum[0]`` for all agents when ``cum`` holds a single shared table).
+    """
+    shared = cum.shape[0] == 1
+    for i in range(pos.shape[0]):
+        u = uniform01(state)
+        if uniform:
+            actions[i] = sample_action(cum, 0, 0, u)
+        else:
+            y = observe(grid, pos[i], nbr)
+            obs[i] = y
+            actions[i] = sample_action(cum, 0 if shared else i, y, u)
+
+
+@njit(cache=True)
+def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
+                  cum, uniform, n_agents, episodes, max_steps, state, steps_out):
+    """Run ``episodes`` episodes, each from a fresh random start.
+
+    ``steps_out[e]`` gets the number of steps until the configuration is a goal (0 if the
+    start already is one); an episode still short of the goal after ``max_steps`` steps is
+    censored and stored as ``-1 - max_steps``. Returns the number of censored episodes.
+    """
+    grid = grid0.copy()
+    pos = np.full(n_agents, -1, dtype=np.int64)
+    obs = np.zeros(n_agents, dtype=np.int64)
+    actions = np.zeros(n_agents, dtype=np.int64)
+    censored = 0
+    for e in range(episodes):
+        random_start(grid, pos, free_idx, state)
+        t = 0
+        done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+        while not done and t < max_steps:
+            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+            apply_actions(grid, pos, actions, moves)
+            t += 1
+            done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+        if done:
+            steps_out[e] = t
+        else:
+            steps_out[e] = -1 - t
+            censored += 1
+    return censored
+
+
+@njit(cache=True)
+def continuing_run(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
+                   cum, uniform, n_agents, n_steps, state, record, rec_cells, rec_reward):
+    """The training run (SEMANTICS.md, "Starting states and resets"): start at a random
+    start and take ``n_steps`` steps; whenever a step reaches a goal, reward 1 and restart
+    at a fresh random start before the next observation.
+
+    With ``record``: ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s observation code and
+    action at step ``t``) and ``rec_reward[t]`` the reward of the state reached by step
+    ``t``. Returns the number of rewarded steps.
+    """
+    grid = grid0.copy()
+    pos = np.full(n_agents, -1, dtype=np.int64)
+    obs = np.zeros(n_agents, dtype=np.int64)
+    actions = np.zeros(n_agents, dtype=np.int64)
+    random_start(grid, pos, free_idx, state)
+    goals = 0
+    for t in range(n_steps):
+        choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+        apply_actions(grid, pos, actions, moves)
+        reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+        if record:
+            for i in range(n_agents):
+                rec_cells[t, i] = 5 * obs[i] + actions[i]
+            rec_reward[t] = 1 if reached else 0
+        if reached:
+            goals += 1
+            random_start(grid, pos, free_idx, state)
+    return goals
+
+
+@njit(cache=True)
+def record_episode(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
+                   cum, uniform, n_agents, max_steps, state, pos_out):
+    """One episode from a random start; ``pos_out[t]`` gets the positions after ``t``
+    steps. Returns the number of steps taken (the episode stops at a goal or the cap)."""
+    grid = grid0.copy()
+    pos = np.full(n_agents, -1, dtype=np.int64)
+    obs = np.zeros(n_agents, dtype=np.int64)
+    actions = np.zeros(n_agents, dtype=np.int64)
+    random_start(grid, pos, free_idx, state)
+    pos_out[0] = pos
+    t = 0
+    while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
+        choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+        apply_actions(grid, pos, actions, moves)
+        t += 1
+        pos_out[t] = pos
+    return t

@@ -1,0 +1,149 @@
+"""The tabular policies and their files.
+
+Softmax policy (paper section IV-B): agent ``i`` holds ``theta[i, y, u]`` over the 6561
+observation codes ``y`` and 5 actions ``u`` and takes ``u`` with probability
+``exp(theta[i,y,u]) / sum_u' exp(theta[i,y,u'])``. ``theta`` starts at all ones, which is
+the uniform random policy. An HQL policy holds Q-values instead and acts epsilon-greedily.
+
+Policy files are ``.npz`` archives of plain arrays, read with ``allow_pickle=False``:
+``theta`` (float64, agents x 6561 x 5), and metadata strings ``format`` (``shapeform-policy``),
+``version``, ``method`` (``gpomdp``, ``hql``, ``random``), ``kind`` (``softmax`` or ``q``),
+``shape`` and ``world`` (names and ASCII art), ``epsilon`` (for ``q``), ``symmetric``.
+"""
+
+from __future__ import annotations
+
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_atomic
+from shapeform.errors import ShapeformError
+from shapeform.task import N_ACTIONS, N_OBS, Task
+
+FORMAT = "shapeform-policy"
+VERSION = 1
+KINDS = ("softmax", "q")
+
+
+@dataclass(frozen=True, eq=False)
+class Policy:
+    """A group's policy: one table per agent, and what made it."""
+
+    theta: np.ndarray
+    method: str = "random"
+    kind: str = "softmax"
+    shape_name: str = ""
+    shape_ascii: str = ""
+    world_name: str = ""
+    world_ascii: str = ""
+    epsilon: float = 0.0
+    symmetric: bool = False
+
+    @property
+    def n_agents(self) -> int:
+        return int(self.theta.shape[0])
+
+    def probabilities(self, greedy: bool = False) -> np.ndarray:
+        """Action probabilities, same shape as ``theta``. A ``q`` policy is epsilon-greedy
+        (ties split evenly), or greedy with ``greedy``."""
+        if self.kind == "softmax":
+            return softmax(self.theta)
+        best = self.theta == self.theta.max(axis=-1, keepdims=True)
+        greedy_p = best / best.sum(axis=-1, keepdims=True)
+        eps = 0.0 if greedy else self.epsilon
+        return (1.0 - eps) * greedy_p + eps / N_ACTIONS
+
+    def cumulative(self, greedy: bool = False) -> np.ndarray:
+        """The cumulative rows the kernels sample from (last column exactly 1)."""
+        return cumulative(self.probabilities(greedy))
+
+
+def softmax(theta: np.ndarray) -> np.ndarray:
+    """Softmax over the last axis, computed stably (the row maximum subtracted first)."""
+    z = np.exp(theta - theta.max(axis=-1, keepdims=True))
+    return z / z.sum(axis=-1, keepdims=True)
+
+
+def cumulative(probs: np.ndarray) -> np.ndarray:
+    cum = np.cumsum(probs, axis=-1)
+    cum[..., -1] = 1.0
+    return np.ascontiguousarray(cum)
+
+
+UNIFORM_CUM = cumulative(softmax(np.ones((1, 1, N_ACTIONS))))
+"""The uniform policy's cumulative row, as the kernels take it with ``uniform=True``."""
+
+
+def uniform_policy(task: Task) -> Policy:
+    """The untrained group: every agent's ``theta`` all ones."""
+    return Policy(theta=np.ones((task.n_agents, N_OBS, N_ACTIONS)), method="random",
+                  **task_metadata(task))
+
+
+def task_metadata(task: Task) -> dict:
+    return dict(shape_name=task.shape.name, shape_ascii=task.shape.to_ascii(),
+                world_name=task.world.name, world_ascii=task.world.to_ascii(),
+                symmetric=task.symmetric)
+
+
+def save_policy(path: str | Path, policy: Policy) -> None:
+    """Write ``policy`` to ``path`` atomically."""
+    arrays = dict(
+        format=np.array(FORMAT), version=np.array(VERSION), theta=policy.theta,
+        method=np.array(policy.method), kind=np.array(policy.kind),
+        shape_name=np.array(policy.shape_name), shape_ascii=np.array(policy.shape_ascii),
+        world_name=np.array(policy.world_name), world_ascii=np.array(policy.world_ascii),
+        epsilon=np.array(policy.epsilon), symmetric=np.array(policy.symmetric),
+    )
+    write_atomic(path, lambda handle: np.savez(handle, **arrays))
+
+
+def load_policy(path: str | Path) -> Policy:
+    """Read a policy file; refuse, in one line naming the file, anything that is not ours."""
+    path = Path(path)
+    if not path.is_file():
+        raise ShapeformError(f"{path}: no such policy file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            fields = {key: data[key] for key in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ShapeformError(f"{path}: not a shapeform policy file ({exc})") from None
+    if str(fields.get("format", "")) != FORMAT:
+        raise ShapeformError(f"{path}: not a shapeform policy file (no '{FORMAT}' marker)")
+    if int(fields.get("version", -1)) != VERSION:
+        raise ShapeformError(
+            f"{path}: policy format version {fields.get('version')} is not supported "
+            f"(this shapeform reads version {VERSION})")
+    theta = np.asarray(fields.get("theta"))
+    if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) or theta.dtype.kind != "f":
+        raise ShapeformError(
+            f"{path}: policy table has shape {theta.shape}, expected agents x {N_OBS} x "
+            f"{N_ACTIONS} floats")
+    if not np.all(np.isfinite(theta)):
+        raise ShapeformError(f"{path}: policy table holds non-finite values")
+    kind = str(fields.get("kind", ""))
+    if kind not in KINDS:
+        raise ShapeformError(f"{path}: unknown policy kind {kind!r}")
+    return Policy(
+        theta=theta.astype(np.float64), method=str(fields.get("method", "")), kind=kind,
+        shape_name=str(fields.get("shape_name", "")),
+        shape_ascii=str(fields.get("shape_ascii", "")),
+        world_name=str(fields.get("world_name", "")),
+        world_ascii=str(fields.get("world_ascii", "")),
+        epsilon=float(fields.get("epsilon", 0.0)), symmetric=bool(fields.get("symmetric")),
+    )
+
+
+def check_policy_fits(policy: Policy, task: Task, source: str) -> None:
+    """Refuse a policy whose table does not match the group of ``task``.
+
+    A policy may be used in another world than the one it was trained in (the obstacle
+    studies do just that); it must have one table per agent of the shape.
+    """
+    if policy.n_agents != task.n_agents:
+        raise ShapeformError(
+            f"{source}: policy has {policy.n_agents} agents but shape {task.shape.name} "
+            f"needs {task.n_agents}")

@@ -1,0 +1,95 @@
+"""A task (a world and a goal shape) compiled to the flat arrays the kernels take.
+
+The kernels work on a *padded* grid: the world with a one-cell border of blocked cells
+around it, flattened row-major, so that a neighbour or a move is a constant offset and
+needs no bounds test. A padded cell holds ``0`` empty, ``1`` an agent, ``2`` blocked:
+exactly the observation alphabet of SEMANTICS.md, so an agent's observation code is
+``sum_k grid[p + NBR[k]] * 3**k``.
+
+Goal test: a configuration equals ``S + d`` for a variant ``S`` of the shape iff the agent
+that comes first in row-major order sits on the first cell of ``S + d`` (its *anchor*), the
+whole of ``S + d`` lies inside the grid, and every cell of ``S + d`` is occupied (there are
+exactly ``n`` agents, so all occupied means equal).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from shapeform.world import Shape, World, check_task
+
+N_OBS = 3**8
+"""Number of observation codes (paper: 6561 for 8 neighbours of 3 states each)."""
+N_ACTIONS = 5
+"""Actions: 0 up, 1 right, 2 down, 3 left, 4 wait."""
+ACTION_NAMES = ("up", "right", "down", "left", "wait")
+NEIGHBOURS = ((-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1))
+"""Observation order: NW, N, NE, E, SE, S, SW, W."""
+MOVES = ((-1, 0), (0, 1), (1, 0), (0, -1), (0, 0))
+EMPTY, AGENT, BLOCKED = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """The arrays that describe one world and shape to the kernels.
+
+    grid0:        int8[(H+2)*(W+2)], padded grid without agents (0 free, 2 blocked).
+    free_idx:     int64[n_free], padded flat indices of the free cells, row-major.
+    nbr:          int64[8], flat offsets of the 8 observed neighbours.
+    moves:        int64[5], flat offsets of the 5 actions.
+    goal_offsets: int64[V, n], for each goal variant the flat offsets of its cells from its
+                  anchor (row 0 first, so ``goal_offsets[v, 0] == 0``).
+    goal_info:    int64[V, 3], for each variant: anchor column, width, height.
+    """
+
+    world: World
+    shape: Shape
+    symmetric: bool
+    grid0: np.ndarray
+    free_idx: np.ndarray
+    nbr: np.ndarray
+    moves: np.ndarray
+    goal_offsets: np.ndarray
+    goal_info: np.ndarray
+
+    @property
+    def n_agents(self) -> int:
+        return self.shape.n
+
+    @property
+    def padded_width(self) -> int:
+        return self.world.width + 2
+
+    def to_flat(self, cell: tuple[int, int]) -> int:
+        """Padded flat index of the world cell ``(row, col)``."""
+        return (cell[0] + 1) * self.padded_width + cell[1] + 1
+
+    def to_cell(self, flat: int) -> tuple[int, int]:
+        """World cell ``(row, col)`` of a padded flat index."""
+        r, c = divmod(int(flat), self.padded_width)
+        return (r - 1, c - 1)
+
+
+def make_task(world: World, shape: Shape, symmetric: bool = False) -> Task:
+    """Compile ``world`` and ``shape`` (validated: the shape must fit) to kernel arrays.
+
+    ``symmetric`` also accepts the shape's rotations and reflections as goals.
+    """
+    check_task(world, shape, symmetric)
+    wp = world.width + 2
+    padded = np.full((world.height + 2, wp), BLOCKED, dtype=np.int8)
+    padded[1:-1, 1:-1] = np.where(world.blocked, BLOCKED, EMPTY)
+    grid0 = padded.ravel().copy()
+    free_idx = np.array([(r + 1) * wp + c + 1 for r, c in world.free_cells()], dtype=np.int64)
+    nbr = np.array([dr * wp + dc for dr, dc in NEIGHBOURS], dtype=np.int64)
+    moves = np.array([dr * wp + dc for dr, dc in MOVES], dtype=np.int64)
+    variants = shape.variants(symmetric)
+    goal_offsets = np.zeros((len(variants), shape.n), dtype=np.int64)
+    goal_info = np.zeros((len(variants), 3), dtype=np.int64)
+    for v, cells in enumerate(variants):
+        ar, ac = cells[0]
+        goal_offsets[v] = [(r - ar) * wp + (c - ac) for r, c in cells]
+        goal_info[v] = (ac, 1 + max(c for _, c in cells), 1 + max(r for r, _ in cells))
+    return Task(world, shape, symmetric, grid0, free_idx, nbr, moves, goal_offsets, goal_info)
