@@ -1,0 +1,26 @@
+"""The numba hot loops, all in this package; each has a plain-Python twin in
+``shapeform.reference`` that the tests hold it equal to.
+
+- ``simulator``: the random stream, observe, step, goal test, random starts, rollouts.
+- ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
+- ``hql``: hysteretic Q-learning.
+"""
+
+from shapeform.kernels.simulator import (
+    apply_actions,
+    choose_actions,
+    continuing_run,
+    is_goal,
+    next_u64,
+    observe,
+    random_start,
+    record_episode,
+    sample_action,
+    steps_to_goal,
+    uniform01,
+)
+
+__all__ = [
+    "apply_actions", "choose_actions", "continuing_run", "is_goal", "next_u64", "observe",
+    "random_start", "record_episode", "sample_action", "steps_to_goal", "uniform01",
+]

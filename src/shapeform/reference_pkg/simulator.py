@@ -1,0 +1,204 @@
+"""Plain-Python twins of the kernels: slow, obvious, and the contract's reading.
+
+Two layers:
+
+- The *contract* functions (``observe``, ``step``, ``is_goal``, ``random_start``) work on a
+  ``World``, a ``Shape`` and positions as ``(row, col)`` tuples, exactly as
+  ``../shared/spec/SEMANTICS.md`` states them. The Dec-POMDP model is generated from them.
+- The *twins* (``steps_to_goal``, ``continuing_run``, ``record_episode``) repeat the
+  kernels of ``shapeform.kernels`` on the same ``Task`` arrays, drawing the same SplitMix64
+  numbers in the same order, so the tests can require identical results.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from shapeform.task import AGENT, BLOCKED, EMPTY, MOVES, NEIGHBOURS, Task
+from shapeform.world import Shape, World
+
+Cell = tuple[int, int]
+_MASK = (1 << 64) - 1
+
+
+class SplitMix64:
+    """The kernels' random stream (Steele, Lea & Flood 2014), in Python integers."""
+
+    def __init__(self, state: int) -> None:
+        self.state = int(state) & _MASK
+
+    def next_u64(self) -> int:
+        self.state = (self.state + 0x9E3779B97F4A7C15) & _MASK
+        z = self.state
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+        return z ^ (z >> 31)
+
+    def uniform01(self) -> float:
+        return (self.next_u64() >> 11) * 2.0**-53
+
+
+# --- the contract ----------------------------------------------------------------------
+
+def cell_content(world: World, positions: Sequence[Cell], cell: Cell) -> int:
+    """0 empty, 1 another agent, 2 blocked (outside the grid or an obstacle)."""
+    if not world.is_free(*cell):
+        return BLOCKED
+    return AGENT if cell in positions else EMPTY
+
+
+def observe(world: World, positions: Sequence[Cell]) -> list[int]:
+    """Each agent's observation code ``sum_k c_k 3**k`` over NW, N, NE, E, SE, S, SW, W."""
+    codes = []
+    for r, c in positions:
+        codes.append(sum(cell_content(world, positions, (r + dr, c + dc)) * 3**k
+                         for k, (dr, dc) in enumerate(NEIGHBOURS)))
+    return codes
+
+
+def decode(code: int) -> list[int]:
+    """The 8 cell contents an observation code stands for (inverse of ``observe``)."""
+    return [(code // 3**k) % 3 for k in range(8)]
+
+
+def step(world: World, positions: Sequence[Cell], actions: Sequence[int]) -> list[Cell]:
+    """One time step: the actions carried out one agent at a time in agent order; an agent
+    moves iff its target cell is inside the grid, free and unoccupied at that moment."""
+    current = list(positions)
+    for i, a in enumerate(actions):
+        dr, dc = MOVES[a]
+        target = (current[i][0] + dr, current[i][1] + dc)
+        if a != 4 and world.is_free(*target) and target not in current:
+            current[i] = target
+    return current
+
+
+def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bool = False) -> bool:
+    """True if the occupied cells equal ``S + d`` for a variant ``S`` of the shape and some
+    translation ``d`` (brute force over all translations that keep ``S`` in the grid)."""
+    occupied = set(positions)
+    for cells in shape.variants(symmetric):
+        for dr in range(-world.height, world.height):
+            for dc in range(-world.width, world.width):
+                moved = {(r + dr, c + dc) for r, c in cells}
+                if moved == occupied and all(world.is_free(*x) for x in moved):
+                    return True
+    return False
+
+
+# --- twins of the kernels --------------------------------------------------------------
+
+def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
+                  rng: SplitMix64) -> None:
+    for p in pos:
+        if p >= 0:
+            grid[p] = EMPTY
+    m = len(free)
+    for i in range(len(pos)):
+        j = i + int(rng.uniform01() * (m - i))
+        free[i], free[j] = free[j], free[i]
+        pos[i] = free[i]
+        grid[pos[i]] = AGENT
+
+
+def _observe(task: Task, grid: list[int], p: int) -> int:
+    return sum(grid[p + int(task.nbr[k])] * 3**k for k in range(8))
+
+
+def _sample(row: np.ndarray, u: float) -> int:
+    a = 0
+    while a < 4 and u >= row[a]:
+        a += 1
+    return a
+
+
+def _choose(task: Task, grid: list[int], pos: list[int], cum: np.ndarray, uniform: bool,
+            rng: SplitMix64) -> tuple[list[int], list[int]]:
+    obs, actions = [0] * len(pos), []
+    for i, p in enumerate(pos):
+        u = rng.uniform01()
+        if uniform:
+            actions.append(_sample(cum[0, 0], u))
+        else:
+            obs[i] = _observe(task, grid, p)
+            table = 0 if cum.shape[0] == 1 else i
+            actions.append(_sample(cum[table, obs[i]], u))
+    return obs, actions
+
+
+def _apply(task: Task, grid: list[int], pos: list[int], actions: list[int]) -> None:
+    for i, a in enumerate(actions):
+        if a == 4:
+            continue
+        q = pos[i] + int(task.moves[a])
+        if grid[q] == EMPTY:
+            grid[pos[i]] = EMPTY
+            grid[q] = AGENT
+            pos[i] = q
+
+
+def _is_goal(task: Task, grid: list[int], pos: list[int]) -> bool:
+    return is_goal(task.world, task.shape, [task.to_cell(p) for p in pos], task.symmetric)
+
+
+def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max_steps: int,
+                  state: int) -> tuple[list[int], int]:
+    """Twin of ``kernels.steps_to_goal``: the per-episode counts (censored ones stored as
+    ``-1 - max_steps``) and the final random state."""
+    rng = SplitMix64(state)
+    grid = [int(x) for x in task.grid0]
+    free = [int(x) for x in task.free_idx]
+    pos = [-1] * task.n_agents
+    out = []
+    for _ in range(episodes):
+        _random_start(task, grid, pos, free, rng)
+        t = 0
+        done = _is_goal(task, grid, pos)
+        while not done and t < max_steps:
+            _, actions = _choose(task, grid, pos, cum, uniform, rng)
+            _apply(task, grid, pos, actions)
+            t += 1
+            done = _is_goal(task, grid, pos)
+        out.append(t if done else -1 - t)
+    return out, rng.state
+
+
+def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
+                   state: int) -> tuple[list[list[int]], list[int], int]:
+    """Twin of ``kernels.continuing_run`` with recording: ``(cells, rewards, final state)``
+    where ``cells[t][i] = 5 y + u``."""
+    rng = SplitMix64(state)
+    grid = [int(x) for x in task.grid0]
+    free = [int(x) for x in task.free_idx]
+    pos = [-1] * task.n_agents
+    _random_start(task, grid, pos, free, rng)
+    cells, rewards = [], []
+    for _ in range(n_steps):
+        obs, actions = _choose(task, grid, pos, cum, uniform, rng)
+        _apply(task, grid, pos, actions)
+        reached = _is_goal(task, grid, pos)
+        cells.append([5 * y + u for y, u in zip(obs, actions)])
+        rewards.append(int(reached))
+        if reached:
+            _random_start(task, grid, pos, free, rng)
+    return cells, rewards, rng.state
+
+
+def record_episode(task: Task, cum: np.ndarray, uniform: bool, max_steps: int,
+                   state: int) -> tuple[list[list[Cell]], int]:
+    """Twin of ``kernels.record_episode``: the positions after each step, as cells."""
+    rng = SplitMix64(state)
+    grid = [int(x) for x in task.grid0]
+    free = [int(x) for x in task.free_idx]
+    pos = [-1] * task.n_agents
+    _random_start(task, grid, pos, free, rng)
+    frames = [[task.to_cell(p) for p in pos]]
+    t = 0
+    while t < max_steps and not _is_goal(task, grid, pos):
+        _, actions = _choose(task, grid, pos, cum, uniform, rng)
+        _apply(task, grid, pos, actions)
+        t += 1
+        frames.append([task.to_cell(p) for p in pos])
+    return frames, rng.state
