@@ -1,0 +1,46 @@
+"""Shared test helpers: random worlds and shapes for property tests, the shared/ folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from hypothesis import assume
+from hypothesis import strategies as st
+
+from shapeform.errors import ShapeformError
+from shapeform.task import Task, make_task
+from shapeform.world import Shape, World, _normalise, validate_world
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+
+@st.composite
+def tasks(draw, max_side: int = 7, max_agents: int = 6) -> Task:
+    """A random valid task: a connected world with obstacles and a shape that fits."""
+    height = draw(st.integers(1, max_side))
+    width = draw(st.integers(2 if height == 1 else 1, max_side))
+    density = draw(st.sampled_from([0.0, 0.1, 0.25]))
+    bits = draw(st.lists(st.floats(0, 1), min_size=height * width, max_size=height * width))
+    blocked = np.array(bits).reshape(height, width) < density
+    try:
+        world = validate_world(World(blocked=blocked, name="random"))
+    except ShapeformError:
+        assume(False)
+    n = draw(st.integers(1, min(max_agents, world.n_free)))
+    cells = draw(st.lists(st.tuples(st.integers(0, 2), st.integers(0, 3)), min_size=n,
+                          max_size=n, unique=True))
+    shape = Shape(cells=_normalise(cells), name="random")
+    symmetric = draw(st.booleans())
+    try:
+        return make_task(world, shape, symmetric)
+    except ShapeformError:
+        assume(False)
+        raise
+
+
+def random_cum(rng: np.random.Generator, tables: int) -> np.ndarray:
+    """A random softmax policy's cumulative table (``tables`` x 6561 x 5)."""
+    from shapeform.policy import cumulative, softmax
+
+    return cumulative(softmax(rng.normal(0, 2, size=(tables, 3**8, 5))))

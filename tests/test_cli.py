@@ -1,0 +1,122 @@
+"""The command line as a user types it; every bad input of SEMANTICS.md is refused with one
+line naming the file and the problem, exit status 2, no traceback."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from shapeform.cli import main
+from shapeform.policy import Policy, save_policy
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "shapeform.cli", *args], capture_output=True,
+                          text=True, timeout=300)
+
+
+def test_eval_json_prints_one_object_with_the_statistics():
+    result = run("eval", "--shape", "line2", "--world", "5x5", "--episodes", "500", "--seed",
+                 "1", "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    for key in ("mean", "median", "std", "sem", "p90", "max", "episodes", "censored",
+                "seconds"):
+        assert key in data
+    assert data["episodes"] == 500 and 15 < data["mean"] < 40
+    again = run("eval", "--shape", "line2", "--world", "5x5", "--episodes", "500", "--seed",
+                "1", "--json")
+    assert json.loads(again.stdout)["mean"] == data["mean"]
+
+
+def test_eval_human_output_and_policy_file(tmp_path, capsys):
+    save_policy(tmp_path / "p.npz", Policy(theta=np.ones((4, 3**8, 5))))
+    assert main(["eval", "--shape", "square4", "--world", "corner-block:br", "--policy",
+                 str(tmp_path / "p.npz"), "--episodes", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "steps to goal over 20 episodes" in out and "censored 0" in out
+
+
+def test_show_prints_frames_until_the_shape_forms(capsys):
+    assert main(["show", "--shape", "line2", "--world", "3x3", "--seed", "2"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("t = 0\n") and "shape formed after" in out
+
+
+def test_shapes_and_worlds_list_the_builtins(capsys):
+    assert main(["shapes"]) == 0 and main(["worlds"]) == 0
+    out = capsys.readouterr().out
+    for name in ("line2", "ring8", "corner-block", "horizontal-wall", "###.###"):
+        assert name in out
+
+
+def write(tmp_path, name, text):
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+BAD_WORLDS = {
+    "ragged": ("..\n...\n", "ragged rows"),
+    "unknown": (".a.\n", "unknown character"),
+    "empty": ("\n; nothing\n", "empty"),
+    "disconnected": ("..#..\n..#..\n", "not connected"),
+    "tiny": (".\n", "smaller than 2x1"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_WORLDS))
+def test_bad_world_files_are_refused(tmp_path, capsys, case):
+    text, problem = BAD_WORLDS[case]
+    path = write(tmp_path, f"{case}.txt", text)
+    assert main(["eval", "--shape", "line2", "--world", path, "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and path in err and problem in err
+
+
+@pytest.mark.parametrize("text, problem", [("o.\no?\n", "unknown character"), ("", "empty"),
+                                           ("...", "no cell")])
+def test_bad_shape_files_are_refused(tmp_path, capsys, text, problem):
+    path = write(tmp_path, "shape.txt", text)
+    assert main(["eval", "--shape", path, "--world", "5x5", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and path in err and problem in err
+
+
+def test_unplayable_tasks_are_refused(tmp_path, capsys):
+    assert main(["eval", "--shape", "square4", "--world", "5x1"]) == 2
+    assert "does not fit anywhere" in capsys.readouterr().err
+    path = write(tmp_path, "w.txt", "..#\n###\n")
+    assert main(["eval", "--shape", "line4", "--world", path]) == 2
+    err = capsys.readouterr().err
+    assert "4 agents do not fit in the 2 free cells" in err and path in err
+
+
+def test_bad_policy_files_are_refused_and_left_intact(tmp_path, capsys):
+    wrong = tmp_path / "wrong.npz"
+    save_policy(wrong, Policy(theta=np.ones((3, 3**8, 5))))
+    before = wrong.read_bytes()
+    assert main(["eval", "--shape", "line2", "--world", "5x5", "--policy", str(wrong)]) == 2
+    err = capsys.readouterr().err
+    assert str(wrong) in err and "3 agents but shape line2 needs 2" in err
+    assert wrong.read_bytes() == before
+    foreign = write(tmp_path, "foreign.npz", "hello")
+    assert main(["eval", "--shape", "line2", "--world", "5x5", "--policy", foreign]) == 2
+    assert "not a shapeform policy file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args", [
+    ["eval", "--shape", "line2", "--world", "/no/such/world.txt"],
+    ["eval", "--shape", "line2", "--world", "5x5", "--episodes", "-3"],
+    ["eval", "--shape", "line2"],
+    ["eval", "--shape", "line2", "--world", "corner-block:zz"],
+])
+def test_bad_arguments_from_a_real_process_give_one_line_and_status_2(args):
+    result = run(*args)
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1, result.stderr
+    assert "Traceback" not in result.stderr and result.stdout == ""

@@ -1,0 +1,89 @@
+"""Policy tables and policy files."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shapeform.errors import ShapeformError
+from shapeform.policy import (
+    UNIFORM_CUM,
+    Policy,
+    check_policy_fits,
+    load_policy,
+    save_policy,
+    softmax,
+    uniform_policy,
+)
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
+
+
+@pytest.fixture
+def task():
+    return make_task(load_world("5x5"), load_shape("line2"))
+
+
+def test_softmax_is_stable_for_huge_parameters():
+    p = softmax(np.array([[1e6, 1e6 - 1, 0, -1e6, 3]]))
+    assert np.all(np.isfinite(p)) and np.isclose(p.sum(), 1)
+    assert np.isclose(p[0, 0] / p[0, 1], np.e)
+
+
+def test_ones_are_the_uniform_policy(task):
+    policy = uniform_policy(task)
+    assert np.allclose(policy.probabilities(), 0.2)
+    assert np.array_equal(policy.cumulative()[0, 0], UNIFORM_CUM[0, 0])
+
+
+def test_epsilon_greedy_probabilities():
+    q = np.zeros((1, 3**8, 5))
+    q[0, 0, 2] = 1.0
+    policy = Policy(theta=q, kind="q", epsilon=0.1, method="hql")
+    assert np.allclose(policy.probabilities()[0, 0], [0.02, 0.02, 0.92, 0.02, 0.02])
+    assert np.allclose(policy.probabilities(greedy=True)[0, 0], [0, 0, 1, 0, 0])
+    assert np.allclose(policy.probabilities()[0, 1], 0.2)  # all tied
+
+
+def test_policy_file_round_trip_records_what_made_it(tmp_path, task):
+    theta = np.random.default_rng(0).normal(size=(2, 3**8, 5))
+    policy = Policy(theta=theta, method="gpomdp", shape_name="line2", world_name="5x5",
+                    world_ascii=task.world.to_ascii())
+    save_policy(tmp_path / "p.npz", policy)
+    loaded = load_policy(tmp_path / "p.npz")
+    assert np.array_equal(loaded.theta, theta)
+    assert (loaded.method, loaded.kind, loaded.shape_name, loaded.world_name) == (
+        "gpomdp", "softmax", "line2", "5x5")
+    assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_policy_for_another_group_is_refused(tmp_path, task):
+    save_policy(tmp_path / "p.npz", Policy(theta=np.ones((4, 3**8, 5))))
+    with pytest.raises(ShapeformError, match="4 agents but shape line2 needs 2"):
+        check_policy_fits(load_policy(tmp_path / "p.npz"), task, "p.npz")
+
+
+@pytest.mark.parametrize("content, problem", [
+    (b"not a zip", "not a shapeform policy"),
+    (None, "no 'shapeform-policy' marker"),
+    ("table", "expected agents x 6561 x 5"),
+    ("version", "version 99 is not supported"),
+    ("pickle", "not a shapeform policy"),
+])
+def test_foreign_policy_files_are_refused(tmp_path, content, problem):
+    path = tmp_path / "bad.npz"
+    if content is None:
+        np.savez(path, theta=np.ones((2, 3**8, 5)))
+    elif content == "table":
+        np.savez(path, format=np.array("shapeform-policy"), version=np.array(1),
+                 theta=np.ones((2, 49, 5)), kind=np.array("softmax"))
+    elif content == "version":
+        np.savez(path, format=np.array("shapeform-policy"), version=np.array(99),
+                 theta=np.ones((2, 3**8, 5)))
+    elif content == "pickle":
+        np.savez(path, format=np.array("shapeform-policy"), version=np.array(1),
+                 theta=np.array([{"evil": 1}], dtype=object), kind=np.array("softmax"))
+    else:
+        path.write_bytes(content)
+    with pytest.raises(ShapeformError, match=problem):
+        load_policy(path)
