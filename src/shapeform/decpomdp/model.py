@@ -363,7 +363,7 @@ def shape_formation_model(world, shape, *, symmetric: bool = False) -> DecPOMDP:
     codes = np.zeros((S, n), dtype=np.int64)
     for k, config in enumerate(configs):
         codes[k] = reference.observe(world, list(config))
-        goal[k] = bool(reference.is_goal(world, shape, list(config)))
+        goal[k] = bool(reference.is_goal(world, shape, list(config), symmetric=symmetric))
     for k, config in enumerate(configs):
         for ja, acts in enumerate(joint_actions):
             new = tuple(tuple(p) for p in reference.step(world, list(config), list(acts)))
