@@ -1,0 +1,118 @@
+"""Hysteretic Q-learning (Matignon, Laurent & Le Fort-Piat 2007; ALGORITHMS.md section 5),
+compiled with numba.
+
+Each agent ``i`` keeps its own table ``q[i, y, u]`` over observation codes and actions and
+never sees the others' actions. After every step of the group, each agent updates the
+entry of the observation it acted on and the action it took::
+
+    delta = r + gamma * max_a q[i, y', a] - q[i, y, u]
+    q[i, y, u] += (alpha if delta >= 0 else beta_h) * delta
+
+(the paper's section V-B form, ``Q <- (1-a) Q + a (r + gamma max Q')``, is the same update).
+
+The run is the continuing training run of SEMANTICS.md: whenever a step is rewarded the
+group restarts at a fresh random start before the next observation. ``terminal`` decides
+what the rewarded step bootstraps from: with ``terminal`` (the default) it is the end of
+an episode and ``delta = r - q[i, y, u]``; without, ``y'`` is the agent's observation at
+the fresh start.
+
+Action choice: epsilon-greedy from one random draw ``u`` per agent, in agent order (the
+same count and order of draws as ``simulator.choose_actions``): if ``u < epsilon`` the
+action is ``floor(5 u / epsilon)`` (uniform over the 5 actions), otherwise it is uniform
+among the actions tied at the row's maximum, the ``floor(k v)``-th of the ``k`` tied ones
+with ``v = (u - epsilon) / (1 - epsilon)``. So an action is taken with probability
+``epsilon / 5 + (1 - epsilon) / k`` if it is one of ``k`` tied best, else ``epsilon / 5``:
+exactly ``Policy.probabilities`` of a ``q`` policy (ties split evenly), so evaluating the
+saved table samples the same distribution the learner trained with. Ties are exact float
+equality; they matter mostly at the start, when every row is all zeros and the learner
+therefore walks at random instead of always taking action 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shapeform.kernels.simulator import apply_actions, is_goal, observe, random_start, uniform01
+
+
+@njit(cache=True, inline="always")
+def epsilon_greedy(q, i, y, epsilon, u):
+    """Agent ``i``'s action in observation ``y`` for the uniform draw ``u`` (see above)."""
+    if u < epsilon:
+        a = np.int64(5.0 * u / epsilon)
+        return a if a < 5 else 4
+    best = q[i, y, 0]
+    for a in range(1, 5):
+        if q[i, y, a] > best:
+            best = q[i, y, a]
+    ties = 0
+    for a in range(5):
+        if q[i, y, a] == best:
+            ties += 1
+    v = (u - epsilon) / (1.0 - epsilon)
+    k = np.int64(v * ties)
+    if k >= ties:
+        k = ties - 1
+    for a in range(5):
+        if q[i, y, a] == best:
+            if k == 0:
+                return a
+            k -= 1
+    return 4
+
+
+@njit(cache=True, inline="always")
+def row_max(q, i, y):
+    best = q[i, y, 0]
+    for a in range(1, 5):
+        if q[i, y, a] > best:
+            best = q[i, y, a]
+    return best
+
+
+@njit(cache=True)
+def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
+    """One agent's update of ``q[i, y, u]`` for reward ``r`` and next observation
+    ``y_next`` (ignored when ``terminal``). Returns ``delta``."""
+    target = r if terminal else r + gamma * row_max(q, i, y_next)
+    delta = target - q[i, y, u]
+    if delta >= 0.0:
+        q[i, y, u] += alpha * delta
+    else:
+        q[i, y, u] += beta_h * delta
+    return delta
+
+
+@njit(cache=True)
+def hysteretic_q(grid, pos, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
+                 q, n_steps, alpha, beta_h, gamma, epsilon, terminal, state, obs, actions):
+    """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
+
+    The run's state is carried in the arrays so that consecutive calls continue one run:
+    ``grid`` (padded, with the agents marked), ``pos`` (the agents' padded cells; if
+    ``pos[0] < 0`` the run first goes to a random start), ``free_idx`` (its order is the
+    random-start shuffle's state) and ``state`` (the SplitMix64 stream). ``obs`` and
+    ``actions`` are int64[n] scratch. Returns the number of rewarded steps.
+    """
+    n = pos.shape[0]
+    if pos[0] < 0:
+        random_start(grid, pos, free_idx, state)
+    goals = 0
+    for _ in range(n_steps):
+        for i in range(n):
+            y = observe(grid, pos[i], nbr)
+            obs[i] = y
+            actions[i] = epsilon_greedy(q, i, y, epsilon, uniform01(state))
+        apply_actions(grid, pos, actions, moves)
+        reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+        r = 0.0
+        if reached:
+            r = 1.0
+            goals += 1
+            random_start(grid, pos, free_idx, state)
+        for i in range(n):
+            y_next = 0 if (reached and terminal) else observe(grid, pos[i], nbr)
+            hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma,
+                              reached and terminal)
+    return goals
