@@ -1,0 +1,133 @@
+"""GPOMDP for all agents at once (paper eq. 5-6; ALGORITHMS.md section 1).
+
+One estimate simulates the whole group's continuing training run for ``T`` steps and
+returns every agent's gradient estimate ``Delta_i`` (or, with a shared table, their sum).
+The hot loop is ``shapeform.kernels.gpomdp``; this module plans an estimate and combines it.
+
+An estimate is a list of *chains* ``(key, length)``: independent continuing runs whose
+random streams are ``stream_state(seed, TRAIN, *key, chain)`` and whose counts add up (so
+the combined ``Delta`` is their length-weighted mean). ``chains`` is part of the run's
+configuration, so the numbers do not depend on how the chains are executed; they are run
+one after the other here, through ``run_chain``, which a parallel executor can map.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from shapeform.kernels import gpomdp as kernel
+from shapeform.policy import cumulative, softmax
+from shapeform.seeding import TRAIN, stream_state
+from shapeform.task import N_ACTIONS, N_OBS, Task
+
+MIN_BLOCK = 65_536
+BATCHES = 20
+"""Batches per chain for the batch-means standard error of ``p = Delta . d``."""
+
+
+def block_length(beta: float) -> int:
+    """Steps per recorded block: at least ``MIN_BLOCK`` and long enough that a reward one
+    block further ahead is discounted below double rounding (``beta^B < 2^-60``)."""
+    if beta <= 0.0:
+        return MIN_BLOCK
+    return max(MIN_BLOCK, math.ceil(-60 * math.log(2.0) / math.log(beta)) + 1)
+
+
+def chain_plan(key: tuple[int, ...], n_steps: int, chains: int) -> list[tuple[tuple[int, ...], int]]:
+    """The chains of one estimate: ``(random-stream key, length)``, lengths summing to
+    ``n_steps``, as even as possible."""
+    chains = max(1, min(int(chains), int(n_steps)))
+    base, extra = divmod(int(n_steps), chains)
+    return [(key + (c,), base + (1 if c < extra else 0)) for c in range(chains)]
+
+
+@dataclass(frozen=True)
+class ChainResult:
+    counts: np.ndarray      # float64[n_agents, N_OBS*5]: sum of F(t) per visited (y, u)
+    goals: int
+    steps: int
+    batch_sums: np.ndarray  # float64[BATCHES]: per-batch sums of the terms of Delta . d
+
+
+def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[int, ...],
+              length: int, dvec: np.ndarray, dmean: np.ndarray) -> ChainResult:
+    """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``)."""
+    counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
+    batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
+    goals = kernel.gpomdp_counts(
+        task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
+        task.goal_info, task.padded_width, task.world.width, task.world.height, cum,
+        task.n_agents, int(length), float(beta), block_length(beta),
+        stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
+    return ChainResult(counts, int(goals), int(length), batch_sums)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One GPOMDP estimate at a point ``theta``.
+
+    grad:  float64[tables, N_OBS, 5], agent ``i``'s ``Delta_i`` in table ``i`` (shared: one
+           table holding the sum over agents).
+    p:     ``grad . direction`` (nan without a direction); ``p_se`` its batch-means
+           standard error.
+    """
+
+    grad: np.ndarray
+    steps: int
+    goals: int
+    p: float
+    p_se: float
+    seconds: float
+
+    @property
+    def steps_per_goal(self) -> float:
+        return self.steps / self.goals if self.goals else math.inf
+
+
+class GpomdpEstimator:
+    """Estimates for one task, discount ``beta`` and run seed; ``tables`` is 1 for a shared
+    table, else the number of agents."""
+
+    def __init__(self, task: Task, beta: float, seed: int, shared: bool = False,
+                 chains: int = 1) -> None:
+        if not 0.0 <= beta < 1.0:
+            raise ValueError("beta must be in [0, 1)")
+        self.task = task
+        self.beta = float(beta)
+        self.seed = int(seed)
+        self.shared = bool(shared)
+        self.chains = int(chains)
+        self.tables = 1 if shared else task.n_agents
+
+    def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
+                 direction: np.ndarray | None = None) -> Estimate:
+        """The estimate at ``theta`` (float64[tables, N_OBS, 5]) from ``n_steps`` steps in
+        the chains of ``key``; with ``direction`` (same shape) also ``p = Delta . d``."""
+        start = time.perf_counter()
+        probs = softmax(theta)
+        cum = cumulative(probs)
+        if direction is not None:
+            dvec = np.ascontiguousarray(direction.reshape(self.tables, -1))
+            dmean = np.ascontiguousarray((probs * direction).sum(axis=-1))
+        else:
+            dvec = np.zeros((0, N_OBS * N_ACTIONS))
+            dmean = np.zeros((0, N_OBS))
+        results = [run_chain(self.task, cum, self.beta, self.seed, k, length, dvec, dmean)
+                   for k, length in chain_plan(key, n_steps, self.chains)]
+        counts = results[0].counts
+        for r in results[1:]:
+            counts += r.counts
+        grad = np.zeros_like(theta)
+        kernel.combine(counts, probs, self.shared, int(n_steps), grad)
+        goals = sum(r.goals for r in results)
+        p, p_se = math.nan, math.nan
+        if direction is not None:
+            p = float(np.vdot(grad, direction))
+            sums = np.concatenate([r.batch_sums for r in results])
+            k = len(sums)
+            p_se = float(math.sqrt(k * sums.var(ddof=1)) / n_steps) if k > 1 else math.inf
+        return Estimate(grad, int(n_steps), goals, p, p_se, time.perf_counter() - start)
