@@ -37,15 +37,21 @@ from shapeform.kernels.simulator import apply_actions, is_goal, observe, random_
 
 
 @njit(cache=True, inline="always")
+def row_max(q, i, y):
+    """``max_a q[i, y, a]``."""
+    best = q[i, y, 0]
+    for a in range(1, 5):
+        best = max(best, q[i, y, a])
+    return best
+
+
+@njit(cache=True, inline="always")
 def epsilon_greedy(q, i, y, epsilon, u):
     """Agent ``i``'s action in observation ``y`` for the uniform draw ``u`` (see above)."""
     if u < epsilon:
         a = np.int64(5.0 * u / epsilon)
         return a if a < 5 else 4
-    best = q[i, y, 0]
-    for a in range(1, 5):
-        if q[i, y, a] > best:
-            best = q[i, y, a]
+    best = row_max(q, i, y)
     ties = 0
     for a in range(5):
         if q[i, y, a] == best:
@@ -60,15 +66,6 @@ def epsilon_greedy(q, i, y, epsilon, u):
                 return a
             k -= 1
     return 4
-
-
-@njit(cache=True, inline="always")
-def row_max(q, i, y):
-    best = q[i, y, 0]
-    for a in range(1, 5):
-        if q[i, y, a] > best:
-            best = q[i, y, a]
-    return best
 
 
 @njit(cache=True)

@@ -40,6 +40,7 @@ class HQLLearner:
     method = "hql"
 
     def __init__(self, task: Task, config: TrainConfig) -> None:
+        check_config(config)
         self.task = task
         self.config = config
         n = task.n_agents
@@ -116,3 +117,16 @@ class HQLLearner:
         for p in self.pos:
             if p >= 0:
                 self.grid[p] = AGENT
+
+
+def check_config(config: TrainConfig) -> None:
+    """Refuse HQL settings the update or the action choice cannot use."""
+    if not 0.0 <= config.epsilon <= 1.0:
+        raise ShapeformError(f"epsilon must be in [0, 1], got {config.epsilon}")
+    if not 0.0 <= config.gamma <= 1.0:
+        raise ShapeformError(f"gamma must be in [0, 1], got {config.gamma}")
+    if not (0.0 < config.alpha <= 1.0 and 0.0 <= config.beta_h <= 1.0):
+        raise ShapeformError(
+            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.alpha}, {config.beta_h}")
+    if config.hql_steps < 0 or config.hql_chunk < 1:
+        raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")

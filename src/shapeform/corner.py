@@ -1,0 +1,199 @@
+"""Where a group forms its shape: the corner report (``shapeform corner``).
+
+The paper (section V-A, Fig. 3) found that trained groups meet in one corner of the grid,
+a different one per group, and mirrored its corner obstacle worlds (Fig. 6 a, b) to the
+corner each group preferred. This module runs a policy from many random starts and
+classifies where each final formation lies, by the bounding box of the agents' cells
+against the grid's outer walls (obstacles are not walls here):
+
+- a corner ``tl``, ``tr``, ``bl``, ``br``: the box touches both walls of that corner;
+- along a wall ``top``, ``bottom``, ``left``, ``right``: it touches that wall and no
+  corner's pair (a box touching two opposite walls only is named by the first of
+  top, bottom, left, right);
+- ``elsewhere``: it touches no wall;
+- ``unfinished``: the episode reached the step cap before forming the shape (censored).
+
+A box touching several corners (a shape as wide or as tall as the grid) counts for the
+first of tl, tr, bl, br. The *preferred corner* is the corner with the most formations
+(ties: the first in that order); a group that never forms in a corner (the paper saw HQL
+groups converge on a wall) gets the corner whose two walls hold the most formations
+(``basis: walls``), and one that never touches a wall gets ``tl`` (``basis: none``).
+
+Episodes use the evaluation streams (``shapeform.evaluate``): for the same policy, seed
+and episode count, the step counts are exactly those of ``shapeform evaluate``. A ``q``
+(HQL) policy acts epsilon-greedily unless ``greedy``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from shapeform.errors import ShapeformError
+from shapeform.evaluate import blocks, policy_arrays
+from shapeform.kernels.formation import final_positions
+from shapeform.policy import Policy, check_policy_fits, load_policy
+from shapeform.seeding import EVAL, stream_state
+from shapeform.task import Task, make_task
+from shapeform.world import CORNERS, World, load_world, parse_shape, parse_world
+
+WALLS = ("top", "bottom", "left", "right")
+REGIONS = CORNERS + WALLS + ("elsewhere", "unfinished")
+CORNER_WALLS = {"tl": ("top", "left"), "tr": ("top", "right"),
+                "bl": ("bottom", "left"), "br": ("bottom", "right")}
+DEFAULT_EPISODES = 1000
+DEFAULT_MAX_STEPS = 1_000_000
+
+
+def classify(cells: list[tuple[int, int]], world: World) -> str:
+    """The region (see the module docstring) of a formation on ``cells``."""
+    rows = [r for r, _ in cells]
+    cols = [c for _, c in cells]
+    touches = {"top": min(rows) == 0, "bottom": max(rows) == world.height - 1,
+               "left": min(cols) == 0, "right": max(cols) == world.width - 1}
+    for corner in CORNERS:
+        a, b = CORNER_WALLS[corner]
+        if touches[a] and touches[b]:
+            return corner
+    for wall in WALLS:
+        if touches[wall]:
+            return wall
+    return "elsewhere"
+
+
+@dataclass(frozen=True)
+class CornerReport:
+    """Counts of final formations per region, and the preferred corner."""
+
+    counts: dict[str, int]
+    episodes: int
+    preferred: str
+    basis: str
+    world: str
+    seed: int
+    greedy: bool
+    max_steps: int
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def to_text(self) -> str:
+        mode = ", greedy" if self.greedy else ""
+        head = f"where {self.episodes} episodes ended (world {self.world}, seed {self.seed}"
+        lines = [f"{head}{mode}):"]
+        for region in REGIONS:
+            k = self.counts[region]
+            lines.append(f"  {region:<10} {k:>7}  {100.0 * k / max(self.episodes, 1):5.1f} %")
+        lines.append(f"preferred corner: {self.preferred} (basis: {self.basis})")
+        return "\n".join(lines)
+
+
+def policy_task(policy: Policy, world_spec: str | None = None, source: str = "policy") -> Task:
+    """The task a policy plays: its own shape, in ``world_spec`` or else its own world."""
+    if not policy.shape_ascii:
+        raise ShapeformError(f"{source}: the policy file records no shape")
+    shape = parse_shape(policy.shape_ascii, source=policy.shape_name or source)
+    if world_spec is None:
+        if not policy.world_ascii:
+            raise ShapeformError(f"{source}: the policy file records no world (give --world)")
+        world = parse_world(policy.world_ascii, source=policy.world_name or source)
+    else:
+        world = load_world(world_spec)
+    task = make_task(world, shape, policy.symmetric)
+    check_policy_fits(policy, task, source)
+    return task
+
+
+def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: int,
+                       max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``(raw steps, final cells)``: raw steps as ``evaluate.episode_steps`` (censored
+    ``-1 - max_steps``), final cells int64[episodes, n, 2] as (row, col)."""
+    cum, uniform = policy_arrays(policy, greedy)
+    raws, finals = [], []
+    for b, k in blocks(episodes):
+        steps = np.zeros(k, dtype=np.int64)
+        pos = np.zeros((k, task.n_agents), dtype=np.int64)
+        final_positions(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
+                        task.goal_offsets, task.goal_info, task.padded_width,
+                        task.world.width, task.world.height, cum, uniform, task.n_agents, k,
+                        max_steps, stream_state(seed, EVAL, b), steps, pos)
+        raws.append(steps)
+        finals.append(pos)
+    if not raws:
+        return np.zeros(0, dtype=np.int64), np.zeros((0, task.n_agents, 2), dtype=np.int64)
+    pos = np.concatenate(finals)
+    wp = task.padded_width
+    cells = np.stack([pos // wp - 1, pos % wp - 1], axis=-1)
+    return np.concatenate(raws), cells
+
+
+def regions_of(task: Task, raw: np.ndarray, cells: np.ndarray) -> list[str]:
+    """The region of each episode's end (``unfinished`` for a censored one)."""
+    return ["unfinished" if s < 0 else classify([tuple(x) for x in c], task.world)
+            for s, c in zip(raw, cells)]
+
+
+def preferred_corner(counts: dict[str, int]) -> tuple[str, str]:
+    """``(corner, basis)`` from region counts (see the module docstring)."""
+    best = max(CORNERS, key=lambda c: (counts[c], -CORNERS.index(c)))
+    if counts[best] > 0:
+        return best, "corner"
+    wall_score = {c: counts[CORNER_WALLS[c][0]] + counts[CORNER_WALLS[c][1]] for c in CORNERS}
+    best = max(CORNERS, key=lambda c: (wall_score[c], -CORNERS.index(c)))
+    if wall_score[best] > 0:
+        return best, "walls"
+    return "tl", "none"
+
+
+def corner_report(task: Task, policy: Policy | None, episodes: int = DEFAULT_EPISODES,
+                  seed: int = 0, max_steps: int = DEFAULT_MAX_STEPS,
+                  greedy: bool = False) -> CornerReport:
+    """Run ``episodes`` random starts of ``policy`` in ``task`` and count where they end."""
+    if episodes < 1:
+        raise ShapeformError(f"--episodes must be at least 1 (got {episodes})")
+    if max_steps < 1:
+        raise ShapeformError(f"--max-steps must be at least 1 (got {max_steps})")
+    raw, cells = formation_episodes(task, policy, episodes, seed, max_steps, greedy)
+    counts = {region: 0 for region in REGIONS}
+    for region in regions_of(task, raw, cells):
+        counts[region] += 1
+    preferred, basis = preferred_corner(counts)
+    return CornerReport(counts=counts, episodes=episodes, preferred=preferred, basis=basis,
+                        world=task.world.name, seed=seed, greedy=greedy, max_steps=max_steps)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``shapeform corner`` to the command line."""
+    p = subparsers.add_parser(
+        "corner", help="where a policy's final formations lie (corners, walls, elsewhere)",
+        description="Run a policy from many random starts and report where the final "
+                    "formations lie: each corner, along a wall, elsewhere; and the corner "
+                    "the group prefers.")
+    p.add_argument("--policy", required=True, metavar="FILE", help="policy file (.npz)")
+    p.add_argument("--world", default=None, metavar="W",
+                   help="world to play in (default: the policy's own world)")
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, metavar="K",
+                   help=f"random starts (default {DEFAULT_EPISODES})")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed (default 0)")
+    p.add_argument("--max-steps", type=int, default=DEFAULT_MAX_STEPS, metavar="T",
+                   help=f"step cap per episode (default {DEFAULT_MAX_STEPS:,})")
+    p.add_argument("--greedy", action="store_true",
+                   help="act greedily (a Q policy is epsilon-greedy by default)")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.set_defaults(func=run_corner)
+
+
+def run_corner(args: argparse.Namespace) -> int:
+    policy = load_policy(args.policy)
+    task = policy_task(policy, args.world, source=str(args.policy))
+    report = corner_report(task, policy, args.episodes, args.seed, args.max_steps,
+                           args.greedy)
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2, sort_keys=True))
+    else:
+        print(report.to_text())
+    return 0
