@@ -28,7 +28,7 @@ _S11 = np.uint64(11)
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def next_u64(state):
     """Advance the SplitMix64 stream ``state`` (uint64[1]) and return its next output."""
     s = state[0] + _GOLDEN
@@ -38,13 +38,13 @@ def next_u64(state):
     return z ^ (z >> _S31)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def uniform01(state):
-    """A float in [0, 1) with 53 random bits."""
-    return np.float64(next_u64(state) >> _S11) * _TO_UNIT
+    """A float in [0, 1) with 53 random bits (via int64: a cheaper conversion)."""
+    return np.float64(np.int64(next_u64(state) >> _S11)) * _TO_UNIT
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def observe(grid, p, nbr):
     """Observation code of an agent at padded cell ``p``: ``sum_k grid[p+nbr[k]] 3**k``."""
     code = 0
@@ -55,35 +55,35 @@ def observe(grid, p, nbr):
     return code
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def sample_action(cum, table, y, u):
-    """The action whose cumulative probability interval in ``cum[table, y]`` holds ``u``."""
-    a = 0
-    while a < 4 and u >= cum[table, y, a]:
-        a += 1
-    return a
+    """The action whose cumulative probability interval in ``cum[table, y]`` holds ``u``:
+    the first ``a`` with ``u < cum[table, y, a]``, counted without branches (the rows are
+    non-decreasing), since random actions make branches unpredictable."""
+    return (np.int64(u >= cum[table, y, 0]) + np.int64(u >= cum[table, y, 1])
+            + np.int64(u >= cum[table, y, 2]) + np.int64(u >= cum[table, y, 3]))
 
 
 @njit(cache=True)
 def is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
-    """True if the occupied cells equal some goal variant translated inside the grid."""
+    """True if the occupied cells equal some goal variant translated inside the grid.
+
+    The occupancy test comes first; the (rarely needed) bounds test then rules out
+    offsets that wrapped around a row of the flat grid."""
     first = pos[0]
     for i in range(1, pos.shape[0]):
-        if pos[i] < first:
-            first = pos[i]
-    r = first // wp - 1
-    c = first % wp - 1
+        first = min(first, pos[i])
     for v in range(goal_offsets.shape[0]):
-        c0 = c - goal_info[v, 0]
-        if c0 < 0 or c0 + goal_info[v, 1] > width or r + goal_info[v, 2] > height:
-            continue
         ok = True
-        for k in range(goal_offsets.shape[1]):
+        for k in range(1, goal_offsets.shape[1]):
             if grid[first + goal_offsets[v, k]] != 1:
                 ok = False
                 break
         if ok:
-            return True
+            r = first // wp - 1
+            c0 = first % wp - 1 - goal_info[v, 0]
+            if c0 >= 0 and c0 + goal_info[v, 1] <= width and r + goal_info[v, 2] <= height:
+                return True
     return False
 
 
@@ -105,22 +105,21 @@ def random_start(grid, pos, free_idx, state):
         grid[pos[i]] = 1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def apply_actions(grid, pos, actions, moves):
     """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
-    an agent moves iff its target cell is empty at that moment."""
+    an agent moves iff its target cell is empty at that moment. Written without branches
+    (``wait`` is the move to the agent's own, occupied, cell)."""
     for i in range(pos.shape[0]):
-        a = actions[i]
-        if a == 4:
-            continue
-        q = pos[i] + moves[a]
-        if grid[q] == 0:
-            grid[pos[i]] = 0
-            grid[q] = 1
-            pos[i] = q
+        p = pos[i]
+        q = p + moves[actions[i]]
+        free = np.int8(grid[q] == 0)
+        grid[p] = 1 - free
+        grid[q] = grid[q] | free
+        pos[i] = p + free * (q - p)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
     """Every agent observes and draws its action from the same state (step 1).
 

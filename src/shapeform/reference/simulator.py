@@ -140,7 +140,16 @@ def _apply(task: Task, grid: list[int], pos: list[int], actions: list[int]) -> N
 
 
 def _is_goal(task: Task, grid: list[int], pos: list[int]) -> bool:
-    return is_goal(task.world, task.shape, [task.to_cell(p) for p in pos], task.symmetric)
+    """The kernel's anchor test (see ``shapeform.task``), in Python; the tests hold the
+    kernel's version equal to the brute-force ``is_goal``."""
+    first = min(pos)
+    r, c = task.to_cell(first)
+    for offsets, (ac, w, h) in zip(task.goal_offsets.tolist(), task.goal_info.tolist()):
+        if c - ac < 0 or c - ac + w > task.world.width or r + h > task.world.height:
+            continue
+        if all(grid[first + off] == AGENT for off in offsets):
+            return True
+    return False
 
 
 def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max_steps: int,

@@ -1,0 +1,76 @@
+"""Simulator throughput: agent-steps per second on one core.
+
+The continuing training run (``kernels.continuing_run``, no recording) for the uniform
+policy and for a random softmax table, on ring8 in 5x5 and square4 in 7x7, and the same
+loop in plain Python (``reference.continuing_run``) in the same run, so the ratio is
+measured on the same machine at the same time.
+
+    python benchmarks/rollout.py [--steps 4000000] [--python-steps 20000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import describe  # noqa: E402
+
+from shapeform import kernels, reference  # noqa: E402
+from shapeform.policy import UNIFORM_CUM, cumulative, softmax  # noqa: E402
+from shapeform.task import make_task  # noqa: E402
+from shapeform.world import load_shape, load_world  # noqa: E402
+
+
+def kernel_rate(task, cum, uniform, steps, repeats=3):
+    """Best of ``repeats`` timed runs (after a warm-up that compiles): agent-steps/s."""
+    empty_cells = np.zeros((0, task.n_agents), dtype=np.int64)
+    empty_rewards = np.zeros(0, dtype=np.int8)
+
+    def once(n):
+        state = np.array([1], dtype=np.uint64)
+        start = time.perf_counter()
+        kernels.continuing_run(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
+                               task.goal_offsets, task.goal_info, task.padded_width,
+                               task.world.width, task.world.height, cum, uniform,
+                               task.n_agents, n, state, False, empty_cells, empty_rewards)
+        return time.perf_counter() - start
+
+    once(1000)
+    best = min(once(steps) for _ in range(repeats))
+    return steps * task.n_agents / best
+
+
+def python_rate(task, cum, uniform, steps):
+    start = time.perf_counter()
+    reference.continuing_run(task, cum, uniform, steps, 1)
+    return steps * task.n_agents / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=4_000_000, help="group steps per run")
+    parser.add_argument("--python-steps", type=int, default=20_000,
+                        help="group steps for the plain-Python loop")
+    args = parser.parse_args()
+    print(describe())
+    print(f"{'case':<16}{'policy':<10}{'kernel agent-steps/s':>22}"
+          f"{'python agent-steps/s':>22}{'ratio':>8}")
+    rng = np.random.default_rng(0)
+    for shape, world in (("ring8", "5x5"), ("square4", "7x7")):
+        task = make_task(load_world(world), load_shape(shape))
+        table = cumulative(softmax(rng.normal(0, 1, size=(task.n_agents, 3**8, 5))))
+        for label, cum, uniform in (("uniform", UNIFORM_CUM, True), ("softmax", table, False)):
+            fast = kernel_rate(task, cum, uniform, args.steps)
+            slow = python_rate(task, cum, uniform, args.python_steps)
+            print(f"{shape + ' ' + world:<16}{label:<10}{fast / 1e6:>20.1f} M"
+                  f"{slow / 1e6:>20.3f} M{fast / slow:>8.0f}")
+
+
+if __name__ == "__main__":
+    main()
