@@ -1,0 +1,193 @@
+"""The paper's comparison studies (section V-B): ``shapeform study consistency|obstacles``.
+
+- ``consistency``: Fig. 5, groups of each method trained on square4 in 7x7 and evaluated
+  on random starts, one box per group.
+- ``obstacles``: Figs. 6-7, trained groups and an untrained one evaluated in the empty
+  world and in the five obstacle worlds they never saw.
+
+This module holds what both share: the methods compared, training (or reusing) one group
+through the run folders of ``shapeform.learn.run``, evaluating a group episode by episode
+(steps, censoring and where each formation ended), and the CSV and statistics helpers.
+Groups run one after another (the parallel executors are not part of the package yet).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_json_atomic, write_text_atomic
+from shapeform.corner import formation_episodes, regions_of
+from shapeform.errors import ShapeformError
+from shapeform.policy import Policy, load_policy, save_policy
+from shapeform.task import Task, make_task
+from shapeform.world import load_shape, load_world
+
+METHODS = ("gpomdp", "hql")
+LABELS = {"gpomdp": "gradient ascent", "hql": "HQL", "random": "untrained"}
+COLOURS = {"gpomdp": "tab:blue", "hql": "tab:orange", "random": "tab:gray"}
+SHAPE, WORLD = "square4", "7x7"
+"""The paper's comparison task: 4 agents forming a square in an empty 7x7 grid."""
+
+
+@dataclass(frozen=True)
+class Episodes:
+    """One group's evaluation: per episode the steps (censored ones at the cap), whether
+    it was censored, and where its formation ended (``shapeform.corner`` regions)."""
+
+    steps: np.ndarray
+    censored: np.ndarray
+    regions: list[str]
+    max_steps: int
+
+    @property
+    def n(self) -> int:
+        return len(self.steps)
+
+
+def evaluate_group(task: Task, policy: Policy | None, episodes: int, seed: int,
+                   max_steps: int) -> Episodes:
+    """Evaluate ``policy`` (None: untrained) on ``episodes`` random starts of ``task``
+    (the evaluation streams of ``seed``; a ``q`` policy acts epsilon-greedily)."""
+    raw, cells = formation_episodes(task, policy, episodes, seed, max_steps)
+    censored = raw < 0
+    steps = np.where(censored, -1 - raw, raw)
+    return Episodes(steps=steps, censored=censored, regions=regions_of(task, raw, cells),
+                    max_steps=max_steps)
+
+
+def group_stats(ep: Episodes) -> dict[str, float]:
+    """Mean, median, p90, max (censored episodes at the cap: the mean is then a lower
+    bound) and the count of censored episodes."""
+    s = ep.steps.astype(np.float64)
+    return {"mean": float(s.mean()), "median": float(np.median(s)),
+            "p90": float(np.percentile(s, 90)), "max": float(s.max()),
+            "sem": float(s.std(ddof=1) / np.sqrt(len(s))) if len(s) > 1 else 0.0,
+            "censored": int(ep.censored.sum())}
+
+
+def bootstrap_ci(groups: Sequence[np.ndarray], statistic, rounds: int = 2000,
+                 seed: int = 0) -> tuple[float, float]:
+    """95 % interval of ``statistic(pooled episodes)`` under a two-level bootstrap:
+    resample the groups, then the episodes within each (groups differ, so the between-group
+    spread is part of the uncertainty)."""
+    rng = np.random.default_rng(seed)
+    values = []
+    for _ in range(rounds):
+        picked = rng.integers(0, len(groups), len(groups))
+        pooled = np.concatenate([rng.choice(groups[g], len(groups[g])) for g in picked])
+        values.append(statistic(pooled))
+    lo, hi = np.percentile(values, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def csv_text(header: Sequence[str], rows: Iterable[Sequence]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence]) -> None:
+    write_text_atomic(path, csv_text(header, rows))
+
+
+def fmt(x: float) -> str:
+    """A step count for a table: integers with thousands separators, small values with
+    one decimal."""
+    if not np.isfinite(x):
+        return "-"
+    return f"{x:,.1f}" if abs(x) < 100 else f"{x:,.0f}"
+
+
+def markdown_table(header: Sequence[str], rows: Iterable[Sequence]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+# --- training groups -------------------------------------------------------------------
+
+def group_seed(base_seed: int, method: str, index: int) -> int:
+    """The training seed of group ``index`` of ``method``: distinct for every group."""
+    return 1000 * base_seed + 100 * (1 + METHODS.index(method)) + index
+
+
+POLICY_FILE = "policy.npz"
+CONFIG_FILE = "config.json"
+
+
+def train_group(method: str, seed: int, run_dir: Path, overrides: dict) -> Policy:
+    """Train one group of ``method`` on square4 in 7x7 into ``run_dir`` and return its
+    policy; a run folder that already holds a policy is reused as it is."""
+    from shapeform.learn.config import TrainConfig
+    from shapeform.learn.learner import learner_class
+
+    if (run_dir / POLICY_FILE).is_file():
+        return load_policy(run_dir / POLICY_FILE)
+    config = TrainConfig(method=method, shape=SHAPE, world=WORLD, seed=seed, **overrides)
+    task = make_task(load_world(WORLD), load_shape(SHAPE))
+    learner = learner_class(method)(task, config)
+    done = 0
+    while not learner.converged() and (config.iterations == 0 or done < config.iterations):
+        learner.iterate()
+        done += 1
+    policy = learner.policy()
+    write_json_atomic(run_dir / CONFIG_FILE, config.to_json())
+    save_policy(run_dir / POLICY_FILE, policy)
+    return policy
+
+
+def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path, Policy]]:
+    """``(method, run folder, policy)`` of every finished run folder at or directly under
+    ``paths``, sorted by folder; the method is read from the run's configuration."""
+    folders = []
+    for path in paths:
+        path = Path(path)
+        if not path.is_dir():
+            raise ShapeformError(f"{path}: no such run folder")
+        if (path / CONFIG_FILE).is_file():
+            folders.append(path)
+        else:
+            folders += sorted(p for p in path.iterdir() if (p / CONFIG_FILE).is_file())
+    found = []
+    for folder in sorted(folders):
+        try:
+            method = json.loads((folder / CONFIG_FILE).read_text(encoding="utf-8"))["method"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise ShapeformError(f"{folder / CONFIG_FILE}: not a run configuration ({exc})"
+                                 ) from None
+        if (folder / POLICY_FILE).is_file():
+            found.append((method, folder, load_policy(folder / POLICY_FILE)))
+    return found
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def check_out(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise ShapeformError(f"{out}: exists and is not a folder")
+
+
+def register_study(study_subparsers: argparse._SubParsersAction) -> None:
+    """Add ``shapeform study consistency`` and ``shapeform study obstacles``."""
+    from shapeform.studies import consistency, obstacles
+
+    consistency.register(study_subparsers)
+    obstacles.register(study_subparsers)

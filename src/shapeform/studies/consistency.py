@@ -1,0 +1,244 @@
+"""Fig. 5 study: how consistent are the groups a method learns?
+
+``shapeform study consistency --out DIR [--groups 5] [--episodes 100]`` trains ``groups``
+groups per method on square4 in 7x7 from scratch (gradient ascent with the learner's
+defaults and ``--pg-iterations`` iterations, the paper's 10; HQL with the paper's settings,
+5,000,000 steps), evaluates every group on the same ``episodes`` random starts (HQL
+epsilon-greedily, as the paper), and writes into ``DIR``:
+
+- ``episodes.csv``: one row per episode (method, group, training seed, episode, steps,
+  censored, where the formation ended);
+- ``groups.csv``: per group mean, median, p90, max, censored, preferred corner;
+- ``fig5.png``: one box per group, like the paper's Fig. 5 (log scale; censored episodes
+  as red crosses at the cap);
+- ``summary.md`` and ``summary.json``: the group table, the per-method spread between
+  groups and pooled tails with bootstrap intervals, and the paper's figures beside ours;
+- ``runs/<method>-<g>``: the run folders (reused when the study is run again).
+
+Paper (section V-B, Fig. 5): similar medians (gradient ascent near 30, HQL 20-60) but HQL
+with a larger spread between groups and longer tails (outliers up to about 1,600 steps,
+gradient ascent's worst cases under about 100).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
+from shapeform.corner import REGIONS, preferred_corner
+from shapeform.studies import (
+    LABELS,
+    METHODS,
+    SHAPE,
+    WORLD,
+    Episodes,
+    bootstrap_ci,
+    check_out,
+    evaluate_group,
+    fmt,
+    group_seed,
+    group_stats,
+    markdown_table,
+    positive_int,
+    train_group,
+    write_csv,
+)
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
+
+DEFAULT_MAX_STEPS = 1_000_000
+PAPER = {"gpomdp": "medians near 30, worst cases under about 100",
+         "hql": "medians between about 20 and 60, outliers up to about 1,600"}
+
+
+def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int = 0,
+                    max_steps: int = DEFAULT_MAX_STEPS, pg_overrides: dict | None = None,
+                    hql_overrides: dict | None = None, log=print) -> dict:
+    """Train, evaluate, and write the study's outputs into ``out``; returns the summary."""
+    check_out(out)
+    task = make_task(load_world(WORLD), load_shape(SHAPE))
+    overrides = {"gpomdp": dict(pg_overrides or {}), "hql": dict(hql_overrides or {})}
+    results: dict[tuple[str, int], Episodes] = {}
+    seeds: dict[tuple[str, int], int] = {}
+    train_seconds: dict[tuple[str, int], float] = {}
+    for method in METHODS:
+        for g in range(groups):
+            key = (method, g)
+            seeds[key] = group_seed(seed, method, g)
+            start = time.perf_counter()
+            policy = train_group(method, seeds[key], out / "runs" / f"{method}-{g}",
+                                 overrides[method])
+            train_seconds[key] = time.perf_counter() - start
+            results[key] = evaluate_group(task, policy, episodes, seed, max_steps)
+            s = group_stats(results[key])
+            log(f"{LABELS[method]} group {g} (seed {seeds[key]}): trained in "
+                f"{train_seconds[key]:.0f} s; mean {fmt(s['mean'])}, median "
+                f"{fmt(s['median'])}, max {fmt(s['max'])}, censored {s['censored']}")
+    summary = summarise(results, seeds, train_seconds, groups, episodes, seed, max_steps)
+    write_outputs(out, results, seeds, summary)
+    return summary
+
+
+def summarise(results: dict[tuple[str, int], Episodes], seeds: dict, train_seconds: dict,
+              groups: int, episodes: int, seed: int, max_steps: int) -> dict:
+    per_group = []
+    for (method, g), ep in results.items():
+        counts = {r: ep.regions.count(r) for r in REGIONS}
+        corner, basis = preferred_corner(counts)
+        in_corner = sum(counts[c] for c in ("tl", "tr", "bl", "br"))
+        per_group.append({"method": method, "group": g, "seed": seeds[(method, g)],
+                          **group_stats(ep), "preferred_corner": corner,
+                          "corner_basis": basis, "in_corner": in_corner / ep.n,
+                          "train_seconds": train_seconds[(method, g)]})
+    per_method = {}
+    for method in METHODS:
+        rows = [r for r in per_group if r["method"] == method]
+        samples = [results[(method, g)].steps for g in range(groups)]
+        pooled = np.concatenate(samples).astype(np.float64)
+        means = np.array([r["mean"] for r in rows])
+        medians = np.array([r["median"] for r in rows])
+        per_method[method] = {
+            "group_mean_min": float(means.min()), "group_mean_max": float(means.max()),
+            "group_mean_ratio": float(means.max() / means.min()),
+            "group_mean_cv": float(means.std(ddof=1) / means.mean()) if groups > 1 else 0.0,
+            "group_median_min": float(medians.min()),
+            "group_median_max": float(medians.max()),
+            "pooled_median": float(np.median(pooled)),
+            "pooled_median_ci": bootstrap_ci(samples, np.median),
+            "pooled_p90": float(np.percentile(pooled, 90)),
+            "pooled_p90_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 90)),
+            "pooled_p99": float(np.percentile(pooled, 99)),
+            "pooled_max": float(pooled.max()),
+            "share_over_100": float(np.mean(pooled > 100)),
+            "censored": int(sum(r["censored"] for r in rows)),
+            "corners": sorted({r["preferred_corner"] for r in rows}),
+            "in_corner": float(np.mean([r["in_corner"] for r in rows])),
+        }
+    return {"shape": SHAPE, "world": WORLD, "groups": groups, "episodes": episodes,
+            "seed": seed, "max_steps": max_steps, "per_group": per_group,
+            "per_method": per_method}
+
+
+def write_outputs(out: Path, results: dict[tuple[str, int], Episodes], seeds: dict,
+                  summary: dict) -> None:
+    rows = []
+    for (method, g), ep in results.items():
+        for e in range(ep.n):
+            rows.append((method, g, seeds[(method, g)], e, int(ep.steps[e]),
+                         int(ep.censored[e]), ep.regions[e]))
+    write_csv(out / "episodes.csv",
+              ("method", "group", "train_seed", "episode", "steps", "censored", "region"), rows)
+    keys = ("method", "group", "seed", "mean", "median", "p90", "max", "sem", "censored",
+            "preferred_corner", "in_corner", "train_seconds")
+    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
+    write_json_atomic(out / "summary.json", summary)
+    write_text_atomic(out / "summary.md", summary_markdown(summary))
+    plot_fig5(out / "fig5.png", results, summary)
+
+
+def summary_markdown(summary: dict) -> str:
+    head = ("group", "seed", "mean", "median", "p90", "max", "censored", "corner",
+            "in a corner")
+    group_rows = [(f"{LABELS[r['method']]} {r['group']}", r["seed"], fmt(r["mean"]),
+                   fmt(r["median"]), fmt(r["p90"]), fmt(r["max"]), r["censored"],
+                   r["preferred_corner"], f"{100 * r['in_corner']:.0f} %")
+                  for r in summary["per_group"]]
+    mhead = ("method", "group means (min-max)", "max/min", "CV of means",
+             "group medians", "pooled median [95 % CI]", "pooled p90 [95 % CI]",
+             "pooled p99", "pooled max", "> 100 steps", "censored", "paper")
+    mrows = []
+    for method, m in summary["per_method"].items():
+        mrows.append((
+            LABELS[method], f"{fmt(m['group_mean_min'])}-{fmt(m['group_mean_max'])}",
+            f"{m['group_mean_ratio']:.2f}", f"{m['group_mean_cv']:.2f}",
+            f"{fmt(m['group_median_min'])}-{fmt(m['group_median_max'])}",
+            (f"{fmt(m['pooled_median'])} [{fmt(m['pooled_median_ci'][0])}, "
+            f"{fmt(m['pooled_median_ci'][1])}]"),
+            (f"{fmt(m['pooled_p90'])} [{fmt(m['pooled_p90_ci'][0])}, "
+            f"{fmt(m['pooled_p90_ci'][1])}]"),
+            fmt(m["pooled_p99"]), fmt(m["pooled_max"]), f"{100 * m['share_over_100']:.1f} %",
+            m["censored"], PAPER[method]))
+    return "\n".join([
+        f"# Consistency study (Fig. 5): {summary['shape']} in {summary['world']}",
+        "",
+        (f"{summary['groups']} groups per method, {summary['episodes']} random starts each "
+        f"(the same starts' seed {summary['seed']} for every group), step cap "
+        f"{summary['max_steps']:,} (censored episodes count at the cap). HQL is evaluated "
+        "epsilon-greedily (epsilon 0.1), as in the paper."),
+        "", "## Per group", "", markdown_table(head, group_rows),
+        "", "## Per method: spread between groups and tails", "",
+        markdown_table(mhead, mrows),
+        "", "Intervals: two-level bootstrap (groups, then episodes), 2,000 rounds.", "",
+    ])
+
+
+def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from shapeform.studies import COLOURS
+
+    keys = list(results)
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.0 + 0.8 * len(keys)), 4.5))
+    data = [np.maximum(results[k].steps, 1) for k in keys]
+    box = ax.boxplot(data, whis=1.5, patch_artist=True, widths=0.6,
+                     flierprops={"marker": "o", "markersize": 3, "alpha": 0.6})
+    for patch, (method, _) in zip(box["boxes"], keys):
+        patch.set_facecolor(COLOURS[method])
+        patch.set_alpha(0.5)
+    capped = False
+    for x, k in enumerate(keys, start=1):
+        ep = results[k]
+        if ep.censored.any():
+            capped = True
+            ax.plot([x] * int(ep.censored.sum()), ep.steps[ep.censored], "x", color="red",
+                    markersize=8)
+    ax.set_yscale("log")
+    ax.set_xticks(range(1, len(keys) + 1))
+    ax.set_xticklabels([f"{LABELS[m]}\n{g}" for m, g in keys], fontsize=7)
+    ax.set_ylabel("steps to goal (log scale)")
+    title = (f"{summary['shape']} in {summary['world']}: {summary['episodes']} random "
+             f"starts per group")
+    if capped:
+        title += f"\n(red x: censored at the cap, {summary['max_steps']:,} steps)"
+    ax.set_title(title, fontsize=9)
+    ax.grid(axis="y", which="both", alpha=0.3)
+    fig.tight_layout()
+    write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+    plt.close(fig)
+
+
+def register(study_subparsers: argparse._SubParsersAction) -> None:
+    p = study_subparsers.add_parser(
+        "consistency", help="Fig. 5: spread of groups trained by each method (square4, 7x7)",
+        description="Train groups per method on square4 in 7x7, evaluate each on random "
+                    "starts, and write a CSV of every episode, a box plot per group (like "
+                    "the paper's Fig. 5) and a summary table.")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--groups", type=positive_int, default=5, help="groups per method (5)")
+    p.add_argument("--episodes", type=positive_int, default=100,
+                   help="random starts per group (100)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                   help=f"step cap per evaluation episode ({DEFAULT_MAX_STEPS:,})")
+    p.add_argument("--pg-iterations", type=positive_int, default=10,
+                   help="gradient-ascent iterations per group (10, the paper's)")
+    p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
+                   help="HQL training steps per group (5,000,000, the paper's)")
+    p.set_defaults(func=cmd_consistency)
+
+
+def cmd_consistency(args: argparse.Namespace) -> int:
+    summary = run_consistency(
+        args.out, args.groups, args.episodes, args.seed, args.max_steps,
+        pg_overrides={"iterations": args.pg_iterations},
+        hql_overrides={"hql_steps": args.hql_steps})
+    print(summary_markdown(summary))
+    print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig5.png")
+    return 0

@@ -1,0 +1,313 @@
+"""Fig. 7 study: how do trained groups cope with obstacles they never saw?
+
+``shapeform study obstacles --out DIR [--groups 3] [--runs PATH ...]`` takes ``groups``
+trained groups per method (from the run folders given with ``--runs``, for example a
+consistency study's ``runs/``; missing ones are trained into ``DIR/runs``) and an
+untrained group, finds each group's preferred corner in the empty 7x7 world (the corner
+report, ``shapeform corner``), and evaluates every group on ``episodes`` random starts in
+the empty world and in the five worlds of the paper's Fig. 6, the two corner worlds
+mirrored to the group's preferred corner (the untrained group has none: it gets the
+drawn, top-left, orientation; by symmetry any corner gives it the same distribution).
+
+Outputs in ``DIR``: ``episodes.csv`` (one row per episode: method, group, preferred
+corner, world, episode, steps, censored, where it ended), ``groups.csv`` (per group and
+world: mean, median, max, censored), ``fig7.png`` (group means per world on a log scale,
+like Fig. 7, the paper's ranges as shaded bars; a group with censored episodes is drawn as
+a hollow upward triangle, its mean a lower bound), ``summary.md`` / ``summary.json`` (the
+paper's figures beside ours, each method's worst world).
+
+An episode that reaches the step cap is censored: kept, counted at the cap, flagged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
+from shapeform.corner import CORNER_WALLS, corner_report
+from shapeform.policy import Policy
+from shapeform.studies import (
+    COLOURS,
+    LABELS,
+    METHODS,
+    SHAPE,
+    WORLD,
+    Episodes,
+    check_out,
+    evaluate_group,
+    find_runs,
+    fmt,
+    group_seed,
+    group_stats,
+    markdown_table,
+    positive_int,
+    train_group,
+    write_csv,
+)
+from shapeform.task import make_task
+from shapeform.world import CORNER_WORLDS, load_shape, load_world
+
+WORLDS = ("7x7", "corner-block", "near-corner-block", "center-block", "vertical-wall",
+          "horizontal-wall")
+WORLD_LABELS = {"7x7": "no obstacle", "corner-block": "corner block",
+                "near-corner-block": "near-corner block", "center-block": "center block",
+                "vertical-wall": "vertical wall", "horizontal-wall": "horizontal wall"}
+PAPER = {
+    # world: (gradient ascent, HQL, untrained), as read off Fig. 7 (../shared/paper)
+    "7x7": ("35-50", "30-120", "~9,000"),
+    "corner-block": ("1,000-2,000", "80-130", "~4,500"),
+    "near-corner-block": ("13,000-20,000 (its worst)", "1,500-10,000", "~6,000"),
+    "center-block": ("100-130", "500-1,500", "~9,000"),
+    "vertical-wall": ("1,000-2,000", "200-400", "~9,000"),
+    "horizontal-wall": ("1,000-2,500", "400; 25,000; 500,000 (its worst)", "~9,000"),
+}
+PAPER_RANGES = {
+    "7x7": ((35, 50), (30, 120), (9000, 9000)),
+    "corner-block": ((1000, 2000), (80, 130), (4500, 4500)),
+    "near-corner-block": ((13000, 20000), (1500, 10000), (6000, 6000)),
+    "center-block": ((100, 130), (500, 1500), (9000, 9000)),
+    "vertical-wall": ((1000, 2000), (200, 400), (9000, 9000)),
+    "horizontal-wall": ((1000, 2500), (400, 500000), (9000, 9000)),
+}
+DEFAULT_MAX_STEPS = 2_000_000
+KINDS = METHODS + ("random",)
+
+
+def world_spec(world: str, corner: str) -> str:
+    return f"{world}:{corner}" if world in CORNER_WORLDS else world
+
+
+def gather_groups(out: Path, groups: int, seed: int, runs: list[Path],
+                  overrides: dict[str, dict], log=print) -> list[tuple[str, int, str, Policy]]:
+    """``(method, group, source, policy)`` for ``groups`` groups per method: run folders
+    found under ``runs`` first (sorted by path), then new ones trained into ``out/runs``."""
+    found = find_runs(runs)
+    chosen = []
+    for method in METHODS:
+        mine = [r for r in found if r[0] == method][:groups]
+        for g in range(groups):
+            if g < len(mine):
+                _, path, policy = mine[g]
+                chosen.append((method, g, str(path), policy))
+                continue
+            path = out / "runs" / f"{method}-{g}"
+            start = time.perf_counter()
+            policy = train_group(method, group_seed(seed, method, g), path, overrides[method])
+            log(f"trained {LABELS[method]} group {g} in {time.perf_counter() - start:.0f} s")
+            chosen.append((method, g, str(path), policy))
+    return chosen
+
+
+def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0,
+                  max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
+                  corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
+                  log=print) -> dict:
+    check_out(out)
+    shape = load_shape(SHAPE)
+    base = make_task(load_world(WORLD), shape)
+    overrides = overrides or {m: {} for m in METHODS}
+    members = gather_groups(out, groups, seed, list(runs or []), overrides, log)
+    members.append(("random", 0, "untrained", None))
+    results: dict[tuple[str, int, str], Episodes] = {}
+    info = []
+    for method, g, source, policy in members:
+        if policy is None:
+            corner, basis, in_corner = "tl", "none", float("nan")
+            log("untrained group: no preferred corner; corner worlds as drawn (tl)")
+        else:
+            report = corner_report(base, policy, corner_episodes, seed)
+            corner, basis = report.preferred, report.basis
+            walls = CORNER_WALLS[corner]
+            in_corner = report.counts[corner] / report.episodes
+            log(f"{LABELS[method]} group {g}: preferred corner {corner} ({basis}; "
+                f"{report.counts[corner]} of {report.episodes} formations; along its walls "
+                f"{report.counts[walls[0]] + report.counts[walls[1]]})")
+        info.append({"method": method, "group": g, "source": source, "corner": corner,
+                     "basis": basis, "in_corner": in_corner})
+        for world in WORLDS:
+            spec = world_spec(world, corner)
+            start = time.perf_counter()
+            task = make_task(load_world(spec), shape)
+            results[(method, g, world)] = ep = evaluate_group(task, policy, episodes, seed,
+                                                              max_steps)
+            s = group_stats(ep)
+            log(f"  {spec:<22} mean {fmt(s['mean']):>10}  max {fmt(s['max']):>10}  "
+                f"censored {s['censored']:>3}  ({time.perf_counter() - start:.0f} s)")
+    summary = summarise(results, info, groups, episodes, seed, max_steps)
+    write_outputs(out, results, info, summary)
+    return summary
+
+
+def summarise(results: dict, info: list[dict], groups: int, episodes: int, seed: int,
+              max_steps: int) -> dict:
+    corner_of = {(r["method"], r["group"]): r["corner"] for r in info}
+    per_group = []
+    for (method, g, world), ep in results.items():
+        per_group.append({"method": method, "group": g, "world": world,
+                          "world_spec": world_spec(world, corner_of[(method, g)]),
+                          **group_stats(ep)})
+    per_method = {}
+    for kind in KINDS:
+        rows = [r for r in per_group if r["method"] == kind]
+        by_world = {}
+        for world in WORLDS:
+            w = [r for r in rows if r["world"] == world]
+            by_world[world] = {"means": [r["mean"] for r in w],
+                               "censored": int(sum(r["censored"] for r in w)),
+                               "mean_of_means": float(np.mean([r["mean"] for r in w]))}
+        obstacle = [w for w in WORLDS if w != "7x7"]
+        worst = max(obstacle, key=lambda w: by_world[w]["mean_of_means"])
+        worst_group = max(rows, key=lambda r: r["mean"])
+        per_method[kind] = {"by_world": by_world, "worst_world": worst,
+                            "worst_group": {k: worst_group[k] for k in
+                                            ("group", "world", "mean", "censored")},
+                            "all_completed": all(r["censored"] == 0 for r in rows)}
+    return {"shape": SHAPE, "groups": groups, "episodes": episodes, "seed": seed,
+            "max_steps": max_steps, "groups_info": info, "per_group": per_group,
+            "per_method": per_method}
+
+
+def write_outputs(out: Path, results: dict, info: list[dict], summary: dict) -> None:
+    corner_of = {(r["method"], r["group"]): r["corner"] for r in info}
+    rows = []
+    for (method, g, world), ep in results.items():
+        corner = corner_of[(method, g)]
+        for e in range(ep.n):
+            rows.append((method, g, corner, world, world_spec(world, corner), e,
+                         int(ep.steps[e]), int(ep.censored[e]), ep.regions[e]))
+    write_csv(out / "episodes.csv", ("method", "group", "preferred_corner", "world",
+                                     "world_spec", "episode", "steps", "censored", "region"),
+              rows)
+    keys = ("method", "group", "world", "world_spec", "mean", "median", "p90", "max",
+            "sem", "censored")
+    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
+    write_json_atomic(out / "summary.json", summary)
+    write_text_atomic(out / "summary.md", summary_markdown(summary))
+    plot_fig7(out / "fig7.png", summary)
+
+
+def _means(m: dict, world: str) -> str:
+    w = m["by_world"][world]
+    text = ", ".join(fmt(x) for x in w["means"])
+    return text + (f" ({w['censored']} censored)" if w["censored"] else "")
+
+
+def summary_markdown(summary: dict) -> str:
+    pm = summary["per_method"]
+    head = ("world", "paper: gradient ascent", "ours: gradient ascent", "paper: HQL",
+            "ours: HQL", "paper: untrained", "ours: untrained")
+    rows = [(WORLD_LABELS[w], PAPER[w][0], _means(pm["gpomdp"], w), PAPER[w][1],
+             _means(pm["hql"], w), PAPER[w][2], _means(pm["random"], w)) for w in WORLDS]
+    ghead = ("group", "source", "preferred corner", "basis", "share of formations there")
+    grows = [(f"{LABELS[r['method']]} {r['group']}", r["source"], r["corner"], r["basis"],
+              "-" if r["method"] == "random" else f"{100 * r['in_corner']:.0f} %")
+             for r in summary["groups_info"]]
+    whead = ("method", "worst obstacle world (mean of group means)", "worst group",
+             "every episode completed")
+    wrows = []
+    for kind in KINDS:
+        m = pm[kind]
+        wg = m["worst_group"]
+        wrows.append((LABELS[kind],
+                      (f"{WORLD_LABELS[m['worst_world']]} "
+                      f"({fmt(m['by_world'][m['worst_world']]['mean_of_means'])})"),
+                      (f"{wg['group']} in {WORLD_LABELS[wg['world']]}: {fmt(wg['mean'])}"
+                      f"{' (censored ' + str(wg['censored']) + ')' if wg['censored'] else ''}"),
+                      "yes" if m["all_completed"] else "no"))
+    return "\n".join([
+        f"# Obstacle study (Fig. 7): {summary['shape']}, trained in an empty 7x7 grid",
+        "",
+        (f"Mean steps to goal per group over {summary['episodes']} random starts (seed "
+        f"{summary['seed']}), step cap {summary['max_steps']:,}: a censored episode counts "
+        "at the cap, so a mean with censored episodes is a lower bound. Corner worlds are "
+        "mirrored to each group's preferred corner. HQL acts epsilon-greedily (0.1)."),
+        "", markdown_table(head, rows), "", "## Groups", "", markdown_table(ghead, grows),
+        "", "## Worst cases", "", markdown_table(whead, wrows), "",
+    ])
+
+
+def plot_fig7(path: Path, summary: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    offsets = {"gpomdp": -0.25, "hql": 0.0, "random": 0.25}
+    markers = {"gpomdp": "o", "hql": "s", "random": "D"}
+    for x, world in enumerate(WORLDS):
+        for k, kind in enumerate(KINDS):
+            lo, hi = PAPER_RANGES[world][k]
+            ax.fill_between([x + offsets[kind] - 0.1, x + offsets[kind] + 0.1],
+                            lo / 1.15 if lo == hi else lo, hi * 1.15 if lo == hi else hi,
+                            color=COLOURS[kind], alpha=0.15, linewidth=0)
+    for r in summary["per_group"]:
+        x = WORLDS.index(r["world"]) + offsets[r["method"]] + 0.04 * (r["group"] - 1)
+        colour = COLOURS[r["method"]]
+        if r["censored"]:
+            ax.plot(x, r["mean"], "^", markersize=9, markerfacecolor="none",
+                    markeredgecolor=colour, markeredgewidth=1.5)
+            ax.annotate(f"{r['censored']} cens.", (x, r["mean"]), textcoords="offset points",
+                        xytext=(4, 6), fontsize=6, color=colour)
+        else:
+            ax.plot(x, r["mean"], markers[r["method"]], color=colour, markersize=6,
+                    alpha=0.85)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(WORLDS)))
+    ax.set_xticklabels([WORLD_LABELS[w] for w in WORLDS])
+    ax.set_ylabel("mean steps to goal per group (log scale)")
+    ax.set_title(f"{summary['shape']}: {summary['groups']} trained groups per method and an "
+                 f"untrained group, {summary['episodes']} random starts each; shaded: the "
+                 "paper's Fig. 7", fontsize=9)
+    handles = [Line2D([], [], marker=markers[k], color=COLOURS[k], linestyle="",
+                      label=LABELS[k]) for k in KINDS]
+    handles.append(Line2D([], [], marker="^", color="k", markerfacecolor="none",
+                          linestyle="", label=f"censored at {summary['max_steps']:,} "
+                                              "(mean is a lower bound)"))
+    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    ax.grid(axis="y", which="both", alpha=0.3)
+    fig.tight_layout()
+    write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
+    plt.close(fig)
+
+
+def register(study_subparsers: argparse._SubParsersAction) -> None:
+    p = study_subparsers.add_parser(
+        "obstacles", help="Figs. 6-7: trained groups in worlds with unseen obstacles",
+        description="Evaluate trained groups of each method and an untrained group in the "
+                    "empty world and the five obstacle worlds of the paper's Fig. 6; write "
+                    "a CSV of every episode, a log-scale plot like Fig. 7 and a table with "
+                    "the paper's figures.")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--groups", type=positive_int, default=3, help="groups per method (3)")
+    p.add_argument("--episodes", type=positive_int, default=100,
+                   help="random starts per group and world (100)")
+    p.add_argument("--runs", type=Path, nargs="*", default=[], metavar="PATH",
+                   help="run folders to reuse, or folders holding them (e.g. a "
+                        "consistency study's runs/); missing groups are trained")
+    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                   help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    p.add_argument("--corner-episodes", type=positive_int, default=500,
+                   help="random starts of the corner report that picks each group's "
+                        "corner (500)")
+    p.add_argument("--pg-iterations", type=positive_int, default=10,
+                   help="gradient-ascent iterations of a group trained here (10)")
+    p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
+                   help="HQL training steps of a group trained here (5,000,000)")
+    p.set_defaults(func=cmd_obstacles)
+
+
+def cmd_obstacles(args: argparse.Namespace) -> int:
+    summary = run_obstacles(
+        args.out, args.groups, args.episodes, args.seed, args.max_steps, args.runs,
+        args.corner_episodes, {"gpomdp": {"iterations": args.pg_iterations},
+                               "hql": {"hql_steps": args.hql_steps}})
+    print(summary_markdown(summary))
+    print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig7.png")
+    return 0

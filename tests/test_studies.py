@@ -1,0 +1,102 @@
+"""The comparison studies, end to end on tiny budgets: consistency (Fig. 5) trains and
+evaluates groups; obstacles (Fig. 7) reuses those run folders."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from shapeform.cli import main
+from shapeform.studies import bootstrap_ci, find_runs
+from shapeform.studies.consistency import run_consistency
+from shapeform.studies.obstacles import WORLDS
+
+TINY_PG = {"iterations": 1, "estimate_steps": 20_000, "eval_episodes": 20,
+           "final_eval_episodes": 20}
+TINY_HQL = {"hql_steps": 30_000, "hql_chunk": 10_000, "eval_episodes": 20,
+            "final_eval_episodes": 20}
+
+
+@pytest.fixture(scope="module")
+def consistency_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("consistency")
+    summary = run_consistency(out, groups=2, episodes=12, seed=0, max_steps=4000,
+                              pg_overrides=TINY_PG, hql_overrides=TINY_HQL,
+                              log=lambda *_: None)
+    return out, summary
+
+
+def _rows(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_consistency_writes_every_episode_and_the_plot(consistency_out):
+    out, summary = consistency_out
+    rows = _rows(out / "episodes.csv")
+    assert len(rows) == 2 * 2 * 12
+    assert {(r["method"], r["group"]) for r in rows} == {
+        ("gpomdp", "0"), ("gpomdp", "1"), ("hql", "0"), ("hql", "1")}
+    for r in rows:
+        steps, censored = int(r["steps"]), int(r["censored"])
+        assert 0 <= steps <= 4000 and censored in (0, 1)
+        assert (r["region"] == "unfinished") == bool(censored)
+        assert not censored or steps == 4000          # censored: kept, at the cap
+    assert len(_rows(out / "groups.csv")) == 4
+    assert (out / "fig5.png").read_bytes()[:4] == b"\x89PNG"
+    text = (out / "summary.md").read_text()
+    assert "pooled p90" in text and "HQL" in text and "gradient ascent" in text
+    saved = json.loads((out / "summary.json").read_text())
+    assert set(saved["per_method"]) == {"gpomdp", "hql"}
+    assert saved["per_method"]["hql"]["group_mean_ratio"] >= 1.0
+    assert summary["episodes"] == 12
+
+
+def test_groups_are_distinct_and_runs_reusable(consistency_out):
+    out, _ = consistency_out
+    runs = find_runs([out / "runs"])
+    assert [m for m, _, _ in runs] == ["gpomdp", "gpomdp", "hql", "hql"]
+    pg0, pg1 = runs[0][2], runs[1][2]
+    assert not np.array_equal(pg0.theta, pg1.theta)
+    assert runs[2][2].method == "hql" and runs[2][2].kind == "q"
+
+
+def test_rerun_reuses_the_trained_groups(consistency_out, tmp_path):
+    out, summary = consistency_out
+    again = run_consistency(out, groups=2, episodes=12, seed=0, max_steps=4000,
+                            pg_overrides=TINY_PG, hql_overrides=TINY_HQL, log=lambda *_: None)
+    assert [g["mean"] for g in again["per_group"]] == [g["mean"] for g in summary["per_group"]]
+
+
+def test_obstacles_from_the_cli_reusing_runs(consistency_out, tmp_path, capsys):
+    out, _ = consistency_out
+    dest = tmp_path / "obstacles"
+    assert main(["study", "obstacles", "--out", str(dest), "--groups", "2", "--episodes",
+                 "6", "--runs", str(out / "runs"), "--max-steps", "3000",
+                 "--corner-episodes", "20"]) == 0
+    printed = capsys.readouterr().out
+    assert "paper: gradient ascent" in printed and "near-corner block" in printed
+    rows = _rows(dest / "episodes.csv")
+    assert len(rows) == (2 + 2 + 1) * len(WORLDS) * 6
+    for r in rows:
+        if r["world"] in ("corner-block", "near-corner-block"):
+            assert r["world_spec"] == f"{r['world']}:{r['preferred_corner']}"
+    assert any(r["censored"] == "1" for r in rows)   # the untrained group at 3,000 steps
+    assert (dest / "fig7.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (dest / "runs").exists()              # nothing trained: all reused
+
+
+def test_study_bad_input(tmp_path, capsys):
+    assert main(["study", "obstacles", "--out", str(tmp_path), "--runs",
+                 str(tmp_path / "missing")]) == 2
+    assert "missing" in capsys.readouterr().err
+
+
+def test_bootstrap_interval_covers_the_statistic():
+    rng = np.random.default_rng(0)
+    groups = [rng.geometric(1 / 30, 100) for _ in range(5)]
+    lo, hi = bootstrap_ci(groups, np.median, rounds=300)
+    assert lo <= np.median(np.concatenate(groups)) <= hi
