@@ -29,6 +29,7 @@ class Config:
     hql_steps: int = 3000
     hql_chunk: int = 1000
     hql_terminal: bool = True
+    hql_ties: str = "random"
 
 
 def _task(world="7x7", shape="square4"):
@@ -110,7 +111,7 @@ def test_kernel_run_hand_computed(terminal):
             goals = khql.hysteretic_q(
                 task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(),
                 task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width,
-                2, 1, q, n_steps, 0.1, 0.01, 0.9, 0.0, terminal,
+                2, 1, q, n_steps, 0.1, 0.01, 0.9, 0.0, terminal, False,
                 np.array([seed], dtype=np.uint64), np.zeros(2, np.int64),
                 np.zeros(2, np.int64))
             assert goals == n_steps
@@ -132,7 +133,7 @@ def test_kernel_beta_h_on_optimistic_start():
     khql.hysteretic_q(
         task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.nbr,
         task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1, 0.1,
-        0.01, 0.9, 0.0, True, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
+        0.01, 0.9, 0.0, True, False, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
         np.zeros(2, np.int64))
     for i in range(2):
         assert np.sort(q[i].ravel())[0] == pytest.approx(4.96)
@@ -152,7 +153,8 @@ def test_epsilon_greedy_matches_policy_probabilities(row):
     expected = Policy(theta=theta, kind="q", epsilon=eps).probabilities()[0, 0]
     us = (np.arange(100_000) + 0.5) / 100_000
     q = theta.copy()
-    kernel = np.bincount([khql.epsilon_greedy(q, 0, 0, eps, u) for u in us], minlength=5)
+    kernel = np.bincount([khql.epsilon_greedy(q, 0, 0, eps, u, False) for u in us],
+                         minlength=5)
     twin = np.bincount([rhql.epsilon_greedy(row, eps, u) for u in us], minlength=5)
     assert np.array_equal(kernel, twin)
     assert np.allclose(kernel / len(us), expected, atol=2e-5)
@@ -184,12 +186,28 @@ def test_evaluation_is_epsilon_greedy_by_default(tmp_path):
     assert np.array_equal(eps, episode_steps(task, explicit, 50, seed=3, max_steps=20_000))
 
 
+def test_lowest_ties_take_the_lowest_action():
+    q = np.zeros((1, 1, 5))
+    q[0, 0, 3] = q[0, 0, 4] = 0.5
+    us = np.linspace(0.1, 0.999, 50)
+    assert {khql.epsilon_greedy(q, 0, 0, 0.1, u, True) for u in us} == {3}
+    assert {rhql.epsilon_greedy(q[0, 0], 0.1, u, True) for u in us} == {3}
+    assert {khql.epsilon_greedy(q, 0, 0, 0.1, u, False) for u in us} == {3, 4}
+    task = _task("5x5", "line2")
+    learner = HQLLearner(task, Config(hql_ties="lowest"))
+    probs = learner.policy().probabilities(greedy=True)
+    assert np.all(probs[..., 0] == 1.0)               # all rows tied at 0: "up"
+    with pytest.raises(Exception, match="tie rule"):
+        HQLLearner(task, Config(hql_ties="sideways"))
+
+
 # --- kernel == twin ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("world, shape, terminal, gamma", [
-    ("5x5", "line2", True, 0.9), ("5x5", "line2", False, 0.9),
-    ("4x4", "square4", True, 0.5), ("corner-block", "line2", False, 0.99)])
-def test_kernel_equals_twin(world, shape, terminal, gamma):
+@pytest.mark.parametrize("world, shape, terminal, gamma, lowest", [
+    ("5x5", "line2", True, 0.9, False), ("5x5", "line2", False, 0.9, False),
+    ("4x4", "square4", True, 0.5, False), ("corner-block", "line2", False, 0.99, False),
+    ("5x5", "line2", True, 0.9, True)])
+def test_kernel_equals_twin(world, shape, terminal, gamma, lowest):
     task = _task(world, shape)
     n = task.n_agents
     seed_state = 987654321
@@ -203,9 +221,9 @@ def test_kernel_equals_twin(world, shape, terminal, gamma):
         g_k = khql.hysteretic_q(
             grid, pos, free, task.nbr, task.moves, task.goal_offsets, task.goal_info,
             task.padded_width, task.world.width, task.world.height, q_k, chunk, 0.1, 0.01,
-            gamma, 0.1, terminal, state, np.zeros(n, np.int64), np.zeros(n, np.int64))
+            gamma, 0.1, terminal, lowest, state, np.zeros(n, np.int64), np.zeros(n, np.int64))
         g_r, pos_r, free_r, s_r = rhql.hysteretic_q(
-            task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r)
+            task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest)
         assert g_k == g_r
         assert list(pos) == pos_r and list(free) == free_r and int(state[0]) == s_r
         assert np.array_equal(q_k, q_r)

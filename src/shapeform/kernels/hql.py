@@ -25,7 +25,8 @@ with ``v = (u - epsilon) / (1 - epsilon)``. So an action is taken with probabili
 exactly ``Policy.probabilities`` of a ``q`` policy (ties split evenly), so evaluating the
 saved table samples the same distribution the learner trained with. Ties are exact float
 equality; they matter mostly at the start, when every row is all zeros and the learner
-therefore walks at random instead of always taking action 0.
+therefore walks at random instead of always taking action 0. (``lowest_ties`` takes the
+lowest-numbered tied action instead: an unseen observation then always means "up".)
 """
 
 from __future__ import annotations
@@ -46,12 +47,17 @@ def row_max(q, i, y):
 
 
 @njit(cache=True, inline="always")
-def epsilon_greedy(q, i, y, epsilon, u):
-    """Agent ``i``'s action in observation ``y`` for the uniform draw ``u`` (see above)."""
+def epsilon_greedy(q, i, y, epsilon, u, lowest_ties):
+    """Agent ``i``'s action in observation ``y`` for the uniform draw ``u`` (see above);
+    ``lowest_ties``: the lowest-numbered of the tied best instead of a uniform one."""
     if u < epsilon:
         a = np.int64(5.0 * u / epsilon)
         return a if a < 5 else 4
     best = row_max(q, i, y)
+    if lowest_ties:
+        for a in range(5):
+            if q[i, y, a] == best:
+                return a
     ties = 0
     for a in range(5):
         if q[i, y, a] == best:
@@ -83,14 +89,17 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 @njit(cache=True)
 def hysteretic_q(grid, pos, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                 q, n_steps, alpha, beta_h, gamma, epsilon, terminal, state, obs, actions):
+                 q, n_steps, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
+                 actions):
     """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
 
     The run's state is carried in the arrays so that consecutive calls continue one run:
     ``grid`` (padded, with the agents marked), ``pos`` (the agents' padded cells; if
     ``pos[0] < 0`` the run first goes to a random start), ``free_idx`` (its order is the
     random-start shuffle's state) and ``state`` (the SplitMix64 stream). ``obs`` and
-    ``actions`` are int64[n] scratch. Returns the number of rewarded steps.
+    ``actions`` are int64[n] scratch. ``lowest_ties`` breaks greedy ties by the lowest
+    action number instead of at random (an experiment, see ``learn/hql.py``). Returns the
+    number of rewarded steps.
     """
     n = pos.shape[0]
     if pos[0] < 0:
@@ -100,7 +109,7 @@ def hysteretic_q(grid, pos, free_idx, nbr, moves, goal_offsets, goal_info, wp, w
         for i in range(n):
             y = observe(grid, pos[i], nbr)
             obs[i] = y
-            actions[i] = epsilon_greedy(q, i, y, epsilon, uniform01(state))
+            actions[i] = epsilon_greedy(q, i, y, epsilon, uniform01(state), lowest_ties)
         apply_actions(grid, pos, actions, moves)
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         r = 0.0

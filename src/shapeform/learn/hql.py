@@ -10,7 +10,12 @@ Configuration (fields of ``TrainConfig``, recorded in the run's ``config.json``)
 ``delta``; ``epsilon`` (0.1), the exploration rate in training and in the saved policy;
 ``gamma`` (0.9; the paper gives none), the discount; ``hql_terminal`` (True), whether a
 rewarded step ends an episode (no bootstrap) or bootstraps from the fresh start's
-observation; ``hql_steps``, ``hql_chunk``.
+observation; ``hql_steps``, ``hql_chunk``; ``hql_ties`` (``random``), how greedy ties
+are broken: ``random`` (uniform among the tied best, drawn from the stream; the saved
+table then evaluates exactly as trained, ``Policy`` splitting ties evenly) or ``lowest``
+(the lowest action number, so an unseen observation always means "up"; an experiment
+about the paper's wall-bound HQL groups: its saved table has ties broken by subtracting
+``TIE_BIAS * u`` from ``Q[y, u]``, so that evaluation breaks them the same way).
 
 Randomness: one SplitMix64 stream ``stream_state(seed, HQL)``, carried across chunks. The
 run's whole state (Q tables, random state, the agents' cells, the random-start shuffle
@@ -32,6 +37,17 @@ from shapeform.task import AGENT, N_ACTIONS, N_OBS, Task
 
 if TYPE_CHECKING:
     from shapeform.learn.config import TrainConfig
+
+
+TIES = ("random", "lowest")
+TIE_BIAS = 1e-12
+"""Subtracted per action number from a ``lowest``-ties policy's table: far below any
+difference between learned Q-values, far above the float resolution of values near 1."""
+
+
+def tie_rule(config: TrainConfig) -> str:
+    """The configured tie rule (``random`` when the configuration has no such field)."""
+    return str(getattr(config, "hql_ties", "random"))
 
 
 class HQLLearner:
@@ -71,7 +87,8 @@ class HQLLearner:
             self.grid, self.pos, self.free_idx, t.nbr, t.moves, t.goal_offsets, t.goal_info,
             t.padded_width, t.world.width, t.world.height, self.q, n_steps,
             float(c.alpha), float(c.beta_h), float(c.gamma), float(c.epsilon),
-            bool(c.hql_terminal), self.rng, self._obs, self._actions)
+            bool(c.hql_terminal), tie_rule(c) == "lowest", self.rng, self._obs,
+            self._actions)
         self.steps_done += n_steps
         self.goals += int(goals)
         return self._row(n_steps, int(goals))
@@ -85,8 +102,12 @@ class HQLLearner:
         }
 
     def policy(self) -> Policy:
-        """The Q tables as an epsilon-greedy ``q`` policy (ties split evenly)."""
-        return Policy(theta=self.q.copy(), method="hql", kind="q",
+        """The Q tables as an epsilon-greedy ``q`` policy (ties split evenly; with
+        ``lowest`` ties, broken toward the lowest action number)."""
+        theta = self.q.copy()
+        if tie_rule(self.config) == "lowest":
+            theta -= TIE_BIAS * np.arange(N_ACTIONS)
+        return Policy(theta=theta, method="hql", kind="q",
                       epsilon=float(self.config.epsilon), **task_metadata(self.task))
 
     def converged(self) -> bool:
@@ -128,5 +149,7 @@ def check_config(config: TrainConfig) -> None:
     if not (0.0 < config.alpha <= 1.0 and 0.0 <= config.beta_h <= 1.0):
         raise ShapeformError(
             f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.alpha}, {config.beta_h}")
+    if tie_rule(config) not in TIES:
+        raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(TIES)})")
     if config.hql_steps < 0 or config.hql_chunk < 1:
         raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")

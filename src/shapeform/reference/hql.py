@@ -16,13 +16,16 @@ from shapeform.reference.simulator import (
 from shapeform.task import N_ACTIONS, Task
 
 
-def epsilon_greedy(row: np.ndarray, epsilon: float, u: float) -> int:
-    """With probability epsilon a uniform action, else uniform among the tied best,
-    both read off the one draw ``u``."""
+def epsilon_greedy(row: np.ndarray, epsilon: float, u: float,
+                   lowest_ties: bool = False) -> int:
+    """With probability epsilon a uniform action, else uniform among the tied best (or
+    the lowest-numbered of them), both read off the one draw ``u``."""
     if u < epsilon:
         return min(int(N_ACTIONS * u / epsilon), N_ACTIONS - 1)
     best = max(row)
     tied = [a for a in range(N_ACTIONS) if row[a] == best]
+    if lowest_ties:
+        return tied[0]
     v = (u - epsilon) / (1.0 - epsilon)
     return tied[min(int(v * len(tied)), len(tied) - 1)]
 
@@ -39,8 +42,8 @@ def hysteretic_update(q: np.ndarray, i: int, y: int, u: int, r: float, y_next: i
 
 def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: float,
                  gamma: float, epsilon: float, terminal: bool, state: int,
-                 pos: list[int] | None = None, free: list[int] | None = None
-                 ) -> tuple[int, list[int], list[int], int]:
+                 pos: list[int] | None = None, free: list[int] | None = None,
+                 lowest_ties: bool = False) -> tuple[int, list[int], list[int], int]:
     """Twin of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
     ``(goals, pos, free, final state)``; pass ``pos`` and ``free`` back to continue."""
     rng = SplitMix64(state)
@@ -56,7 +59,7 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
     goals = 0
     for _ in range(n_steps):
         obs = [_observe(task, grid, p) for p in pos]
-        actions = [epsilon_greedy(q[i, obs[i]], epsilon, rng.uniform01())
+        actions = [epsilon_greedy(q[i, obs[i]], epsilon, rng.uniform01(), lowest_ties)
                    for i in range(len(pos))]
         _apply(task, grid, pos, actions)
         reached = _is_goal(task, grid, pos)
