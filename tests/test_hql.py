@@ -277,3 +277,32 @@ def test_learning_beats_random_on_line2():
     trained = steps_to_goal(task, learner.policy(), 400, seed=1, max_steps=10_000)
     untrained = steps_to_goal(task, None, 400, seed=1, max_steps=10_000)
     assert trained.mean < 0.5 * untrained.mean
+
+
+def test_train_cli_hql_resume_equals_uninterrupted(tmp_path, capsys):
+    """``shapeform train --method hql``: a run stopped after 2 of 4 chunks and resumed
+    ends with the same Q tables, history and policy as one run straight through."""
+    from shapeform.cli import main
+    from shapeform.learn import run as learn_run
+
+    common = ["train", "--method", "hql", "--shape", "line2", "--world", "5x5", "--steps",
+              "20000", "--hql-chunk", "5000", "--seed", "4", "--eval-episodes", "50",
+              "--final-eval-episodes", "50", "--quiet"]
+    assert main(common + ["--out", str(tmp_path / "a")]) == 0
+    assert main(common + ["--out", str(tmp_path / "b"), "--iterations", "2"]) == 0
+    assert main(["train", "--out", str(tmp_path / "b"), "--resume", "--iterations", "0",
+                 "--quiet"]) == 0
+    capsys.readouterr()
+    with np.load(tmp_path / "a" / learn_run.CHECKPOINT) as a, \
+            np.load(tmp_path / "b" / learn_run.CHECKPOINT) as b:
+        for key in ("learner_q", "learner_rng", "learner_pos", "learner_free_idx",
+                    "learner_steps_done", "learner_goals"):
+            assert np.array_equal(a[key], b[key]), key
+        assert int(a["learner_steps_done"]) == 20_000
+    pa = load_policy(tmp_path / "a" / learn_run.POLICY)
+    pb = load_policy(tmp_path / "b" / learn_run.POLICY)
+    assert np.array_equal(pa.theta, pb.theta) and pa.method == "hql" and pa.kind == "q"
+    ha = learn_run.read_history(tmp_path / "a" / learn_run.HISTORY)
+    hb = learn_run.read_history(tmp_path / "b" / learn_run.HISTORY)
+    assert [r["simulated_steps"] for r in ha] == [r["simulated_steps"] for r in hb]
+    assert [r["eval_steps_mean"] for r in ha] == [r["eval_steps_mean"] for r in hb]

@@ -6,7 +6,7 @@
   world and in the five obstacle worlds they never saw.
 
 This module holds what both share: the methods compared, training (or reusing) one group
-through the run folders of ``shapeform.learn.run``, evaluating a group episode by episode
+through the run folders of ``shapeform.learn.run`` (``shapeform train``), evaluating a group episode by episode
 (steps, censoring and where each formation ended), and the CSV and statistics helpers.
 Groups run one after another (the parallel executors are not part of the package yet).
 """
@@ -16,19 +16,17 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_json_atomic, write_text_atomic
+from shapeform.atomic import write_text_atomic
 from shapeform.corner import formation_episodes, regions_of
 from shapeform.errors import ShapeformError
-from shapeform.policy import Policy, load_policy, save_policy
-from shapeform.task import Task, make_task
-from shapeform.world import load_shape, load_world
+from shapeform.policy import Policy, load_policy
+from shapeform.task import Task
 
 METHODS = ("gpomdp", "hql")
 LABELS = {"gpomdp": "gradient ascent", "hql": "HQL", "random": "untrained"}
@@ -121,52 +119,62 @@ def group_seed(base_seed: int, method: str, index: int) -> int:
     return 1000 * base_seed + 100 * (1 + METHODS.index(method)) + index
 
 
-POLICY_FILE = "policy.npz"
-CONFIG_FILE = "config.json"
+def study_config(method: str, seed: int, overrides: dict):
+    """The ``TrainConfig`` of a study group: square4 in 7x7, the learner's defaults but
+    for ``overrides``. An HQL run is one iteration of all its steps, so that its policy
+    is the one after the whole budget (the paper's), not the best of its chunks."""
+    from shapeform.learn.config import TrainConfig
+
+    if method == "hql":
+        overrides = {"hql_chunk": overrides.get("hql_steps", TrainConfig().hql_steps),
+                     **overrides}
+    return TrainConfig(method=method, shape=SHAPE, world=WORLD, seed=seed, **overrides)
 
 
 def train_group(method: str, seed: int, run_dir: Path, overrides: dict) -> Policy:
-    """Train one group of ``method`` on square4 in 7x7 into ``run_dir`` and return its
-    policy; a run folder that already holds a policy is reused as it is."""
-    from shapeform.learn.config import TrainConfig
-    from shapeform.learn.learner import learner_class
+    """Train one group into the run folder ``run_dir`` (``shapeform.learn.run``) and
+    return its policy (the run's ``policy.npz``). A finished run with the same
+    configuration is reused, an unfinished one resumed; another run there is refused."""
+    from shapeform.learn import run as learn_run
+    from shapeform.learn.config import load_config
 
-    if (run_dir / POLICY_FILE).is_file():
-        return load_policy(run_dir / POLICY_FILE)
-    config = TrainConfig(method=method, shape=SHAPE, world=WORLD, seed=seed, **overrides)
-    task = make_task(load_world(WORLD), load_shape(SHAPE))
-    learner = learner_class(method)(task, config)
-    done = 0
-    while not learner.converged() and (config.iterations == 0 or done < config.iterations):
-        learner.iterate()
-        done += 1
-    policy = learner.policy()
-    write_json_atomic(run_dir / CONFIG_FILE, config.to_json())
-    save_policy(run_dir / POLICY_FILE, policy)
-    return policy
+    config = study_config(method, seed, overrides)
+    if (run_dir / learn_run.CONFIG).is_file():
+        found = load_config(str(run_dir / learn_run.CONFIG))
+        if found != config:
+            raise ShapeformError(
+                f"{run_dir}: holds a run with another configuration; remove it or choose "
+                "another --out")
+        if not (run_dir / learn_run.SUMMARY).is_file():
+            learn_run.Run.resume(run_dir, progress=False).train()
+    else:
+        learn_run.train(config, run_dir)
+    return load_policy(run_dir / learn_run.POLICY)
 
 
 def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path, Policy]]:
-    """``(method, run folder, policy)`` of every finished run folder at or directly under
-    ``paths``, sorted by folder; the method is read from the run's configuration."""
+    """``(method, run folder, policy)`` of every finished run folder (with a summary and
+    a policy) at or directly under ``paths``, sorted by folder."""
+    from shapeform.learn import run as learn_run
+    from shapeform.learn.config import load_config
+
     folders = []
     for path in paths:
         path = Path(path)
         if not path.is_dir():
             raise ShapeformError(f"{path}: no such run folder")
-        if (path / CONFIG_FILE).is_file():
+        if (path / learn_run.CONFIG).is_file():
             folders.append(path)
         else:
-            folders += sorted(p for p in path.iterdir() if (p / CONFIG_FILE).is_file())
+            folders += sorted(p for p in path.iterdir() if (p / learn_run.CONFIG).is_file())
     found = []
     for folder in sorted(folders):
-        try:
-            method = json.loads((folder / CONFIG_FILE).read_text(encoding="utf-8"))["method"]
-        except (OSError, ValueError, KeyError) as exc:
-            raise ShapeformError(f"{folder / CONFIG_FILE}: not a run configuration ({exc})"
-                                 ) from None
-        if (folder / POLICY_FILE).is_file():
-            found.append((method, folder, load_policy(folder / POLICY_FILE)))
+        if not (folder / learn_run.SUMMARY).is_file():
+            continue
+        config = load_config(str(folder / learn_run.CONFIG))
+        if config.shape != SHAPE:
+            raise ShapeformError(f"{folder}: a run of {config.shape}, the study needs {SHAPE}")
+        found.append((config.method, folder, load_policy(folder / learn_run.POLICY)))
     return found
 
 
