@@ -1,0 +1,337 @@
+"""GSEARCH, CONJPOMDP and MAGRADASCENT (ALGORITHMS.md sections 2-4; paper Algorithm 1).
+
+``gsearch`` is Baxter, Bartlett & Weaver's line search that uses only the signs of
+``p = GRAD(theta0 + s d) . d``, with the safeguards the published version lacks: a cap on
+the halvings/doublings, ``s_min``/``s_max``, and a point that is clearly worse than the
+start counts as overshot whatever its ``p``. "Clearly worse" is no goal at all (the
+gradient is then zero, not small: treating it as "not clearly positive" would let the
+doubling run on into a dead policy) or a goal rate below ``rate_guard`` times the start's:
+``grad_beta eta`` is a biased gradient of the goal rate ``eta`` (beta < 1), so far along
+it ``eta`` itself can fall while ``p`` still looks positive, and the goals counted by the
+same estimate show it for free. Every cap that fires is recorded.
+
+``polak_ribiere`` is CONJPOMDP's direction update with its reset rule.
+
+``MaGradAscent`` is the learner (``--method gpomdp``): all tables start at ones; with the
+``per-agent`` schedule each agent in turn does one CONJPOMDP iteration along its own
+``h_i`` while every estimate simulates the whole group (the paper exactly); with ``joint``
+all agents move together along the concatenated direction with one line search. A shared
+table (``--shared-policy``) is a single "agent" whose gradient is the sum of the agents'.
+
+Step sizes are measured as the largest change of any parameter (``s * max|d|``), so that
+``step0``, ``step_min`` and ``step_max`` mean the same at every scale of the gradient
+(which grows by orders of magnitude as the goal rate does). Each line search starts from
+the step length its agent (or the group) used last.
+
+Random streams: estimate ``e`` of line search ``k`` in iteration ``it`` draws from the
+chains of key ``(it, k, e)``; ``e = 0`` is the estimate at the point the search chose and
+the probes are ``e = 1`` (all of them, with common random numbers) or ``e = 1, 2, ...``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shapeform.errors import ShapeformError
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
+from shapeform.policy import Policy, task_metadata
+from shapeform.task import N_ACTIONS, N_OBS, Task
+
+
+@dataclass(frozen=True)
+class Probe:
+    """One estimate along the line: ``p = GRAD(theta0 + step d) . d`` and the sign test's
+    threshold ``eps``. ``ok`` is False when the point is clearly worse than the search's
+    start (no goal at all, or far fewer goals): its ``p`` is not trusted and the point
+    counts as overshot."""
+
+    step: float
+    p: float
+    eps: float = 0.0
+    ok: bool = True
+
+
+@dataclass
+class SearchResult:
+    step: float
+    """the chosen step ``s`` (0: stay)"""
+    minus: Probe | None
+    plus: Probe | None
+    probes: list[Probe] = field(default_factory=list)
+    fired: list[str] = field(default_factory=list)
+    """the caps that stopped this search: ``bracket``, ``s_min``, ``s_max``"""
+
+
+def gsearch(probe: Callable[[float], Probe], s0: float, s_min: float = 0.0,
+            s_max: float = math.inf, max_brackets: int = 1_000) -> SearchResult:
+    """GSEARCH (ALGORITHMS.md section 2) along a direction, through ``probe(s)``.
+
+    Overshot at ``s0`` (``p < 0`` or not ``ok``): halve until ``p > -eps``; else double until
+    ``p < eps`` (or not ``ok``). Then the secant zero of ``p`` between the bracket's ends if
+    their signs differ, else their midpoint. With a cap: halving stopped short of a point
+    that is not clearly downhill stays put (``step = 0``); doubling stopped while still
+    clearly uphill takes the largest step tried.
+    """
+    probes: list[Probe] = []
+    fired: list[str] = []
+
+    def at(s: float) -> Probe:
+        result = probe(s)
+        probes.append(result)
+        return result
+
+    s = min(max(s0, s_min), s_max)
+    pr = at(s)
+    brackets = 0
+    if not pr.ok or pr.p < 0:
+        while True:
+            plus = pr
+            if brackets >= max_brackets:
+                fired.append("bracket")
+                break
+            if s / 2 < s_min:
+                fired.append("s_min")
+                break
+            s /= 2
+            brackets += 1
+            pr = at(s)
+            if pr.ok and pr.p > -pr.eps:
+                break
+        if fired:
+            return SearchResult(0.0, None, plus, probes, fired)
+        minus = pr
+    else:
+        while True:
+            minus = pr
+            if brackets >= max_brackets:
+                fired.append("bracket")
+                break
+            if 2 * s > s_max:
+                fired.append("s_max")
+                break
+            s *= 2
+            brackets += 1
+            pr = at(s)
+            if not pr.ok or pr.p < pr.eps:
+                break
+        if fired:
+            return SearchResult(minus.step, minus, None, probes, fired)
+        plus = pr
+    if minus.p > 0 and plus.ok and plus.p < 0:
+        step = minus.step - minus.p * (plus.step - minus.step) / (plus.p - minus.p)
+    else:
+        step = (minus.step + plus.step) / 2
+    return SearchResult(step, minus, plus, probes, fired)
+
+
+def polak_ribiere(g: np.ndarray, h: np.ndarray,
+                  delta: np.ndarray) -> tuple[np.ndarray, float, bool]:
+    """CONJPOMDP's update: ``h' = delta + gamma h`` with the Polak-Ribiere
+    ``gamma = (delta - g) . delta / (g . g)``, reset to ``h' = delta`` when
+    ``h' . delta < 0`` (so the next GSEARCH starts uphill). Returns ``(h', gamma, reset)``."""
+    gg = float(np.vdot(g, g))
+    gamma = float(np.vdot(delta - g, delta)) / gg if gg > 0 else 0.0
+    h_new = delta + gamma * h
+    if float(np.vdot(h_new, delta)) < 0:
+        return delta.copy(), gamma, True
+    return h_new, gamma, False
+
+
+class MaGradAscent:
+    """The paper's learner: MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates."""
+
+    def __init__(self, task: Task, config: TrainConfig) -> None:
+        self.task = task
+        self.config = config
+        self.tables = 1 if config.shared_policy else task.n_agents
+        self.estimator = GpomdpEstimator(task, config.beta, config.seed,
+                                         shared=config.shared_policy, chains=config.chains)
+        shape = (self.tables, N_OBS, N_ACTIONS)
+        self.theta = np.ones(shape)
+        self.g = np.zeros(shape)
+        self.h = np.zeros(shape)
+        self.step_len = np.full(self.tables, float(config.step0))
+        self.steps_per_goal = math.nan
+        self.iteration = 0
+        self.simulated_steps = 0
+        self.started = False
+        self.last_gg = np.full(self.tables, math.inf)
+        self.events: list[str] = []
+
+    # --- estimates --------------------------------------------------------------------
+
+    def _t(self) -> int:
+        """T for the next line search: fixed, or enough goals for the current policy."""
+        c = self.config
+        if c.estimate_steps > 0:
+            return int(c.estimate_steps)
+        if not math.isfinite(self.steps_per_goal):
+            return int(c.t_max)
+        wanted = math.ceil(c.goals_per_estimate * self.steps_per_goal)
+        return int(min(max(wanted, c.t_min), c.t_max))
+
+    def _estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
+                  direction: np.ndarray | None = None) -> Estimate:
+        est = self.estimator.estimate(theta, n_steps, key, direction)
+        self.simulated_steps += est.steps
+        self._count_estimates += 1
+        self._count_goals += est.goals
+        return est
+
+    def _start(self) -> None:
+        """The first estimate at theta = ones, growing T until it sees enough goals."""
+        c = self.config
+        n_steps = int(c.estimate_steps or c.t_min)
+        attempt = 0
+        while True:
+            est = self._estimate(self.theta, n_steps, (0, 0, attempt))
+            if c.estimate_steps or est.goals >= c.goals_per_estimate or n_steps >= c.t_max:
+                break
+            factor = 4.0 if est.goals == 0 else c.goals_per_estimate / est.goals * 1.2
+            n_steps = int(min(c.t_max, max(2 * n_steps, n_steps * factor)))
+            attempt += 1
+        self.g = est.grad.copy()
+        self.h = est.grad.copy()
+        self.steps_per_goal = est.steps_per_goal
+        self.last_gg = np.array([float(np.vdot(g, g)) for g in self.g])
+        self.started = True
+
+    # --- one iteration ----------------------------------------------------------------
+
+    def iterate(self) -> dict[str, float]:
+        """One cycle of MAGRADASCENT: a CONJPOMDP iteration per agent (``per-agent``) or
+        one for the whole group (``joint``)."""
+        c = self.config
+        self._count_estimates = 0
+        self._count_goals = 0
+        self.iteration += 1
+        if not self.started:
+            self._start()
+        groups = ([[i] for i in range(self.tables)] if c.schedule == "per-agent"
+                  else [list(range(self.tables))])
+        counts = dict(probes=0, resets=0, cap_bracket=0, cap_s_min=0, cap_s_max=0,
+                      backtracks=0, stays=0)
+        lengths, t_used, steps_s = [], [], []
+        for k, group in enumerate(groups, start=1):
+            n_steps = self._t()
+            t_used.append(n_steps)
+            result, est = self._line_search(k, group, n_steps, counts)
+            lengths.append(result.step * float(np.abs(self.h[group]).max(initial=0.0)))
+            steps_s.append(result.step)
+            delta = est.grad[group]
+            h_new, _, reset = polak_ribiere(self.g[group], self.h[group], delta)
+            counts["resets"] += int(reset)
+            self.g[group] = delta
+            self.h[group] = h_new
+            if est.goals:
+                self.steps_per_goal = est.steps_per_goal
+            self.last_gg = np.array([float(np.vdot(g, g)) for g in est.grad])
+        return {
+            "simulated_steps": float(self.simulated_steps),
+            "estimates": float(self._count_estimates),
+            "goals": float(self._count_goals),
+            "estimate_steps": float(np.mean(t_used)),
+            "train_steps_per_goal": float(self.steps_per_goal),
+            "line_search_probes": float(counts["probes"]),
+            "step_size": float(np.mean(steps_s)),
+            "step_length": float(np.mean(lengths)),
+            "grad_norm": float(np.sqrt(np.sum(self.g * self.g))),
+            "dir_norm": float(np.sqrt(np.sum(self.h * self.h))),
+            "cg_resets": float(counts["resets"]),
+            "cap_bracket": float(counts["cap_bracket"]),
+            "cap_s_min": float(counts["cap_s_min"]),
+            "cap_s_max": float(counts["cap_s_max"]),
+            "backtracks": float(counts["backtracks"]),
+            "stays": float(counts["stays"]),
+        }
+
+    def _line_search(self, k: int, group: list[int], n_steps: int,
+                     counts: dict[str, int]) -> tuple[SearchResult, Estimate]:
+        """GSEARCH along ``h`` restricted to the tables of ``group``, then the estimate at
+        the chosen point (backtracking to the last live point if it saw no goal)."""
+        c = self.config
+        direction = np.zeros_like(self.theta)
+        direction[group] = self.h[group]
+        scale = float(np.abs(direction).max(initial=0.0))
+        theta0 = self.theta
+        if scale == 0.0:
+            counts["stays"] += 1
+            return SearchResult(0.0, None, None), self._estimate(theta0, n_steps, (self.iteration, k, 0))
+        probe_index = [0]
+        rate0 = 1.0 / self.steps_per_goal
+
+        def probe(s: float) -> Probe:
+            probe_index[0] += 1
+            e = 1 if c.crn else probe_index[0]
+            est = self._estimate(theta0 + s * direction, n_steps, (self.iteration, k, e),
+                                 direction)
+            ok = est.goals > 0 and est.goals / est.steps >= c.rate_guard * rate0
+            return Probe(s, est.p, c.sign_z * est.p_se, ok)
+
+        length = float(self.step_len[group[0]])
+        result = gsearch(probe, length / scale, c.step_min / scale, c.step_max / scale,
+                         c.max_brackets)
+        counts["probes"] += len(result.probes)
+        for cap in result.fired:
+            counts[f"cap_{cap}"] += 1
+            self.events.append(f"iteration {self.iteration}, search {k}: the {cap} cap fired "
+                               f"(step length {result.step * scale:.4g})")
+        est = self._estimate(theta0 + result.step * direction, n_steps, (self.iteration, k, 0))
+        if est.goals == 0 and result.step > 0:
+            back = result.minus.step if result.minus is not None and result.minus.step < result.step else 0.0
+            self.events.append(f"iteration {self.iteration}, search {k}: no goal at step length "
+                               f"{result.step * scale:.4g}; back to {back * scale:.4g}")
+            counts["backtracks"] += 1
+            result.step = back
+            est = self._estimate(theta0 + back * direction, n_steps, (self.iteration, k, 0))
+        if result.step > 0:
+            self.theta = theta0 + result.step * direction
+            new_len = min(max(result.step * scale, c.step_min), c.step_max)
+        else:
+            counts["stays"] += 1
+            new_len = max(length / 4, c.step_min)
+        self.step_len[group] = new_len
+        return result, est
+
+    # --- the Learner protocol -----------------------------------------------------------
+
+    def policy(self) -> Policy:
+        theta = self.theta
+        if self.tables == 1 and self.task.n_agents > 1:
+            theta = np.repeat(theta, self.task.n_agents, axis=0)
+        return Policy(theta=theta.copy(), method="gpomdp", **task_metadata(self.task))
+
+    def converged(self) -> bool:
+        """Every agent's ``g . g`` below ``grad_tol`` at the current point (Algorithm 1,
+        line 11); never with ``grad_tol = 0``."""
+        return self.config.grad_tol > 0 and bool(np.all(self.last_gg < self.config.grad_tol))
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "theta": self.theta.copy(), "g": self.g.copy(), "h": self.h.copy(),
+            "step_len": self.step_len.copy(), "last_gg": self.last_gg.copy(),
+            "steps_per_goal": np.array(self.steps_per_goal),
+            "iteration": np.array(self.iteration, dtype=np.int64),
+            "simulated_steps": np.array(self.simulated_steps, dtype=np.int64),
+            "started": np.array(self.started),
+        }
+
+    def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        theta = np.asarray(arrays["theta"], dtype=np.float64)
+        if theta.shape != self.theta.shape:
+            raise ShapeformError(
+                f"checkpoint holds tables of shape {theta.shape}, expected {self.theta.shape}")
+        self.theta = theta.copy()
+        self.g = np.asarray(arrays["g"], dtype=np.float64).copy()
+        self.h = np.asarray(arrays["h"], dtype=np.float64).copy()
+        self.step_len = np.asarray(arrays["step_len"], dtype=np.float64).copy()
+        self.last_gg = np.asarray(arrays["last_gg"], dtype=np.float64).copy()
+        self.steps_per_goal = float(arrays["steps_per_goal"])
+        self.iteration = int(arrays["iteration"])
+        self.simulated_steps = int(arrays["simulated_steps"])
+        self.started = bool(arrays["started"])

@@ -1,0 +1,55 @@
+"""Figures, drawn with matplotlib's Agg backend (no display needed).
+
+- ``plot_training_curves``: the paper's Fig. 2, evaluated steps to goal per iteration of
+  one or more run folders, log scale, one line per run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from shapeform.errors import ShapeformError
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
+    """Steps to goal (the per-iteration evaluation) against iteration, one line per run."""
+    import json
+
+    from shapeform.atomic import write_atomic
+    from shapeform.learn.run import CONFIG, HISTORY, read_history
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for run in runs:
+        run = Path(run)
+        rows = read_history(run / HISTORY)
+        if not rows:
+            raise ShapeformError(f"{run}: no {HISTORY} (not a run folder, or no iteration yet)")
+        points = [(r["iteration"], r["eval_steps_mean"]) for r in rows
+                  if math.isfinite(r.get("eval_steps_mean", math.nan))]
+        label = run.name
+        if (run / CONFIG).is_file():
+            config = json.loads((run / CONFIG).read_text(encoding="utf-8"))
+            label = f"{config.get('shape')} {config.get('world')} ({run.name})"
+        ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
+    ax.set_yscale("log")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("steps to goal (mean over random starts)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    out = Path(out)
+    suffix = out.suffix.lstrip(".") or "png"
+    write_atomic(out, lambda handle: fig.savefig(handle, format=suffix, dpi=120))
+    plt.close(fig)

@@ -1,0 +1,158 @@
+"""Training runs: a short line2 run learns, run folders hold what they promise, an
+interrupted run resumes with a valid, continuing history, and the CLI refuses what it must."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from shapeform.errors import ShapeformError
+from shapeform.learn import run as runmod
+from shapeform.learn.config import TrainConfig, help_strings
+from shapeform.learn.gsearch import MaGradAscent
+from shapeform.learn.learner import learner_class
+from shapeform.learn.run import Run, read_history, train
+from shapeform.policy import load_policy
+
+
+def _config(**changes) -> TrainConfig:
+    base = dict(shape="line2", world="5x5", seed=3, eval_episodes=100, final_eval_episodes=1000,
+                eval_max_steps=100_000)
+    base.update(changes)
+    return TrainConfig(**base)
+
+
+def test_every_config_field_has_a_help_string():
+    from dataclasses import fields
+
+    helps = help_strings()
+    assert all(helps.get(f.name) for f in fields(TrainConfig))
+    assert TrainConfig.from_json(_config().to_json()) == _config()
+    with pytest.raises(ShapeformError):
+        TrainConfig.from_json({"shape": "line2", "colour": "red"})
+    with pytest.raises(ShapeformError):
+        TrainConfig(schedule="sideways")
+
+
+def test_registry_finds_the_learner():
+    assert learner_class("gpomdp") is MaGradAscent
+    with pytest.raises(ShapeformError):
+        learner_class("sarsa")
+
+
+@pytest.mark.parametrize("schedule,shared", [("joint", False), ("per-agent", False),
+                                             ("joint", True)])
+def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
+    summary = train(_config(iterations=6, schedule=schedule, shared_policy=shared),
+                    tmp_path / "run")
+    assert summary["steps_to_goal_mean"] <= 8.0  # random: 27.4
+    assert summary["final_eval_episodes"] == 1000
+    assert summary["iterations"] == 6 and summary["simulated_steps"] > 0
+    assert summary["wall_seconds"] < 30
+    folder = tmp_path / "run"
+    for name in ("config.json", "history.csv", "policy.npz", "checkpoint.npz", "summary.json"):
+        assert (folder / name).is_file()
+    policy = load_policy(folder / "policy.npz")
+    assert policy.theta.shape == (2, 3**8, 5) and policy.method == "gpomdp"
+    if shared:
+        np.testing.assert_array_equal(policy.theta[0], policy.theta[1])
+    rows = read_history(folder / "history.csv")
+    assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5, 6]
+    for column in ("wall_seconds", "simulated_steps", "estimates", "line_search_probes",
+                   "step_size", "grad_norm", "estimate_steps", "eval_steps_mean"):
+        assert all(math.isfinite(r[column]) for r in rows), column
+    best = min(r["eval_steps_mean"] for r in rows)
+    assert summary["best_eval_steps_mean"] == best
+    config = json.loads((folder / "config.json").read_text())
+    assert config["schedule"] == schedule and config["shared_policy"] == shared
+
+
+def test_a_run_is_reproducible_from_its_config(tmp_path):
+    a = train(_config(iterations=2), tmp_path / "a")
+    b = train(_config(iterations=2), tmp_path / "b")
+    ha, hb = read_history(tmp_path / "a/history.csv"), read_history(tmp_path / "b/history.csv")
+    keys = [k for k in ha[0] if k != "wall_seconds"]
+    assert [[r[k] for k in keys] for r in ha] == [[r[k] for k in keys] for r in hb]
+    assert a["steps_to_goal_mean"] == b["steps_to_goal_mean"]
+
+
+def test_an_existing_run_is_not_overwritten(tmp_path):
+    train(_config(iterations=1), tmp_path / "run")
+    before = (tmp_path / "run/history.csv").read_bytes()
+    with pytest.raises(ShapeformError, match="already holds a run"):
+        train(_config(iterations=1), tmp_path / "run")
+    assert (tmp_path / "run/history.csv").read_bytes() == before
+
+
+def test_resume_after_an_interrupted_run_continues_its_history(tmp_path, monkeypatch):
+    out = tmp_path / "run"
+    config = _config(iterations=5)
+    run = Run.create(config, out, progress=False)
+    calls = {"n": 0}
+    original = MaGradAscent.iterate
+
+    def interrupted(self):
+        calls["n"] += 1
+        if calls["n"] == 4:
+            raise KeyboardInterrupt  # Ctrl-C in the middle of iteration 4
+        return original(self)
+
+    monkeypatch.setattr(MaGradAscent, "iterate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run.train()
+    monkeypatch.setattr(MaGradAscent, "iterate", original)
+    assert [r["iteration"] for r in read_history(out / "history.csv")] == [1, 2, 3]
+    assert not (out / "summary.json").exists()
+    summary = Run.resume(out, progress=False).train()
+    rows = read_history(out / "history.csv")
+    assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5]
+    steps = [r["simulated_steps"] for r in rows]
+    assert steps == sorted(steps) and len(set(steps)) == 5
+    walls = [r["wall_seconds"] for r in rows]
+    assert walls == sorted(walls)
+    assert summary["iterations"] == 5
+    # the resumed run took exactly the steps an uninterrupted one takes
+    train(config, tmp_path / "straight")
+    straight = read_history(tmp_path / "straight/history.csv")
+    assert [r["simulated_steps"] for r in straight] == steps
+    assert [r["eval_steps_mean"] for r in straight] == [r["eval_steps_mean"] for r in rows]
+
+
+def test_resume_may_extend_the_budget_but_not_change_the_run(tmp_path):
+    out = tmp_path / "run"
+    train(_config(iterations=1), out)
+    with pytest.raises(ShapeformError, match="beta"):
+        Run.resume(out, {"beta": 0.7}, progress=False)
+    summary = Run.resume(out, {"iterations": 2}, progress=False).train()
+    assert summary["iterations"] == 2
+    assert len(read_history(out / "history.csv")) == 2
+
+
+def test_train_and_plot_commands(tmp_path, capsys):
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers()
+    runmod.register_train(sub)
+    runmod.register_plot(sub)
+    out = tmp_path / "cli"
+    args = parser.parse_args(["train", "--shape", "line2", "--out", str(out), "--iterations",
+                              "2", "--quiet", "--beta", "0.5", "--schedule", "per-agent",
+                              "--final-eval-episodes", "1000"])
+    assert args.func(args) == 0
+    config = json.loads((out / "config.json").read_text())
+    assert config["world"] == "5x5" and config["beta"] == 0.5 and config["iterations"] == 2
+    assert "steps to goal" in capsys.readouterr().out
+    args = parser.parse_args(["train", "--shape", "line2", "--out", str(out), "--quiet"])
+    with pytest.raises(ShapeformError):
+        args.func(args)
+    args = parser.parse_args(["train", "--out", str(out), "--resume", "--iterations", "3",
+                              "--quiet"])
+    assert args.func(args) == 0
+    assert len(read_history(out / "history.csv")) == 3
+    args = parser.parse_args(["plot", str(out), "--out", str(tmp_path / "fig2.png")])
+    assert args.func(args) == 0
+    assert (tmp_path / "fig2.png").read_bytes()[:4] == b"\x89PNG"
