@@ -13,7 +13,8 @@ epsilon-greedily, as the paper), and writes into ``DIR``:
   as red crosses at the cap);
 - ``summary.md`` and ``summary.json``: the group table, the per-method spread between
   groups and pooled tails with bootstrap intervals, and the paper's figures beside ours;
-- ``runs/<method>-<g>``: the run folders (reused when the study is run again).
+- ``runs/<method>-<g>`` (or under ``--runs-dir``): the run folders, reused when the
+  study is run again.
 
 Paper (section V-B, Fig. 5): similar medians (gradient ascent near 30, HQL 20-60) but HQL
 with a larger spread between groups and longer tails (outliers up to about 1,600 steps,
@@ -50,16 +51,20 @@ from shapeform.studies import (
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
-DEFAULT_MAX_STEPS = 1_000_000
+DEFAULT_MAX_STEPS = 10_000_000
 PAPER = {"gpomdp": "medians near 30, worst cases under about 100",
          "hql": "medians between about 20 and 60, outliers up to about 1,600"}
 
 
 def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int = 0,
                     max_steps: int = DEFAULT_MAX_STEPS, pg_overrides: dict | None = None,
-                    hql_overrides: dict | None = None, log=print) -> dict:
-    """Train, evaluate, and write the study's outputs into ``out``; returns the summary."""
+                    hql_overrides: dict | None = None, log=print,
+                    runs_dir: Path | None = None) -> dict:
+    """Train, evaluate, and write the study's outputs into ``out`` (run folders into
+    ``runs_dir``, default ``out/runs``); returns the summary."""
     check_out(out)
+    began = time.perf_counter()
+    runs_dir = out / "runs" if runs_dir is None else runs_dir
     task = make_task(load_world(WORLD), load_shape(SHAPE))
     overrides = {"gpomdp": dict(pg_overrides or {}), "hql": dict(hql_overrides or {})}
     results: dict[tuple[str, int], Episodes] = {}
@@ -70,7 +75,7 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
             key = (method, g)
             seeds[key] = group_seed(seed, method, g)
             start = time.perf_counter()
-            policy = train_group(method, seeds[key], out / "runs" / f"{method}-{g}",
+            policy = train_group(method, seeds[key], runs_dir / f"{method}-{g}",
                                  overrides[method])
             train_seconds[key] = time.perf_counter() - start
             results[key] = evaluate_group(task, policy, episodes, seed, max_steps)
@@ -79,6 +84,7 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
                 f"{train_seconds[key]:.0f} s; mean {fmt(s['mean'])}, median "
                 f"{fmt(s['median'])}, max {fmt(s['max'])}, censored {s['censored']}")
     summary = summarise(results, seeds, train_seconds, groups, episodes, seed, max_steps)
+    summary["wall_seconds"] = time.perf_counter() - began
     write_outputs(out, results, seeds, summary)
     return summary
 
@@ -172,7 +178,8 @@ def summary_markdown(summary: dict) -> str:
         "", "## Per group", "", markdown_table(head, group_rows),
         "", "## Per method: spread between groups and tails", "",
         markdown_table(mhead, mrows),
-        "", "Intervals: two-level bootstrap (groups, then episodes), 2,000 rounds.", "",
+        "", ("Intervals: two-level bootstrap (groups, then episodes), 2,000 rounds. "
+        f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s."), "",
     ])
 
 
@@ -227,6 +234,8 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="study seed (0)")
     p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
                    help=f"step cap per evaluation episode ({DEFAULT_MAX_STEPS:,})")
+    p.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
+                   help="where the groups' run folders go (default: OUT/runs)")
     p.add_argument("--pg-iterations", type=positive_int, default=10,
                    help="gradient-ascent iterations per group (10, the paper's)")
     p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
@@ -238,7 +247,7 @@ def cmd_consistency(args: argparse.Namespace) -> int:
     summary = run_consistency(
         args.out, args.groups, args.episodes, args.seed, args.max_steps,
         pg_overrides={"iterations": args.pg_iterations},
-        hql_overrides={"hql_steps": args.hql_steps})
+        hql_overrides={"hql_steps": args.hql_steps}, runs_dir=args.runs_dir)
     print(summary_markdown(summary))
     print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig5.png")
     return 0

@@ -73,7 +73,7 @@ PAPER_RANGES = {
     "vertical-wall": ((1000, 2000), (200, 400), (9000, 9000)),
     "horizontal-wall": ((1000, 2500), (400, 500000), (9000, 9000)),
 }
-DEFAULT_MAX_STEPS = 2_000_000
+DEFAULT_MAX_STEPS = 10_000_000
 KINDS = METHODS + ("random",)
 
 
@@ -81,10 +81,10 @@ def world_spec(world: str, corner: str) -> str:
     return f"{world}:{corner}" if world in CORNER_WORLDS else world
 
 
-def gather_groups(out: Path, groups: int, seed: int, runs: list[Path],
+def gather_groups(runs_dir: Path, groups: int, seed: int, runs: list[Path],
                   overrides: dict[str, dict], log=print) -> list[tuple[str, int, str, Policy]]:
     """``(method, group, source, policy)`` for ``groups`` groups per method: run folders
-    found under ``runs`` first (sorted by path), then new ones trained into ``out/runs``."""
+    found under ``runs`` first (sorted by path), then new ones trained into ``runs_dir``."""
     found = find_runs(runs)
     chosen = []
     for method in METHODS:
@@ -94,7 +94,7 @@ def gather_groups(out: Path, groups: int, seed: int, runs: list[Path],
                 _, path, policy = mine[g]
                 chosen.append((method, g, str(path), policy))
                 continue
-            path = out / "runs" / f"{method}-{g}"
+            path = runs_dir / f"{method}-{g}"
             start = time.perf_counter()
             policy = train_group(method, group_seed(seed, method, g), path, overrides[method])
             log(f"trained {LABELS[method]} group {g} in {time.perf_counter() - start:.0f} s")
@@ -105,12 +105,16 @@ def gather_groups(out: Path, groups: int, seed: int, runs: list[Path],
 def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0,
                   max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
                   corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
-                  log=print) -> dict:
+                  log=print, runs_dir: Path | None = None) -> dict:
+    """Gather the groups, evaluate them in every world, write the outputs into ``out``
+    (new run folders into ``runs_dir``, default ``out/runs``); returns the summary."""
     check_out(out)
+    began = time.perf_counter()
+    runs_dir = out / "runs" if runs_dir is None else runs_dir
     shape = load_shape(SHAPE)
     base = make_task(load_world(WORLD), shape)
     overrides = overrides or {m: {} for m in METHODS}
-    members = gather_groups(out, groups, seed, list(runs or []), overrides, log)
+    members = gather_groups(runs_dir, groups, seed, list(runs or []), overrides, log)
     members.append(("random", 0, "untrained", None))
     results: dict[tuple[str, int, str], Episodes] = {}
     info = []
@@ -138,6 +142,7 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
             log(f"  {spec:<22} mean {fmt(s['mean']):>10}  max {fmt(s['max']):>10}  "
                 f"censored {s['censored']:>3}  ({time.perf_counter() - start:.0f} s)")
     summary = summarise(results, info, groups, episodes, seed, max_steps)
+    summary["wall_seconds"] = time.perf_counter() - began
     write_outputs(out, results, info, summary)
     return summary
 
@@ -227,6 +232,7 @@ def summary_markdown(summary: dict) -> str:
         "mirrored to each group's preferred corner. HQL acts epsilon-greedily (0.1)."),
         "", markdown_table(head, rows), "", "## Groups", "", markdown_table(ghead, grows),
         "", "## Worst cases", "", markdown_table(whead, wrows), "",
+        f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s.", "",
     ])
 
 
@@ -290,6 +296,8 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=Path, nargs="*", default=[], metavar="PATH",
                    help="run folders to reuse, or folders holding them (e.g. a "
                         "consistency study's runs/); missing groups are trained")
+    p.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
+                   help="where groups trained here go (default: OUT/runs)")
     p.add_argument("--seed", type=int, default=0, help="study seed (0)")
     p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
                    help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
@@ -307,7 +315,7 @@ def cmd_obstacles(args: argparse.Namespace) -> int:
     summary = run_obstacles(
         args.out, args.groups, args.episodes, args.seed, args.max_steps, args.runs,
         args.corner_episodes, {"gpomdp": {"iterations": args.pg_iterations},
-                               "hql": {"hql_steps": args.hql_steps}})
+                               "hql": {"hql_steps": args.hql_steps}}, runs_dir=args.runs_dir)
     print(summary_markdown(summary))
     print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig7.png")
     return 0
