@@ -106,7 +106,7 @@ def test_conjpomdp_maximises_a_concave_quadratic():
         if g @ g < 1e-20:
             break
         x0, d = x.copy(), h.copy()
-        result = gsearch(lambda s: Probe(s, float(grad(x0 + s * d) @ d)), 0.01)
+        result = gsearch(lambda s, x0=x0, d=d: Probe(s, float(grad(x0 + s * d) @ d)), 0.01)
         x = x0 + result.step * d
         delta = grad(x)
         h, _, _ = polak_ribiere(g, h, delta)

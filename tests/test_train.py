@@ -19,8 +19,8 @@ from shapeform.policy import load_policy
 
 
 def _config(**changes) -> TrainConfig:
-    base = dict(shape="line2", world="5x5", seed=3, eval_episodes=100, final_eval_episodes=1000,
-                eval_max_steps=100_000)
+    base = {"shape": "line2", "world": "5x5", "seed": 3, "eval_episodes": 100,
+            "final_eval_episodes": 1000, "eval_max_steps": 100_000}
     base.update(changes)
     return TrainConfig(**base)
 

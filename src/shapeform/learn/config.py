@@ -11,6 +11,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import itertools
 import json
 from dataclasses import dataclass, fields
 from functools import lru_cache
@@ -59,7 +60,7 @@ class TrainConfig:
     """per-agent: the paper's Algorithm 1 (agents in turn); joint: all agents along one direction"""
     shared_policy: bool = False
     """one table for all agents (its gradient the sum of the agents' gradients)"""
-    beta: float = 0.5
+    beta: float = 0.9
     """GPOMDP discount beta in [0, 1) (paper eq. 6)"""
     step0: float = 1.0
     """first line-search step, as the largest change of any parameter"""
@@ -168,7 +169,7 @@ def help_strings() -> dict[str, str]:
     tree = ast.parse(inspect.getsource(TrainConfig))
     body = tree.body[0].body  # type: ignore[attr-defined]
     found = {}
-    for node, after in zip(body, body[1:]):
+    for node, after in itertools.pairwise(body):
         if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
                 and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)):
             found[node.target.id] = str(after.value.value)

@@ -214,8 +214,8 @@ class MaGradAscent:
             self._start()
         groups = ([[i] for i in range(self.tables)] if c.schedule == "per-agent"
                   else [list(range(self.tables))])
-        counts = dict(probes=0, resets=0, cap_bracket=0, cap_s_min=0, cap_s_max=0,
-                      backtracks=0, stays=0)
+        counts = {"probes": 0, "resets": 0, "cap_bracket": 0, "cap_s_min": 0, "cap_s_max": 0,
+                  "backtracks": 0, "stays": 0}
         lengths, t_used, steps_s = [], [], []
         for k, group in enumerate(groups, start=1):
             n_steps = self._t()

@@ -39,7 +39,14 @@ import numpy as np
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
-from shapeform.learn.config import METHODS, SCHEDULES, TrainConfig, field_types, help_strings, load_config
+from shapeform.learn.config import (
+    METHODS,
+    SCHEDULES,
+    TrainConfig,
+    field_types,
+    help_strings,
+    load_config,
+)
 from shapeform.learn.learner import learner_class
 from shapeform.policy import Policy, load_policy, save_policy, uniform_policy
 from shapeform.seeding import EVAL, stream_state
