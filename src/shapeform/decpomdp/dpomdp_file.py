@@ -29,12 +29,12 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from shapeform.atomic import write_text_atomic
 from shapeform.decpomdp.model import PROB_TOL, DecPOMDP, coo_sorted
 from shapeform.errors import ShapeformError
 
@@ -544,20 +544,7 @@ def format_dpomdp(model: DecPOMDP, comment: str = "") -> str:
 
 def write_dpomdp(model: DecPOMDP, path: str | os.PathLike[str], comment: str = "") -> None:
     """Write ``model`` to ``path`` atomically (a temporary file in the same folder, renamed)."""
-    write_text_atomic(Path(path), format_dpomdp(model, comment))
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file in the same folder and ``os.replace``."""
-    folder = path.resolve().parent
-    if not folder.is_dir():
-        raise ShapeformError(f"{path}: the folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        write_text_atomic(Path(path), format_dpomdp(model, comment))
+    except OSError as exc:
+        raise ShapeformError(f"{path}: cannot write the file ({exc})") from None

@@ -168,6 +168,10 @@ def _merge(states: np.ndarray, hist: np.ndarray, prob: np.ndarray):
 def _actions(policy: dict[History, int], t: int, codes: np.ndarray, fill: Fill | None,
              ) -> np.ndarray:
     """The action ``policy`` takes for each history ``(t, codes[k])`` (filled if missing)."""
+    if codes.size > 16:
+        uniq, inv = np.unique(codes, return_inverse=True)
+        if uniq.size < codes.size:
+            return _actions(policy, t, uniq, fill)[inv.reshape(-1)]
     get = policy.get
     acts = [get((t, c)) for c in codes.tolist()]
     if None in acts:
@@ -315,6 +319,9 @@ def _best_response_exhaustive(fw: _Forward, policy: JointPolicy, agent: int,
 
 BRUTE_BATCH = 2048
 """Candidate policies evaluated together by :func:`brute_force`."""
+TABLE_LIMIT = 200_000
+"""Most actions held in one batch of candidate tables (a policy with more histories than
+this is not enumerated at all: brute force reports that it did not finish)."""
 
 
 def _history_offsets(n_obs: int, horizon: int) -> np.ndarray:
@@ -382,51 +389,67 @@ def brute_force(model: DecPOMDP, horizon: int, *, seed: int = 0,
     fw = _Forward(model, horizon, discount)
     last = fw.n - 1
     n_hist = [int(_history_offsets(int(fw.n_obs[i]), horizon)[-1]) for i in range(last)]
-    sizes = [int(fw.n_act[i]) ** n_hist[i] for i in range(last)]
-    candidates = math.prod(sizes)
+    too_large = sum(n_hist) > TABLE_LIMIT
+    log10_candidates = sum(n_hist[i] * math.log10(int(fw.n_act[i])) for i in range(last))
+    candidates = 0 if too_large else math.prod(
+        int(fw.n_act[i]) ** n_hist[i] for i in range(last))
     best_v, best_k, done = -math.inf, -1, 0
     finished = True
+    # A batch holds (batch x sum(n_hist)) actions; keep it within TABLE_LIMIT entries.
+    batch = max(1, min(BRUTE_BATCH, TABLE_LIMIT // max(1, sum(n_hist))))
     try:
+        if too_large:
+            raise OutOfTime
         if last == 0:
             best_v, best_k, done = _best_response_dp(fw, [{}], 0, [None], clock)[0], 0, 1
-        for lo in range(0, candidates if last > 0 else 0, BRUTE_BATCH):
-            ids = np.arange(lo, min(lo + BRUTE_BATCH, candidates), dtype=np.int64)
-            tables = _candidate_tables(ids, sizes, n_hist, fw.n_act)
+        for lo in range(0, candidates if last > 0 else 0, batch):
+            count = min(batch, candidates - lo)
+            tables = _candidate_tables(lo, count, n_hist, fw.n_act)
             values = _batched_best_values(fw, tables, last, clock)
             k = int(np.argmax(values))
             if values[k] > best_v + 1e-12:
-                best_v, best_k = float(values[k]), int(ids[k])
-            done += ids.size
+                best_v, best_k = float(values[k]), lo + k
+            done += count
     except OutOfTime:
         finished = False
     policy = None
     if best_k >= 0:
         policy = [{} for _ in range(fw.n)]
         if last > 0:
-            tables = _candidate_tables(np.array([best_k]), sizes, n_hist, fw.n_act)
+            tables = _candidate_tables(best_k, 1, n_hist, fw.n_act)
             for j, tab in tables.items():
                 keys = all_histories(int(fw.n_obs[j]), horizon)
                 policy[j] = {key: int(a) for key, a in zip(keys, tab[0])}
         best_v, policy[last] = _best_response_dp(fw, policy, last, [None] * fw.n, Clock(None))
     return PlanResult("brute", horizon, best_v, policy, clock.elapsed(), finished,
-                      {"candidates": candidates, "enumerated": done})
+                      {"candidates": candidates, "log10_candidates": log10_candidates,
+                       "enumerated": done,
+                       "too_large_to_enumerate": too_large})
 
 
-def _candidate_tables(ids: np.ndarray, sizes: list[int], n_hist: list[int],
+def _candidate_tables(lo: int, count: int, n_hist: list[int],
                       n_act: np.ndarray) -> dict[int, np.ndarray]:
-    """Dense action tables ``(len(ids), n_hist[j])`` of candidates numbered ``ids``
-    (agent 0's policy index slowest; each policy index in base ``|U_j|``, history 0 first)."""
-    tables = {}
-    rest = ids.copy()
-    for j in range(len(sizes) - 1, -1, -1):
-        pol = rest % sizes[j]
-        rest //= sizes[j]
-        digits = np.empty((ids.size, n_hist[j]), dtype=np.int64)
-        for h in range(n_hist[j] - 1, -1, -1):
-            digits[:, h] = pol % int(n_act[j])
-            pol //= int(n_act[j])
-        tables[j] = digits
-    return tables
+    """Dense action tables ``(count, n_hist[j])`` of candidates ``lo .. lo + count - 1``.
+
+    A candidate's number is written in mixed radix over the histories of agent 0, then
+    agent 1, ... (agent 0's first history most significant), digit ``d`` of agent ``j`` in
+    base ``|U_j|``; Python integers, so any number of candidates can be counted."""
+    radix = np.concatenate([np.full(n_hist[j], int(n_act[j]), dtype=np.int64)
+                            for j in range(len(n_hist))])
+    first = np.zeros(radix.size, dtype=np.int64)
+    rest = lo
+    for pos in range(radix.size - 1, -1, -1):
+        rest, first[pos] = divmod(rest, int(radix[pos]))
+    digits = np.tile(first, (count, 1))
+    carry = np.arange(count, dtype=np.int64)
+    for pos in range(radix.size - 1, -1, -1):
+        if not carry.any():
+            break
+        total = digits[:, pos] + carry
+        digits[:, pos] = total % radix[pos]
+        carry = total // radix[pos]
+    bounds = np.cumsum([0] + n_hist)
+    return {j: digits[:, bounds[j]:bounds[j + 1]] for j in range(len(n_hist))}
 
 
 # -- JESP -----------------------------------------------------------------------------
@@ -540,12 +563,18 @@ def diceps(model: DecPOMDP, horizon: int, *, seed: int = 0, time_limit: float | 
     finished = True
 
     def sampler(dist: dict[History, np.ndarray], i: int) -> Fill:
-        p_default = uniform[i]
         n_a = int(fw.n_act[i])
 
         def fill(key: History) -> int:
-            p = dist.get(key, p_default)
-            return int(rng.choice(n_a, p=p))
+            p = dist.get(key)
+            if p is None:
+                return int(rng.integers(n_a))
+            u = rng.random()
+            for a, pa in enumerate(p.tolist()):
+                u -= pa
+                if u < 0:
+                    return a
+            return n_a - 1
 
         return fill
 

@@ -1,0 +1,216 @@
+"""The model-based comparison (paper section V-C; issue 5): ``shapeform study modelbased``.
+
+For ``line2`` in 3x3 and in 5x5 and each horizon, every planner (brute force, JESP, DICEPS,
+default settings) runs on the explicit model with a wall-time budget; the table reports the
+best value it found, its wall time, and whether it finished. Beside them: the exact value,
+on the same model and horizon, of a policy-gradient group's memoryless policy (a policy
+file per world), or of the uniform random policy when no file is given.
+
+Brute force is not run again at a longer horizon once it has failed to finish (it only gets
+slower); the approximate planners run at every horizon and report the best policy found in
+the budget. Outputs in ``--out``: ``modelbased.csv``, ``modelbased.md``, ``modelbased.png``
+and ``config.json`` (the run's configuration).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_atomic, write_text_atomic
+from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
+from shapeform.decpomdp.planners import SOLVERS, memoryless_value, solve
+from shapeform.errors import ShapeformError
+
+WORLDS = ("3x3", "5x5")
+SHAPE = "line2"
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """Everything that defines a run of the study."""
+
+    out: str
+    time_limit: float = 600.0
+    """Wall-time budget per planner run, seconds."""
+    horizons: tuple[int, ...] = tuple(range(1, 9))
+    solvers: tuple[str, ...] = SOLVERS
+    seed: int = 0
+    policies: dict[str, str] = field(default_factory=dict)
+    """World name -> policy file of a policy-gradient group (else the uniform policy)."""
+
+
+@dataclass
+class Row:
+    world: str
+    horizon: int
+    method: str
+    value: float
+    seconds: float
+    status: str
+    """'finished', 'did not finish', 'not run' or 'exact' (a policy's value)."""
+
+
+def parse_horizons(text: str) -> tuple[int, ...]:
+    """``"1-8"`` or ``"1,2,5"`` -> horizons."""
+    try:
+        if "-" in text:
+            lo, hi = (int(x) for x in text.split("-", 1))
+            out = tuple(range(lo, hi + 1))
+        else:
+            out = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise ShapeformError(f"--horizons {text!r}: use a range like 1-8 or a list like 1,2,3")
+    if not out or min(out) < 1:
+        raise ShapeformError(f"--horizons {text!r}: horizons must be at least 1")
+    return out
+
+
+def policy_probabilities(path: str | None, model: DecPOMDP) -> tuple[np.ndarray, str]:
+    """Action probabilities ``(n_agents, 6561, 5)`` of a policy file, or the uniform policy."""
+    if path is None:
+        return np.full((model.n_agents, 6561, 5), 0.2), "uniform random policy"
+    from shapeform.policy import load_policy
+
+    policy = load_policy(path)
+    if policy.n_agents != model.n_agents:
+        raise ShapeformError(
+            f"{path}: policy has {policy.n_agents} agents, the model {model.n_agents}")
+    return policy.probabilities(), f"policy {Path(path).name} ({policy.method})"
+
+
+def run_study(config: StudyConfig, log=print) -> list[Row]:
+    """Run the comparison and write its outputs; returns the table's rows."""
+    from shapeform.world import load_shape, load_world
+
+    from shapeform.policy import load_policy
+
+    for path in config.policies.values():
+        load_policy(path)                     # refuse a bad file before hours of planning
+    out = Path(config.out)
+    if out.exists() and not out.is_dir():
+        raise ShapeformError(f"{out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[Row] = []
+    labels: dict[str, str] = {}
+    for world_name in WORLDS:
+        model = shape_formation_model(load_world(world_name), load_shape(SHAPE))
+        probs, label = policy_probabilities(config.policies.get(world_name), model)
+        labels[world_name] = label
+        gave_up: set[str] = set()
+        for h in config.horizons:
+            start = time.perf_counter()
+            value = memoryless_value(model, probs, h)
+            rows.append(Row(world_name, h, "policy", value, time.perf_counter() - start, "exact"))
+            for solver in config.solvers:
+                if solver in gave_up:
+                    rows.append(Row(world_name, h, solver, math.nan, 0.0, "not run"))
+                    continue
+                result = solve(model, solver, h, seed=config.seed, time_limit=config.time_limit)
+                status = "finished" if result.finished else "did not finish"
+                if not result.finished and solver == "brute":
+                    gave_up.add(solver)
+                rows.append(Row(world_name, h, solver, result.value, result.seconds, status))
+                log(f"{SHAPE} {world_name} h={h} {solver}: {result.value:.6g} "
+                    f"({result.seconds:.1f} s, {status})")
+            log(f"{SHAPE} {world_name} h={h} {label}: {value:.6g}")
+    write_text_atomic(out / "modelbased.csv", format_csv(rows))
+    write_text_atomic(out / "modelbased.md", format_markdown(rows, config, labels))
+    write_text_atomic(out / "config.json", json.dumps(asdict(config), indent=2) + "\n")
+    plot(rows, out / "modelbased.png", labels)
+    return rows
+
+
+def format_csv(rows: list[Row]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["shape", "world", "horizon", "method", "value", "seconds", "status"])
+    for r in rows:
+        value = "" if math.isnan(r.value) or math.isinf(r.value) else f"{r.value:.10g}"
+        writer.writerow([SHAPE, r.world, r.horizon, r.method, value, f"{r.seconds:.3f}",
+                         r.status])
+    return buf.getvalue()
+
+
+def _cell(r: Row) -> str:
+    if r.status == "not run":
+        return "not run (did not finish a shorter horizon)"
+    value = "-" if math.isinf(r.value) else f"{r.value:.4f}"
+    if r.status == "did not finish":
+        return f"{value}, did not finish ({r.seconds:.0f} s)"
+    return f"**{value}** ({r.seconds:.1f} s)"
+
+
+def format_markdown(rows: list[Row], config: StudyConfig, labels: dict[str, str]) -> str:
+    lines = [
+        f"# Model-based comparison: {SHAPE}, horizons {config.horizons[0]}-{config.horizons[-1]}",
+        "",
+        f"Budget per planner run: {config.time_limit:g} s; seed {config.seed}. A value is the "
+        "expected number of rewarded steps (steps ending in the shape) within the horizon, "
+        "from a uniform random start. **Bold**: the planner finished (for brute force: the "
+        "optimum); otherwise the best value found within the budget.",
+        "",
+    ]
+    for world in WORLDS:
+        label = labels.get(world, "policy")
+        lines += [f"## {SHAPE} in {world}", "",
+                  "| h | " + " | ".join(config.solvers) + f" | {label} |",
+                  "|---|" + "---|" * (len(config.solvers) + 1)]
+        for h in config.horizons:
+            cells = {r.method: r for r in rows if r.world == world and r.horizon == h}
+            line = [str(h)] + [_cell(cells[s]) for s in config.solvers]
+            line.append(f"{cells['policy'].value:.4f}")
+            lines.append("| " + " | ".join(line) + " |")
+        lines.append("")
+        if label == "uniform random policy":
+            lines += ["The last column is the uniform random policy's exact value: no learned "
+                      f"policy was given for {world} (`--policy-{world} FILE`).", ""]
+    lines += ["The memoryless policy observes its start state at t = 0, as in the simulator; "
+              "the Dec-POMDP policies act before any observation at t = 0.", ""]
+    return "\n".join(lines)
+
+
+def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
+    """Value against horizon, one panel per world; hollow markers: did not finish."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(WORLDS), figsize=(11, 4.2))
+    for ax, world in zip(np.atleast_1d(axes), WORLDS):
+        methods = sorted({r.method for r in rows if r.world == world},
+                         key=lambda m: (m == "policy", m))
+        for method in methods:
+            pts = [r for r in rows if r.world == world and r.method == method
+                   and math.isfinite(r.value)]
+            if not pts:
+                continue
+            hs = [r.horizon for r in pts]
+            vs = [r.value for r in pts]
+            name = labels.get(world, "policy") if method == "policy" else method
+            line, = ax.plot(hs, vs, "-", label=name)
+            done = [r.status in ("finished", "exact") for r in pts]
+            ax.scatter([h for h, d in zip(hs, done) if d], [v for v, d in zip(vs, done) if d],
+                       color=line.get_color(), zorder=3)
+            ax.scatter([h for h, d in zip(hs, done) if not d],
+                       [v for v, d in zip(vs, done) if not d],
+                       facecolors="none", edgecolors=line.get_color(), zorder=3)
+        ax.set_title(f"{SHAPE} in {world}")
+        ax.set_xlabel("horizon h")
+        ax.set_ylabel("value (expected rewarded steps)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Model-based planners vs a memoryless policy (hollow: did not finish)")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(path, lambda handle: handle.write(buf.getvalue()))
