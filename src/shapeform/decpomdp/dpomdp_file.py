@@ -214,7 +214,7 @@ class _Reader:
         for key, entries in self.R_over.items():
             base = self.R2.flat[key]
             for (s2, jo), r in entries.items():
-                weight = self.T.get(key // S * S + key % S, s2) * self.O.get(key // S * S + s2, jo)
+                weight = self.T.get(key, s2) * self.O.get(key // S * S + s2, jo)
                 reward.flat[key] += weight * (r - base)
         codes = self.observation_codes()
         return DecPOMDP(
@@ -442,7 +442,7 @@ class _Reader:
                         f"sums to {total:.9g}, not 1"
                     )
                     self.fail(
-                        rows.line.get(key, len(self.sections) and self.sections[-1].line),
+                        rows.line.get(key, self.sections[-1].line),
                         f"the {kind} row for joint action '{name}' and {what} "
                         f"{self.states[s]!r} {problem}",
                     )
@@ -492,7 +492,7 @@ def format_dpomdp(model: DecPOMDP, comment: str = "") -> str:
     ``R: <ja> : <s> : * : * : r`` for every nonzero ``R(s, ja)``. Numbers are written with
     Python's shortest round-trip repr, so reading the text back gives the same model.
     """
-    S, n = model.n_states, model.n_agents
+    n = model.n_agents
     out: list[str] = []
     for line in (comment or f"{model.name}, written by shapeform").splitlines():
         out.append(f"# {line}")

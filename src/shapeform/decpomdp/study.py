@@ -88,9 +88,8 @@ def policy_probabilities(path: str | None, model: DecPOMDP) -> tuple[np.ndarray,
 
 def run_study(config: StudyConfig, log=print) -> list[Row]:
     """Run the comparison and write its outputs; returns the table's rows."""
-    from shapeform.world import load_shape, load_world
-
     from shapeform.policy import load_policy
+    from shapeform.world import load_shape, load_world
 
     for path in config.policies.values():
         load_policy(path)                     # refuse a bad file before hours of planning
@@ -152,10 +151,10 @@ def format_markdown(rows: list[Row], config: StudyConfig, labels: dict[str, str]
     lines = [
         f"# Model-based comparison: {SHAPE}, horizons {config.horizons[0]}-{config.horizons[-1]}",
         "",
-        f"Budget per planner run: {config.time_limit:g} s; seed {config.seed}. A value is the "
+        (f"Budget per planner run: {config.time_limit:g} s; seed {config.seed}. A value is the "
         "expected number of rewarded steps (steps ending in the shape) within the horizon, "
         "from a uniform random start. **Bold**: the planner finished (for brute force: the "
-        "optimum); otherwise the best value found within the budget.",
+        "optimum); otherwise the best value found within the budget."),
         "",
     ]
     for world in WORLDS:
@@ -170,10 +169,10 @@ def format_markdown(rows: list[Row], config: StudyConfig, labels: dict[str, str]
             lines.append("| " + " | ".join(line) + " |")
         lines.append("")
         if label == "uniform random policy":
-            lines += ["The last column is the uniform random policy's exact value: no learned "
-                      f"policy was given for {world} (`--policy-{world} FILE`).", ""]
-    lines += ["The memoryless policy observes its start state at t = 0, as in the simulator; "
-              "the Dec-POMDP policies act before any observation at t = 0.", ""]
+            lines += [("The last column is the uniform random policy's exact value: no learned "
+                      f"policy was given for {world} (`--policy-{world} FILE`)."), ""]
+    lines += [("The memoryless policy observes its start state at t = 0, as in the simulator; "
+              "the Dec-POMDP policies act before any observation at t = 0."), ""]
     return "\n".join(lines)
 
 
