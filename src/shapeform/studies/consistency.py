@@ -208,8 +208,13 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
                     markersize=8)
     ax.set_yscale("log")
     ax.set_xticks(range(1, len(keys) + 1))
-    ax.set_xticklabels([f"{LABELS[m]}\n{g}" for m, g in keys], fontsize=7)
-    ax.set_ylabel("steps to goal (log scale)")
+    ax.set_xticklabels([f"{'GA' if m == 'gpomdp' else 'HQL'} {g}" for m, g in keys])
+    ax.set_ylabel("steps to goal (log scale; 0 drawn at 1)")
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(facecolor=COLOURS[m], alpha=0.5, label=LABELS[m])
+                       for m in dict.fromkeys(m for m, _ in keys)], fontsize=8,
+              loc="upper right")
     title = (f"{summary['shape']} in {summary['world']}: {summary['episodes']} random "
              f"starts per group")
     if capped:
