@@ -19,12 +19,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from machine import describe  # noqa: E402
+from machine import describe
 
-from shapeform import kernels, reference  # noqa: E402
-from shapeform.policy import UNIFORM_CUM, cumulative, softmax  # noqa: E402
-from shapeform.task import make_task  # noqa: E402
-from shapeform.world import load_shape, load_world  # noqa: E402
+from shapeform import kernels, reference
+from shapeform.policy import UNIFORM_CUM, cumulative, softmax
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
 
 
 def kernel_rate(task, cum, uniform, steps, repeats=3):

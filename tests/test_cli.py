@@ -16,7 +16,7 @@ from shapeform.policy import Policy, save_policy
 
 def run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "shapeform.cli", *args], capture_output=True,
-                          text=True, timeout=300)
+                          text=True, timeout=300, check=False)
 
 
 def test_eval_json_prints_one_object_with_the_statistics():

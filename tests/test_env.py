@@ -39,7 +39,7 @@ def play(env, seed):
 
 
 def test_full_episodes_are_deterministic_for_a_seed():
-    kwargs = dict(shape="line2", world="5x5", max_cycles=500)
+    kwargs = {"shape": "line2", "world": "5x5", "max_cycles": 500}
     a = play(ShapeFormationEnv(**kwargs), 5)
     b = play(ShapeFormationEnv(**kwargs), 5)
     assert a == b and len(a) > 2

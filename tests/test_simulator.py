@@ -4,10 +4,10 @@ held by property tests over many random worlds, shapes and group sizes."""
 from __future__ import annotations
 
 import numpy as np
+from conftest import random_cum, tasks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import random_cum, tasks
 from shapeform import kernels, reference
 from shapeform.policy import UNIFORM_CUM
 from shapeform.reference import SplitMix64

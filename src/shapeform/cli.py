@@ -78,12 +78,18 @@ def progress_bar(total: int, desc: str):
 def format_stats(stats: StepsToGoal) -> str:
     lines = [
         f"steps to goal over {stats.episodes} episodes (cap {stats.max_steps:,}):",
-        f"  mean {stats.mean:,.2f} +- {stats.sem:,.2f} (sem)   median {stats.median:,.1f}   "
-        f"std {stats.std:,.2f}",
-        f"  p90 {stats.p90:,.1f}   max {stats.max:,}   censored {stats.censored}   "
-        f"({stats.seconds:.2f} s)",
+        (f"  mean {stats.mean:,.2f} +- {stats.sem:,.2f} (sem)   median {stats.median:,.1f}   "
+         f"std {stats.std:,.2f}"),
+        (f"  p90 {stats.p90:,.1f}   max {stats.max:,}   censored {stats.censored}   "
+         f"({stats.seconds:.2f} s)"),
     ]
     return "\n".join(lines)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from shapeform.learn.run import demo
+
+    return demo(args.seconds)
 
 
 def cmd_shapes(args: argparse.Namespace) -> int:
@@ -170,10 +176,14 @@ def add_task_arguments(parser: argparse.ArgumentParser, policy: bool = True) -> 
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="shapeform", description=__doc__.splitlines()[0])
+    parser = Parser(prog="shapeform", description="Multi-agent shape formation: simulate, "
+                    "train, evaluate and study groups of anonymous agents on a grid.")
     parser.add_argument("--version", action="version", version=f"shapeform {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
 
+    p = sub.add_parser("demo", help="train line2 in 5x5 briefly; print steps before and after")
+    p.add_argument("--seconds", type=float, default=10.0, help="training time budget")
+    p.set_defaults(func=cmd_demo)
     p = sub.add_parser("shapes", help="list the built-in shapes")
     p.set_defaults(func=cmd_shapes)
     p = sub.add_parser("worlds", help="list the built-in worlds")

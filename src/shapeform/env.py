@@ -34,8 +34,7 @@ Version history: v0, first release.
 
 from __future__ import annotations
 
-import functools
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium.spaces import Discrete
@@ -67,7 +66,7 @@ def draw_frame(world, positions) -> str:
 class ShapeFormationEnv(ParallelEnv):
     """Parallel shape-formation environment (see the module docstring)."""
 
-    metadata = {"name": "shapeform_v0", "render_modes": ["ansi", "rgb_array"],
+    metadata: ClassVar[dict[str, Any]] = {"name": "shapeform_v0", "render_modes": ["ansi", "rgb_array"],
                 "is_parallelizable": True}
 
     def __init__(self, shape: str = "line2", world: str = "5x5", max_cycles: int = 1000,
@@ -84,18 +83,19 @@ class ShapeFormationEnv(ParallelEnv):
         self.max_cycles = max_cycles
         self.render_mode = render_mode
         self.possible_agents = [f"agent_{i}" for i in range(self.shape.n)]
+        self._observation_spaces = {a: Discrete(N_OBS) for a in self.possible_agents}
+        self._action_spaces = {a: Discrete(N_ACTIONS) for a in self.possible_agents}
         self.agents: list[str] = []
         self.positions: list[tuple[int, int]] = []
         self.cycles = 0
         self._rng = np.random.default_rng()
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> Discrete:
-        return Discrete(N_OBS)
+        """The same space object every call (PettingZoo's API test requires it)."""
+        return self._observation_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> Discrete:
-        return Discrete(N_ACTIONS)
+        return self._action_spaces[agent]
 
     def _observations(self) -> dict[str, int]:
         codes = reference.observe(self.world, self.positions)

@@ -84,20 +84,20 @@ def uniform_policy(task: Task) -> Policy:
 
 
 def task_metadata(task: Task) -> dict:
-    return dict(shape_name=task.shape.name, shape_ascii=task.shape.to_ascii(),
-                world_name=task.world.name, world_ascii=task.world.to_ascii(),
-                symmetric=task.symmetric)
+    return {"shape_name": task.shape.name, "shape_ascii": task.shape.to_ascii(),
+            "world_name": task.world.name, "world_ascii": task.world.to_ascii(),
+            "symmetric": task.symmetric}
 
 
 def save_policy(path: str | Path, policy: Policy) -> None:
     """Write ``policy`` to ``path`` atomically."""
-    arrays = dict(
-        format=np.array(FORMAT), version=np.array(VERSION), theta=policy.theta,
-        method=np.array(policy.method), kind=np.array(policy.kind),
-        shape_name=np.array(policy.shape_name), shape_ascii=np.array(policy.shape_ascii),
-        world_name=np.array(policy.world_name), world_ascii=np.array(policy.world_ascii),
-        epsilon=np.array(policy.epsilon), symmetric=np.array(policy.symmetric),
-    )
+    arrays = {
+        "format": np.array(FORMAT), "version": np.array(VERSION), "theta": policy.theta,
+        "method": np.array(policy.method), "kind": np.array(policy.kind),
+        "shape_name": np.array(policy.shape_name), "shape_ascii": np.array(policy.shape_ascii),
+        "world_name": np.array(policy.world_name), "world_ascii": np.array(policy.world_ascii),
+        "epsilon": np.array(policy.epsilon), "symmetric": np.array(policy.symmetric),
+    }
     write_atomic(path, lambda handle: np.savez(handle, **arrays))
 
 
