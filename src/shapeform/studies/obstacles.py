@@ -120,18 +120,19 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
     info = []
     for method, g, source, policy in members:
         if policy is None:
-            corner, basis, in_corner = "tl", "none", float("nan")
+            corner, basis, in_corner, on_walls = "tl", "none", float("nan"), float("nan")
             log("untrained group: no preferred corner; corner worlds as drawn (tl)")
         else:
             report = corner_report(base, policy, corner_episodes, seed)
             corner, basis = report.preferred, report.basis
             walls = CORNER_WALLS[corner]
             in_corner = report.counts[corner] / report.episodes
+            on_walls = (report.counts[walls[0]] + report.counts[walls[1]]) / report.episodes
             log(f"{LABELS[method]} group {g}: preferred corner {corner} ({basis}; "
                 f"{report.counts[corner]} of {report.episodes} formations; along its walls "
                 f"{report.counts[walls[0]] + report.counts[walls[1]]})")
         info.append({"method": method, "group": g, "source": source, "corner": corner,
-                     "basis": basis, "in_corner": in_corner})
+                     "basis": basis, "in_corner": in_corner, "on_walls": on_walls})
         for world in WORLDS:
             spec = world_spec(world, corner)
             start = time.perf_counter()
@@ -207,9 +208,11 @@ def summary_markdown(summary: dict) -> str:
             "ours: HQL", "paper: untrained", "ours: untrained")
     rows = [(WORLD_LABELS[w], PAPER[w][0], _means(pm["gpomdp"], w), PAPER[w][1],
              _means(pm["hql"], w), PAPER[w][2], _means(pm["random"], w)) for w in WORLDS]
-    ghead = ("group", "source", "preferred corner", "basis", "share of formations there")
+    ghead = ("group", "source", "preferred corner", "basis", "formations in that corner",
+             "along its two walls")
     grows = [(f"{LABELS[r['method']]} {r['group']}", r["source"], r["corner"], r["basis"],
-              "-" if r["method"] == "random" else f"{100 * r['in_corner']:.0f} %")
+              "-" if r["method"] == "random" else f"{100 * r['in_corner']:.0f} %",
+              "-" if r["method"] == "random" else f"{100 * r['on_walls']:.0f} %")
              for r in summary["groups_info"]]
     whead = ("method", "worst obstacle world (mean of group means)", "worst group",
              "every episode completed")
