@@ -23,4 +23,5 @@ def describe() -> str:
     return (f"machine: {cpu}, {os.cpu_count()} cores, {platform.system()} "
             f"{platform.release()}, Python {platform.python_version()}, numpy "
             f"{numpy.__version__}, numba {numba.__version__}; "
-            f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC")
+            f"{datetime.now(timezone.utc):%Y-%m-%d %H:%M} UTC; load average "
+            f"{os.getloadavg()[0]:.2f} (other work on the machine slows every figure)")

@@ -5,7 +5,9 @@ policy and for a random softmax table, on ring8 in 5x5 and square4 in 7x7, and t
 loop in plain Python (``reference.continuing_run``) in the same run, so the ratio is
 measured on the same machine at the same time.
 
-    python benchmarks/rollout.py [--steps 4000000] [--python-steps 20000]
+    python benchmarks/rollout.py [--steps 1500000] [--python-steps 20000]
+
+The kernel figure is the best of 7 runs: on a shared machine the least disturbed one.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
 
-def kernel_rate(task, cum, uniform, steps, repeats=3):
+def kernel_rate(task, cum, uniform, steps, repeats=7):
     """Best of ``repeats`` timed runs (after a warm-up that compiles): agent-steps/s."""
     empty_cells = np.zeros((0, task.n_agents), dtype=np.int64)
     empty_rewards = np.zeros(0, dtype=np.int8)
@@ -54,7 +56,7 @@ def python_rate(task, cum, uniform, steps):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=4_000_000, help="group steps per run")
+    parser.add_argument("--steps", type=int, default=1_500_000, help="group steps per run")
     parser.add_argument("--python-steps", type=int, default=20_000,
                         help="group steps for the plain-Python loop")
     args = parser.parse_args()
