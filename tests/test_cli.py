@@ -104,6 +104,12 @@ def test_bad_policy_files_are_refused_and_left_intact(tmp_path, capsys):
     err = capsys.readouterr().err
     assert str(wrong) in err and "3 agents but shape line2 needs 2" in err
     assert wrong.read_bytes() == before
+    codes = tmp_path / "codes.npz"
+    np.savez(codes, format=np.array("shapeform-policy"), version=np.array(1),
+             theta=np.ones((2, 49, 5)), kind=np.array("softmax"))
+    assert main(["eval", "--shape", "line2", "--world", "5x5", "--policy", str(codes)]) == 2
+    err = capsys.readouterr().err
+    assert str(codes) in err and "expected agents x 6561 x 5" in err
     foreign = write(tmp_path, "foreign.npz", "hello")
     assert main(["eval", "--shape", "line2", "--world", "5x5", "--policy", foreign]) == 2
     assert "not a shapeform policy file" in capsys.readouterr().err
