@@ -115,9 +115,11 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     task = load_task(args.shape, args.world, args.symmetric)
     policy = resolve_policy(args.policy, task)
-    with progress_bar(args.episodes, "eval") as bar:
+    from shapeform.parallel import executor_from_args
+
+    with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
         stats = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps,
-                              greedy=args.greedy, on_block=bar.update)
+                              greedy=args.greedy, on_block=bar.update, executor=executor)
     if args.json:
         result = stats.as_dict()
         result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed)
@@ -195,6 +197,9 @@ def build_parser() -> Parser:
     p.add_argument("--max-steps", type=positive, default=DEFAULT_MAX_STEPS,
                    help="step cap per episode (episodes reaching it are censored)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from shapeform.parallel import add_executor_arguments
+
+    add_executor_arguments(p)
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("show", help="print one episode as ASCII frames")

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from shapeform import kernels
+from shapeform.parallel import Executor, split
 from shapeform.policy import UNIFORM_CUM, Policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task
@@ -67,14 +68,33 @@ def blocks(episodes: int) -> list[tuple[int, int]]:
             for b in range((episodes + EVAL_BLOCK - 1) // EVAL_BLOCK)]
 
 
+def run_blocks(piece: tuple) -> list[np.ndarray]:
+    """``run_block`` for each ``(block, episodes)`` of a piece of an evaluation (the unit
+    of work an executor maps: ``(task, cum, uniform, blocks, max_steps, seed)``)."""
+    task, cum, uniform, todo, max_steps, seed = piece
+    return [run_block(task, cum, uniform, b, k, max_steps, seed) for b, k in todo]
+
+
 def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
                   max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
-                  on_block: Callable[[int], None] | None = None) -> np.ndarray:
+                  on_block: Callable[[int], None] | None = None,
+                  executor: Executor | None = None) -> np.ndarray:
     """Raw per-episode results (see ``run_block``), deterministic for ``seed``.
 
-    ``on_block(k)`` is called after each block with the number of episodes it ran.
+    ``on_block(k)`` is called after each block (with an ``executor``: each piece of
+    blocks, two pieces per worker) with the number of episodes it ran.
     """
     cum, uniform = policy_arrays(policy, greedy)
+    if executor is not None and executor.workers > 1 and episodes > EVAL_BLOCK:
+        pieces = split(blocks(episodes), 2 * executor.workers)
+
+        def done(i: int, result: list[np.ndarray]) -> None:
+            if on_block is not None:
+                on_block(sum(len(r) for r in result))
+
+        results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed)
+                                            for p in pieces], on_result=done)
+        return np.concatenate([r for rs in results for r in rs])
     parts = []
     for b, k in blocks(episodes):
         parts.append(run_block(task, cum, uniform, b, k, max_steps, seed))
@@ -98,8 +118,10 @@ def summarise(raw: np.ndarray, max_steps: int, seconds: float) -> StepsToGoal:
 
 def steps_to_goal(task: Task, policy: Policy | None, episodes: int, seed: int,
                   max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
-                  on_block: Callable[[int], None] | None = None) -> StepsToGoal:
-    """Evaluate ``policy`` (None: uniform random) on ``episodes`` random starts."""
+                  on_block: Callable[[int], None] | None = None,
+                  executor: Executor | None = None) -> StepsToGoal:
+    """Evaluate ``policy`` (None: uniform random) on ``episodes`` random starts (with an
+    ``executor``, its blocks on the executor's workers: the same numbers)."""
     start = time.perf_counter()
-    raw = episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block)
+    raw = episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block, executor)
     return summarise(raw, max_steps, time.perf_counter() - start)

@@ -13,14 +13,17 @@ import dataclasses
 import inspect
 import itertools
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import Any
 
 from shapeform.errors import ShapeformError
+from shapeform.parallel.executors import BACKENDS
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
+EXECUTION_FIELDS = ("backend", "workers")
+"""Where and on how many workers a run executes: recorded, never part of its results."""
 
 
 @dataclass(frozen=True)
@@ -76,6 +79,8 @@ class TrainConfig:
     """a line-search point with a goal rate below this times the start's counts as overshot (0: off)"""
     crn: bool = True
     """common random numbers: one simulator seed for every estimate inside a line search"""
+    theta_range: float = 0.0
+    """keep every row's parameters within this of the row's largest (a floor under every action's probability; 0: off)"""
     grad_tol: float = 0.0
     """converged when every agent's g.g is below this (0: never; the budget stops the run)"""
 
@@ -107,7 +112,17 @@ class TrainConfig:
     hql_terminal: bool = True
     """HQL: a rewarded step is terminal (no bootstrap from the fresh start)"""
 
+    # --- execution (changes no number: not compared, may change on --resume) -----------
+    backend: str = field(default="serial", compare=False)
+    """where estimates and evaluations run: serial, processes (local workers) or ray"""
+    workers: int = field(default=0, compare=False)
+    """worker processes or Ray CPUs for --backend (0: one per core, or all of Ray's)"""
+
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ShapeformError(f"unknown backend {self.backend!r} (use {'|'.join(BACKENDS)})")
+        if self.workers < 0:
+            raise ShapeformError("workers must not be negative")
         if self.method not in METHODS:
             raise ShapeformError(f"unknown method {self.method!r} (use {'|'.join(METHODS)})")
         if self.schedule not in SCHEDULES:
@@ -120,7 +135,7 @@ class TrainConfig:
         if not 0 < self.t_min <= self.t_max:
             raise ShapeformError("need 0 < t_min <= t_max")
         for name in ("iterations", "time_limit", "target_steps", "estimate_steps",
-                     "max_brackets", "sign_z", "rate_guard", "grad_tol", "eval_episodes", "eval_budget"):
+                     "max_brackets", "sign_z", "rate_guard", "theta_range", "grad_tol", "eval_episodes", "eval_budget"):
             if getattr(self, name) < 0:
                 raise ShapeformError(f"{name} must not be negative")
         if self.final_eval_episodes < 1 or self.eval_max_steps < 1 or self.chains < 1:

@@ -7,8 +7,9 @@ The hot loop is ``shapeform.kernels.gpomdp``; this module plans an estimate and 
 An estimate is a list of *chains* ``(key, length)``: independent continuing runs whose
 random streams are ``stream_state(seed, TRAIN, *key, chain)`` and whose counts add up (so
 the combined ``Delta`` is their length-weighted mean). ``chains`` is part of the run's
-configuration, so the numbers do not depend on how the chains are executed; they are run
-one after the other here, through ``run_chain``, which a parallel executor can map.
+configuration, so the numbers do not depend on how the chains are executed: one after
+the other here, or mapped over an executor (``shapeform.parallel``), the chains cut into
+one piece per worker so that the policy table travels to a worker once per estimate.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shapeform.kernels import gpomdp as kernel
+from shapeform.parallel import Executor, split
 from shapeform.policy import cumulative, softmax
 from shapeform.seeding import TRAIN, stream_state
 from shapeform.task import N_ACTIONS, N_OBS, Task
@@ -66,6 +68,13 @@ def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[in
     return ChainResult(counts, int(goals), int(length), batch_sums)
 
 
+def run_chains(piece: tuple) -> list[ChainResult]:
+    """``run_chain`` for each ``(key, length)`` of a piece of an estimate's plan (the
+    unit of work an executor maps: ``(task, cum, beta, seed, plan, dvec, dmean)``)."""
+    task, cum, beta, seed, plan, dvec, dmean = piece
+    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean) for k, length in plan]
+
+
 @dataclass(frozen=True)
 class Estimate:
     """One GPOMDP estimate at a point ``theta``.
@@ -90,10 +99,11 @@ class Estimate:
 
 class GpomdpEstimator:
     """Estimates for one task, discount ``beta`` and run seed; ``tables`` is 1 for a shared
-    table, else the number of agents."""
+    table, else the number of agents. With an ``executor`` the chains run on its workers
+    (the same numbers as without)."""
 
     def __init__(self, task: Task, beta: float, seed: int, shared: bool = False,
-                 chains: int = 1) -> None:
+                 chains: int = 1, executor: Executor | None = None) -> None:
         if not 0.0 <= beta < 1.0:
             raise ValueError("beta must be in [0, 1)")
         self.task = task
@@ -102,6 +112,7 @@ class GpomdpEstimator:
         self.shared = bool(shared)
         self.chains = int(chains)
         self.tables = 1 if shared else task.n_agents
+        self.executor = executor
 
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> Estimate:
@@ -116,9 +127,14 @@ class GpomdpEstimator:
         else:
             dvec = np.zeros((0, N_OBS * N_ACTIONS))
             dmean = np.zeros((0, N_OBS))
-        results = [run_chain(self.task, cum, self.beta, self.seed, k, length, dvec, dmean)
-                   for k, length in chain_plan(key, n_steps, self.chains)]
-        counts = results[0].counts
+        plan = chain_plan(key, n_steps, self.chains)
+        if self.executor is None or self.executor.workers <= 1 or len(plan) == 1:
+            results = run_chains((self.task, cum, self.beta, self.seed, plan, dvec, dmean))
+        else:
+            pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean)
+                      for part in split(plan, self.executor.workers)]
+            results = [r for rs in self.executor.map(run_chains, pieces) for r in rs]
+        counts = results[0].counts.copy()  # a worker's result may be read-only (Ray)
         for r in results[1:]:
             counts += r.counts
         grad = np.zeros_like(theta)

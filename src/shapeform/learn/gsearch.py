@@ -39,6 +39,7 @@ import numpy as np
 from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
+from shapeform.parallel import Executor
 from shapeform.policy import Policy, task_metadata
 from shapeform.task import N_ACTIONS, N_OBS, Task
 
@@ -145,12 +146,14 @@ def polak_ribiere(g: np.ndarray, h: np.ndarray,
 class MaGradAscent:
     """The paper's learner: MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates."""
 
-    def __init__(self, task: Task, config: TrainConfig) -> None:
+    def __init__(self, task: Task, config: TrainConfig,
+                 executor: Executor | None = None) -> None:
         self.task = task
         self.config = config
         self.tables = 1 if config.shared_policy else task.n_agents
         self.estimator = GpomdpEstimator(task, config.beta, config.seed,
-                                         shared=config.shared_policy, chains=config.chains)
+                                         shared=config.shared_policy, chains=config.chains,
+                                         executor=executor)
         shape = (self.tables, N_OBS, N_ACTIONS)
         self.theta = np.ones(shape)
         self.g = np.zeros(shape)
@@ -259,6 +262,7 @@ class MaGradAscent:
         direction[group] = self.h[group]
         scale = float(np.abs(direction).max(initial=0.0))
         theta0 = self.theta
+        at = self._point
         if scale == 0.0:
             counts["stays"] += 1
             return SearchResult(0.0, None, None), self._estimate(theta0, n_steps, (self.iteration, k, 0))
@@ -268,7 +272,7 @@ class MaGradAscent:
         def probe(s: float) -> Probe:
             probe_index[0] += 1
             e = 1 if c.crn else probe_index[0]
-            est = self._estimate(theta0 + s * direction, n_steps, (self.iteration, k, e),
+            est = self._estimate(at(theta0, s, direction), n_steps, (self.iteration, k, e),
                                  direction)
             ok = est.goals > 0 and est.goals / est.steps >= c.rate_guard * rate0
             return Probe(s, est.p, c.sign_z * est.p_se, ok)
@@ -281,22 +285,33 @@ class MaGradAscent:
             counts[f"cap_{cap}"] += 1
             self.events.append(f"iteration {self.iteration}, search {k}: the {cap} cap fired "
                                f"(step length {result.step * scale:.4g})")
-        est = self._estimate(theta0 + result.step * direction, n_steps, (self.iteration, k, 0))
+        est = self._estimate(at(theta0, result.step, direction), n_steps, (self.iteration, k, 0))
         if est.goals == 0 and result.step > 0:
             back = result.minus.step if result.minus is not None and result.minus.step < result.step else 0.0
             self.events.append(f"iteration {self.iteration}, search {k}: no goal at step length "
                                f"{result.step * scale:.4g}; back to {back * scale:.4g}")
             counts["backtracks"] += 1
             result.step = back
-            est = self._estimate(theta0 + back * direction, n_steps, (self.iteration, k, 0))
+            est = self._estimate(at(theta0, back, direction), n_steps, (self.iteration, k, 0))
         if result.step > 0:
-            self.theta = theta0 + result.step * direction
+            self.theta = at(theta0, result.step, direction)
             new_len = min(max(result.step * scale, c.step_min), c.step_max)
         else:
             counts["stays"] += 1
             new_len = max(length / 4, c.step_min)
         self.step_len[group] = new_len
         return result, est
+
+    def _point(self, theta0: np.ndarray, s: float, direction: np.ndarray) -> np.ndarray:
+        """``theta0 + s d``, with ``theta_range``: every row lifted to within ``theta_range``
+        of its largest entry (so no action's probability falls below about
+        ``exp(-theta_range) / 5``: a group cannot freeze for long in a configuration
+        where every agent's policy says wait)."""
+        theta = theta0 + s * direction
+        limit = self.config.theta_range
+        if limit > 0:
+            theta = np.maximum(theta, theta.max(axis=-1, keepdims=True) - limit)
+        return theta
 
     # --- the Learner protocol -----------------------------------------------------------
 

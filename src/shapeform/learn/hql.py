@@ -55,7 +55,8 @@ class HQLLearner:
 
     method = "hql"
 
-    def __init__(self, task: Task, config: TrainConfig) -> None:
+    def __init__(self, task: Task, config: TrainConfig, executor: object = None) -> None:
+        # executor: accepted for the Learner protocol and unused (one sequential chain)
         check_config(config)
         self.task = task
         self.config = config

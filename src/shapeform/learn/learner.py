@@ -19,7 +19,10 @@ from shapeform.task import Task
 
 
 class Learner(Protocol):
-    def __init__(self, task: Task, config: TrainConfig) -> None: ...
+    def __init__(self, task: Task, config: TrainConfig, executor: object = None) -> None:
+        """``executor``: a ``shapeform.parallel`` executor the learner may map its
+        independent work over (it must not change any number); None runs it here."""
+        ...
 
     def iterate(self) -> dict[str, float]:
         """One iteration; returns its history.csv columns (``simulated_steps``, the total

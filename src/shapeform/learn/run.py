@@ -40,6 +40,7 @@ from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.config import (
+    EXECUTION_FIELDS,
     METHODS,
     SCHEDULES,
     TrainConfig,
@@ -48,6 +49,7 @@ from shapeform.learn.config import (
     load_config,
 )
 from shapeform.learn.learner import learner_class
+from shapeform.parallel import BACKENDS, Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy, uniform_policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task, make_task
@@ -72,12 +74,18 @@ def task_of(config: TrainConfig) -> Task:
 class Run:
     """A training run in folder ``out``: a learner, its evaluation and its files."""
 
-    def __init__(self, config: TrainConfig, out: str | Path, progress: bool = True) -> None:
+    def __init__(self, config: TrainConfig, out: str | Path, progress: bool = True,
+                 executor: Executor | None = None) -> None:
         self.config = config
         self.out = Path(out)
         self.progress = progress
         self.task = task_of(config)
-        self.learner = learner_class(config.method)(self.task, config)
+        # estimates and evaluations run on the executor (``config.backend`` unless given);
+        # it changes no number
+        self._own_executor = executor is None
+        self.executor = make_executor(config.backend, config.workers) if executor is None \
+            else executor
+        self.learner = learner_class(config.method)(self.task, config, executor=self.executor)
         self.history: list[dict[str, float]] = []
         self.iteration = 0
         self.elapsed = 0.0
@@ -89,7 +97,8 @@ class Run:
     # --- folder ---------------------------------------------------------------------
 
     @classmethod
-    def create(cls, config: TrainConfig, out: str | Path, progress: bool = True) -> Run:
+    def create(cls, config: TrainConfig, out: str | Path, progress: bool = True,
+               executor: Executor | None = None) -> Run:
         """A new run; refused if ``out`` already holds one (nothing is overwritten)."""
         out = Path(out)
         if out.exists() and not out.is_dir():
@@ -99,31 +108,33 @@ class Run:
             raise ShapeformError(
                 f"{out}: already holds a run ({', '.join(present)}); use --resume to continue "
                 "it or choose another --out")
-        run = cls(config, out, progress)
+        run = cls(config, out, progress, executor)
         out.mkdir(parents=True, exist_ok=True)
         write_json_atomic(out / CONFIG, config.to_json())
         return run
 
     @classmethod
     def resume(cls, out: str | Path, changes: dict[str, Any] | None = None,
-               progress: bool = True) -> Run:
-        """Continue the run in ``out`` from its last checkpoint (budget fields may change)."""
+               progress: bool = True, executor: Executor | None = None) -> Run:
+        """Continue the run in ``out`` from its last checkpoint (budget and execution
+        fields may change)."""
         out = Path(out)
         if not (out / CONFIG).is_file():
             raise ShapeformError(f"{out}: no run to resume (no {CONFIG})")
         config = load_config(str(out / CONFIG))
         changes = dict(changes or {})
         for name, value in changes.items():
-            if name not in BUDGET_FIELDS and getattr(config, name) != value:
+            if name not in BUDGET_FIELDS + EXECUTION_FIELDS and getattr(config, name) != value:
                 raise ShapeformError(
                     f"{out}: --{name.replace('_', '-')} differs from the run's configuration "
                     f"({getattr(config, name)!r}); only {', '.join(BUDGET_FIELDS)} may change "
                     "on --resume")
-        budget = {k: v for k, v in changes.items() if k in BUDGET_FIELDS}
+        budget = {k: v for k, v in changes.items()
+                  if k in BUDGET_FIELDS + EXECUTION_FIELDS and getattr(config, k) != v}
         if budget:
             config = config.replace(**budget)
             write_json_atomic(out / CONFIG, config.to_json())
-        run = cls(config, out, progress)
+        run = cls(config, out, progress, executor)
         if (out / CHECKPOINT).is_file():
             run._load_checkpoint()
         return run
@@ -175,7 +186,8 @@ class Run:
             episodes = min(episodes, max(MIN_EVAL_EPISODES, int(c.eval_budget / spg)))
         if episodes <= 0:
             return math.nan, 0, 0
-        result = steps_to_goal(self.task, policy, episodes, eval_seed(c.seed), c.eval_max_steps)
+        result = steps_to_goal(self.task, policy, episodes, eval_seed(c.seed), c.eval_max_steps,
+                               executor=self.executor)
         return result.mean, episodes, result.censored
 
     def step(self) -> dict[str, float]:
@@ -219,10 +231,16 @@ class Run:
                                     best=f"{self.best_mean:.4g}",
                                     sim=f"{row.get('simulated_steps', 0):.3g}",
                                     elapsed=f"{self.elapsed:.0f}s", refresh=False)
+            return self.finish()
         finally:
             if bar is not None:
                 bar.close()
-        return self.finish()
+            self.close()
+
+    def close(self) -> None:
+        """Stop the executor's workers if this run started them."""
+        if self._own_executor:
+            self.executor.close()
 
     def finish(self) -> dict[str, Any]:
         c = self.config
@@ -230,7 +248,7 @@ class Run:
         if self.best is None:
             save_policy(self.out / POLICY, policy)
         final = steps_to_goal(self.task, policy, c.final_eval_episodes, eval_seed(c.seed, True),
-                              c.eval_max_steps)
+                              c.eval_max_steps, executor=self.executor)
         last = self.history[-1] if self.history else {}
         summary = {
             "steps_to_goal_mean": final.mean, "steps_to_goal_sem": final.sem,
@@ -287,9 +305,12 @@ def read_history(path: str | Path) -> list[dict[str, float]]:
 # --- the library entry points -----------------------------------------------------------
 
 def train(config: TrainConfig, out: str | Path, resume: bool = False,
-          progress: bool = False) -> dict[str, Any]:
-    """Train (or, with ``resume``, continue) a run in ``out``; returns its summary."""
-    run = Run.resume(out, config.to_json(), progress) if resume else Run.create(config, out, progress)
+          progress: bool = False, executor: Executor | None = None) -> dict[str, Any]:
+    """Train (or, with ``resume``, continue) a run in ``out``; returns its summary.
+    ``executor`` (default: the one ``config.backend`` names) runs its estimates and
+    evaluations."""
+    run = (Run.resume(out, config.to_json(), progress, executor) if resume
+           else Run.create(config, out, progress, executor))
     return run.train()
 
 
@@ -310,7 +331,7 @@ def demo(seconds: float = 10.0) -> int:
 # --- command line -----------------------------------------------------------------------
 
 FLAG_ALIASES = {"hql_steps": ["--steps"]}
-CHOICES = {"method": METHODS, "schedule": SCHEDULES}
+CHOICES = {"method": METHODS, "schedule": SCHEDULES, "backend": BACKENDS}
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:

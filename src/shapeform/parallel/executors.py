@@ -1,0 +1,244 @@
+"""Executors: one small interface for running independent pieces of work.
+
+``executor.map(fn, items)`` returns ``[fn(item) for item in items]``, in order, whoever
+runs them. ``fn`` must be a module-level function and the items picklable: they travel to
+other processes (or machines). Three backends:
+
+- ``serial``: a plain loop in this process (the default; no set-up cost).
+- ``processes``: a pool of local worker processes (``concurrent.futures`` with a
+  ``forkserver`` context, ``spawn`` where there is none), one per core by default. The pool
+  lives as long as the executor, so each worker imports the package, and loads or compiles
+  the numba kernels (they are ``cache=True``), once.
+- ``ray``: Ray tasks, on the cluster named by ``RAY_ADDRESS`` or, without it, on a local
+  instance started here (``workers`` CPUs, default all). ``ray`` is imported only when this
+  backend is chosen (the optional extra ``shapeform[ray]``). A Ray instance this executor
+  did not start (``ray.init`` called by the caller) is used as it is and left running.
+
+The backend never changes a number: every piece of work carries its own random-stream key
+(``shapeform.seeding``) and results come back in the order of ``items``, so how the work
+is cut up is the caller's (and the configuration's) business, never the executor's.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+
+from shapeform.errors import ShapeformError
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+BACKENDS = ("serial", "processes", "ray")
+
+OnResult = Callable[[int, Any], None]
+"""``on_result(index, result)``: called in the caller's process as each item finishes
+(in completion order), e.g. to save progress; ``map`` still returns results in order."""
+
+
+class Executor(Protocol):
+    backend: str
+    workers: int
+    """how many items can run at once"""
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T],
+            on_result: OnResult | None = None) -> list[R]: ...
+
+    def close(self) -> None: ...
+
+    def __enter__(self) -> Self: ...
+
+    def __exit__(self, *exc: object) -> None: ...
+
+
+class _Closing:
+    """``with executor:`` closes it at the end."""
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def default_workers() -> int:
+    """One worker per core this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class SerialExecutor(_Closing):
+    """Run every item here, one after the other."""
+
+    backend = "serial"
+    workers = 1
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T],
+            on_result: OnResult | None = None) -> list[R]:
+        out = []
+        for i, item in enumerate(items):
+            out.append(fn(item))
+            if on_result is not None:
+                on_result(i, out[-1])
+        return out
+
+
+
+def _warm_up() -> None:
+    """Worker initializer: import the kernels once (compiled or loaded from numba's cache
+    on their first call in this worker, then reused for every item it runs)."""
+    import shapeform.kernels  # noqa: F401
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+class ProcessExecutor(_Closing):
+    """A pool of ``workers`` local processes (default one per core), started on first use.
+
+    Never ``fork``: the parent may hold threads (numba, tqdm) that a forked child would
+    inherit in an unknown state.
+    """
+
+    backend = "processes"
+
+    def __init__(self, workers: int = 0) -> None:
+        self.workers = int(workers) if workers and workers > 0 else default_workers()
+        self._pool: ProcessPoolExecutor | None = None
+
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
+                                             initializer=_warm_up)
+        return self._pool
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T],
+            on_result: OnResult | None = None) -> list[R]:
+        items = list(items)
+        if not items:
+            return []
+        pool = self._get_pool()
+        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
+        out: list[Any] = [None] * len(items)
+        pending = set(futures)
+        try:
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in sorted(done, key=futures.__getitem__):
+                    i = futures[future]
+                    out[i] = future.result()
+                    if on_result is not None:
+                        on_result(i, out[i])
+        except BaseException:
+            for future in pending:
+                future.cancel()
+            raise
+        return out
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise ShapeformError(
+            "the ray backend needs Ray: pip install 'shapeform[ray]'") from None
+    return ray
+
+
+def _call(fn: Callable[[T], R], item: T) -> R:
+    return fn(item)
+
+
+class RayExecutor(_Closing):
+    """Ray tasks on the cluster of ``RAY_ADDRESS`` (``ray start --head`` prints it) or on a
+    local instance with ``workers`` CPUs (default: all of them).
+
+    One Ray task per item, one CPU each; Ray keeps its worker processes alive between
+    tasks, so the kernels are compiled (or loaded) once per worker process.
+    """
+
+    backend = "ray"
+
+    def __init__(self, workers: int = 0, address: str | None = None) -> None:
+        self._ray = _import_ray()
+        self._started = False
+        self._remote: Any = None
+        ray = self._ray
+        if not ray.is_initialized():
+            address = address or os.environ.get("RAY_ADDRESS") or None
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if address is None and workers and workers > 0:
+                kwargs["num_cpus"] = int(workers)
+            try:
+                ray.init(address=address, **kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                where = address or "a local instance"
+                raise ShapeformError(f"cannot start or join Ray at {where} ({exc})") from None
+            self._started = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = min(int(workers), cpus) if workers and workers > 0 else cpus
+
+    def map(self, fn: Callable[[T], R], items: Iterable[T],
+            on_result: OnResult | None = None) -> list[R]:
+        ray = self._ray
+        items = list(items)
+        if not items:
+            return []
+        if self._remote is None:
+            self._remote = ray.remote(num_cpus=1)(_call)
+        fn_ref = ray.put(fn)
+        refs = [self._remote.remote(fn_ref, item) for item in items]
+        index = {ref.hex(): i for i, ref in enumerate(refs)}
+        out: list[Any] = [None] * len(items)
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    i = index[ref.hex()]
+                    out[i] = ray.get(ref)
+                    if on_result is not None:
+                        on_result(i, out[i])
+        except BaseException:
+            for ref in pending:
+                ray.cancel(ref)
+            raise
+        return out
+
+    def close(self) -> None:
+        if self._started and self._ray.is_initialized():
+            self._ray.shutdown()
+        self._started = False
+
+
+
+def make_executor(backend: str = "serial", workers: int = 0) -> Executor:
+    """The executor for ``--backend`` and ``--workers`` (0: the backend's default)."""
+    if workers < 0:
+        raise ShapeformError(f"--workers must not be negative, got {workers}")
+    if backend == "serial":
+        return SerialExecutor()
+    if backend == "processes":
+        return ProcessExecutor(workers)
+    if backend == "ray":
+        return RayExecutor(workers)
+    raise ShapeformError(f"unknown backend {backend!r} (use {'|'.join(BACKENDS)})")
