@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from shapeform.cli import main
+from shapeform.policy import load_policy
 from shapeform.studies import bootstrap_ci, find_runs
 from shapeform.studies.consistency import run_consistency
 from shapeform.studies.obstacles import WORLDS
@@ -58,10 +59,10 @@ def test_consistency_writes_every_episode_and_the_plot(consistency_out):
 def test_groups_are_distinct_and_runs_reusable(consistency_out):
     out, _ = consistency_out
     runs = find_runs([out / "runs"])
-    assert [m for m, _, _ in runs] == ["gpomdp", "gpomdp", "hql", "hql"]
-    pg0, pg1 = runs[0][2], runs[1][2]
+    assert [m for m, _ in runs] == ["gpomdp", "gpomdp", "hql", "hql"]
+    pg0, pg1, hql = (load_policy(runs[i][1] / "policy.npz") for i in (0, 1, 2))
     assert not np.array_equal(pg0.theta, pg1.theta)
-    assert runs[2][2].method == "hql" and runs[2][2].kind == "q"
+    assert hql.method == "hql" and hql.kind == "q"
 
 
 def test_rerun_reuses_the_trained_groups(consistency_out, tmp_path):
@@ -100,3 +101,23 @@ def test_bootstrap_interval_covers_the_statistic():
     groups = [rng.geometric(1 / 30, 100) for _ in range(5)]
     lo, hi = bootstrap_ci(groups, np.median, rounds=300)
     assert lo <= np.median(np.concatenate(groups)) <= hi
+
+
+def test_parallel_groups_give_the_same_numbers(consistency_out, tmp_path):
+    """The groups as jobs on worker processes: the same results as one after another."""
+    from shapeform.parallel import ProcessExecutor
+    from shapeform.studies.obstacles import run_obstacles
+
+    out, serial = consistency_out
+    parallel = run_consistency(tmp_path / "c", groups=2, episodes=12, seed=0, max_steps=4000,
+                               pg_overrides=TINY_PG, hql_overrides=TINY_HQL,
+                               log=lambda *_: None, executor=ProcessExecutor(2))
+    assert parallel["per_group"] == [
+        {**row, "train_seconds": p["train_seconds"]}
+        for row, p in zip(serial["per_group"], parallel["per_group"])]
+    kwargs = {"groups": 2, "episodes": 5, "max_steps": 3000, "runs": [out / "runs"],
+              "corner_episodes": 20, "log": lambda *_: None}
+    a = run_obstacles(tmp_path / "o1", **kwargs)
+    b = run_obstacles(tmp_path / "o2", executor=ProcessExecutor(2), **kwargs)
+    assert a["per_group"] == b["per_group"]
+    assert json.dumps(a["groups_info"]) == json.dumps(b["groups_info"])   # NaN-safe

@@ -8,7 +8,9 @@
 This module holds what both share: the methods compared, training (or reusing) one group
 through the run folders of ``shapeform.learn.run`` (``shapeform train``), evaluating a group episode by episode
 (steps, censoring and where each formation ended), and the CSV and statistics helpers.
-Groups run one after another (the parallel executors are not part of the package yet).
+Groups run on an executor (``shapeform.parallel``; ``--backend processes`` runs them side
+by side): each group's work is one job seeded by its own numbers, so the backend changes
+no result.
 """
 
 from __future__ import annotations
@@ -152,9 +154,9 @@ def train_group(method: str, seed: int, run_dir: Path, overrides: dict) -> Polic
     return load_policy(run_dir / learn_run.POLICY)
 
 
-def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path, Policy]]:
-    """``(method, run folder, policy)`` of every finished run folder (with a summary and
-    a policy) at or directly under ``paths``, sorted by folder."""
+def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path]]:
+    """``(method, run folder)`` of every finished run folder (with a summary and a
+    policy) at or directly under ``paths``, sorted by folder."""
     from shapeform.learn import run as learn_run
     from shapeform.learn.config import load_config
 
@@ -169,12 +171,12 @@ def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path, Policy]]:
             folders += sorted(p for p in path.iterdir() if (p / learn_run.CONFIG).is_file())
     found = []
     for folder in sorted(folders):
-        if not (folder / learn_run.SUMMARY).is_file():
+        if not ((folder / learn_run.SUMMARY).is_file() and (folder / learn_run.POLICY).is_file()):
             continue
         config = load_config(str(folder / learn_run.CONFIG))
         if config.shape != SHAPE:
             raise ShapeformError(f"{folder}: a run of {config.shape}, the study needs {SHAPE}")
-        found.append((config.method, folder, load_policy(folder / learn_run.POLICY)))
+        found.append((config.method, folder))
     return found
 
 

@@ -25,12 +25,19 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, preferred_corner
+from shapeform.parallel import (
+    Executor,
+    SerialExecutor,
+    add_executor_arguments,
+    executor_from_args,
+)
 from shapeform.studies import (
     LABELS,
     METHODS,
@@ -56,35 +63,61 @@ PAPER = {"gpomdp": "medians near 30, worst cases under about 100",
          "hql": "medians between about 20 and 60, outliers up to about 1,600"}
 
 
+@dataclass(frozen=True)
+class GroupJob:
+    """One group's share of the study: train (or reuse) it, then evaluate it."""
+
+    method: str
+    group: int
+    seed: int
+    run_dir: Path
+    overrides: dict
+    episodes: int
+    eval_seed: int
+    max_steps: int
+
+
+def run_group(job: GroupJob) -> tuple[Episodes, float]:
+    """Train ``job``'s group and evaluate it; returns its episodes and training seconds.
+    Module-level and seeded by the job alone, so any executor gives the same result."""
+    start = time.perf_counter()
+    policy = train_group(job.method, job.seed, job.run_dir, job.overrides)
+    seconds = time.perf_counter() - start
+    task = make_task(load_world(WORLD), load_shape(SHAPE))
+    return evaluate_group(task, policy, job.episodes, job.eval_seed, job.max_steps), seconds
+
+
 def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int = 0,
                     max_steps: int = DEFAULT_MAX_STEPS, pg_overrides: dict | None = None,
                     hql_overrides: dict | None = None, log=print,
-                    runs_dir: Path | None = None) -> dict:
+                    runs_dir: Path | None = None, executor: Executor | None = None) -> dict:
     """Train, evaluate, and write the study's outputs into ``out`` (run folders into
-    ``runs_dir``, default ``out/runs``); returns the summary."""
+    ``runs_dir``, default ``out/runs``); returns the summary. The groups run on
+    ``executor`` (default: one after another here)."""
     check_out(out)
     began = time.perf_counter()
     runs_dir = out / "runs" if runs_dir is None else runs_dir
-    task = make_task(load_world(WORLD), load_shape(SHAPE))
     overrides = {"gpomdp": dict(pg_overrides or {}), "hql": dict(hql_overrides or {})}
-    results: dict[tuple[str, int], Episodes] = {}
-    seeds: dict[tuple[str, int], int] = {}
-    train_seconds: dict[tuple[str, int], float] = {}
-    for method in METHODS:
-        for g in range(groups):
-            key = (method, g)
-            seeds[key] = group_seed(seed, method, g)
-            start = time.perf_counter()
-            policy = train_group(method, seeds[key], runs_dir / f"{method}-{g}",
-                                 overrides[method])
-            train_seconds[key] = time.perf_counter() - start
-            results[key] = evaluate_group(task, policy, episodes, seed, max_steps)
-            s = group_stats(results[key])
-            log(f"{LABELS[method]} group {g} (seed {seeds[key]}): trained in "
-                f"{train_seconds[key]:.0f} s; mean {fmt(s['mean'])}, median "
-                f"{fmt(s['median'])}, max {fmt(s['max'])}, censored {s['censored']}")
+    jobs = [GroupJob(method, g, group_seed(seed, method, g), runs_dir / f"{method}-{g}",
+                     overrides[method], episodes, seed, max_steps)
+            for method in METHODS for g in range(groups)]
+
+    def report(i: int, result: tuple[Episodes, float]) -> None:
+        job, (ep, seconds) = jobs[i], result
+        s = group_stats(ep)
+        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): trained in "
+            f"{seconds:.0f} s; mean {fmt(s['mean'])}, median {fmt(s['median'])}, max "
+            f"{fmt(s['max'])}, censored {s['censored']}")
+
+    executor = executor or SerialExecutor()
+    with executor:
+        outcomes = executor.map(run_group, jobs, on_result=report)
+    results = {(j.method, j.group): ep for j, (ep, _) in zip(jobs, outcomes)}
+    seeds = {(j.method, j.group): j.seed for j in jobs}
+    train_seconds = {(j.method, j.group): t for j, (_, t) in zip(jobs, outcomes)}
     summary = summarise(results, seeds, train_seconds, groups, episodes, seed, max_steps)
     summary["wall_seconds"] = time.perf_counter() - began
+    summary["backend"], summary["workers"] = executor.backend, executor.workers
     write_outputs(out, results, seeds, summary)
     return summary
 
@@ -179,7 +212,8 @@ def summary_markdown(summary: dict) -> str:
         "", "## Per method: spread between groups and tails", "",
         markdown_table(mhead, mrows),
         "", ("Intervals: two-level bootstrap (groups, then episodes), 2,000 rounds. "
-        f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s."), "",
+        f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on "
+        f"the {summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
     ])
 
 
@@ -245,6 +279,7 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
                    help="gradient-ascent iterations per group (10, the paper's)")
     p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
                    help="HQL training steps per group (5,000,000, the paper's)")
+    add_executor_arguments(p)
     p.set_defaults(func=cmd_consistency)
 
 
@@ -252,7 +287,8 @@ def cmd_consistency(args: argparse.Namespace) -> int:
     summary = run_consistency(
         args.out, args.groups, args.episodes, args.seed, args.max_steps,
         pg_overrides={"iterations": args.pg_iterations},
-        hql_overrides={"hql_steps": args.hql_steps}, runs_dir=args.runs_dir)
+        hql_overrides={"hql_steps": args.hql_steps}, runs_dir=args.runs_dir,
+        executor=executor_from_args(args))
     print(summary_markdown(summary))
     print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig5.png")
     return 0

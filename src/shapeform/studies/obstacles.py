@@ -23,13 +23,20 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
-from shapeform.policy import Policy
+from shapeform.parallel import (
+    Executor,
+    SerialExecutor,
+    add_executor_arguments,
+    executor_from_args,
+)
+from shapeform.policy import Policy, load_policy
 from shapeform.studies import (
     COLOURS,
     LABELS,
@@ -81,69 +88,112 @@ def world_spec(world: str, corner: str) -> str:
     return f"{world}:{corner}" if world in CORNER_WORLDS else world
 
 
-def gather_groups(runs_dir: Path, groups: int, seed: int, runs: list[Path],
-                  overrides: dict[str, dict], log=print) -> list[tuple[str, int, str, Policy]]:
-    """``(method, group, source, policy)`` for ``groups`` groups per method: run folders
-    found under ``runs`` first (sorted by path), then new ones trained into ``runs_dir``."""
+@dataclass(frozen=True)
+class MemberJob:
+    """One group's share of the study: its policy (a run folder to reuse, one to train,
+    or none: untrained), its preferred corner, its evaluation in every world."""
+
+    method: str
+    group: int
+    source: str
+    train_seed: int | None
+    overrides: dict
+    episodes: int
+    seed: int
+    max_steps: int
+    corner_episodes: int
+
+
+def plan_members(runs_dir: Path, groups: int, seed: int, runs: list[Path],
+                 overrides: dict[str, dict], episodes: int, max_steps: int,
+                 corner_episodes: int) -> list[MemberJob]:
+    """``groups`` groups per method, run folders found under ``runs`` first (sorted by
+    path), then new ones to train into ``runs_dir``; and the untrained group."""
     found = find_runs(runs)
-    chosen = []
+    jobs = []
     for method in METHODS:
-        mine = [r for r in found if r[0] == method][:groups]
+        mine = [path for m, path in found if m == method][:groups]
         for g in range(groups):
-            if g < len(mine):
-                _, path, policy = mine[g]
-                chosen.append((method, g, str(path), policy))
-                continue
-            path = runs_dir / f"{method}-{g}"
+            reuse = g < len(mine)
+            jobs.append(MemberJob(
+                method, g, str(mine[g] if reuse else runs_dir / f"{method}-{g}"),
+                None if reuse else group_seed(seed, method, g), overrides.get(method, {}),
+                episodes, seed, max_steps, corner_episodes))
+    jobs.append(MemberJob("random", 0, "untrained", None, {}, episodes, seed, max_steps,
+                          corner_episodes))
+    return jobs
+
+
+def run_member(job: MemberJob) -> tuple[dict, dict[str, Episodes], list[str]]:
+    """``(group info, episodes per world, log lines)`` of one group. Module-level and
+    seeded by the job alone, so any executor gives the same result."""
+    lines = []
+    shape = load_shape(SHAPE)
+    policy: Policy | None = None
+    if job.method != "random":
+        if job.train_seed is None:
+            policy = load_policy(Path(job.source) / "policy.npz")
+        else:
             start = time.perf_counter()
-            policy = train_group(method, group_seed(seed, method, g), path, overrides[method])
-            log(f"trained {LABELS[method]} group {g} in {time.perf_counter() - start:.0f} s")
-            chosen.append((method, g, str(path), policy))
-    return chosen
+            policy = train_group(job.method, job.train_seed, Path(job.source), job.overrides)
+            lines.append(f"trained {LABELS[job.method]} group {job.group} in "
+                         f"{time.perf_counter() - start:.0f} s")
+    if policy is None:
+        corner, basis, in_corner, on_walls = "tl", "none", float("nan"), float("nan")
+        lines.append("untrained group: no preferred corner; corner worlds as drawn (tl)")
+    else:
+        base = make_task(load_world(WORLD), shape)
+        report = corner_report(base, policy, job.corner_episodes, job.seed)
+        corner, basis = report.preferred, report.basis
+        walls = CORNER_WALLS[corner]
+        along = report.counts[walls[0]] + report.counts[walls[1]]
+        in_corner = report.counts[corner] / report.episodes
+        on_walls = along / report.episodes
+        lines.append(f"{LABELS[job.method]} group {job.group}: preferred corner {corner} "
+                     f"({basis}; {report.counts[corner]} of {report.episodes} formations; "
+                     f"along its walls {along})")
+    info = {"method": job.method, "group": job.group, "source": job.source,
+            "corner": corner, "basis": basis, "in_corner": in_corner, "on_walls": on_walls}
+    episodes = {}
+    for world in WORLDS:
+        spec = world_spec(world, corner)
+        start = time.perf_counter()
+        task = make_task(load_world(spec), shape)
+        episodes[world] = ep = evaluate_group(task, policy, job.episodes, job.seed,
+                                              job.max_steps)
+        s = group_stats(ep)
+        lines.append(f"  {spec:<22} mean {fmt(s['mean']):>10}  max {fmt(s['max']):>10}  "
+                     f"censored {s['censored']:>3}  ({time.perf_counter() - start:.0f} s)")
+    return info, episodes, lines
 
 
 def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0,
                   max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
                   corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
-                  log=print, runs_dir: Path | None = None) -> dict:
+                  log=print, runs_dir: Path | None = None,
+                  executor: Executor | None = None) -> dict:
     """Gather the groups, evaluate them in every world, write the outputs into ``out``
-    (new run folders into ``runs_dir``, default ``out/runs``); returns the summary."""
+    (new run folders into ``runs_dir``, default ``out/runs``); returns the summary. The
+    groups run on ``executor`` (default: one after another here)."""
     check_out(out)
     began = time.perf_counter()
     runs_dir = out / "runs" if runs_dir is None else runs_dir
-    shape = load_shape(SHAPE)
-    base = make_task(load_world(WORLD), shape)
-    overrides = overrides or {m: {} for m in METHODS}
-    members = gather_groups(runs_dir, groups, seed, list(runs or []), overrides, log)
-    members.append(("random", 0, "untrained", None))
-    results: dict[tuple[str, int, str], Episodes] = {}
-    info = []
-    for method, g, source, policy in members:
-        if policy is None:
-            corner, basis, in_corner, on_walls = "tl", "none", float("nan"), float("nan")
-            log("untrained group: no preferred corner; corner worlds as drawn (tl)")
-        else:
-            report = corner_report(base, policy, corner_episodes, seed)
-            corner, basis = report.preferred, report.basis
-            walls = CORNER_WALLS[corner]
-            in_corner = report.counts[corner] / report.episodes
-            on_walls = (report.counts[walls[0]] + report.counts[walls[1]]) / report.episodes
-            log(f"{LABELS[method]} group {g}: preferred corner {corner} ({basis}; "
-                f"{report.counts[corner]} of {report.episodes} formations; along its walls "
-                f"{report.counts[walls[0]] + report.counts[walls[1]]})")
-        info.append({"method": method, "group": g, "source": source, "corner": corner,
-                     "basis": basis, "in_corner": in_corner, "on_walls": on_walls})
-        for world in WORLDS:
-            spec = world_spec(world, corner)
-            start = time.perf_counter()
-            task = make_task(load_world(spec), shape)
-            results[(method, g, world)] = ep = evaluate_group(task, policy, episodes, seed,
-                                                              max_steps)
-            s = group_stats(ep)
-            log(f"  {spec:<22} mean {fmt(s['mean']):>10}  max {fmt(s['max']):>10}  "
-                f"censored {s['censored']:>3}  ({time.perf_counter() - start:.0f} s)")
+    jobs = plan_members(runs_dir, groups, seed, list(runs or []), overrides or {},
+                        episodes, max_steps, corner_episodes)
+
+    def report(i: int, result: tuple[dict, dict[str, Episodes], list[str]]) -> None:
+        for line in result[2]:
+            log(line)
+
+    executor = executor or SerialExecutor()
+    with executor:
+        outcomes = executor.map(run_member, jobs, on_result=report)
+    info = [o[0] for o in outcomes]
+    results = {(j.method, j.group, world): ep
+               for j, o in zip(jobs, outcomes) for world, ep in o[1].items()}
     summary = summarise(results, info, groups, episodes, seed, max_steps)
     summary["wall_seconds"] = time.perf_counter() - began
+    summary["backend"], summary["workers"] = executor.backend, executor.workers
     write_outputs(out, results, info, summary)
     return summary
 
@@ -235,7 +285,8 @@ def summary_markdown(summary: dict) -> str:
         "mirrored to each group's preferred corner. HQL acts epsilon-greedily (0.1)."),
         "", markdown_table(head, rows), "", "## Groups", "", markdown_table(ghead, grows),
         "", "## Worst cases", "", markdown_table(whead, wrows), "",
-        f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s.", "",
+        (f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on the "
+        f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
     ])
 
 
@@ -311,6 +362,7 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
                    help="gradient-ascent iterations of a group trained here (10)")
     p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
                    help="HQL training steps of a group trained here (5,000,000)")
+    add_executor_arguments(p)
     p.set_defaults(func=cmd_obstacles)
 
 
@@ -318,7 +370,8 @@ def cmd_obstacles(args: argparse.Namespace) -> int:
     summary = run_obstacles(
         args.out, args.groups, args.episodes, args.seed, args.max_steps, args.runs,
         args.corner_episodes, {"gpomdp": {"iterations": args.pg_iterations},
-                               "hql": {"hql_steps": args.hql_steps}}, runs_dir=args.runs_dir)
+                               "hql": {"hql_steps": args.hql_steps}}, runs_dir=args.runs_dir,
+        executor=executor_from_args(args))
     print(summary_markdown(summary))
     print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig7.png")
     return 0
