@@ -78,11 +78,13 @@ class GroupJob:
 
 
 def run_group(job: GroupJob) -> tuple[Episodes, float]:
-    """Train ``job``'s group and evaluate it; returns its episodes and training seconds.
+    """Train ``job``'s group and evaluate it; returns its episodes and training seconds
+    (NaN for a finished run reused as it is).
     Module-level and seeded by the job alone, so any executor gives the same result."""
     start = time.perf_counter()
+    finished = (job.run_dir / "summary.json").is_file()
     policy = train_group(job.method, job.seed, job.run_dir, job.overrides)
-    seconds = time.perf_counter() - start
+    seconds = float("nan") if finished else time.perf_counter() - start
     task = make_task(load_world(WORLD), load_shape(SHAPE))
     return evaluate_group(task, policy, job.episodes, job.eval_seed, job.max_steps), seconds
 
@@ -105,8 +107,8 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
     def report(i: int, result: tuple[Episodes, float]) -> None:
         job, (ep, seconds) = jobs[i], result
         s = group_stats(ep)
-        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): trained in "
-            f"{seconds:.0f} s; mean {fmt(s['mean'])}, median {fmt(s['median'])}, max "
+        how = "reused its run" if np.isnan(seconds) else f"trained in {seconds:.0f} s"
+        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): {how}; mean {fmt(s['mean'])}, median {fmt(s['median'])}, max "
             f"{fmt(s['max'])}, censored {s['censored']}")
 
     executor = executor or SerialExecutor()

@@ -135,9 +135,11 @@ def run_member(job: MemberJob) -> tuple[dict, dict[str, Episodes], list[str]]:
             policy = load_policy(Path(job.source) / "policy.npz")
         else:
             start = time.perf_counter()
+            finished = (Path(job.source) / "summary.json").is_file()
             policy = train_group(job.method, job.train_seed, Path(job.source), job.overrides)
-            lines.append(f"trained {LABELS[job.method]} group {job.group} in "
-                         f"{time.perf_counter() - start:.0f} s")
+            lines.append(f"{LABELS[job.method]} group {job.group}: "
+                         + (f"reused the finished run in {job.source}" if finished else
+                            f"trained in {time.perf_counter() - start:.0f} s"))
     if policy is None:
         corner, basis, in_corner, on_walls = "tl", "none", float("nan"), float("nan")
         lines.append("untrained group: no preferred corner; corner worlds as drawn (tl)")
