@@ -39,6 +39,13 @@ def block_length(beta: float) -> int:
     return max(MIN_BLOCK, math.ceil(-60 * math.log(2.0) / math.log(beta)) + 1)
 
 
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """``a . b`` over all elements, the same on every machine: not ``np.vdot``, whose BLAS
+    splits the sum over its threads, so that its rounding depends on the thread count (one
+    in a Ray worker, one per core here)."""
+    return float(np.sum(np.multiply(a, b)))
+
+
 def chain_plan(key: tuple[int, ...], n_steps: int, chains: int) -> list[tuple[tuple[int, ...], int]]:
     """The chains of one estimate: ``(random-stream key, length)``, lengths summing to
     ``n_steps``, as even as possible."""
@@ -142,7 +149,7 @@ class GpomdpEstimator:
         goals = sum(r.goals for r in results)
         p, p_se = math.nan, math.nan
         if direction is not None:
-            p = float(np.vdot(grad, direction))
+            p = dot(grad, direction)
             sums = np.concatenate([r.batch_sums for r in results])
             k = len(sums)
             p_se = float(math.sqrt(k * sums.var(ddof=1)) / n_steps) if k > 1 else math.inf

@@ -38,7 +38,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig
-from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
+from shapeform.learn.gpomdp import Estimate, GpomdpEstimator, dot
 from shapeform.parallel import Executor
 from shapeform.policy import Policy, task_metadata
 from shapeform.task import N_ACTIONS, N_OBS, Task
@@ -135,10 +135,10 @@ def polak_ribiere(g: np.ndarray, h: np.ndarray,
     """CONJPOMDP's update: ``h' = delta + gamma h`` with the Polak-Ribiere
     ``gamma = (delta - g) . delta / (g . g)``, reset to ``h' = delta`` when
     ``h' . delta < 0`` (so the next GSEARCH starts uphill). Returns ``(h', gamma, reset)``."""
-    gg = float(np.vdot(g, g))
-    gamma = float(np.vdot(delta - g, delta)) / gg if gg > 0 else 0.0
+    gg = dot(g, g)
+    gamma = dot(delta - g, delta) / gg if gg > 0 else 0.0
     h_new = delta + gamma * h
-    if float(np.vdot(h_new, delta)) < 0:
+    if dot(h_new, delta) < 0:
         return delta.copy(), gamma, True
     return h_new, gamma, False
 
@@ -201,7 +201,7 @@ class MaGradAscent:
         self.g = est.grad.copy()
         self.h = est.grad.copy()
         self.steps_per_goal = est.steps_per_goal
-        self.last_gg = np.array([float(np.vdot(g, g)) for g in self.g])
+        self.last_gg = np.array([dot(g, g) for g in self.g])
         self.started = True
 
     # --- one iteration ----------------------------------------------------------------
@@ -233,7 +233,7 @@ class MaGradAscent:
             self.h[group] = h_new
             if est.goals:
                 self.steps_per_goal = est.steps_per_goal
-            self.last_gg = np.array([float(np.vdot(g, g)) for g in est.grad])
+            self.last_gg = np.array([dot(g, g) for g in est.grad])
         return {
             "simulated_steps": float(self.simulated_steps),
             "estimates": float(self._count_estimates),
