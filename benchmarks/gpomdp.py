@@ -8,6 +8,12 @@ and visit, ``shapeform.kernels.gpomdp``), so its cost per agent-step should be a
 simulator's; the issue asks for ring8 within a factor 2 of line2. Each figure is the best
 of ``--repeat`` timings (the machine may be shared), at the untrained policy and at a random
 non-uniform one (theta ~ N(0, 1)).
+
+With ``--policy RUN/policy.npz`` it also measures what common random numbers do for the
+line search: along the gradient direction ``d`` at that policy, ``p(s) = GRAD(theta + s d)
+. d`` at two nearby steps, ``--pairs`` times, with one simulator seed for both points (CRN)
+or two; it prints the standard deviation of ``p(s2) - p(s1)`` and how often the two signs
+disagree, each way.
 """
 
 from __future__ import annotations
@@ -55,13 +61,44 @@ def _simulate(task, cum: np.ndarray, steps: int) -> None:
         np.zeros(1, dtype=np.int8))
 
 
+def crn_effect(path: str, beta: float, steps: int, pairs: int) -> None:
+    from shapeform.policy import load_policy
+    from shapeform.world import SHAPES
+
+    policy = load_policy(path)
+    shape = policy.shape_name if policy.shape_name in SHAPES else policy.shape_ascii
+    task = make_task(load_world(policy.world_name), load_shape(shape), policy.symmetric)
+    est = GpomdpEstimator(task, beta, seed=7)
+    theta = policy.theta
+    d = est.estimate(theta, 20 * steps, (99,)).grad
+    scale = float(np.abs(d).max())
+    s1, s2 = 0.05 / scale, 0.10 / scale  # largest parameter change 0.05 and 0.1
+    print(f"CRN: {task.shape.name} policy {path}, T = {steps:,}, {pairs} pairs, steps of "
+          f"largest parameter change 0.05 and 0.10 along the gradient")
+    for crn in (True, False):
+        diffs, flips = [], 0
+        for r in range(pairs):
+            a = est.estimate(theta + s1 * d, steps, (r, 0), d).p
+            b = est.estimate(theta + s2 * d, steps, (r, 0 if crn else 1), d).p
+            diffs.append(b - a)
+            flips += (a > 0) != (b > 0)
+        print(f"  {'common seeds ' if crn else 'independent  '}: sd of p(s2) - p(s1) = "
+              f"{np.std(diffs, ddof=1):.3g} (mean {np.mean(diffs):.3g}); signs disagree "
+              f"in {flips}/{pairs}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2_000_000)
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--beta", type=float, default=0.9)
+    parser.add_argument("--policy", help="a trained policy file for the CRN measurement")
+    parser.add_argument("--pairs", type=int, default=20)
+    parser.add_argument("--crn-steps", type=int, default=100_000, help="T of each estimate")
     args = parser.parse_args(argv)
     print(describe())
+    if args.policy:
+        crn_effect(args.policy, args.beta, args.crn_steps, args.pairs)
     print(f"T = {args.steps:,} steps per estimate, beta = {args.beta}, best of {args.repeat}")
     per_step = {}
     for shape, world in (("line2", "5x5"), ("ring8", "5x5")):

@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe
 
 from shapeform.evaluate import steps_to_goal
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import TrainConfig, field_types
 from shapeform.learn.run import eval_seed, task_of, train
 from shapeform.policy import uniform_policy
 
@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--schedule", default=None, choices=["per-agent", "joint"])
     parser.add_argument("--shared-policy", action="store_true")
     parser.add_argument("--beta", type=float, default=None)
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="other TrainConfig fields to change, e.g. theta_range=5")
     parser.add_argument("--time-scale", type=float, default=1.0,
                         help="multiply every row's time limit (1: the acceptance times)")
     parser.add_argument("--before-episodes", type=int, default=1000,
@@ -57,6 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         changes["shared_policy"] = True
     if args.beta is not None:
         changes["beta"] = args.beta
+    types = field_types()
+    for item in args.set:
+        name, _, value = item.partition("=")
+        if name not in types:
+            parser.error(f"--set: unknown field {name!r}")
+        kind = types[name]
+        changes[name] = (value.lower() in ("1", "true", "yes")) if kind is bool else kind(value)
     label = "-".join(f"{k}={v}" for k, v in changes.items()) or "defaults"
     print(f"settings: {label} (other fields: TrainConfig defaults)", flush=True)
     results: dict[str, list[dict]] = {}

@@ -79,7 +79,7 @@ class TrainConfig:
     """a line-search point with a goal rate below this times the start's counts as overshot (0: off)"""
     crn: bool = True
     """common random numbers: one simulator seed for every estimate inside a line search"""
-    theta_range: float = 0.0
+    theta_range: float = 5.0
     """keep every row's parameters within this of the row's largest (a floor under every action's probability; 0: off)"""
     grad_tol: float = 0.0
     """converged when every agent's g.g is below this (0: never; the budget stops the run)"""
