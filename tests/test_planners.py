@@ -209,3 +209,27 @@ def test_bad_inputs_are_user_errors(tiger):
         solve(tiger, "gmaa", 2)
     with pytest.raises(ShapeformError, match="observation rows"):
         memoryless_value(tiger, np.full((2, 5, 3), 1 / 3), 2)
+
+
+def test_exact_evaluation_matches_the_simulator_on_5x5():
+    world, shape = load_world("5x5"), load_shape("line2")
+    model = shape_formation_model(world, shape)
+    rng = np.random.default_rng(0)
+    table: list[dict] = [{}, {}]
+
+    def fill(key):  # a lazily drawn uniform random policy
+        return int(rng.integers(5))
+
+    horizon = 3
+    value = evaluate_policy(model, table, horizon, fills=[fill, fill])
+    index = [{int(c): k for k, c in enumerate(codes)} for codes in model.observation_codes]
+    total = 0.0
+    starts = list(itertools.permutations(world.free_cells(), 2))
+    for start in starts:
+        positions, hist = list(start), [0, 0]
+        for t in range(horizon):
+            positions = reference.step(world, positions, [table[i][(t, hist[i])] for i in (0, 1)])
+            total += float(reference.is_goal(world, shape, positions))
+            codes = reference.observe(world, positions)
+            hist = [hist[i] * 49 + index[i][codes[i]] for i in (0, 1)]
+    assert value == pytest.approx(total / len(starts), abs=1e-12)

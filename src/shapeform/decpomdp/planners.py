@@ -130,10 +130,14 @@ class _Forward:
         """Successor particles: every ``(s', jo)`` of every particle, histories extended."""
         rep, idx = self.successor_index(states, ja)
         new_hist = hist[rep] * self.n_obs + self.succ.obs[idx]
-        out = self.succ.next_state[idx], new_hist, prob[rep] * self.succ.prob[idx]
-        if out[0].size > 256:
-            return _merge(*out)
-        return out
+        states, prob = self.succ.next_state[idx], prob[rep] * self.succ.prob[idx]
+        if states.size > 256:
+            # Sum the probabilities of particles with the same state and joint history.
+            ranges = [self.S, *(int(r) for r in new_hist.max(axis=0) + 1), 1]
+            states, cols, _, prob = _merge_columns(
+                [states, *new_hist.T, np.zeros_like(states)], ranges, prob)
+            new_hist = np.ascontiguousarray(np.stack(cols, axis=1))
+        return states, new_hist, prob
 
 
 def _merge_columns(cols: list[np.ndarray], ranges, prob: np.ndarray):
@@ -157,12 +161,6 @@ def _merge_columns(cols: list[np.ndarray], ranges, prob: np.ndarray):
     return out[0], out[1:-1], out[-1], weights
 
 
-def _merge(states: np.ndarray, hist: np.ndarray, prob: np.ndarray):
-    """Sum the probabilities of particles with the same state and joint history."""
-    keys = np.concatenate([states[:, None], hist], axis=1)
-    uniq, inv = np.unique(keys, axis=0, return_inverse=True)
-    inv = inv.reshape(-1)
-    return uniq[:, 0].copy(), np.ascontiguousarray(uniq[:, 1:]), np.bincount(inv, weights=prob)
 
 
 def _actions(policy: dict[History, int], t: int, codes: np.ndarray, fill: Fill | None,
