@@ -9,8 +9,8 @@ other processes (or machines). Three backends:
   ``forkserver`` context, ``spawn`` where there is none), one per core by default. The pool
   lives as long as the executor, so each worker imports the package, and loads or compiles
   the numba kernels (they are ``cache=True``), once.
-- ``ray``: Ray tasks, on the cluster named by ``RAY_ADDRESS`` or, without it, on a local
-  instance started here (``workers`` CPUs, default all). ``ray`` is imported only when this
+- ``ray``: Ray tasks, on the cluster named by ``RAY_ADDRESS`` or, without it, on a new
+  local instance started here (``workers`` CPUs, default all) and stopped by ``close``. ``ray`` is imported only when this
   backend is chosen (the optional extra ``shapeform[ray]``). A Ray instance this executor
   did not start (``ray.init`` called by the caller) is used as it is and left running.
 
@@ -189,7 +189,8 @@ class RayExecutor(_Closing):
             if address is None and workers and workers > 0:
                 kwargs["num_cpus"] = int(workers)
             try:
-                ray.init(address=address, **kwargs)
+                # "local": a new instance, never a cluster this node happens to know of
+                ray.init(address=address or "local", **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = address or "a local instance"
                 raise ShapeformError(f"cannot start or join Ray at {where} ({exc})") from None
