@@ -87,3 +87,13 @@ def test_foreign_policy_files_are_refused(tmp_path, content, problem):
         path.write_bytes(content)
     with pytest.raises(ShapeformError, match=problem):
         load_policy(path)
+
+
+def test_files_are_written_with_the_usual_permissions(tmp_path, task):
+    import os
+    import stat
+
+    save_policy(tmp_path / "p.npz", uniform_policy(task))
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE((tmp_path / "p.npz").stat().st_mode) == 0o666 & ~mask
