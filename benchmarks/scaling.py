@@ -13,7 +13,8 @@ for groups of 2 to 64 agents.
 2. Groups: filled rectangles of n = 2, 4, 8, 16, 32, 64 agents (1x2, 2x2, 2x4, 4x4, 4x8,
    8x8) in square worlds sized to keep the density of the paper's 7x7 runs (4 agents in 49
    cells: side ``ceil(sqrt(49 n / 4))``). For each, ``--iterations`` MAGRADASCENT
-   iterations (joint schedule, one table per agent) with a fixed T of ``--iter-steps``
+   iterations (joint schedule, one table per agent or, with ``--shared``, one for all)
+   with a fixed T of ``--iter-steps``
    group steps per estimate; it prints the mean seconds per iteration, estimates per
    iteration, seconds per estimate and ns per agent-step, and the log-log slope of the
    cost per estimate against n from 8 to 64 (1 is linear). The number of estimates per
@@ -95,14 +96,15 @@ def workers_benchmark(steps: int, chains: int, repeat: int) -> float:
     return t1 / t2
 
 
-def groups_benchmark(sizes: list[int], iter_steps: int, iterations: int) -> list[dict]:
+def groups_benchmark(sizes: list[int], iter_steps: int, iterations: int,
+                     shared: bool = False) -> list[dict]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             side = world_side(n)
             shape = rectangle_file(Path(tmp), n)
             config = TrainConfig(shape=shape, world=f"{side}x{side}", seed=0,
-                                 estimate_steps=iter_steps)
+                                 estimate_steps=iter_steps, shared_policy=shared)
             task = make_task(load_world(config.world), load_shape(shape))
             learner = MaGradAscent(task, config)
             learner.estimator.estimate(learner.theta, 1_000, (99,))  # warm the kernels
@@ -177,6 +179,8 @@ def main() -> int:
     parser.add_argument("--iterations", type=int, default=3)
     parser.add_argument("--sizes", default="2,4,8,16,32,64")
     parser.add_argument("--plot", default="", help="write the groups plot here (.png)")
+    parser.add_argument("--shared", action="store_true",
+                        help="groups with one shared table (default: one table per agent)")
     parser.add_argument("--skip-workers", action="store_true")
     parser.add_argument("--skip-groups", action="store_true")
     args = parser.parse_args()
@@ -185,9 +189,10 @@ def main() -> int:
         workers_benchmark(args.steps, args.chains, args.repeat)
     if not args.skip_groups:
         sizes = [int(s) for s in args.sizes.split(",")]
-        print(f"cost of a training iteration (joint schedule, T = {args.iter_steps:,}, "
-              f"{args.iterations} iterations each):")
-        rows = groups_benchmark(sizes, args.iter_steps, args.iterations)
+        tables = "one shared table" if args.shared else "one table per agent"
+        print(f"cost of a training iteration (joint schedule, {tables}, T = "
+              f"{args.iter_steps:,}, {args.iterations} iterations each):")
+        rows = groups_benchmark(sizes, args.iter_steps, args.iterations, args.shared)
         print(f"  log-log slope 8..64 agents: {slope(rows, 's_per_estimate'):.2f} per "
               f"estimate, {slope(rows, 's_per_iteration'):.2f} per iteration (1 = linear)")
         if args.plot:
