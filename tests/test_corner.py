@@ -17,9 +17,9 @@ from shapeform.corner import (
     preferred_corner,
 )
 from shapeform.evaluate import episode_steps
-from shapeform.kernels.formation import final_positions
+from shapeform.kernels.simulator import steps_to_goal
 from shapeform.policy import Policy, cumulative, save_policy, softmax, task_metadata
-from shapeform.reference.formation import final_positions as final_positions_twin
+from shapeform.reference.simulator import steps_to_goal as steps_to_goal_twin
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world
 
@@ -98,16 +98,16 @@ def test_steps_equal_evaluation_with_the_same_seed():
     assert cells.shape == (600, 4, 2)
 
 
-def test_formation_kernel_equals_twin():
+def test_final_positions_kernel_equals_twin():
     task = _task("corner-block:br", "square4")
     cum = cumulative(softmax(np.random.default_rng(0).normal(0, 2, (4, N_OBS, N_ACTIONS))))
     steps = np.zeros(12, dtype=np.int64)
     pos = np.zeros((12, 4), dtype=np.int64)
     state = np.array([2024], dtype=np.uint64)
-    final_positions(task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
-                    task.goal_info, task.padded_width, 7, 7, cum, False, 4, 12, 3000, state,
-                    steps, pos)
-    t_steps, t_pos, t_state = final_positions_twin(task, cum, False, 12, 3000, 2024)
+    steps_to_goal(task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
+                  task.goal_info, task.padded_width, 7, 7, cum, False, 4, 12, 3000, state,
+                  steps, pos)
+    t_steps, t_pos, t_state = steps_to_goal_twin(task, cum, False, 12, 3000, 2024)
     assert steps.tolist() == t_steps and pos.tolist() == t_pos and int(state[0]) == t_state
     assert min(t_steps) < 0 <= max(t_steps)          # both censored and finished ones
 

@@ -68,9 +68,12 @@ def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
                                                  task.n_agents)
     out = np.zeros(5, dtype=np.int64)
     s = state(seed)
-    kernels.steps_to_goal(*kernel_args(task), cum, uniform, task.n_agents, 5, 40, s, out)
-    twin, twin_state = reference.steps_to_goal(task, cum, uniform, 5, 40, seed)
+    finals = np.zeros((5, task.n_agents), dtype=np.int64)
+    kernels.steps_to_goal(*kernel_args(task), cum, uniform, task.n_agents, 5, 40, s, out,
+                          finals)
+    twin, twin_finals, twin_state = reference.steps_to_goal(task, cum, uniform, 5, 40, seed)
     assert out.tolist() == twin and int(s[0]) == twin_state
+    assert finals.tolist() == twin_finals
 
     frames = np.zeros((41, task.n_agents), dtype=np.int64)
     steps = kernels.record_episode(*kernel_args(task), cum, uniform, task.n_agents, 40,

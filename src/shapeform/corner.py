@@ -34,7 +34,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import blocks, policy_arrays
-from shapeform.kernels.formation import final_positions
+from shapeform.kernels.simulator import steps_to_goal
 from shapeform.policy import Policy, check_policy_fits, load_policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task, make_task
@@ -117,10 +117,10 @@ def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: i
     for b, k in blocks(episodes):
         steps = np.zeros(k, dtype=np.int64)
         pos = np.zeros((k, task.n_agents), dtype=np.int64)
-        final_positions(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
-                        task.goal_offsets, task.goal_info, task.padded_width,
-                        task.world.width, task.world.height, cum, uniform, task.n_agents, k,
-                        max_steps, stream_state(seed, EVAL, b), steps, pos)
+        steps_to_goal(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
+                      task.goal_offsets, task.goal_info, task.padded_width, task.world.width,
+                      task.world.height, cum, uniform, task.n_agents, k, max_steps,
+                      stream_state(seed, EVAL, b), steps, pos)
         raws.append(steps)
         finals.append(pos)
     if not raws:

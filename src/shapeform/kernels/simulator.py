@@ -140,12 +140,15 @@ def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
 
 @njit(cache=True)
 def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                  cum, uniform, n_agents, episodes, max_steps, state, steps_out):
+                  cum, uniform, n_agents, episodes, max_steps, state, steps_out, final_out):
     """Run ``episodes`` episodes, each from a fresh random start.
 
     ``steps_out[e]`` gets the number of steps until the configuration is a goal (0 if the
     start already is one); an episode still short of the goal after ``max_steps`` steps is
-    censored and stored as ``-1 - max_steps``. Returns the number of censored episodes.
+    censored and stored as ``-1 - max_steps``. If ``final_out`` has rows (int64[episodes,
+    n]; pass ``n`` columns and 0 rows for none), ``final_out[e]`` gets the agents' padded
+    cells when episode ``e`` ended, at its goal or at the cap (the corner report).
+    Returns the number of censored episodes.
     """
     grid = grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
@@ -166,6 +169,9 @@ def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, widt
         else:
             steps_out[e] = -1 - t
             censored += 1
+        if final_out.shape[0] > 0:
+            for i in range(n_agents):
+                final_out[e, i] = pos[i]
     return censored
 
 

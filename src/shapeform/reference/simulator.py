@@ -153,14 +153,14 @@ def _is_goal(task: Task, grid: list[int], pos: list[int]) -> bool:
 
 
 def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max_steps: int,
-                  state: int) -> tuple[list[int], int]:
+                  state: int) -> tuple[list[int], list[list[int]], int]:
     """Twin of ``kernels.steps_to_goal``: the per-episode counts (censored ones stored as
-    ``-1 - max_steps``) and the final random state."""
+    ``-1 - max_steps``), each episode's final padded cells, and the final random state."""
     rng = SplitMix64(state)
     grid = [int(x) for x in task.grid0]
     free = [int(x) for x in task.free_idx]
     pos = [-1] * task.n_agents
-    out = []
+    out, finals = [], []
     for _ in range(episodes):
         _random_start(task, grid, pos, free, rng)
         t = 0
@@ -171,7 +171,8 @@ def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max
             t += 1
             done = _is_goal(task, grid, pos)
         out.append(t if done else -1 - t)
-    return out, rng.state
+        finals.append(list(pos))
+    return out, finals, rng.state
 
 
 def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
