@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from shapeform import __version__
+from shapeform.arguments import positive_int
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS, StepsToGoal, steps_to_goal
 from shapeform.policy import Policy, check_policy_fits, load_policy
@@ -56,16 +57,6 @@ def resolve_policy(spec: str, task: Task) -> Policy | None:
     policy = load_policy(spec)
     check_policy_fits(policy, task, spec)
     return policy
-
-
-def positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
 
 
 def progress_bar(total: int, desc: str):
@@ -193,8 +184,8 @@ def build_parser() -> Parser:
 
     p = sub.add_parser("eval", help="steps to goal of a policy over random starts")
     add_task_arguments(p)
-    p.add_argument("--episodes", type=positive, default=1000, help="number of random starts")
-    p.add_argument("--max-steps", type=positive, default=DEFAULT_MAX_STEPS,
+    p.add_argument("--episodes", type=positive_int, default=1000, help="number of random starts")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
                    help="step cap per episode (episodes reaching it are censored)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     from shapeform.parallel import add_executor_arguments
@@ -204,7 +195,7 @@ def build_parser() -> Parser:
 
     p = sub.add_parser("show", help="print one episode as ASCII frames")
     add_task_arguments(p)
-    p.add_argument("--max-steps", type=positive, default=200, help="step cap")
+    p.add_argument("--max-steps", type=positive_int, default=200, help="step cap")
     p.set_defaults(func=cmd_show)
 
     study = sub.add_parser("study", help="the paper's studies")

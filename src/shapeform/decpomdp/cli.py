@@ -6,27 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from shapeform.arguments import positive_float, positive_int
 from shapeform.errors import ShapeformError
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not positive")
-    return value
-
-
-def _horizon(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError("the horizon must be at least 1")
-    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,9 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = sub.add_parser("solve", help="plan for a finite horizon on a .dpomdp file")
     p.add_argument("file", help="a .dpomdp file")
     p.add_argument("--solver", required=True, choices=("brute", "jesp", "diceps"))
-    p.add_argument("--horizon", required=True, type=_horizon)
+    p.add_argument("--horizon", required=True, type=positive_int)
     p.add_argument("--seed", type=int, default=0, help="random seed (JESP, DICEPS)")
-    p.add_argument("--time-limit", type=_positive_float, default=None,
+    p.add_argument("--time-limit", type=positive_float, default=None,
                    help="wall-time budget in seconds (default: none)")
     p.add_argument("--discount", type=float, default=None,
                    help="override the file's discount (e.g. 1 for the undiscounted sum)")
@@ -58,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = sub.add_parser("value", help="exact value of a learned policy on an exported model")
     p.add_argument("file", help="a .dpomdp file written by 'dpomdp export'")
     p.add_argument("--policy", required=True, help="a policy file (.npz)")
-    p.add_argument("--horizon", required=True, type=_horizon)
+    p.add_argument("--horizon", required=True, type=positive_int)
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.set_defaults(func=cmd_value)
 
@@ -68,7 +49,7 @@ def register_study(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("modelbased",
                               help="planners vs a learned policy on line2 in 3x3 and 5x5")
     p.add_argument("--out", required=True, help="folder for the table, plot and config")
-    p.add_argument("--time-limit", type=_positive_float, default=600.0,
+    p.add_argument("--time-limit", type=positive_float, default=600.0,
                    help="wall-time budget per planner run, seconds (default 600)")
     p.add_argument("--horizons", default="1-8", help="e.g. 1-8 or 1,2,3 (default 1-8)")
     p.add_argument("--seed", type=int, default=0, help="random seed of the planners")

@@ -180,16 +180,6 @@ def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path]]:
     return found
 
 
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
-
-
 def check_out(out: Path) -> None:
     if out.exists() and not out.is_dir():
         raise ShapeformError(f"{out}: exists and is not a folder")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shapeform.arguments import positive_int
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
 from shapeform.parallel import (
@@ -51,7 +52,6 @@ from shapeform.studies import (
     group_seed,
     group_stats,
     markdown_table,
-    positive_int,
     train_group,
     write_csv,
 )
