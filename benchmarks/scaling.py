@@ -9,7 +9,10 @@ for groups of 2 to 64 agents.
    chains, at a random softmax policy theta ~ N(0, 1)) with one worker (the chains one
    after the other, in this process) and with two worker processes; the best of
    ``--repeat`` timings each, their ratio, and a check that both gave the same gradient
-   bit for bit. The pool is started and warmed up (kernels loaded) before timing.
+   bit for bit. The pool is started and warmed up (kernels loaded) before timing. Then
+   each half's wall and CPU seconds, here and on the workers: equal CPU seconds mean the
+   executor adds no work, and CPU over wall says how many cores the workers were given
+   (on a shared machine, fewer than two).
 2. Groups: filled rectangles of n = 2, 4, 8, 16, 32, 64 agents (1x2, 2x2, 2x4, 4x4, 4x8,
    8x8) in square worlds sized to keep the density of the paper's 7x7 runs (4 agents in 49
    cells: side ``ceil(sqrt(49 n / 4))``). For each, ``--iterations`` MAGRADASCENT
@@ -40,9 +43,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe
 
 from shapeform.learn.config import TrainConfig
-from shapeform.learn.gpomdp import GpomdpEstimator
+from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan, run_chains
 from shapeform.learn.gsearch import MaGradAscent
-from shapeform.parallel import ProcessExecutor, SerialExecutor
+from shapeform.parallel import ProcessExecutor, SerialExecutor, split
+from shapeform.policy import cumulative, softmax
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world
 
@@ -78,6 +82,13 @@ def time_estimate(estimator: GpomdpEstimator, theta: np.ndarray, steps: int,
     return best, grad
 
 
+def timed_chains(piece: tuple) -> tuple[float, float]:
+    """``run_chains`` on a worker: (wall seconds, CPU seconds of this process)."""
+    wall, cpu = time.perf_counter(), time.process_time()
+    run_chains(piece)
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
 def workers_benchmark(steps: int, chains: int, repeat: int) -> float:
     task = make_task(load_world("5x5"), load_shape("ring8"))
     theta = np.random.default_rng(0).normal(0.0, 1.0, size=(task.n_agents, N_OBS, N_ACTIONS))
@@ -88,11 +99,23 @@ def workers_benchmark(steps: int, chains: int, repeat: int) -> float:
         two = GpomdpEstimator(task, 0.9, seed=1, chains=chains, executor=pool)
         two.estimate(theta, 10_000, (0,))  # start the workers, load their kernels
         t2, g2 = time_estimate(two, theta, steps, repeat)
+        # where the time goes: each worker's wall and CPU seconds for its half
+        cum = cumulative(softmax(theta))
+        empty = (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)))
+        pieces = [(task, cum, 0.9, 1, part, *empty)
+                  for part in split(chain_plan((8,), steps, chains), 2)]
+        here = [timed_chains(p) for p in pieces]
+        there = pool.map(timed_chains, pieces)
     same = np.array_equal(g1, g2)
     print(f"ring8 5x5, one estimate of {steps:,} steps in {chains} chains (best of {repeat}):")
     print(f"  1 worker   {t1:7.3f} s   {steps * 8 / t1 / 1e6:6.1f} M agent-steps/s")
     print(f"  2 workers  {t2:7.3f} s   {steps * 8 / t2 / 1e6:6.1f} M agent-steps/s")
     print(f"  speed-up   {t1 / t2:.2f}x   (same gradient bit for bit: {same})")
+    print("  per piece, wall / CPU seconds: here " +
+          ", ".join(f"{w:.2f} / {c:.2f}" for w, c in here) + "; on the workers " +
+          ", ".join(f"{w:.2f} / {c:.2f}" for w, c in there))
+    busy = sum(c for _, c in there) / max(w for w, _ in there)
+    print(f"  the workers got {busy:.2f} cores between them (2.00 on an idle machine)")
     return t1 / t2
 
 
