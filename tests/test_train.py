@@ -156,3 +156,15 @@ def test_train_and_plot_commands(tmp_path, capsys):
     args = parser.parse_args(["plot", str(out), "--out", str(tmp_path / "fig2.png")])
     assert args.func(args) == 0
     assert (tmp_path / "fig2.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_resume_drops_a_history_line_cut_short_by_a_kill(tmp_path):
+    out = tmp_path / "run"
+    train(_config(iterations=2), out)
+    with open(out / "history.csv", "a", encoding="utf-8") as handle:
+        handle.write("3.0,0.5,12")  # killed while appending iteration 3
+    assert len(read_history(out / "history.csv")) == 2
+    Run.resume(out, {"iterations": 3}, progress=False).train()
+    rows = read_history(out / "history.csv")
+    assert [r["iteration"] for r in rows] == [1, 2, 3]
+    assert all(math.isfinite(r["eval_steps_mean"]) for r in rows)

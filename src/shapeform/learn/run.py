@@ -14,8 +14,10 @@ A run folder holds:
   ``final_eval_episodes`` random starts (``steps_to_goal_mean`` ...), ``wall_seconds``,
   ``iterations`` and ``simulated_steps``.
 
-Every file is written atomically, history before checkpoint, so a run killed at any point
-resumes (``--resume``) from its last finished iteration and its history continues.
+Every file is written atomically except ``history.csv``, which grows by one appended (and
+synced) line per iteration, written before the checkpoint: a run killed at any point
+resumes (``--resume``) from its last checkpointed iteration, drops any history line past it
+(a half-written last line included) and its history continues.
 Randomness: the learner's streams are keyed by the run's seed and the iteration; the
 per-iteration evaluation uses one fixed seed derived from the run's seed (so successive
 evaluations share their random starts), the final evaluation another one.
@@ -27,6 +29,7 @@ import argparse
 import csv
 import io
 import math
+import os
 import sys
 import tempfile
 import time
@@ -87,6 +90,7 @@ class Run:
             else executor
         self.learner = learner_class(config.method)(self.task, config, executor=self.executor)
         self.history: list[dict[str, float]] = []
+        self._history_columns: list[str] | None = None  # set while the file matches history
         self.iteration = 0
         self.elapsed = 0.0
         self.best_mean = math.inf
@@ -158,6 +162,19 @@ class Run:
         self.history = [row for row in read_history(self.out / HISTORY)
                         if row["iteration"] <= self.iteration]
 
+    def _record(self, row: dict[str, float]) -> None:
+        """Append ``row`` to history.csv (rewriting the file when its columns change or it
+        may hold lines past the checkpoint): O(1) per iteration, not O(iterations)."""
+        path = self.out / HISTORY
+        if self._history_columns is not None and list(row) == self._history_columns:
+            with open(path, "a", encoding="utf-8") as handle:
+                handle.write(",".join(repr(float(row[k])) for k in self._history_columns) + "\n")
+                handle.flush()
+                os.fsync(handle.fileno())
+            return
+        write_history(path, self.history)
+        self._history_columns = list(row) if all(list(r) == list(row) for r in self.history) else None
+
     def _checkpoint(self) -> None:
         arrays = {f"learner_{k}": v for k, v in self.learner.state_arrays().items()}
         arrays.update(run_iteration=np.array(self.iteration), run_elapsed=np.array(self.elapsed),
@@ -214,7 +231,7 @@ class Run:
             with open(self.out / EVENTS, "a", encoding="utf-8") as handle:
                 handle.writelines(line + "\n" for line in events)
             events.clear()
-        write_history(self.out / HISTORY, self.history)
+        self._record(row)
         self._checkpoint()
         return row
 
@@ -296,10 +313,18 @@ def read_history(path: str | Path) -> list[dict[str, float]]:
         return []
     try:
         with open(path, encoding="utf-8", newline="") as handle:
-            return [{k: float(v) if v != "" else math.nan for k, v in row.items()}
-                    for row in csv.DictReader(handle)]
-    except (OSError, ValueError) as exc:
+            raw = list(csv.DictReader(handle))
+    except OSError as exc:
         raise ShapeformError(f"{path}: unreadable history ({exc})") from None
+    rows = []
+    for n, row in enumerate(raw):
+        try:
+            rows.append({k: float(v) if v != "" else math.nan for k, v in row.items()})
+        except (TypeError, ValueError):
+            if n == len(raw) - 1:  # a last line cut short by a kill: dropped
+                break
+            raise ShapeformError(f"{path}: unreadable history (line {n + 2})") from None
+    return rows
 
 
 # --- the library entry points -----------------------------------------------------------
