@@ -126,3 +126,23 @@ def test_bad_arguments_from_a_real_process_give_one_line_and_status_2(args):
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1, result.stderr
     assert "Traceback" not in result.stderr and result.stdout == ""
+
+
+def test_eval_takes_shape_and_world_from_a_policy_file(tmp_path, capsys):
+    from shapeform.policy import task_metadata, uniform_policy
+    from shapeform.task import make_task
+    from shapeform.world import load_shape, load_world
+
+    task = make_task(load_world("corner-block:br"), load_shape("square4"))
+    save_policy(tmp_path / "p.npz", uniform_policy(task))
+    assert task_metadata(task)["world_name"] == "corner-block:br"
+    assert main(["eval", "--policy", str(tmp_path / "p.npz"), "--episodes", "20",
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert (data["shape"], data["world"], data["episodes"]) == ("square4", "corner-block:br",
+                                                                20)
+    assert main(["eval", "--policy", str(tmp_path / "p.npz"), "--world", "7x7",
+                 "--episodes", "20"]) == 0
+    assert "square4 in 7x7" in capsys.readouterr().out
+    assert main(["eval", "--shape", "line2", "--episodes", "5"]) == 2
+    assert "--policy random needs --shape and --world" in capsys.readouterr().err

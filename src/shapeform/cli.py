@@ -20,7 +20,7 @@ from shapeform import __version__
 from shapeform.arguments import positive_int
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS, StepsToGoal, steps_to_goal
-from shapeform.policy import Policy, check_policy_fits, load_policy
+from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task
 from shapeform.task import Task, make_task
 from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
 
@@ -50,13 +50,24 @@ def load_task(shape: str, world: str, symmetric: bool = False) -> Task:
     return make_task(load_world(world), load_shape(shape), symmetric)
 
 
-def resolve_policy(spec: str, task: Task) -> Policy | None:
-    """``random`` (None: the uniform policy) or a policy file that fits ``task``."""
-    if spec == "random":
-        return None
-    policy = load_policy(spec)
-    check_policy_fits(policy, task, spec)
-    return policy
+def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
+    """The task and policy named on the command line. ``--policy random`` is the uniform
+    policy (None) and needs ``--shape`` and ``--world``; a policy file supplies its own
+    shape, and its own world unless ``--world`` names another."""
+    if args.policy == "random":
+        if args.shape is None or args.world is None:
+            raise ShapeformError("--policy random needs --shape and --world")
+        return load_task(args.shape, args.world, args.symmetric), None
+    policy = load_policy(args.policy)
+    if args.shape is None:
+        task = policy_task(policy, args.world, source=args.policy)
+    else:
+        world = (load_world(args.world) if args.world is not None
+                 else policy_task(policy, None, source=args.policy).world)
+        task = make_task(world, load_shape(args.shape), args.symmetric)
+        check_policy_fits(policy, task, args.policy)
+    args.shape, args.world = task.shape.name, task.world.name
+    return task, policy
 
 
 def progress_bar(total: int, desc: str):
@@ -104,8 +115,7 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
-    task = load_task(args.shape, args.world, args.symmetric)
-    policy = resolve_policy(args.policy, task)
+    task, policy = task_and_policy(args)
     from shapeform.parallel import executor_from_args
 
     with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
@@ -127,8 +137,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     from shapeform.evaluate import policy_arrays
     from shapeform.seeding import SHOW, stream_state
 
-    task = load_task(args.shape, args.world, args.symmetric)
-    policy = resolve_policy(args.policy, task)
+    task, policy = task_and_policy(args)
     cum, uniform = policy_arrays(policy, args.greedy)
     frames = np.zeros((args.max_steps + 1, task.n_agents), dtype=np.int64)
     steps = kernels.record_episode(
@@ -154,10 +163,12 @@ def _grid_with(task: Task, positions: np.ndarray) -> np.ndarray:
 
 
 def add_task_arguments(parser: argparse.ArgumentParser, policy: bool = True) -> None:
-    parser.add_argument("--shape", required=True,
-                        help="a built-in shape (see 'shapeform shapes') or an ASCII file")
-    parser.add_argument("--world", required=True,
-                        help="WxH, a built-in world (see 'shapeform worlds') or an ASCII file")
+    parser.add_argument("--shape",
+                        help="a built-in shape (see 'shapeform shapes') or an ASCII file "
+                        "(default with a policy file: the policy's own)")
+    parser.add_argument("--world",
+                        help="WxH, a built-in world (see 'shapeform worlds') or an ASCII file "
+                        "(default with a policy file: the policy's own)")
     parser.add_argument("--symmetric", action="store_true",
                         help="also accept rotations and reflections of the shape as goals")
     if policy:

@@ -35,10 +35,10 @@ import numpy as np
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import blocks, policy_arrays
 from shapeform.kernels.simulator import steps_to_goal
-from shapeform.policy import Policy, check_policy_fits, load_policy
+from shapeform.policy import Policy, load_policy, policy_task
 from shapeform.seeding import EVAL, stream_state
-from shapeform.task import Task, make_task
-from shapeform.world import CORNERS, World, load_world, parse_shape, parse_world
+from shapeform.task import Task
+from shapeform.world import CORNERS, World
 
 WALLS = ("top", "bottom", "left", "right")
 REGIONS = CORNERS + WALLS + ("elsewhere", "unfinished")
@@ -89,22 +89,6 @@ class CornerReport:
             lines.append(f"  {region:<10} {k:>7}  {100.0 * k / max(self.episodes, 1):5.1f} %")
         lines.append(f"preferred corner: {self.preferred} (basis: {self.basis})")
         return "\n".join(lines)
-
-
-def policy_task(policy: Policy, world_spec: str | None = None, source: str = "policy") -> Task:
-    """The task a policy plays: its own shape, in ``world_spec`` or else its own world."""
-    if not policy.shape_ascii:
-        raise ShapeformError(f"{source}: the policy file records no shape")
-    shape = parse_shape(policy.shape_ascii, source=policy.shape_name or source)
-    if world_spec is None:
-        if not policy.world_ascii:
-            raise ShapeformError(f"{source}: the policy file records no world (give --world)")
-        world = parse_world(policy.world_ascii, source=policy.world_name or source)
-    else:
-        world = load_world(world_spec)
-    task = make_task(world, shape, policy.symmetric)
-    check_policy_fits(policy, task, source)
-    return task
 
 
 def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: int,
