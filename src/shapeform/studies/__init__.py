@@ -191,3 +191,31 @@ def register_study(study_subparsers: argparse._SubParsersAction) -> None:
 
     consistency.register(study_subparsers)
     obstacles.register(study_subparsers)
+
+
+def add_study_arguments(parser: argparse.ArgumentParser, groups: int,
+                        episodes_help: str) -> None:
+    """The flags both studies share: output, groups, episodes, seed, cap, training budgets,
+    run folders and the executor."""
+    from shapeform.arguments import positive_int
+    from shapeform.evaluate import DEFAULT_MAX_STEPS
+    from shapeform.parallel import add_executor_arguments
+
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder")
+    parser.add_argument("--groups", type=positive_int, default=groups,
+                        help=f"groups per method ({groups})")
+    parser.add_argument("--episodes", type=positive_int, default=100,
+                        help=f"{episodes_help} (100)")
+    parser.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    parser.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                        help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    parser.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
+                        help="where groups trained here go (default: OUT/runs)")
+    parser.add_argument("--pg-iterations", type=positive_int, default=10,
+                        help="gradient-ascent iterations of a group trained here (10, the "
+                             "paper's)")
+    parser.add_argument("--hql-steps", type=positive_int, default=5_000_000,
+                        help="HQL training steps of a group trained here (5,000,000, the "
+                             "paper's)")
+    add_executor_arguments(parser)

@@ -30,13 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from shapeform.arguments import positive_int
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, preferred_corner
 from shapeform.parallel import (
     Executor,
     SerialExecutor,
-    add_executor_arguments,
     executor_from_args,
 )
 from shapeform.studies import (
@@ -45,6 +43,7 @@ from shapeform.studies import (
     SHAPE,
     WORLD,
     Episodes,
+    add_study_arguments,
     bootstrap_ci,
     check_out,
     evaluate_group,
@@ -268,20 +267,7 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
         description="Train groups per method on square4 in 7x7, evaluate each on random "
                     "starts, and write a CSV of every episode, a box plot per group (like "
                     "the paper's Fig. 5) and a summary table.")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    p.add_argument("--groups", type=positive_int, default=5, help="groups per method (5)")
-    p.add_argument("--episodes", type=positive_int, default=100,
-                   help="random starts per group (100)")
-    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
-    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
-                   help=f"step cap per evaluation episode ({DEFAULT_MAX_STEPS:,})")
-    p.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
-                   help="where the groups' run folders go (default: OUT/runs)")
-    p.add_argument("--pg-iterations", type=positive_int, default=10,
-                   help="gradient-ascent iterations per group (10, the paper's)")
-    p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
-                   help="HQL training steps per group (5,000,000, the paper's)")
-    add_executor_arguments(p)
+    add_study_arguments(p, groups=5, episodes_help="random starts per group")
     p.set_defaults(func=cmd_consistency)
 
 

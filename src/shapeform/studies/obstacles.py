@@ -34,7 +34,6 @@ from shapeform.corner import CORNER_WALLS, corner_report
 from shapeform.parallel import (
     Executor,
     SerialExecutor,
-    add_executor_arguments,
     executor_from_args,
 )
 from shapeform.policy import Policy, load_policy
@@ -45,6 +44,7 @@ from shapeform.studies import (
     SHAPE,
     WORLD,
     Episodes,
+    add_study_arguments,
     check_out,
     evaluate_group,
     find_runs,
@@ -345,26 +345,13 @@ def register(study_subparsers: argparse._SubParsersAction) -> None:
                     "empty world and the five obstacle worlds of the paper's Fig. 6; write "
                     "a CSV of every episode, a log-scale plot like Fig. 7 and a table with "
                     "the paper's figures.")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    p.add_argument("--groups", type=positive_int, default=3, help="groups per method (3)")
-    p.add_argument("--episodes", type=positive_int, default=100,
-                   help="random starts per group and world (100)")
+    add_study_arguments(p, groups=3, episodes_help="random starts per group and world")
     p.add_argument("--runs", type=Path, nargs="*", default=[], metavar="PATH",
                    help="run folders to reuse, or folders holding them (e.g. a "
                         "consistency study's runs/); missing groups are trained")
-    p.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
-                   help="where groups trained here go (default: OUT/runs)")
-    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
-    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
-                   help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
     p.add_argument("--corner-episodes", type=positive_int, default=500,
                    help="random starts of the corner report that picks each group's "
                         "corner (500)")
-    p.add_argument("--pg-iterations", type=positive_int, default=10,
-                   help="gradient-ascent iterations of a group trained here (10)")
-    p.add_argument("--hql-steps", type=positive_int, default=5_000_000,
-                   help="HQL training steps of a group trained here (5,000,000)")
-    add_executor_arguments(p)
     p.set_defaults(func=cmd_obstacles)
 
 
