@@ -10,6 +10,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 
 
@@ -26,7 +27,6 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
     """Steps to goal (the per-iteration evaluation) against iteration, one line per run."""
     import json
 
-    from shapeform.atomic import write_atomic
     from shapeform.learn.run import CONFIG, HISTORY, read_history
 
     plt = _pyplot()
@@ -48,8 +48,16 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
     ax.set_ylabel("steps to goal (mean over random starts)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
+    save_figure(fig, out)
+
+
+def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
+    """Lay out ``fig``, write it atomically to ``path`` (format from the suffix, default
+    PNG) and close it."""
+    import matplotlib.pyplot as plt
+
     fig.tight_layout()
-    out = Path(out)
-    suffix = out.suffix.lstrip(".") or "png"
-    write_atomic(out, lambda handle: fig.savefig(handle, format=suffix, dpi=120))
+    path = Path(path)
+    suffix = path.suffix.lstrip(".") or "png"
+    write_atomic(path, lambda handle: fig.savefig(handle, format=suffix, dpi=dpi))
     plt.close(fig)

@@ -24,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_atomic, write_text_atomic
+from shapeform.atomic import write_text_atomic
 from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
 from shapeform.decpomdp.planners import SOLVERS, memoryless_value, solve
 from shapeform.errors import ShapeformError
+from shapeform.plots import save_figure
 
 WORLDS = ("3x3", "5x5")
 SHAPE = "line2"
@@ -208,8 +209,4 @@ def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.suptitle("Model-based planners vs a memoryless policy (hollow: did not finish)")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    write_atomic(path, lambda handle: handle.write(buf.getvalue()))
+    save_figure(fig, path, dpi=110)

@@ -30,13 +30,14 @@ from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
+from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, preferred_corner
 from shapeform.parallel import (
     Executor,
     SerialExecutor,
     executor_from_args,
 )
+from shapeform.plots import save_figure
 from shapeform.studies import (
     LABELS,
     METHODS,
@@ -256,9 +257,7 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
         title += f"\n(red x: censored at the cap, {summary['max_steps']:,} steps)"
     ax.set_title(title, fontsize=9)
     ax.grid(axis="y", which="both", alpha=0.3)
-    fig.tight_layout()
-    write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def register(study_subparsers: argparse._SubParsersAction) -> None:

@@ -29,13 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from shapeform.arguments import positive_int
-from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
+from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
 from shapeform.parallel import (
     Executor,
     SerialExecutor,
     executor_from_args,
 )
+from shapeform.plots import save_figure
 from shapeform.policy import Policy, load_policy
 from shapeform.studies import (
     COLOURS,
@@ -333,9 +334,7 @@ def plot_fig7(path: Path, summary: dict) -> None:
                                               "(mean is a lower bound)"))
     ax.legend(handles=handles, fontsize=8, loc="upper left")
     ax.grid(axis="y", which="both", alpha=0.3)
-    fig.tight_layout()
-    write_atomic(path, lambda handle: fig.savefig(handle, format="png", dpi=120))
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def register(study_subparsers: argparse._SubParsersAction) -> None:
