@@ -3,7 +3,7 @@ settings, in one process, within the row's time, and evaluate the best policy on
 random starts.
 
     python benchmarks/table1.py                       # every row, seed 0
-    python benchmarks/table1.py --rows square4 line4 --seeds 0 1 2 --schedule per-agent
+    python benchmarks/table1.py --seeds 0 1 2 --schedule per-agent --tables independent
     python benchmarks/table1.py --rows square4 line4 --beta 0.5   # Table II's other column
 
 Prints the machine, one line per run (steps before and after, wall time, iterations,
@@ -41,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--schedule", default=None, choices=["per-agent", "joint"])
-    parser.add_argument("--shared-policy", action="store_true")
+    parser.add_argument("--tables", default=None, choices=["shared", "independent"],
+                        help="one table for all agents or one per agent (default: TrainConfig's)")
     parser.add_argument("--beta", type=float, default=None)
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="other TrainConfig fields to change, e.g. theta_range=5")
@@ -55,8 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     changes = {}
     if args.schedule:
         changes["schedule"] = args.schedule
-    if args.shared_policy:
-        changes["shared_policy"] = True
+    if args.tables:
+        changes["shared_policy"] = args.tables == "shared"
     if args.beta is not None:
         changes["beta"] = args.beta
     types = field_types()

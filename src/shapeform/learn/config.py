@@ -61,8 +61,8 @@ class TrainConfig:
     # --- MAGRADASCENT / CONJPOMDP / GSEARCH ---------------------------------------------
     schedule: str = "joint"
     """per-agent: the paper's Algorithm 1 (agents in turn); joint: all agents along one direction"""
-    shared_policy: bool = False
-    """one table for all agents (its gradient the sum of the agents' gradients)"""
+    shared_policy: bool = True
+    """one table for all agents, its gradient the sum of the agents' (--no-shared-policy: one table per agent)"""
     beta: float = 0.9
     """GPOMDP discount beta in [0, 1) (paper eq. 6)"""
     step0: float = 1.0

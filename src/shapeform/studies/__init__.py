@@ -123,10 +123,14 @@ def group_seed(base_seed: int, method: str, index: int) -> int:
 
 def study_config(method: str, seed: int, overrides: dict):
     """The ``TrainConfig`` of a study group: square4 in 7x7, the learner's defaults but
-    for ``overrides``. An HQL run is one iteration of all its steps, so that its policy
-    is the one after the whole budget (the paper's), not the best of its chunks."""
+    for ``overrides``. Policy-gradient groups have one table per agent, as the paper's
+    (the learner's default is one shared table). An HQL run is one iteration of all its
+    steps, so that its policy is the one after the whole budget (the paper's), not the best
+    of its chunks."""
     from shapeform.learn.config import TrainConfig
 
+    if method == "gpomdp":
+        overrides = {"shared_policy": False, **overrides}
     if method == "hql":
         overrides = {"hql_chunk": overrides.get("hql_steps", TrainConfig().hql_steps),
                      **overrides}
