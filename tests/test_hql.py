@@ -306,3 +306,31 @@ def test_train_cli_hql_resume_equals_uninterrupted(tmp_path, capsys):
     hb = learn_run.read_history(tmp_path / "b" / learn_run.HISTORY)
     assert [r["simulated_steps"] for r in ha] == [r["simulated_steps"] for r in hb]
     assert [r["eval_steps_mean"] for r in ha] == [r["eval_steps_mean"] for r in hb]
+
+
+def test_train_cli_hql_ties_flag(tmp_path, capsys):
+    """``--hql-ties lowest`` is a configuration field: saved in config.json, it changes
+    the run (an unseen observation means "up", not a random action); a bad value is one
+    line and exit status 2."""
+    import json
+
+    from shapeform.cli import main
+    from shapeform.learn import run as learn_run
+
+    common = ["train", "--method", "hql", "--shape", "line2", "--world", "5x5", "--steps",
+              "5000", "--hql-chunk", "5000", "--eval-episodes", "20",
+              "--final-eval-episodes", "20", "--quiet"]
+    assert main(common + ["--out", str(tmp_path / "random")]) == 0
+    assert main(common + ["--out", str(tmp_path / "lowest"), "--hql-ties", "lowest"]) == 0
+    config = json.loads((tmp_path / "lowest" / learn_run.CONFIG).read_text())
+    assert config["hql_ties"] == "lowest"
+    q = {}
+    for name in ("random", "lowest"):
+        with np.load(tmp_path / name / learn_run.CHECKPOINT) as checkpoint:
+            q[name] = checkpoint["learner_q"]
+    assert not np.array_equal(q["random"], q["lowest"])
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as error:
+        main(common + ["--out", str(tmp_path / "bad"), "--hql-ties", "highest"])
+    assert error.value.code == 2
+    assert "hql-ties" in capsys.readouterr().err

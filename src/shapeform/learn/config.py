@@ -22,6 +22,7 @@ from shapeform.parallel.executors import BACKENDS
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
+HQL_TIES = ("random", "lowest")
 EXECUTION_FIELDS = ("backend", "workers")
 """Where and on how many workers a run executes: recorded, never part of its results."""
 
@@ -111,6 +112,8 @@ class TrainConfig:
     """HQL steps per iteration"""
     hql_terminal: bool = True
     """HQL: a rewarded step is terminal (no bootstrap from the fresh start)"""
+    hql_ties: str = "random"
+    """HQL greedy ties: random (uniform among the tied best) or lowest (the lowest action number)"""
 
     # --- execution (changes no number: not compared, may change on --resume) -----------
     backend: str = field(default="serial", compare=False)
@@ -125,6 +128,9 @@ class TrainConfig:
             raise ShapeformError("workers must not be negative")
         if self.method not in METHODS:
             raise ShapeformError(f"unknown method {self.method!r} (use {'|'.join(METHODS)})")
+        if self.hql_ties not in HQL_TIES:
+            raise ShapeformError(
+                f"unknown hql_ties {self.hql_ties!r} (use {'|'.join(HQL_TIES)})")
         if self.schedule not in SCHEDULES:
             raise ShapeformError(
                 f"unknown schedule {self.schedule!r} (use {'|'.join(SCHEDULES)})")

@@ -31,6 +31,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.hql import hysteretic_q
+from shapeform.learn.config import HQL_TIES
 from shapeform.policy import Policy, task_metadata
 from shapeform.seeding import HQL, stream_state
 from shapeform.task import AGENT, N_ACTIONS, N_OBS, Task
@@ -39,15 +40,14 @@ if TYPE_CHECKING:
     from shapeform.learn.config import TrainConfig
 
 
-TIES = ("random", "lowest")
 TIE_BIAS = 1e-12
 """Subtracted per action number from a ``lowest``-ties policy's table: far below any
 difference between learned Q-values, far above the float resolution of values near 1."""
 
 
 def tie_rule(config: TrainConfig) -> str:
-    """The configured tie rule (``random`` when the configuration has no such field)."""
-    return str(getattr(config, "hql_ties", "random"))
+    """The configured tie rule, one of ``HQL_TIES``."""
+    return str(config.hql_ties)
 
 
 class HQLLearner:
@@ -150,7 +150,7 @@ def check_config(config: TrainConfig) -> None:
     if not (0.0 < config.alpha <= 1.0 and 0.0 <= config.beta_h <= 1.0):
         raise ShapeformError(
             f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.alpha}, {config.beta_h}")
-    if tie_rule(config) not in TIES:
-        raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(TIES)})")
+    if tie_rule(config) not in HQL_TIES:
+        raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(HQL_TIES)})")
     if config.hql_steps < 0 or config.hql_chunk < 1:
         raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")

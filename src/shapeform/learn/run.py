@@ -44,6 +44,7 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.config import (
     EXECUTION_FIELDS,
+    HQL_TIES,
     METHODS,
     SCHEDULES,
     TrainConfig,
@@ -356,7 +357,8 @@ def demo(seconds: float = 10.0) -> int:
 # --- command line -----------------------------------------------------------------------
 
 FLAG_ALIASES = {"hql_steps": ["--steps"]}
-CHOICES = {"method": METHODS, "schedule": SCHEDULES, "backend": BACKENDS}
+CHOICES = {"method": METHODS, "schedule": SCHEDULES, "backend": BACKENDS,
+           "hql_ties": HQL_TIES}
 
 
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
