@@ -168,3 +168,44 @@ def test_resume_drops_a_history_line_cut_short_by_a_kill(tmp_path):
     rows = read_history(out / "history.csv")
     assert [r["iteration"] for r in rows] == [1, 2, 3]
     assert all(math.isfinite(r["eval_steps_mean"]) for r in rows)
+
+
+def test_init_policy_starts_from_a_trained_table(tmp_path):
+    """``init_policy``: a run starts at the file's tables (so its first evaluation is the
+    trained group's, not the random one's); a shared file starts a group of another size
+    and independent tables; files that cannot start the group are refused in one line."""
+    from shapeform.policy import Policy, save_policy
+    from shapeform.task import N_ACTIONS, N_OBS
+
+    trained = tmp_path / "line2"
+    train(_config(iterations=12), trained)
+    source = trained / "policy.npz"
+    theta = load_policy(source).theta
+    assert np.all(theta == theta[:1])                  # a shared-table run's file
+    second = tmp_path / "continued"
+    train(_config(iterations=1, init_policy=str(source)), second)
+    first = read_history(second / "history.csv")[0]
+    untrained = read_history(trained / "history.csv")[0]
+    assert first["eval_steps_mean"] < 6 < untrained["eval_steps_mean"]
+    assert "sha256" in (second / "events.log").read_text()
+
+    task = runmod.task_of(_config(shape="square4", world="7x7"))
+    learner = MaGradAscent(task, _config(shape="square4", world="7x7", shared_policy=False,
+                                         init_policy=str(source)))
+    assert learner.theta.shape == (4, N_OBS, N_ACTIONS)
+    assert np.array_equal(learner.theta[3], theta[0])
+
+    rng = np.random.default_rng(0)
+    mixed = tmp_path / "mixed.npz"
+    save_policy(mixed, Policy(theta=rng.normal(size=(2, N_OBS, N_ACTIONS))))
+    q_table = tmp_path / "q.npz"
+    save_policy(q_table, Policy(theta=np.zeros((2, N_OBS, N_ACTIONS)), kind="q"))
+    for bad, config in ((mixed, _config(init_policy=str(mixed))),
+                        (mixed, _config(shape="square4", world="7x7", shared_policy=False,
+                                        init_policy=str(mixed))),
+                        (q_table, _config(init_policy=str(q_table)))):
+        with pytest.raises(ShapeformError, match=str(bad)):
+            MaGradAscent(runmod.task_of(config), config)
+    independent = _config(shared_policy=False, init_policy=str(mixed))
+    assert np.array_equal(MaGradAscent(runmod.task_of(independent), independent).theta,
+                          load_policy(mixed).theta)

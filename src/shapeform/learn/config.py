@@ -82,6 +82,8 @@ class TrainConfig:
     """common random numbers: one simulator seed for every estimate inside a line search"""
     theta_range: float = 5.0
     """keep every row's parameters within this of the row's largest (a floor under every action's probability; 0: off)"""
+    init_policy: str = ""
+    """start from this policy file's softmax tables instead of all ones (a curriculum; '': ones)"""
     grad_tol: float = 0.0
     """converged when every agent's g.g is below this (0: never; the budget stops the run)"""
 

@@ -12,7 +12,8 @@ same estimate show it for free. Every cap that fires is recorded.
 
 ``polak_ribiere`` is CONJPOMDP's direction update with its reset rule.
 
-``MaGradAscent`` is the learner (``--method gpomdp``): all tables start at ones; with the
+``MaGradAscent`` is the learner (``--method gpomdp``): all tables start at ones (or at
+the tables of ``--init-policy FILE``, for a curriculum); with the
 ``per-agent`` schedule each agent in turn does one CONJPOMDP iteration along its own
 ``h_i`` while every estimate simulates the whole group (the paper exactly); with ``joint``
 all agents move together along the concatenated direction with one line search. A shared
@@ -30,9 +31,11 @@ the probes are ``e = 1`` (all of them, with common random numbers) or ``e = 1, 2
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -40,7 +43,7 @@ from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator, dot
 from shapeform.parallel import Executor
-from shapeform.policy import Policy, task_metadata
+from shapeform.policy import Policy, load_policy, task_metadata
 from shapeform.task import N_ACTIONS, N_OBS, Task
 
 
@@ -143,6 +146,30 @@ def polak_ribiere(g: np.ndarray, h: np.ndarray,
     return h_new, gamma, False
 
 
+def initial_theta(config: TrainConfig, tables: int) -> np.ndarray:
+    """The tables at iteration 0: all ones, or those of the policy file ``config.init_policy``.
+
+    A file whose agents all have the same table (a shared-table run's) can start any group,
+    shared or not, of any size: the table is indexed by observation, not by agent. A file
+    with different tables starts only independent tables, one per agent, of as many agents.
+    """
+    if not config.init_policy:
+        return np.ones((tables, N_OBS, N_ACTIONS))
+    source = config.init_policy
+    policy = load_policy(source)
+    if policy.kind != "softmax":
+        raise ShapeformError(
+            f"{source}: an initial policy must be a softmax table, not a {policy.kind!r} one")
+    theta = policy.theta
+    if np.all(theta == theta[:1]):
+        return np.repeat(theta[:1], tables, axis=0)
+    if theta.shape[0] == tables:
+        return theta.copy()
+    group = "one shared table" if tables == 1 else f"{tables} agents"
+    raise ShapeformError(
+        f"{source}: its {theta.shape[0]} different agent tables cannot start {group}")
+
+
 class MaGradAscent:
     """The paper's learner: MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates."""
 
@@ -155,7 +182,7 @@ class MaGradAscent:
                                          shared=config.shared_policy, chains=config.chains,
                                          executor=executor)
         shape = (self.tables, N_OBS, N_ACTIONS)
-        self.theta = np.ones(shape)
+        self.theta = initial_theta(config, self.tables)
         self.g = np.zeros(shape)
         self.h = np.zeros(shape)
         self.step_len = np.full(self.tables, float(config.step0))
@@ -187,8 +214,11 @@ class MaGradAscent:
         return est
 
     def _start(self) -> None:
-        """The first estimate at theta = ones, growing T until it sees enough goals."""
+        """The first estimate at the initial tables, growing T until it sees enough goals."""
         c = self.config
+        if c.init_policy:
+            digest = hashlib.sha256(Path(c.init_policy).read_bytes()).hexdigest()
+            self.events.append(f"iteration 0: tables from {c.init_policy} (sha256 {digest})")
         n_steps = int(c.estimate_steps or c.t_min)
         attempt = 0
         while True:

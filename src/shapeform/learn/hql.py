@@ -152,5 +152,7 @@ def check_config(config: TrainConfig) -> None:
             f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.alpha}, {config.beta_h}")
     if tie_rule(config) not in HQL_TIES:
         raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(HQL_TIES)})")
+    if getattr(config, "init_policy", ""):
+        raise ShapeformError("init_policy starts policy-gradient runs only (HQL starts at Q = 0)")
     if config.hql_steps < 0 or config.hql_chunk < 1:
         raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")
