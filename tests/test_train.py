@@ -209,3 +209,21 @@ def test_init_policy_starts_from_a_trained_table(tmp_path):
     independent = _config(shared_policy=False, init_policy=str(mixed))
     assert np.array_equal(MaGradAscent(runmod.task_of(independent), independent).theta,
                           load_policy(mixed).theta)
+
+
+def test_with_one_shared_table_the_schedules_coincide(tmp_path):
+    """One table is one "agent": per-agent and joint do the same single line search, so
+    their runs are equal bit for bit (and differ with one table per agent)."""
+    runs = {}
+    for shared in (True, False):
+        for schedule in ("per-agent", "joint"):
+            out = tmp_path / f"{schedule}-{shared}"
+            train(_config(iterations=3, schedule=schedule, shared_policy=shared,
+                          final_eval_episodes=20), out)
+            runs[schedule, shared] = (load_policy(out / "policy.npz").theta,
+                                      [r["simulated_steps"] for r in read_history(
+                                          out / "history.csv")])
+    a, b = runs["per-agent", True], runs["joint", True]
+    assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+    c, d = runs["per-agent", False], runs["joint", False]
+    assert not np.array_equal(c[0], d[0])

@@ -61,7 +61,7 @@ class TrainConfig:
 
     # --- MAGRADASCENT / CONJPOMDP / GSEARCH ---------------------------------------------
     schedule: str = "joint"
-    """per-agent: the paper's Algorithm 1 (agents in turn); joint: all agents along one direction"""
+    """per-agent: the paper's Algorithm 1 (agents in turn); joint: all agents along one direction (the same with a shared table)"""
     shared_policy: bool = True
     """one table for all agents, its gradient the sum of the agents' (--no-shared-policy: one table per agent)"""
     beta: float = 0.9

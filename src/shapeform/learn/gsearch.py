@@ -17,7 +17,8 @@ the tables of ``--init-policy FILE``, for a curriculum); with the
 ``per-agent`` schedule each agent in turn does one CONJPOMDP iteration along its own
 ``h_i`` while every estimate simulates the whole group (the paper exactly); with ``joint``
 all agents move together along the concatenated direction with one line search. A shared
-table (``--shared-policy``) is a single "agent" whose gradient is the sum of the agents'.
+table (``--shared-policy``, the default) is a single "agent" whose gradient is the sum of
+the agents', so with it the two schedules are the same algorithm (one line search).
 
 Step sizes are measured as the largest change of any parameter (``s * max|d|``), so that
 ``step0``, ``step_min`` and ``step_max`` mean the same at every scale of the gradient
