@@ -1,6 +1,8 @@
 """Tables of the run folders that ``benchmarks/table1.py`` wrote: per row of Table I and
-per setting, the steps to goal after training of every seed, their mean and worst, and how
-soon each seed's per-iteration evaluation first reached the row's stretch target.
+per setting, the steps to goal after training of every seed, their mean and worst, the
+longest training time (the time limit is checked between iterations, so a long iteration
+overruns it), and how soon each seed's per-iteration evaluation (its 200 starts) first
+reached the row's stretch target.
 
     python benchmarks/table1_report.py runs/grid runs/table1-full
 
@@ -55,7 +57,7 @@ def collect(roots: list[Path]) -> dict[tuple[str, str, float], list[dict]]:
                 continue
             stretch = ROWS[config["shape"]][3]
             run = {"seed": config["seed"], "after": summary["steps_to_goal_mean"],
-                   "censored": summary["censored"],
+                   "censored": summary["censored"], "trained": summary["wall_seconds"],
                    "to_stretch": first_reached(read_history(folder / HISTORY), stretch)}
             key = (config["shape"], setting_of(config), config["time_limit"])
             groups.setdefault(key, []).append(run)
@@ -76,9 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     if not groups:
         print("no finished runs under " + " ".join(map(str, args.roots)), file=sys.stderr)
         return 2
-    print("| row | settings | training time | seeds | after, per seed | mean | worst "
+    print("| row | settings | time limit | longest run | seeds | after, per seed | mean | worst "
           "| s to stretch, per seed |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     order = list(ROWS)
     for (shape, setting, limit), runs in sorted(
             groups.items(), key=lambda kv: (order.index(kv[0][0]), kv[0][2], kv[0][1])):
@@ -86,8 +88,9 @@ def main(argv: list[str] | None = None) -> int:
         afters = [r["after"] for r in runs]
         censored = sum(r["censored"] for r in runs)
         note = f" ({censored} censored)" if censored else ""
+        longest = max(r["trained"] for r in runs)
         print(f"| {shape} {world} (<= {must}, stretch {stretch}) | {setting} | {limit:g} s "
-              f"| {' '.join(str(r['seed']) for r in runs)} "
+              f"| {longest:.0f} s | {' '.join(str(r['seed']) for r in runs)} "
               f"| {' / '.join(f'{a:.2f}' for a in afters)}{note} "
               f"| {sum(afters) / len(afters):.2f} | {max(afters):.2f} "
               f"| {' / '.join(seconds(r['to_stretch']) for r in runs)} |")
