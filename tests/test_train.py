@@ -156,6 +156,10 @@ def test_train_and_plot_commands(tmp_path, capsys):
     args = parser.parse_args(["plot", str(out), "--out", str(tmp_path / "fig2.png")])
     assert args.func(args) == 0
     assert (tmp_path / "fig2.png").read_bytes()[:4] == b"\x89PNG"
+    args = parser.parse_args(["plot", str(out), "--x", "seconds", "--log-x", "--out",
+                              str(tmp_path / "fig2s.png")])
+    assert args.func(args) == 0
+    assert (tmp_path / "fig2s.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_resume_drops_a_history_line_cut_short_by_a_kill(tmp_path):

@@ -1,7 +1,7 @@
 """Figures, drawn with matplotlib's Agg backend (no display needed).
 
-- ``plot_training_curves``: the paper's Fig. 2, evaluated steps to goal per iteration of
-  one or more run folders, log scale, one line per run.
+- ``plot_training_curves``: the paper's Fig. 2, evaluated steps to goal per iteration (or
+  against training time) of one or more run folders, log scale, one line per run.
 """
 
 from __future__ import annotations
@@ -23,8 +23,16 @@ def _pyplot():
     return plt
 
 
-def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
-    """Steps to goal (the per-iteration evaluation) against iteration, one line per run."""
+X_AXES = {"iteration": ("iteration", "iteration"),
+          "seconds": ("wall_seconds", "training time (s)")}
+"""``plot_training_curves``'s x axes: the history column and its label."""
+
+
+def plot_training_curves(runs: Sequence[str | Path], out: str | Path, x: str = "iteration",
+                         log_x: bool = False) -> None:
+    """Steps to goal (the per-iteration evaluation) against ``x`` (a key of ``X_AXES``:
+    the iteration or the training time), one line per run; ``log_x`` for a log x axis
+    (long runs, whose learning happens in their first few percent)."""
     import json
 
     from shapeform.learn.run import CONFIG, HISTORY, read_history
@@ -36,7 +44,8 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
         rows = read_history(run / HISTORY)
         if not rows:
             raise ShapeformError(f"{run}: no {HISTORY} (not a run folder, or no iteration yet)")
-        points = [(r["iteration"], r["eval_steps_mean"]) for r in rows
+        column, _ = X_AXES[x]
+        points = [(r[column], r["eval_steps_mean"]) for r in rows
                   if math.isfinite(r.get("eval_steps_mean", math.nan))]
         label = run.name
         if (run / CONFIG).is_file():
@@ -44,7 +53,9 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path) -> None:
             label = f"{config.get('shape')} {config.get('world')} ({run.name})"
         ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
     ax.set_yscale("log")
-    ax.set_xlabel("iteration")
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_xlabel(X_AXES[x][1])
     ax.set_ylabel("steps to goal (mean over random starts)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")

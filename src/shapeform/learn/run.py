@@ -428,7 +428,7 @@ def register_train(subparsers: Any) -> None:
 def _plot_command(args: argparse.Namespace) -> int:
     from shapeform.plots import plot_training_curves
 
-    plot_training_curves(args.runs, args.out)
+    plot_training_curves(args.runs, args.out, x=args.x, log_x=args.log_x)
     print(f"wrote {args.out}")
     return 0
 
@@ -439,4 +439,7 @@ def register_plot(subparsers: Any) -> None:
         "plot", help="plot steps to goal per iteration of run folders (paper Fig. 2)")
     parser.add_argument("runs", nargs="+", metavar="DIR", help="run folders")
     parser.add_argument("--out", required=True, help="image file to write (.png)")
+    parser.add_argument("--x", default="iteration", choices=["iteration", "seconds"],
+                        help="x axis: the iteration (the paper's) or the training time")
+    parser.add_argument("--log-x", action="store_true", help="log scale on the x axis too")
     parser.set_defaults(func=_plot_command)
