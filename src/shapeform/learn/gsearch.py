@@ -184,6 +184,8 @@ class MaGradAscent:
                                          executor=executor)
         shape = (self.tables, N_OBS, N_ACTIONS)
         self.theta = initial_theta(config, self.tables)
+        self._init_digest = (hashlib.sha256(Path(config.init_policy).read_bytes()).hexdigest()
+                             if config.init_policy else "")
         self.g = np.zeros(shape)
         self.h = np.zeros(shape)
         self.step_len = np.full(self.tables, float(config.step0))
@@ -218,8 +220,8 @@ class MaGradAscent:
         """The first estimate at the initial tables, growing T until it sees enough goals."""
         c = self.config
         if c.init_policy:
-            digest = hashlib.sha256(Path(c.init_policy).read_bytes()).hexdigest()
-            self.events.append(f"iteration 0: tables from {c.init_policy} (sha256 {digest})")
+            self.events.append(
+                f"iteration 0: tables from {c.init_policy} (sha256 {self._init_digest})")
         n_steps = int(c.estimate_steps or c.t_min)
         attempt = 0
         while True:
