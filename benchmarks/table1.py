@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe
 
 from shapeform.evaluate import steps_to_goal
-from shapeform.learn.config import TrainConfig, field_types
+from shapeform.learn.config import SCHEDULES, TrainConfig, field_types
 from shapeform.learn.run import eval_seed, task_of, train
 from shapeform.policy import uniform_policy
 
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
-    parser.add_argument("--schedule", default=None, choices=["per-agent", "joint"])
+    parser.add_argument("--schedule", default=None, choices=SCHEDULES)
     parser.add_argument("--tables", default=None, choices=["shared", "independent"],
                         help="one table for all agents or one per agent (default: TrainConfig's)")
     parser.add_argument("--beta", type=float, default=None)
