@@ -62,6 +62,19 @@ class Task:
     def padded_width(self) -> int:
         return self.world.width + 2
 
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                   np.ndarray, np.ndarray, int, int, int]:
+        """The task as the simulator kernels take it, in their order: ``(grid0, free_idx,
+        nbr, moves, goal_offsets, goal_info, padded_width, width, height)``, so that a
+        caller writes ``kernels.steps_to_goal(*task.kernel_args(), cum, ...)``.
+
+        ``free_idx`` is a fresh copy on every call: the kernels' random starts shuffle it
+        in place, and the task's own array must stay in row-major order. The kernels
+        copy ``grid0`` themselves.
+        """
+        return (self.grid0, self.free_idx.copy(), self.nbr, self.moves, self.goal_offsets,
+                self.goal_info, self.padded_width, self.world.width, self.world.height)
+
     def to_flat(self, cell: tuple[int, int]) -> int:
         """Padded flat index of the world cell ``(row, col)``."""
         return (cell[0] + 1) * self.padded_width + cell[1] + 1

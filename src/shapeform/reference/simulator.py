@@ -77,14 +77,19 @@ def step(world: World, positions: Sequence[Cell], actions: Sequence[int]) -> lis
 
 def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bool = False) -> bool:
     """True if the occupied cells equal ``S + d`` for a variant ``S`` of the shape and some
-    translation ``d`` (brute force over all translations that keep ``S`` in the grid)."""
+    translation ``d`` that puts ``S + d`` on free cells inside the grid.
+
+    The one goal test of the contract: the kernels' anchor test is held equal to it, and
+    the PettingZoo environment calls it. Brute force over the translations that could
+    work: ``S + d`` must cover the occupied cells, so ``d`` carries ``S``'s first cell
+    onto one of them, and only those ``n`` translations per variant are tried."""
     occupied = set(positions)
     for cells in shape.variants(symmetric):
-        for dr in range(-world.height, world.height):
-            for dc in range(-world.width, world.width):
-                moved = {(r + dr, c + dc) for r, c in cells}
-                if moved == occupied and all(world.is_free(*x) for x in moved):
-                    return True
+        r0, c0 = cells[0]
+        for r, c in occupied:
+            moved = {(x + r - r0, y + c - c0) for x, y in cells}
+            if moved == occupied and all(world.is_free(*x) for x in moved):
+                return True
     return False
 
 
