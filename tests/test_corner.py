@@ -13,12 +13,11 @@ from shapeform.corner import (
     classify,
     corner_report,
     formation_episodes,
-    policy_task,
     preferred_corner,
 )
 from shapeform.evaluate import episode_steps
 from shapeform.kernels.simulator import steps_to_goal
-from shapeform.policy import Policy, cumulative, save_policy, softmax, task_metadata
+from shapeform.policy import Policy, cumulative, policy_task, save_policy, softmax, task_metadata
 from shapeform.reference.simulator import steps_to_goal as steps_to_goal_twin
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world

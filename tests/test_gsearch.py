@@ -78,7 +78,9 @@ def test_conjpomdp_resets_when_the_direction_turns_downhill():
     h = np.array([-10.0, 1.0])          # an old direction pointing far away
     delta = np.array([0.0, 2.0])
     h_new, gamma, reset = polak_ribiere(g, h, delta)
-    assert gamma > 0 and np.dot(delta + gamma * h, delta) >= 0 or reset
+    # gamma = (delta - g) . delta / g . g = 4 > 0 and h_new . delta = 12 > 0: no reset
+    assert gamma == pytest.approx(4.0) and not reset
+    np.testing.assert_allclose(h_new, delta + 4.0 * h)
     delta = np.array([2.0, 0.1])        # gamma = (1*2 + 0.01) / 1 > 0, h . delta < 0
     h_new, gamma, reset = polak_ribiere(g, h, delta)
     assert np.dot(delta + gamma * h, delta) < 0

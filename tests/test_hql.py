@@ -3,13 +3,15 @@ twin, epsilon-greedy choice and evaluation, and resume == uninterrupted."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
+from shapeform.cli import main
+from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps, steps_to_goal
 from shapeform.kernels import hql as khql
+from shapeform.learn import rundir
+from shapeform.learn.config import TrainConfig
 from shapeform.learn.hql import HQLLearner
 from shapeform.policy import Policy, load_policy, save_policy
 from shapeform.reference import hql as rhql
@@ -17,19 +19,11 @@ from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world, parse_world
 
 
-@dataclass(frozen=True)
-class Config:
-    """The HQL fields of ``TrainConfig`` (the learner reads only these)."""
-
-    seed: int = 0
-    alpha: float = 0.1
-    beta_h: float = 0.01
-    epsilon: float = 0.1
-    gamma: float = 0.9
-    hql_steps: int = 3000
-    hql_chunk: int = 1000
-    hql_terminal: bool = True
-    hql_ties: str = "random"
+def Config(**flat) -> TrainConfig:
+    """An HQL ``TrainConfig`` of 3,000 steps in chunks of 1,000, but for ``flat`` (flat
+    names: ``hql_steps``, ``beta_h``, ...)."""
+    return TrainConfig.from_flat({"method": "hql", "hql_steps": 3000, "hql_chunk": 1000,
+                                  **flat})
 
 
 def _task(world="7x7", shape="square4"):
@@ -197,8 +191,8 @@ def test_lowest_ties_take_the_lowest_action():
     learner = HQLLearner(task, Config(hql_ties="lowest"))
     probs = learner.policy().probabilities(greedy=True)
     assert np.all(probs[..., 0] == 1.0)               # all rows tied at 0: "up"
-    with pytest.raises(Exception, match="tie rule"):
-        HQLLearner(task, Config(hql_ties="sideways"))
+    with pytest.raises(ShapeformError, match="hql_ties"):
+        Config(hql_ties="sideways")
 
 
 # --- kernel == twin ----------------------------------------------------------------------
@@ -282,8 +276,6 @@ def test_learning_beats_random_on_line2():
 def test_train_cli_hql_resume_equals_uninterrupted(tmp_path, capsys):
     """``shapeform train --method hql``: a run stopped after 2 of 4 chunks and resumed
     ends with the same Q tables, history and policy as one run straight through."""
-    from shapeform.cli import main
-    from shapeform.learn import run as learn_run
 
     common = ["train", "--method", "hql", "--shape", "line2", "--world", "5x5", "--steps",
               "20000", "--hql-chunk", "5000", "--seed", "4", "--eval-episodes", "50",
@@ -293,17 +285,17 @@ def test_train_cli_hql_resume_equals_uninterrupted(tmp_path, capsys):
     assert main(["train", "--out", str(tmp_path / "b"), "--resume", "--iterations", "0",
                  "--quiet"]) == 0
     capsys.readouterr()
-    with np.load(tmp_path / "a" / learn_run.CHECKPOINT) as a, \
-            np.load(tmp_path / "b" / learn_run.CHECKPOINT) as b:
+    with np.load(tmp_path / "a" / rundir.CHECKPOINT) as a, \
+            np.load(tmp_path / "b" / rundir.CHECKPOINT) as b:
         for key in ("learner_q", "learner_rng", "learner_pos", "learner_free_idx",
                     "learner_steps_done", "learner_goals"):
             assert np.array_equal(a[key], b[key]), key
         assert int(a["learner_steps_done"]) == 20_000
-    pa = load_policy(tmp_path / "a" / learn_run.POLICY)
-    pb = load_policy(tmp_path / "b" / learn_run.POLICY)
+    pa = load_policy(tmp_path / "a" / rundir.POLICY)
+    pb = load_policy(tmp_path / "b" / rundir.POLICY)
     assert np.array_equal(pa.theta, pb.theta) and pa.method == "hql" and pa.kind == "q"
-    ha = learn_run.read_history(tmp_path / "a" / learn_run.HISTORY)
-    hb = learn_run.read_history(tmp_path / "b" / learn_run.HISTORY)
+    ha = rundir.read_history(tmp_path / "a")
+    hb = rundir.read_history(tmp_path / "b")
     assert [r["simulated_steps"] for r in ha] == [r["simulated_steps"] for r in hb]
     assert [r["eval_steps_mean"] for r in ha] == [r["eval_steps_mean"] for r in hb]
 
@@ -312,21 +304,16 @@ def test_train_cli_hql_ties_flag(tmp_path, capsys):
     """``--hql-ties lowest`` is a configuration field: saved in config.json, it changes
     the run (an unseen observation means "up", not a random action); a bad value is one
     line and exit status 2."""
-    import json
-
-    from shapeform.cli import main
-    from shapeform.learn import run as learn_run
 
     common = ["train", "--method", "hql", "--shape", "line2", "--world", "5x5", "--steps",
               "5000", "--hql-chunk", "5000", "--eval-episodes", "20",
               "--final-eval-episodes", "20", "--quiet"]
     assert main(common + ["--out", str(tmp_path / "random")]) == 0
     assert main(common + ["--out", str(tmp_path / "lowest"), "--hql-ties", "lowest"]) == 0
-    config = json.loads((tmp_path / "lowest" / learn_run.CONFIG).read_text())
-    assert config["hql_ties"] == "lowest"
+    assert rundir.read_config(tmp_path / "lowest").hql.ties == "lowest"
     q = {}
     for name in ("random", "lowest"):
-        with np.load(tmp_path / name / learn_run.CHECKPOINT) as checkpoint:
+        with np.load(tmp_path / name / rundir.CHECKPOINT) as checkpoint:
             q[name] = checkpoint["learner_q"]
     assert not np.array_equal(q["random"], q["lowest"])
     capsys.readouterr()

@@ -3,13 +3,12 @@ gives the same policy table and history with any backend and any number of worke
 
 from __future__ import annotations
 
-import csv
-
 import numpy as np
 import pytest
 
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps
+from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.run import Run, train
 from shapeform.parallel import (
@@ -18,10 +17,9 @@ from shapeform.parallel import (
     make_executor,
     split,
 )
+from shapeform.policy import load_policy
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
-
-ray = pytest.importorskip("ray")
 
 TIMING_COLUMNS = {"wall_seconds"}
 """history.csv columns that measure time (they differ between any two runs)."""
@@ -29,7 +27,9 @@ TIMING_COLUMNS = {"wall_seconds"}
 
 @pytest.fixture(scope="module")
 def local_ray():
-    """A real local Ray instance for this module (started once: it takes ~10 s)."""
+    """A real local Ray instance for this module (started once: it takes ~10 s). Only the
+    tests that use it need Ray installed."""
+    ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
@@ -79,17 +79,15 @@ def test_evaluation_blocks_do_not_depend_on_the_workers(processes):
 
 
 def _short_run(tmp_path, name, executor=None, **exec_settings):
-    config = TrainConfig(shape="line2", world="5x5", seed=3, iterations=2, chains=3,
-                         eval_episodes=600, final_eval_episodes=600, eval_max_steps=100_000,
-                         **exec_settings)
+    config = TrainConfig.from_flat(dict(
+        shape="line2", world="5x5", seed=3, iterations=2, chains=3, eval_episodes=600,
+        final_eval_episodes=600, eval_max_steps=100_000, **exec_settings))
     folder = tmp_path / name
     train(config, folder, executor=executor)
-    with np.load(folder / "policy.npz") as data:
-        theta = data["theta"].copy()
-    with open(folder / "history.csv", newline="") as handle:
-        history = [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
-                   for row in csv.DictReader(handle)]
-    return theta, history, (folder / "summary.json").read_text()
+    theta = load_policy(folder / rundir.POLICY).theta
+    history = [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
+               for row in rundir.read_history(folder)]
+    return theta, history, rundir.read_summary(folder)
 
 
 @pytest.mark.ray
@@ -109,8 +107,8 @@ def test_serial_processes_and_ray_train_the_same_run(tmp_path, processes, local_
 def test_execution_settings_are_recorded_but_not_compared(tmp_path):
     a = TrainConfig(backend="processes", workers=2)
     assert a == TrainConfig() and a.to_json()["backend"] == "processes"
-    config = TrainConfig(shape="line2", world="5x5", iterations=1, eval_episodes=50,
-                         final_eval_episodes=50)
+    config = TrainConfig.from_flat({"shape": "line2", "world": "5x5", "iterations": 1,
+                                    "eval_episodes": 50, "final_eval_episodes": 50})
     train(config, tmp_path / "run")
     run = Run.resume(tmp_path / "run", {"iterations": 2, "backend": "processes", "workers": 2})
     assert run.config.backend == "processes" and run.executor.workers == 2

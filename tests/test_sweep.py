@@ -11,8 +11,8 @@ import pytest
 
 from shapeform.cli import main
 from shapeform.errors import ShapeformError
+from shapeform.learn.sweep import load_sweep, run_name, run_sweep
 from shapeform.parallel import SerialExecutor, make_executor
-from shapeform.parallel.sweep import load_sweep, run_name, run_sweep
 
 SWEEP = """
 [grid]
@@ -45,7 +45,7 @@ def _results(out):
 def test_the_grid_is_every_combination_with_readable_names(sweep_file):
     runs = load_sweep(sweep_file).runs()
     assert [name for name, _ in runs] == NAMES
-    assert [(c.seed, c.shared_policy, c.world, c.iterations) for _, c in runs] == [
+    assert [(c.seed, c.gpomdp.shared_policy, c.world, c.iterations) for _, c in runs] == [
         (0, False, "5x5", 2), (0, True, "5x5", 2), (1, False, "5x5", 2), (1, True, "5x5", 2)]
     assert run_name({"shape": "line4", "beta": 0.95, "method": "hql"}) == "line4_b0.95_hql"
 

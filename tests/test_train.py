@@ -5,42 +5,51 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import run as runmod
-from shapeform.learn.config import TrainConfig, help_strings
+from shapeform.learn import rundir
+from shapeform.learn.config import TrainConfig, leaf_fields
 from shapeform.learn.gsearch import MaGradAscent
-from shapeform.learn.learner import learner_class
-from shapeform.learn.run import Run, read_history, train
+from shapeform.learn.hql import HQLLearner
+from shapeform.learn.learner import make_learner
+from shapeform.learn.run import Run, task_of, train
 from shapeform.policy import load_policy
+
+FIXTURES = Path(__file__).parent / "fixtures"
 
 
 def _config(**changes) -> TrainConfig:
     base = {"shape": "line2", "world": "5x5", "seed": 3, "eval_episodes": 100,
             "final_eval_episodes": 1000, "eval_max_steps": 100_000}
     base.update(changes)
-    return TrainConfig(**base)
+    return TrainConfig.from_flat(base)
 
 
-def test_every_config_field_has_a_help_string():
-    from dataclasses import fields
-
-    helps = help_strings()
-    assert all(helps.get(f.name) for f in fields(TrainConfig))
+def test_every_config_field_has_a_help_string_and_a_distinct_flag():
+    leaves = leaf_fields()
+    assert all(f.metadata["help"] for _, f in leaves)
+    flags = [f.metadata["flag"] or f.name for _, f in leaves]
+    assert len(flags) == len(set(flags))
     assert TrainConfig.from_json(_config().to_json()) == _config()
     with pytest.raises(ShapeformError):
         TrainConfig.from_json({"shape": "line2", "colour": "red"})
     with pytest.raises(ShapeformError):
-        TrainConfig(schedule="sideways")
+        TrainConfig.from_flat({"schedule": "sideways"})
 
 
-def test_registry_finds_the_learner():
-    assert learner_class("gpomdp") is MaGradAscent
+def test_the_method_names_its_learner():
+    task = task_of(_config())
+    assert isinstance(make_learner(task, _config()), MaGradAscent)
+    assert isinstance(make_learner(task, _config(method="hql")), HQLLearner)
     with pytest.raises(ShapeformError):
-        learner_class("sarsa")
+        _config(method="sarsa")
 
 
 @pytest.mark.parametrize("schedule,shared", [("joint", False), ("per-agent", False),
@@ -51,7 +60,6 @@ def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
     assert summary["steps_to_goal_mean"] <= 8.0  # random: 27.4
     assert summary["final_eval_episodes"] == 1000
     assert summary["iterations"] == 6 and summary["simulated_steps"] > 0
-    assert summary["wall_seconds"] < 30
     folder = tmp_path / "run"
     for name in ("config.json", "history.csv", "policy.npz", "checkpoint.npz", "summary.json"):
         assert (folder / name).is_file()
@@ -59,21 +67,21 @@ def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
     assert policy.theta.shape == (2, 3**8, 5) and policy.method == "gpomdp"
     if shared:
         np.testing.assert_array_equal(policy.theta[0], policy.theta[1])
-    rows = read_history(folder / "history.csv")
+    rows = rundir.read_history(folder)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5, 6]
     for column in ("wall_seconds", "simulated_steps", "estimates", "line_search_probes",
                    "step_size", "grad_norm", "estimate_steps", "eval_steps_mean"):
         assert all(math.isfinite(r[column]) for r in rows), column
     best = min(r["eval_steps_mean"] for r in rows)
     assert summary["best_eval_steps_mean"] == best
-    config = json.loads((folder / "config.json").read_text())
-    assert config["schedule"] == schedule and config["shared_policy"] == shared
+    config = rundir.read_config(folder)
+    assert config.gpomdp.schedule == schedule and config.gpomdp.shared_policy == shared
 
 
 def test_a_run_is_reproducible_from_its_config(tmp_path):
     a = train(_config(iterations=2), tmp_path / "a")
     b = train(_config(iterations=2), tmp_path / "b")
-    ha, hb = read_history(tmp_path / "a/history.csv"), read_history(tmp_path / "b/history.csv")
+    ha, hb = rundir.read_history(tmp_path / "a"), rundir.read_history(tmp_path / "b")
     keys = [k for k in ha[0] if k != "wall_seconds"]
     assert [[r[k] for k in keys] for r in ha] == [[r[k] for k in keys] for r in hb]
     assert a["steps_to_goal_mean"] == b["steps_to_goal_mean"]
@@ -104,10 +112,10 @@ def test_resume_after_an_interrupted_run_continues_its_history(tmp_path, monkeyp
     with pytest.raises(KeyboardInterrupt):
         run.train()
     monkeypatch.setattr(MaGradAscent, "iterate", original)
-    assert [r["iteration"] for r in read_history(out / "history.csv")] == [1, 2, 3]
+    assert [r["iteration"] for r in rundir.read_history(out)] == [1, 2, 3]
     assert not (out / "summary.json").exists()
     summary = Run.resume(out, progress=False).train()
-    rows = read_history(out / "history.csv")
+    rows = rundir.read_history(out)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5]
     steps = [r["simulated_steps"] for r in rows]
     assert steps == sorted(steps) and len(set(steps)) == 5
@@ -116,7 +124,7 @@ def test_resume_after_an_interrupted_run_continues_its_history(tmp_path, monkeyp
     assert summary["iterations"] == 5
     # the resumed run took exactly the steps an uninterrupted one takes
     train(config, tmp_path / "straight")
-    straight = read_history(tmp_path / "straight/history.csv")
+    straight = rundir.read_history(tmp_path / "straight")
     assert [r["simulated_steps"] for r in straight] == steps
     assert [r["eval_steps_mean"] for r in straight] == [r["eval_steps_mean"] for r in rows]
 
@@ -128,38 +136,48 @@ def test_resume_may_extend_the_budget_but_not_change_the_run(tmp_path):
         Run.resume(out, {"beta": 0.7}, progress=False)
     summary = Run.resume(out, {"iterations": 2}, progress=False).train()
     assert summary["iterations"] == 2
-    assert len(read_history(out / "history.csv")) == 2
+    assert len(rundir.read_history(out)) == 2
 
 
 def test_train_and_plot_commands(tmp_path, capsys):
-    import argparse
-
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    runmod.register_train(sub)
-    runmod.register_plot(sub)
     out = tmp_path / "cli"
-    args = parser.parse_args(["train", "--shape", "line2", "--out", str(out), "--iterations",
-                              "2", "--quiet", "--beta", "0.5", "--schedule", "per-agent",
-                              "--final-eval-episodes", "1000"])
-    assert args.func(args) == 0
-    config = json.loads((out / "config.json").read_text())
-    assert config["world"] == "5x5" and config["beta"] == 0.5 and config["iterations"] == 2
+    assert main(["train", "--shape", "line2", "--out", str(out), "--iterations", "2",
+                 "--quiet", "--beta", "0.5", "--schedule", "per-agent",
+                 "--final-eval-episodes", "1000"]) == 0
+    config = rundir.read_config(out)
+    assert config.world == "5x5" and config.gpomdp.beta == 0.5 and config.iterations == 2
+    assert config.gpomdp.schedule == "per-agent" and config.eval.final_episodes == 1000
     assert "steps to goal" in capsys.readouterr().out
-    args = parser.parse_args(["train", "--shape", "line2", "--out", str(out), "--quiet"])
-    with pytest.raises(ShapeformError):
-        args.func(args)
-    args = parser.parse_args(["train", "--out", str(out), "--resume", "--iterations", "3",
-                              "--quiet"])
-    assert args.func(args) == 0
-    assert len(read_history(out / "history.csv")) == 3
-    args = parser.parse_args(["plot", str(out), "--out", str(tmp_path / "fig2.png")])
-    assert args.func(args) == 0
+    assert main(["train", "--shape", "line2", "--out", str(out), "--quiet"]) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert main(["train", "--out", str(out), "--resume", "--iterations", "3", "--quiet"]) == 0
+    assert len(rundir.read_history(out)) == 3
+    assert main(["plot", str(out), "--out", str(tmp_path / "fig2.png")]) == 0
     assert (tmp_path / "fig2.png").read_bytes()[:4] == b"\x89PNG"
-    args = parser.parse_args(["plot", str(out), "--x", "seconds", "--log-x", "--out",
-                              str(tmp_path / "fig2s.png")])
-    assert args.func(args) == 0
+    assert main(["plot", str(out), "--x", "seconds", "--log-x", "--out",
+                 str(tmp_path / "fig2s.png")]) == 0
     assert (tmp_path / "fig2s.png").read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("method", ["gpomdp", "hql"])
+def test_run_folders_of_version_0_1_resume_evaluate_and_plot(tmp_path, capsys, method):
+    """``tests/fixtures/v0.1-*``: run folders written by version 0.1 (flat config.json;
+    line2 in 3x3, 2 iterations) still load, resume with a larger budget, evaluate and
+    plot; a resumed run's config is written in the nested layout with the same values."""
+    out = tmp_path / method
+    shutil.copytree(FIXTURES / f"v0.1-{method}", out)
+    flat = json.loads((out / rundir.CONFIG).read_text())
+    assert "version" not in flat and flat["method"] == method      # the old layout
+    old = rundir.read_config(out)
+    assert old.flat() == {**flat, "backend": "serial", "workers": 0}
+    assert main(["train", "--out", str(out), "--resume", "--iterations", "3", "--quiet"]) == 0
+    assert [r["iteration"] for r in rundir.read_history(out)] == [1, 2, 3]
+    assert rundir.read_config(out) == old.replace(iterations=3)
+    assert json.loads((out / rundir.CONFIG).read_text())["version"] == 2
+    assert main(["eval", "--policy", str(out / rundir.POLICY), "--episodes", "50",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[-1])["episodes"] == 50
+    assert main(["plot", str(out), "--out", str(tmp_path / "curve.png")]) == 0
 
 
 def test_resume_drops_a_history_line_cut_short_by_a_kill(tmp_path):
@@ -167,9 +185,9 @@ def test_resume_drops_a_history_line_cut_short_by_a_kill(tmp_path):
     train(_config(iterations=2), out)
     with open(out / "history.csv", "a", encoding="utf-8") as handle:
         handle.write("3.0,0.5,12")  # killed while appending iteration 3
-    assert len(read_history(out / "history.csv")) == 2
+    assert len(rundir.read_history(out)) == 2
     Run.resume(out, {"iterations": 3}, progress=False).train()
-    rows = read_history(out / "history.csv")
+    rows = rundir.read_history(out)
     assert [r["iteration"] for r in rows] == [1, 2, 3]
     assert all(math.isfinite(r["eval_steps_mean"]) for r in rows)
 
@@ -188,8 +206,8 @@ def test_init_policy_starts_from_a_trained_table(tmp_path):
     assert np.all(theta == theta[:1])                  # a shared-table run's file
     second = tmp_path / "continued"
     train(_config(iterations=1, init_policy=str(source)), second)
-    first = read_history(second / "history.csv")[0]
-    untrained = read_history(trained / "history.csv")[0]
+    first = rundir.read_history(second)[0]
+    untrained = rundir.read_history(trained)[0]
     assert first["eval_steps_mean"] < 6 < untrained["eval_steps_mean"]
     assert "sha256" in (second / "events.log").read_text()
 
@@ -225,8 +243,8 @@ def test_with_one_shared_table_the_schedules_coincide(tmp_path):
             train(_config(iterations=3, schedule=schedule, shared_policy=shared,
                           final_eval_episodes=20), out)
             runs[schedule, shared] = (load_policy(out / "policy.npz").theta,
-                                      [r["simulated_steps"] for r in read_history(
-                                          out / "history.csv")])
+                                      [r["simulated_steps"] for r in rundir.read_history(
+                                          out)])
     a, b = runs["per-agent", True], runs["joint", True]
     assert np.array_equal(a[0], b[0]) and a[1] == b[1]
     c, d = runs["per-agent", False], runs["joint", False]

@@ -1,4 +1,4 @@
-"""Where a group forms its shape: the corner report (``shapeform corner``).
+"""Where a group forms its shape: the corner report (``shapeform corner``'s library).
 
 The paper (section V-A, Fig. 3) found that trained groups meet in one corner of the grid,
 a different one per group, and mirrored its corner obstacle worlds (Fig. 6 a, b) to the
@@ -26,8 +26,6 @@ and episode count, the step counts are exactly those of ``shapeform evaluate``. 
 
 from __future__ import annotations
 
-import argparse
-import json
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -35,7 +33,7 @@ import numpy as np
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import blocks, policy_arrays
 from shapeform.kernels.simulator import steps_to_goal
-from shapeform.policy import Policy, load_policy, policy_task
+from shapeform.policy import Policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task
 from shapeform.world import CORNERS, World
@@ -45,7 +43,9 @@ REGIONS = CORNERS + WALLS + ("elsewhere", "unfinished")
 CORNER_WALLS = {"tl": ("top", "left"), "tr": ("top", "right"),
                 "bl": ("bottom", "left"), "br": ("bottom", "right")}
 DEFAULT_EPISODES = 1000
-DEFAULT_MAX_STEPS = 1_000_000
+CORNER_MAX_STEPS = 1_000_000
+"""The corner report's step cap: where formations end is read from episodes that end, so a
+lower cap than ``evaluate.DEFAULT_MAX_STEPS`` (a censored episode counts as unfinished)."""
 
 
 def classify(cells: list[tuple[int, int]], world: World) -> str:
@@ -92,7 +92,7 @@ class CornerReport:
 
 
 def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: int,
-                       max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False
+                       max_steps: int = CORNER_MAX_STEPS, greedy: bool = False
                        ) -> tuple[np.ndarray, np.ndarray]:
     """``(raw steps, final cells)``: raw steps as ``evaluate.episode_steps`` (censored
     ``-1 - max_steps``), final cells int64[episodes, n, 2] as (row, col)."""
@@ -101,9 +101,7 @@ def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: i
     for b, k in blocks(episodes):
         steps = np.zeros(k, dtype=np.int64)
         pos = np.zeros((k, task.n_agents), dtype=np.int64)
-        steps_to_goal(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
-                      task.goal_offsets, task.goal_info, task.padded_width, task.world.width,
-                      task.world.height, cum, uniform, task.n_agents, k, max_steps,
+        steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, k, max_steps,
                       stream_state(seed, EVAL, b), steps, pos)
         raws.append(steps)
         finals.append(pos)
@@ -134,7 +132,7 @@ def preferred_corner(counts: dict[str, int]) -> tuple[str, str]:
 
 
 def corner_report(task: Task, policy: Policy | None, episodes: int = DEFAULT_EPISODES,
-                  seed: int = 0, max_steps: int = DEFAULT_MAX_STEPS,
+                  seed: int = 0, max_steps: int = CORNER_MAX_STEPS,
                   greedy: bool = False) -> CornerReport:
     """Run ``episodes`` random starts of ``policy`` in ``task`` and count where they end."""
     if episodes < 1:
@@ -148,36 +146,3 @@ def corner_report(task: Task, policy: Policy | None, episodes: int = DEFAULT_EPI
     preferred, basis = preferred_corner(counts)
     return CornerReport(counts=counts, episodes=episodes, preferred=preferred, basis=basis,
                         world=task.world.name, seed=seed, greedy=greedy, max_steps=max_steps)
-
-
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``shapeform corner`` to the command line."""
-    p = subparsers.add_parser(
-        "corner", help="where a policy's final formations lie (corners, walls, elsewhere)",
-        description="Run a policy from many random starts and report where the final "
-                    "formations lie: each corner, along a wall, elsewhere; and the corner "
-                    "the group prefers.")
-    p.add_argument("--policy", required=True, metavar="FILE", help="policy file (.npz)")
-    p.add_argument("--world", default=None, metavar="W",
-                   help="world to play in (default: the policy's own world)")
-    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES, metavar="K",
-                   help=f"random starts (default {DEFAULT_EPISODES})")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed (default 0)")
-    p.add_argument("--max-steps", type=int, default=DEFAULT_MAX_STEPS, metavar="T",
-                   help=f"step cap per episode (default {DEFAULT_MAX_STEPS:,})")
-    p.add_argument("--greedy", action="store_true",
-                   help="act greedily (a Q policy is epsilon-greedy by default)")
-    p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.set_defaults(func=run_corner)
-
-
-def run_corner(args: argparse.Namespace) -> int:
-    policy = load_policy(args.policy)
-    task = policy_task(policy, args.world, source=str(args.policy))
-    report = corner_report(task, policy, args.episodes, args.seed, args.max_steps,
-                           args.greedy)
-    if args.json:
-        print(json.dumps(report.as_dict(), indent=2, sort_keys=True))
-    else:
-        print(report.to_text())
-    return 0

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
+from shapeform.learn import rundir
 
 
 def _pyplot():
@@ -33,24 +34,21 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path, x: str = "
     """Steps to goal (the per-iteration evaluation) against ``x`` (a key of ``X_AXES``:
     the iteration or the training time), one line per run; ``log_x`` for a log x axis
     (long runs, whose learning happens in their first few percent)."""
-    import json
-
-    from shapeform.learn.run import CONFIG, HISTORY, read_history
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for run in runs:
         run = Path(run)
-        rows = read_history(run / HISTORY)
+        rows = rundir.read_history(run)
         if not rows:
-            raise ShapeformError(f"{run}: no {HISTORY} (not a run folder, or no iteration yet)")
+            raise ShapeformError(
+                f"{run}: no {rundir.HISTORY} (not a run folder, or no iteration yet)")
         column, _ = X_AXES[x]
         points = [(r[column], r["eval_steps_mean"]) for r in rows
                   if math.isfinite(r.get("eval_steps_mean", math.nan))]
         label = run.name
-        if (run / CONFIG).is_file():
-            config = json.loads((run / CONFIG).read_text(encoding="utf-8"))
-            label = f"{config.get('shape')} {config.get('world')} ({run.name})"
+        if rundir.is_run(run):
+            config = rundir.read_config(run)
+            label = f"{config.shape} {config.world} ({run.name})"
         ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
     ax.set_yscale("log")
     if log_x:

@@ -1,8 +1,24 @@
-"""Argument types shared by the command-line parsers: bad values become one-line errors."""
+"""What every command family shares: the parser whose errors are one line and exit status
+2, argument types, the task/policy and executor flags, progress bars and stats output."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+
+from shapeform.errors import ShapeformError
+from shapeform.evaluate import StepsToGoal
+from shapeform.parallel import BACKENDS, Executor, make_executor
+from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task
+from shapeform.task import Task, make_task
+from shapeform.world import load_shape, load_world
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def positive_int(text: str) -> int:
@@ -25,3 +41,85 @@ def positive_float(text: str) -> float:
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be greater than 0")
     return value
+
+
+# --- the task and the policy ------------------------------------------------------------
+
+def add_task_arguments(parser: argparse.ArgumentParser, policy: bool = True) -> None:
+    """``--shape --world --symmetric [--policy --greedy] --seed``."""
+    parser.add_argument("--shape",
+                        help="a built-in shape (see 'shapeform shapes') or an ASCII file "
+                        "(default with a policy file: the policy's own)")
+    parser.add_argument("--world",
+                        help="WxH, a built-in world (see 'shapeform worlds') or an ASCII file "
+                        "(default with a policy file: the policy's own)")
+    parser.add_argument("--symmetric", action="store_true",
+                        help="also accept rotations and reflections of the shape as goals")
+    if policy:
+        parser.add_argument("--policy", default="random",
+                            help="'random' (uniform) or a policy file (.npz)")
+        parser.add_argument("--greedy", action="store_true",
+                            help="act greedily (for HQL policies; default epsilon-greedy)")
+    parser.add_argument("--seed", type=int, default=0, help="random seed")
+
+
+def load_task(shape: str, world: str, symmetric: bool = False) -> Task:
+    """The task named on the command line (validated)."""
+    return make_task(load_world(world), load_shape(shape), symmetric)
+
+
+def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
+    """The task and policy named on the command line. ``--policy random`` is the uniform
+    policy (None) and needs ``--shape`` and ``--world``; a policy file supplies its own
+    shape, and its own world unless ``--world`` names another. Sets ``args.shape`` and
+    ``args.world`` to the task's names."""
+    if args.policy == "random":
+        if args.shape is None or args.world is None:
+            raise ShapeformError("--policy random needs --shape and --world")
+        return load_task(args.shape, args.world, args.symmetric), None
+    policy = load_policy(args.policy)
+    if args.shape is None:
+        task = policy_task(policy, args.world, source=args.policy)
+    else:
+        world = (load_world(args.world) if args.world is not None
+                 else policy_task(policy, None, source=args.policy).world)
+        task = make_task(world, load_shape(args.shape), args.symmetric)
+        check_policy_fits(policy, task, args.policy)
+    args.shape, args.world = task.shape.name, task.world.name
+    return task, policy
+
+
+# --- execution --------------------------------------------------------------------------
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--backend`` and ``--workers`` (execution settings: they change no number)."""
+    parser.add_argument("--backend", choices=BACKENDS, default="serial",
+                        help="where the work runs: serial (here), processes (local worker "
+                             "processes) or ray (RAY_ADDRESS's cluster, or a local one); "
+                             "results are the same with each (default: serial)")
+    parser.add_argument("--workers", type=int, default=0, metavar="N",
+                        help="worker processes or Ray CPUs (0: one per core / all)")
+
+
+def executor_from_args(args: argparse.Namespace) -> Executor:
+    return make_executor(getattr(args, "backend", "serial"), getattr(args, "workers", 0))
+
+
+# --- output -----------------------------------------------------------------------------
+
+def progress_bar(total: int, desc: str, unit: str = "ep"):
+    """A progress bar on stderr that appears only once a run has taken over a second."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, delay=1.0, file=sys.stderr, leave=False)
+
+
+def format_stats(stats: StepsToGoal) -> str:
+    lines = [
+        f"steps to goal over {stats.episodes} episodes (cap {stats.max_steps:,}):",
+        (f"  mean {stats.mean:,.2f} +- {stats.sem:,.2f} (sem)   median {stats.median:,.1f}   "
+         f"std {stats.std:,.2f}"),
+        (f"  p90 {stats.p90:,.1f}   max {stats.max:,}   censored {stats.censored}   "
+         f"({stats.seconds:.2f} s)"),
+    ]
+    return "\n".join(lines)

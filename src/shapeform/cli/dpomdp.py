@@ -1,17 +1,22 @@
-"""Command line of the Dec-POMDP toolkit: ``shapeform dpomdp ...`` and
-``shapeform study modelbased``. Thin: parse, call the library, print."""
+"""``shapeform dpomdp export|solve|value``: the Dec-POMDP toolkit. Thin: parse, call the
+library, print."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-from shapeform.arguments import positive_float, positive_int
+from shapeform.cli.common import positive_float, positive_int
+from shapeform.decpomdp.dpomdp_file import read_dpomdp, write_dpomdp
+from shapeform.decpomdp.model import shape_formation_model
+from shapeform.decpomdp.planners import memoryless_value, solve
 from shapeform.errors import ShapeformError
+from shapeform.policy import load_policy
+from shapeform.world import check_task, load_shape, load_world
 
 
-def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``dpomdp export|solve|value`` to the main command line."""
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    """Add ``dpomdp export|solve|value``."""
     parser = subparsers.add_parser("dpomdp", help="Dec-POMDP models, .dpomdp files, planners")
     sub = parser.add_subparsers(dest="dpomdp_command", required=True,
                                 parser_class=type(parser))
@@ -44,25 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_value)
 
 
-def register_study(subparsers: argparse._SubParsersAction) -> None:
-    """Add ``study modelbased``."""
-    p = subparsers.add_parser("modelbased",
-                              help="planners vs a learned policy on line2 in 3x3 and 5x5")
-    p.add_argument("--out", required=True, help="folder for the table, plot and config")
-    p.add_argument("--time-limit", type=positive_float, default=600.0,
-                   help="wall-time budget per planner run, seconds (default 600)")
-    p.add_argument("--horizons", default="1-8", help="e.g. 1-8 or 1,2,3 (default 1-8)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the planners")
-    p.add_argument("--policy-3x3", default=None, help="a policy file trained in 3x3")
-    p.add_argument("--policy-5x5", default=None, help="a policy file trained in 5x5")
-    p.set_defaults(func=cmd_study)
-
-
 def cmd_export(args: argparse.Namespace) -> int:
-    from shapeform.decpomdp.dpomdp_file import write_dpomdp
-    from shapeform.decpomdp.model import shape_formation_model
-    from shapeform.world import check_task, load_shape, load_world
-
     world, shape = load_world(args.world), load_shape(args.shape)
     check_task(world, shape, args.symmetric)
     if shape.n > 3:
@@ -79,9 +66,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from shapeform.decpomdp.dpomdp_file import read_dpomdp
-    from shapeform.decpomdp.planners import solve
-
     model = read_dpomdp(args.file)
     if args.discount is not None and not 0 <= args.discount <= 1:
         raise ShapeformError(f"--discount {args.discount}: must be in [0, 1]")
@@ -103,10 +87,6 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def cmd_value(args: argparse.Namespace) -> int:
-    from shapeform.decpomdp.dpomdp_file import read_dpomdp
-    from shapeform.decpomdp.planners import memoryless_value
-    from shapeform.policy import load_policy
-
     model = read_dpomdp(args.file)
     policy = load_policy(args.policy)
     if policy.n_agents != model.n_agents:
@@ -121,16 +101,4 @@ def cmd_value(args: argparse.Namespace) -> int:
                           "policy": args.policy}))
     else:
         print(f"exact value over h={args.horizon}: {value:.10g}")
-    return 0
-
-
-def cmd_study(args: argparse.Namespace) -> int:
-    from shapeform.decpomdp.study import StudyConfig, parse_horizons, run_study
-
-    policies = {w: p for w, p in (("3x3", args.policy_3x3), ("5x5", args.policy_5x5)) if p}
-    config = StudyConfig(out=args.out, time_limit=args.time_limit,
-                         horizons=parse_horizons(args.horizons), seed=args.seed,
-                         policies=policies)
-    run_study(config, log=lambda line: print(line, flush=True))
-    print(f"wrote {args.out}/modelbased.md, modelbased.csv, modelbased.png, config.json")
     return 0

@@ -1,17 +1,21 @@
 """``TrainConfig``: everything a training run needs, saved beside it as ``config.json``.
 
-One frozen dataclass, CleanRL style: each field has a default and a one-line help string
-under it; ``shapeform train`` generates its flags from the fields (``help_strings`` reads
-those strings from this file's source), so the command line and the saved configuration
-never drift apart. A run is re-run from its folder with ``TrainConfig.from_json``.
+Frozen dataclasses, CleanRL style, nested by owner: the fields common to every run (task,
+seed, budget, execution), then a section each for the per-iteration evaluation
+(``EvalConfig``), the paper's learner (``GpomdpConfig``) and hysteretic Q-learning
+(``HqlConfig``). Every leaf field is declared with ``setting(default, help, flag=...)``: its
+one-line help and its command-line flag live in the field's metadata, so the flags of
+``shapeform train`` are generated from the declarations and cannot drift from them.
+
+Each leaf also has a *flat name*, the flag without its dashes (``beta`` for
+``gpomdp.beta``, ``beta_h`` for ``hql.beta``). Flat names are the keys of the command line,
+of sweep files and of the flat ``config.json`` that version 0.1 wrote; such files are
+converted on read (``TrainConfig.from_json``), so old run folders still load and resume.
 """
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import inspect
-import itertools
 import json
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
@@ -23,188 +27,278 @@ from shapeform.parallel.executors import BACKENDS
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
 HQL_TIES = ("random", "lowest")
-EXECUTION_FIELDS = ("backend", "workers")
-"""Where and on how many workers a run executes: recorded, never part of its results."""
+CONFIG_VERSION = 2
+"""Version of the nested ``config.json`` layout (version 0.1 wrote a flat object)."""
+
+
+def setting(default: Any, help: str, *, flag: str = "", aliases: tuple[str, ...] = (),
+            choices: tuple[str, ...] | None = None, compare: bool = True) -> Any:
+    """A configuration field: its default, its one-line help, and (if it differs from the
+    field's name) its flat name ``flag`` (the command-line flag is ``--`` + ``flag`` with
+    dashes). ``compare=False`` marks execution settings, which change no number."""
+    return field(default=default, compare=compare,
+                 metadata={"help": help, "flag": flag, "aliases": aliases, "choices": choices})
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """The per-iteration evaluation (the learning curve, the best policy) and the final one."""
+
+    episodes: int = setting(200, "random starts evaluated after every iteration (for the "
+                            "curve and the best policy)", flag="eval_episodes")
+    budget: int = setting(2_000_000, "cap on the simulated steps of one per-iteration "
+                          "evaluation (fewer episodes if needed, at least 20)",
+                          flag="eval_budget")
+    final_episodes: int = setting(1000, "random starts evaluated for the returned (best) "
+                                  "policy at the end", flag="final_eval_episodes")
+    max_steps: int = setting(1_000_000, "step cap of an evaluation episode (longer ones are "
+                             "censored and counted at the cap)", flag="eval_max_steps")
+
+
+@dataclass(frozen=True)
+class GpomdpConfig:
+    """MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates (paper Algorithm 1)."""
+
+    schedule: str = setting("joint", "per-agent: the paper's Algorithm 1 (agents in turn); "
+                            "joint: all agents along one direction (the same with a shared "
+                            "table)", choices=SCHEDULES)
+    shared_policy: bool = setting(True, "one table for all agents, its gradient the sum of "
+                                  "the agents' (--no-shared-policy: one table per agent)")
+    beta: float = setting(0.9, "GPOMDP discount beta in [0, 1) (paper eq. 6)")
+    step0: float = setting(1.0, "first line-search step, as the largest change of any "
+                           "parameter")
+    step_min: float = setting(1e-3, "s_min: smallest line-search step (largest parameter "
+                              "change); the halving stops there")
+    step_max: float = setting(8.0, "s_max: largest line-search step (largest parameter "
+                              "change); the doubling stops there")
+    max_brackets: int = setting(8, "cap on the halvings or doublings of one line search")
+    sign_z: float = setting(1.0, "GSEARCH eps as a multiple of the standard error of "
+                            "p = grad . d (0: pure signs)")
+    rate_guard: float = setting(0.8, "a line-search point with a goal rate below this times "
+                                "the start's counts as overshot (0: off)")
+    crn: bool = setting(True, "common random numbers: one simulator seed for every estimate "
+                        "inside a line search")
+    theta_range: float = setting(5.0, "keep every row's parameters within this of the row's "
+                                 "largest (a floor under every action's probability; 0: off)")
+    init_policy: str = setting("", "start from this policy file's softmax tables instead of "
+                               "all ones (a curriculum; '': ones)")
+    grad_tol: float = setting(0.0, "converged when every agent's g.g is below this (0: "
+                              "never; the budget stops the run)")
+    estimate_steps: int = setting(0, "fixed T for every estimate (0: adapt T to the current "
+                                  "policy)")
+    goals_per_estimate: float = setting(1000.0, "adaptive T: aim for this many goal "
+                                        "completions per estimate")
+    t_min: int = setting(100_000, "adaptive T: floor (steps)")
+    t_max: int = setting(30_000_000, "adaptive T: cap (steps)")
+    chains: int = setting(1, "independent chains per estimate (combined weighted by length)")
+
+
+@dataclass(frozen=True)
+class HqlConfig:
+    """Independent hysteretic Q-learners (paper section V-B; ALGORITHMS.md)."""
+
+    alpha: float = setting(0.1, "HQL learning rate for positive delta")
+    beta: float = setting(0.01, "HQL learning rate for negative delta", flag="beta_h")
+    epsilon: float = setting(0.1, "HQL epsilon-greedy exploration (training and evaluation)")
+    gamma: float = setting(0.9, "HQL discount (the paper gives none)")
+    steps: int = setting(5_000_000, "HQL training steps", flag="hql_steps",
+                         aliases=("steps",))
+    chunk: int = setting(250_000, "HQL steps per iteration", flag="hql_chunk")
+    terminal: bool = setting(True, "HQL: a rewarded step is terminal (no bootstrap from the "
+                             "fresh start)", flag="hql_terminal")
+    ties: str = setting("random", "HQL greedy ties: random (uniform among the tied best) or "
+                        "lowest (the lowest action number)", flag="hql_ties", choices=HQL_TIES)
+
+
+SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
+"""The nested sections of ``TrainConfig``, by attribute name."""
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    # --- the task and the run -----------------------------------------------------------
-    shape: str = "line2"
-    """goal shape: a built-in name (line2, square4, line4, plus5, ring8) or an ASCII file"""
-    world: str = "5x5"
-    """world: WxH, an obstacle world's name, or an ASCII file"""
-    symmetric: bool = False
-    """also accept the shape's rotations and reflections as goals"""
-    method: str = "gpomdp"
-    """learner: gpomdp (the paper's MAGRADASCENT) or hql (hysteretic Q-learning)"""
-    seed: int = 0
-    """the run's one seed; every random stream is derived from it"""
+    """One training run, fully: re-run from its folder with ``TrainConfig.from_json``."""
 
-    # --- budget (the run stops at the first that is reached; 0 means no limit) ----------
-    iterations: int = 0
-    """stop after this many iterations (0: no limit)"""
-    time_limit: float = 0.0
-    """stop after this many wall-clock seconds of training (0: no limit)"""
-    target_steps: float = 0.0
-    """stop once the evaluated steps-to-goal mean is at most this (0: never)"""
-
-    # --- evaluation ---------------------------------------------------------------------
-    eval_episodes: int = 200
-    """random starts evaluated after every iteration (for the curve and the best policy)"""
-    eval_budget: int = 2_000_000
-    """cap on the simulated steps of one per-iteration evaluation (fewer episodes if needed, at least 20)"""
-    final_eval_episodes: int = 1000
-    """random starts evaluated for the returned (best) policy at the end"""
-    eval_max_steps: int = 1_000_000
-    """step cap of an evaluation episode (longer ones are censored and counted at the cap)"""
-
-    # --- MAGRADASCENT / CONJPOMDP / GSEARCH ---------------------------------------------
-    schedule: str = "joint"
-    """per-agent: the paper's Algorithm 1 (agents in turn); joint: all agents along one direction (the same with a shared table)"""
-    shared_policy: bool = True
-    """one table for all agents, its gradient the sum of the agents' (--no-shared-policy: one table per agent)"""
-    beta: float = 0.9
-    """GPOMDP discount beta in [0, 1) (paper eq. 6)"""
-    step0: float = 1.0
-    """first line-search step, as the largest change of any parameter"""
-    step_min: float = 1e-3
-    """s_min: smallest line-search step (largest parameter change); the halving stops there"""
-    step_max: float = 8.0
-    """s_max: largest line-search step (largest parameter change); the doubling stops there"""
-    max_brackets: int = 8
-    """cap on the halvings or doublings of one line search"""
-    sign_z: float = 1.0
-    """GSEARCH eps as a multiple of the standard error of p = grad . d (0: pure signs)"""
-    rate_guard: float = 0.8
-    """a line-search point with a goal rate below this times the start's counts as overshot (0: off)"""
-    crn: bool = True
-    """common random numbers: one simulator seed for every estimate inside a line search"""
-    theta_range: float = 5.0
-    """keep every row's parameters within this of the row's largest (a floor under every action's probability; 0: off)"""
-    init_policy: str = ""
-    """start from this policy file's softmax tables instead of all ones (a curriculum; '': ones)"""
-    grad_tol: float = 0.0
-    """converged when every agent's g.g is below this (0: never; the budget stops the run)"""
-
-    # --- choosing T, the length of one gradient estimate --------------------------------
-    estimate_steps: int = 0
-    """fixed T for every estimate (0: adapt T to the current policy)"""
-    goals_per_estimate: float = 1000.0
-    """adaptive T: aim for this many goal completions per estimate"""
-    t_min: int = 100_000
-    """adaptive T: floor (steps)"""
-    t_max: int = 30_000_000
-    """adaptive T: cap (steps)"""
-    chains: int = 1
-    """independent chains per estimate (combined weighted by length)"""
-
-    # --- hysteretic Q-learning (--method hql) -------------------------------------------
-    alpha: float = 0.1
-    """HQL learning rate for positive delta"""
-    beta_h: float = 0.01
-    """HQL learning rate for negative delta"""
-    epsilon: float = 0.1
-    """HQL epsilon-greedy exploration (training and evaluation)"""
-    gamma: float = 0.9
-    """HQL discount (the paper gives none)"""
-    hql_steps: int = 5_000_000
-    """HQL training steps"""
-    hql_chunk: int = 250_000
-    """HQL steps per iteration"""
-    hql_terminal: bool = True
-    """HQL: a rewarded step is terminal (no bootstrap from the fresh start)"""
-    hql_ties: str = "random"
-    """HQL greedy ties: random (uniform among the tied best) or lowest (the lowest action number)"""
-
-    # --- execution (changes no number: not compared, may change on --resume) -----------
-    backend: str = field(default="serial", compare=False)
-    """where estimates and evaluations run: serial, processes (local workers) or ray"""
-    workers: int = field(default=0, compare=False)
-    """worker processes or Ray CPUs for --backend (0: one per core, or all of Ray's)"""
+    # --- the task and the run
+    shape: str = setting("line2", "goal shape: a built-in name (line2, square4, line4, plus5, "
+                         "ring8) or an ASCII file")
+    world: str = setting("5x5", "world: WxH, an obstacle world's name, or an ASCII file")
+    symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "
+                              "goals")
+    method: str = setting("gpomdp", "learner: gpomdp (the paper's MAGRADASCENT) or hql "
+                          "(hysteretic Q-learning)", choices=METHODS)
+    seed: int = setting(0, "the run's one seed; every random stream is derived from it")
+    # --- budget: the run stops at the first that is reached; 0 means no limit
+    iterations: int = setting(0, "stop after this many iterations (0: no limit)")
+    time_limit: float = setting(0.0, "stop after this many wall-clock seconds of training "
+                                "(0: no limit)")
+    target_steps: float = setting(0.0, "stop once the evaluated steps-to-goal mean is at most "
+                                  "this (0: never)")
+    # --- the sections
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    gpomdp: GpomdpConfig = field(default_factory=GpomdpConfig)
+    hql: HqlConfig = field(default_factory=HqlConfig)
+    # --- execution: changes no number (not compared; may change on --resume)
+    backend: str = setting("serial", "where estimates and evaluations run: serial, processes "
+                           "(local workers) or ray", choices=BACKENDS, compare=False)
+    workers: int = setting(0, "worker processes or Ray CPUs for --backend (0: one per core, "
+                           "or all of Ray's)", compare=False)
 
     def __post_init__(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ShapeformError(f"unknown backend {self.backend!r} (use {'|'.join(BACKENDS)})")
-        if self.workers < 0:
-            raise ShapeformError("workers must not be negative")
-        if self.method not in METHODS:
-            raise ShapeformError(f"unknown method {self.method!r} (use {'|'.join(METHODS)})")
-        if self.hql_ties not in HQL_TIES:
-            raise ShapeformError(
-                f"unknown hql_ties {self.hql_ties!r} (use {'|'.join(HQL_TIES)})")
-        if self.schedule not in SCHEDULES:
-            raise ShapeformError(
-                f"unknown schedule {self.schedule!r} (use {'|'.join(SCHEDULES)})")
-        if not 0.0 <= self.beta < 1.0:
-            raise ShapeformError(f"beta must be in [0, 1), got {self.beta}")
-        if not 0.0 < self.step_min <= self.step0 <= self.step_max:
-            raise ShapeformError("need 0 < step_min <= step0 <= step_max")
-        if not 0 < self.t_min <= self.t_max:
-            raise ShapeformError("need 0 < t_min <= t_max")
-        for name in ("iterations", "time_limit", "target_steps", "estimate_steps",
-                     "max_brackets", "sign_z", "rate_guard", "theta_range", "grad_tol", "eval_episodes", "eval_budget"):
-            if getattr(self, name) < 0:
-                raise ShapeformError(f"{name} must not be negative")
-        if self.final_eval_episodes < 1 or self.eval_max_steps < 1 or self.chains < 1:
-            raise ShapeformError("final_eval_episodes, eval_max_steps and chains must be >= 1")
-        if self.goals_per_estimate <= 0:
-            raise ShapeformError("goals_per_estimate must be positive")
+        check(self)
+
+    # --- saved form ---------------------------------------------------------------------
 
     def to_json(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The nested form written to ``config.json``."""
+        return {"version": CONFIG_VERSION, **dataclasses.asdict(self)}
 
     @classmethod
     def from_json(cls, data: dict[str, Any], source: str = "config.json") -> TrainConfig:
-        """A configuration from its saved form; unknown fields are refused."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
+        """A configuration from its saved form: the nested one, or version 0.1's flat one.
+        Unknown fields are refused."""
+        if not isinstance(data, dict):
+            raise ShapeformError(f"{source}: not a run configuration")
+        if "version" not in data and not any(isinstance(data.get(s), dict) for s in SECTIONS):
+            return cls.from_flat(data, source)
+        data = dict(data)
+        version = data.pop("version", CONFIG_VERSION)
+        if version != CONFIG_VERSION:
+            raise ShapeformError(f"{source}: configuration version {version!r} is not "
+                                 f"{CONFIG_VERSION}")
+        flat = {}
+        for key, value in data.items():
+            if key in SECTIONS:
+                if not isinstance(value, dict):
+                    raise ShapeformError(f"{source}: [{key}] is not a table")
+                leaves = {f.name: f for f in fields(SECTIONS[key])}
+                for name, leaf_value in value.items():
+                    if name not in leaves:
+                        raise ShapeformError(f"{source}: unknown field {key}.{name}")
+                    flat[flat_name(leaves[name])] = leaf_value
+            else:
+                flat[key] = value
+        return cls.from_flat(flat, source)
+
+    @classmethod
+    def from_flat(cls, data: dict[str, Any], source: str = "configuration") -> TrainConfig:
+        """A configuration from flat names (``beta``, ``beta_h``, ``eval_episodes``, ...):
+        the command line's, sweep files' and version 0.1's ``config.json``."""
+        paths = flat_paths()
+        unknown = sorted(set(data) - set(paths))
         if unknown:
             raise ShapeformError(f"{source}: unknown configuration fields {unknown}")
+        top: dict[str, Any] = {}
+        parts: dict[str, dict[str, Any]] = {name: {} for name in SECTIONS}
         try:
-            return cls(**{k: _coerce(cls, k, v) for k, v in data.items()})
+            for key, value in data.items():
+                section, name = paths[key]
+                value = _coerce(key, value)
+                (parts[section] if section else top)[name] = value
+            return cls(**top, **{s: SECTIONS[s](**parts[s]) for s in SECTIONS})
         except (TypeError, ValueError) as exc:
+            if isinstance(exc, ShapeformError):
+                raise ShapeformError(f"{source}: {exc}") from None
             raise ShapeformError(f"{source}: bad configuration ({exc})") from None
 
+    def flat(self) -> dict[str, Any]:
+        """Every leaf by its flat name."""
+        out = {}
+        for key, (section, name) in flat_paths().items():
+            out[key] = getattr(getattr(self, section) if section else self, name)
+        return out
+
     def replace(self, **changes: Any) -> TrainConfig:
-        return dataclasses.replace(self, **changes)
+        """A copy with leaves changed, named by their flat names."""
+        return TrainConfig.from_flat({**self.flat(), **changes})
 
 
-def _coerce(cls: type, name: str, value: Any) -> Any:
-    kind = field_types()[name]
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{name} must be true or false")
-        return value
-    return kind(value)
+# --- the flat names ---------------------------------------------------------------------
+
+def flat_name(f: dataclasses.Field) -> str:
+    return f.metadata.get("flag") or f.name
+
+
+def leaf_fields() -> list[tuple[str, dataclasses.Field]]:
+    """``(section, field)`` of every leaf, in declaration order (section '' for the
+    common fields)."""
+    out = []
+    for f in fields(TrainConfig):
+        if f.name in SECTIONS:
+            out += [(f.name, leaf) for leaf in fields(SECTIONS[f.name])]
+        else:
+            out.append(("", f))
+    return out
+
+
+@lru_cache(maxsize=1)
+def flat_paths() -> dict[str, tuple[str, str]]:
+    """Flat name -> (section, field name)."""
+    return {flat_name(f): (section, f.name) for section, f in leaf_fields()}
+
+
+EXECUTION_FIELDS = tuple(flat_name(f) for _, f in leaf_fields() if not f.compare)
+"""Where and on how many workers a run executes: recorded, never part of its results."""
+BUDGET_FIELDS = ("iterations", "time_limit", "target_steps")
+"""Fields a resumed run may change (to extend its budget); the others are the run's."""
 
 
 @lru_cache(maxsize=1)
 def field_types() -> dict[str, type]:
-    """Each field's Python type (the annotations are strings under postponed evaluation)."""
+    """Each leaf's Python type by flat name (annotations are strings here)."""
     names = {"int": int, "float": float, "str": str, "bool": bool}
-    return {f.name: names[str(f.type)] for f in fields(TrainConfig)}
+    return {flat_name(f): names[str(f.type)] for _, f in leaf_fields()}
 
 
-@lru_cache(maxsize=1)
-def help_strings() -> dict[str, str]:
-    """The one-line help string written under each field of ``TrainConfig``."""
-    tree = ast.parse(inspect.getsource(TrainConfig))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    found = {}
-    for node, after in itertools.pairwise(body):
-        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)):
-            found[node.target.id] = str(after.value.value)
-    return found
+def _coerce(key: str, value: Any) -> Any:
+    kind = field_types()[key]
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{key} must be true or false")
+        return value
+    if kind is str and not isinstance(value, str):
+        raise ValueError(f"{key} must be a string")
+    return kind(value)
+
+
+# --- validation -------------------------------------------------------------------------
+
+def _choose(name: str, value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ShapeformError(f"unknown {name} {value!r} (use {'|'.join(allowed)})")
+
+
+def check(c: TrainConfig) -> None:
+    """Refuse an inconsistent configuration in one line (``ShapeformError``)."""
+    g, h, e = c.gpomdp, c.hql, c.eval
+    _choose("backend", c.backend, BACKENDS)
+    _choose("method", c.method, METHODS)
+    _choose("hql_ties", h.ties, HQL_TIES)
+    _choose("schedule", g.schedule, SCHEDULES)
+    if c.workers < 0:
+        raise ShapeformError("workers must not be negative")
+    if not 0.0 <= g.beta < 1.0:
+        raise ShapeformError(f"beta must be in [0, 1), got {g.beta}")
+    if not 0.0 < g.step_min <= g.step0 <= g.step_max:
+        raise ShapeformError("need 0 < step_min <= step0 <= step_max")
+    if not 0 < g.t_min <= g.t_max:
+        raise ShapeformError("need 0 < t_min <= t_max")
+    for key, value in c.flat().items():
+        if key != "seed" and isinstance(value, (int, float)) and not isinstance(value, bool) \
+                and value < 0:
+            raise ShapeformError(f"{key} must not be negative")
+    if e.final_episodes < 1 or e.max_steps < 1 or g.chains < 1:
+        raise ShapeformError("final_eval_episodes, eval_max_steps and chains must be >= 1")
+    if g.goals_per_estimate <= 0:
+        raise ShapeformError("goals_per_estimate must be positive")
+    if c.method == "hql" and g.init_policy:
+        raise ShapeformError("init_policy starts policy-gradient runs only (HQL starts at Q = 0)")
 
 
 def load_config(path: str) -> TrainConfig:
+    """The configuration in a ``config.json`` (either layout), or one clear error."""
     try:
         with open(path, encoding="utf-8") as handle:
             data = json.load(handle)
     except (OSError, json.JSONDecodeError) as exc:
         raise ShapeformError(f"{path}: cannot read the run configuration ({exc})") from None
-    if not isinstance(data, dict):
-        raise ShapeformError(f"{path}: not a run configuration")
     return TrainConfig.from_json(data, source=path)

@@ -148,15 +148,16 @@ def polak_ribiere(g: np.ndarray, h: np.ndarray,
 
 
 def initial_theta(config: TrainConfig, tables: int) -> np.ndarray:
-    """The tables at iteration 0: all ones, or those of the policy file ``config.init_policy``.
+    """The tables at iteration 0: all ones, or those of the policy file
+    ``config.gpomdp.init_policy``.
 
     A file whose agents all have the same table (a shared-table run's) can start any group,
     shared or not, of any size: the table is indexed by observation, not by agent. A file
     with different tables starts only independent tables, one per agent, of as many agents.
     """
-    if not config.init_policy:
+    if not config.gpomdp.init_policy:
         return np.ones((tables, N_OBS, N_ACTIONS))
-    source = config.init_policy
+    source = config.gpomdp.init_policy
     policy = load_policy(source)
     if policy.kind != "softmax":
         raise ShapeformError(
@@ -178,17 +179,17 @@ class MaGradAscent:
                  executor: Executor | None = None) -> None:
         self.task = task
         self.config = config
-        self.tables = 1 if config.shared_policy else task.n_agents
-        self.estimator = GpomdpEstimator(task, config.beta, config.seed,
-                                         shared=config.shared_policy, chains=config.chains,
-                                         executor=executor)
+        self.tables = 1 if config.gpomdp.shared_policy else task.n_agents
+        g = config.gpomdp
+        self.estimator = GpomdpEstimator(task, g.beta, config.seed, shared=g.shared_policy,
+                                         chains=g.chains, executor=executor)
         shape = (self.tables, N_OBS, N_ACTIONS)
         self.theta = initial_theta(config, self.tables)
-        self._init_digest = (hashlib.sha256(Path(config.init_policy).read_bytes()).hexdigest()
-                             if config.init_policy else "")
+        self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()
+                             if g.init_policy else "")
         self.g = np.zeros(shape)
         self.h = np.zeros(shape)
-        self.step_len = np.full(self.tables, float(config.step0))
+        self.step_len = np.full(self.tables, float(config.gpomdp.step0))
         self.steps_per_goal = math.nan
         self.iteration = 0
         self.simulated_steps = 0
@@ -200,7 +201,7 @@ class MaGradAscent:
 
     def _t(self) -> int:
         """T for the next line search: fixed, or enough goals for the current policy."""
-        c = self.config
+        c = self.config.gpomdp
         if c.estimate_steps > 0:
             return int(c.estimate_steps)
         if not math.isfinite(self.steps_per_goal):
@@ -218,7 +219,7 @@ class MaGradAscent:
 
     def _start(self) -> None:
         """The first estimate at the initial tables, growing T until it sees enough goals."""
-        c = self.config
+        c = self.config.gpomdp
         if c.init_policy:
             self.events.append(
                 f"iteration 0: tables from {c.init_policy} (sha256 {self._init_digest})")
@@ -242,7 +243,7 @@ class MaGradAscent:
     def iterate(self) -> dict[str, float]:
         """One cycle of MAGRADASCENT: a CONJPOMDP iteration per agent (``per-agent``) or
         one for the whole group (``joint``)."""
-        c = self.config
+        c = self.config.gpomdp
         self._count_estimates = 0
         self._count_goals = 0
         self.iteration += 1
@@ -290,7 +291,7 @@ class MaGradAscent:
                      counts: dict[str, int]) -> tuple[SearchResult, Estimate]:
         """GSEARCH along ``h`` restricted to the tables of ``group``, then the estimate at
         the chosen point (backtracking to the last live point if it saw no goal)."""
-        c = self.config
+        c = self.config.gpomdp
         direction = np.zeros_like(self.theta)
         direction[group] = self.h[group]
         scale = float(np.abs(direction).max(initial=0.0))
@@ -341,7 +342,7 @@ class MaGradAscent:
         ``exp(-theta_range) / 5``: a group cannot freeze for long in a configuration
         where every agent's policy says wait)."""
         theta = theta0 + s * direction
-        limit = self.config.theta_range
+        limit = self.config.gpomdp.theta_range
         if limit > 0:
             theta = np.maximum(theta, theta.max(axis=-1, keepdims=True) - limit)
         return theta
@@ -357,7 +358,8 @@ class MaGradAscent:
     def converged(self) -> bool:
         """Every agent's ``g . g`` below ``grad_tol`` at the current point (Algorithm 1,
         line 11); never with ``grad_tol = 0``."""
-        return self.config.grad_tol > 0 and bool(np.all(self.last_gg < self.config.grad_tol))
+        tol = self.config.gpomdp.grad_tol
+        return tol > 0 and bool(np.all(self.last_gg < tol))
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {

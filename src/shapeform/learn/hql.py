@@ -47,7 +47,7 @@ difference between learned Q-values, far above the float resolution of values ne
 
 def tie_rule(config: TrainConfig) -> str:
     """The configured tie rule, one of ``HQL_TIES``."""
-    return str(config.hql_ties)
+    return str(config.hql.ties)
 
 
 class HQLLearner:
@@ -80,15 +80,15 @@ class HQLLearner:
         (observation rows touched by any agent).
         """
         c = self.config
-        n_steps = min(int(c.hql_chunk), int(c.hql_steps) - self.steps_done)
+        n_steps = min(int(c.hql.chunk), int(c.hql.steps) - self.steps_done)
         if n_steps <= 0:
             return self._row(0, 0)
         t = self.task
         goals = hysteretic_q(
             self.grid, self.pos, self.free_idx, t.nbr, t.moves, t.goal_offsets, t.goal_info,
             t.padded_width, t.world.width, t.world.height, self.q, n_steps,
-            float(c.alpha), float(c.beta_h), float(c.gamma), float(c.epsilon),
-            bool(c.hql_terminal), tie_rule(c) == "lowest", self.rng, self._obs,
+            float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
+            bool(c.hql.terminal), tie_rule(c) == "lowest", self.rng, self._obs,
             self._actions)
         self.steps_done += n_steps
         self.goals += int(goals)
@@ -109,10 +109,10 @@ class HQLLearner:
         if tie_rule(self.config) == "lowest":
             theta -= TIE_BIAS * np.arange(N_ACTIONS)
         return Policy(theta=theta, method="hql", kind="q",
-                      epsilon=float(self.config.epsilon), **task_metadata(self.task))
+                      epsilon=float(self.config.hql.epsilon), **task_metadata(self.task))
 
     def converged(self) -> bool:
-        return self.steps_done >= int(self.config.hql_steps)
+        return self.steps_done >= int(self.config.hql.steps)
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {
@@ -143,16 +143,15 @@ class HQLLearner:
 
 def check_config(config: TrainConfig) -> None:
     """Refuse HQL settings the update or the action choice cannot use."""
-    if not 0.0 <= config.epsilon <= 1.0:
-        raise ShapeformError(f"epsilon must be in [0, 1], got {config.epsilon}")
-    if not 0.0 <= config.gamma <= 1.0:
-        raise ShapeformError(f"gamma must be in [0, 1], got {config.gamma}")
-    if not (0.0 < config.alpha <= 1.0 and 0.0 <= config.beta_h <= 1.0):
+    if not 0.0 <= config.hql.epsilon <= 1.0:
+        raise ShapeformError(f"epsilon must be in [0, 1], got {config.hql.epsilon}")
+    if not 0.0 <= config.hql.gamma <= 1.0:
+        raise ShapeformError(f"gamma must be in [0, 1], got {config.hql.gamma}")
+    if not (0.0 < config.hql.alpha <= 1.0 and 0.0 <= config.hql.beta <= 1.0):
         raise ShapeformError(
-            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.alpha}, {config.beta_h}")
+            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.hql.alpha}, "
+            f"{config.hql.beta}")
     if tie_rule(config) not in HQL_TIES:
         raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(HQL_TIES)})")
-    if getattr(config, "init_policy", ""):
-        raise ShapeformError("init_policy starts policy-gradient runs only (HQL starts at Q = 0)")
-    if config.hql_steps < 0 or config.hql_chunk < 1:
+    if config.hql.steps < 0 or config.hql.chunk < 1:
         raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")

@@ -1,4 +1,4 @@
-"""The ``Learner`` protocol every training method implements, and the method registry.
+"""The ``Learner`` protocol every training method implements, and the methods by name.
 
 ``shapeform.learn.run`` drives a learner: it calls ``iterate`` until a budget is reached or
 the learner has ``converged``, evaluates ``policy()`` after every iteration, and checkpoints
@@ -7,19 +7,22 @@ the learner has ``converged``, evaluates ``policy()`` after every iteration, and
 
 from __future__ import annotations
 
-import importlib
 from typing import Protocol
 
 import numpy as np
 
 from shapeform.errors import ShapeformError
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import METHODS, TrainConfig
+from shapeform.learn.gsearch import MaGradAscent
+from shapeform.learn.hql import HQLLearner
+from shapeform.parallel import Executor
 from shapeform.policy import Policy
 from shapeform.task import Task
 
 
 class Learner(Protocol):
-    def __init__(self, task: Task, config: TrainConfig, executor: object = None) -> None:
+    def __init__(self, task: Task, config: TrainConfig,
+                 executor: Executor | None = None) -> None:
         """``executor``: a ``shapeform.parallel`` executor the learner may map its
         independent work over (it must not change any number); None runs it here."""
         ...
@@ -44,21 +47,14 @@ class Learner(Protocol):
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None: ...
 
 
-LEARNERS: dict[str, tuple[str, str]] = {
-    "gpomdp": ("shapeform.learn.gsearch", "MaGradAscent"),
-    "hql": ("shapeform.learn.hql", "HQLLearner"),
-}
-"""Method name -> (module, class), imported only when the method is used, so that a
-missing or broken module does not break the others."""
+LEARNERS: dict[str, type] = {"gpomdp": MaGradAscent, "hql": HQLLearner}
+"""Method name (``TrainConfig.method``) -> the class that implements it."""
+assert tuple(LEARNERS) == METHODS
 
 
-def learner_class(method: str) -> type:
-    """The class that implements ``method``."""
-    if method not in LEARNERS:
-        raise ShapeformError(f"unknown method {method!r} (use {'|'.join(LEARNERS)})")
-    module_name, class_name = LEARNERS[method]
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ShapeformError(f"method {method!r} is not available ({exc})") from None
-    return getattr(module, class_name)
+def make_learner(task: Task, config: TrainConfig,
+                 executor: Executor | None = None) -> Learner:
+    """The learner ``config.method`` names, for ``task``."""
+    if config.method not in LEARNERS:
+        raise ShapeformError(f"unknown method {config.method!r} (use {'|'.join(LEARNERS)})")
+    return LEARNERS[config.method](task, config, executor=executor)

@@ -1,4 +1,4 @@
-"""``shapeform sweep FILE.toml --out DIR``: a grid of training runs, one run folder each.
+"""A sweep: a grid of training runs, one run folder each (``shapeform sweep FILE.toml --out DIR``).
 
 The file names the grid and the settings every run shares; any ``TrainConfig`` field
 (``shapeform train --help``) may appear in either table::
@@ -28,21 +28,21 @@ not be on a shared file system (unfinished ones are resumed only where they were
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import itertools
 import re
-import sys
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
-from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, load_config
-from shapeform.parallel import Executor, add_executor_arguments, executor_from_args
+from shapeform.learn import rundir
+from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.run import ensure_trained
+from shapeform.parallel import Executor
 from shapeform.world import PAPER_WORLDS
 
 try:
@@ -80,7 +80,7 @@ class Sweep:
                     raise ShapeformError(f"{self.source}: shape {data['shape']!r} needs a world")
                 data["world"] = PAPER_WORLDS[data["shape"]]
             data.update(backend="serial", workers=0)  # parallel across runs, not inside
-            config = TrainConfig.from_json(data, source=self.source)
+            config = TrainConfig.from_flat(data, source=self.source)
             name = run_name(dict(zip(keys, values)))
             if name in names:
                 raise ShapeformError(f"{self.source}: two runs would be named {name!r}")
@@ -104,7 +104,7 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ShapeformError(f"{path}: unknown tables {unknown_tables} (use [grid], [config])")
     grid = {k: v if isinstance(v, list) else [v] for k, v in data.get("grid", {}).items()}
     fixed = dict(data.get("config", {}))
-    known = {f.name for f in fields(TrainConfig)} - set(EXECUTION_FIELDS)
+    known = set(flat_paths()) - set(EXECUTION_FIELDS)
     for table, names in (("grid", grid), ("config", fixed)):
         unknown = sorted(set(names) - known)
         if unknown:
@@ -138,17 +138,9 @@ def run_name(values: dict[str, Any]) -> str:
 def train_one(item: tuple[dict[str, Any], str, bool]) -> dict[str, Any]:
     """Train (or resume) one run of a sweep in a worker: ``(config, folder, ship)``; returns
     its summary and, with ``ship``, the folder's files (for a driver on another machine)."""
-    from shapeform.learn import run as learn_run
-
     data, folder, ship = item
-    config = TrainConfig.from_json(data)
     out = Path(folder)
-    if (out / learn_run.CONFIG).is_file():
-        if load_config(str(out / learn_run.CONFIG)) != config:
-            raise ShapeformError(f"{out}: holds a run of another configuration")
-        summary = learn_run.Run.resume(out, progress=False).train()
-    else:
-        summary = learn_run.train(config, out)
+    summary = ensure_trained(TrainConfig.from_json(data), out)
     files = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} if ship else {}
     return {"summary": summary, "files": files}
 
@@ -156,18 +148,9 @@ def train_one(item: tuple[dict[str, Any], str, bool]) -> dict[str, Any]:
 def finished_summary(config: TrainConfig, folder: Path) -> dict[str, Any] | None:
     """The summary of the finished run of ``config`` in ``folder`` (None: not finished);
     a run of another configuration there is refused."""
-    import json
-
-    from shapeform.learn import run as learn_run
-
-    if not (folder / learn_run.CONFIG).is_file():
+    if rundir.state(config, folder) != "finished":
         return None
-    if load_config(str(folder / learn_run.CONFIG)) != config:
-        raise ShapeformError(f"{folder}: holds a run of another configuration; remove it or "
-                             "choose another --out")
-    if not (folder / learn_run.SUMMARY).is_file():
-        return None
-    return json.loads((folder / learn_run.SUMMARY).read_text(encoding="utf-8"))
+    return rundir.read_summary(folder)
 
 
 def write_results(path: Path, sweep: Sweep, runs: list[tuple[str, TrainConfig]],
@@ -180,7 +163,8 @@ def write_results(path: Path, sweep: Sweep, runs: list[tuple[str, TrainConfig]],
     for name, config in runs:
         if name in summaries:
             s = summaries[name]
-            writer.writerow([name, *(getattr(config, k) for k in grid),
+            values = config.flat()
+            writer.writerow([name, *(values[k] for k in grid),
                              *(s.get(k, "") for k in SUMMARY_COLUMNS)])
     write_atomic(path, lambda h: h.write(buffer.getvalue().encode("utf-8")))
 
@@ -223,39 +207,3 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor,
     executor.map(train_one, [(c.to_json(), str(out / n), ship) for n, c in todo],
                  on_result=finished)
     return summaries
-
-
-def _sweep_command(args: argparse.Namespace) -> int:
-    sweep = load_sweep(args.file)
-    if args.dry_run:
-        for name, config in sweep.runs():
-            done = finished_summary(config, Path(args.out) / name) is not None
-            print(f"{'done ' if done else 'to do'}  {name}")
-        return 0
-    log = (lambda *a, **k: None) if args.quiet else (lambda text: print(text, flush=True))
-    try:
-        with executor_from_args(args) as executor:
-            run_sweep(sweep, args.out, executor, log)
-    except KeyboardInterrupt:
-        print(f"interrupted; run the same command again to continue ({Path(args.out) / RESULTS} "
-              "lists the finished runs)", file=sys.stderr)
-        return 130
-    print(f"wrote {Path(args.out) / RESULTS}")
-    return 0
-
-
-def register(subparsers: Any) -> None:
-    """Add ``shapeform sweep``."""
-    parser = subparsers.add_parser(
-        "sweep", help="train a grid of runs (shapes, worlds, seeds, methods, beta, ...)",
-        description="Train every combination of a TOML file's [grid] (with its [config] "
-                    "for all) into one run folder each under --out, and write "
-                    "--out/results.csv. Run again, it skips the finished runs and resumes "
-                    "the others.")
-    parser.add_argument("file", metavar="FILE.toml", help="the sweep: [grid] and [config]")
-    parser.add_argument("--out", required=True, help="folder for the run folders and results")
-    parser.add_argument("--dry-run", action="store_true",
-                        help="list the runs and whether each is finished; train nothing")
-    parser.add_argument("--quiet", action="store_true", help="no progress lines")
-    add_executor_arguments(parser)
-    parser.set_defaults(func=_sweep_command)

@@ -1,16 +1,15 @@
-"""Parallel execution: executors (serial, local processes, Ray) and the ``sweep`` command.
+"""Parallel execution: the executors (serial, local processes, Ray).
 
 - ``executors``: ``make_executor(backend, workers)`` and the three executors behind
   ``executor.map(fn, items) -> list`` (results in the order of ``items``).
-- ``sweep``: ``shapeform sweep FILE.toml --out DIR``, a grid of training runs.
 
-Every heavy command takes ``--backend serial|processes|ray --workers N``
-(``add_executor_arguments``); the backend and the worker count never change a result.
+This package sits below everything that uses it (it imports only shapeform.errors): the
+backend and the worker count never change a result (every job is seeded by its own
+numbers). The command line's ``--backend``/``--workers`` flags are ``shapeform.cli.common``'s.
 """
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from typing import TypeVar
 
@@ -25,8 +24,7 @@ from shapeform.parallel.executors import (
 )
 
 __all__ = ["BACKENDS", "Executor", "ProcessExecutor", "RayExecutor", "SerialExecutor",
-           "add_executor_arguments", "default_workers", "executor_from_args", "make_executor",
-           "split"]
+           "default_workers", "make_executor", "split"]
 
 T = TypeVar("T")
 
@@ -42,17 +40,3 @@ def split(items: Sequence[T], parts: int) -> list[list[T]]:
         out.append(list(items[start:stop]))
         start = stop
     return out
-
-
-def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--backend`` and ``--workers`` (execution settings: they change no number)."""
-    parser.add_argument("--backend", choices=BACKENDS, default="serial",
-                        help="where the work runs: serial (here), processes (local worker "
-                             "processes) or ray (RAY_ADDRESS's cluster, or a local one); "
-                             "results are the same with each (default: serial)")
-    parser.add_argument("--workers", type=int, default=0, metavar="N",
-                        help="worker processes or Ray CPUs (0: one per core / all)")
-
-
-def executor_from_args(args: argparse.Namespace) -> Executor:
-    return make_executor(getattr(args, "backend", "serial"), getattr(args, "workers", 0))

@@ -1,0 +1,89 @@
+"""``shapeform shapes|worlds|eval|show``: the built-ins, and a policy run from random starts."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from shapeform.cli.common import (
+    add_executor_arguments,
+    add_task_arguments,
+    executor_from_args,
+    format_stats,
+    positive_int,
+    progress_bar,
+    task_and_policy,
+)
+from shapeform.env import draw_frame
+from shapeform.episode import record_episode
+from shapeform.evaluate import DEFAULT_MAX_STEPS, steps_to_goal
+from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
+
+
+def cmd_shapes(args: argparse.Namespace) -> int:
+    for name in SHAPES:
+        shape = load_shape(name)
+        print(f"{name}  ({shape.n} agents; paper's world {PAPER_WORLDS[name]})")
+        print("\n".join("  " + row for row in shape.to_ascii().splitlines()))
+        print()
+    return 0
+
+
+def cmd_worlds(args: argparse.Namespace) -> int:
+    print("WxH  an empty grid of W columns by H rows, e.g. 5x5, 7x7")
+    print()
+    for name in OBSTACLE_WORLDS:
+        corners = "  (also :tl :tr :bl :br; default tl)" if "corner" in name else ""
+        print(f"{name}{corners}")
+        print("\n".join("  " + row for row in load_world(name).to_ascii().splitlines()))
+        print()
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    task, policy = task_and_policy(args)
+    with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
+        stats = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps,
+                              greedy=args.greedy, on_block=bar.update, executor=executor)
+    if args.json:
+        result = stats.as_dict()
+        result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed)
+        print(json.dumps(result))
+    else:
+        print(f"{args.shape} in {args.world}, policy {args.policy}, seed {args.seed}")
+        print(format_stats(stats))
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    task, policy = task_and_policy(args)
+    episode = record_episode(task, policy, args.seed, args.max_steps, args.greedy)
+    for t in range(episode.steps + 1):
+        print(f"t = {t}")
+        print(draw_frame(task.world, episode.frame(t)))
+        print()
+    print(f"shape formed after {episode.steps} steps" if episode.reached
+          else f"shape not formed within {args.max_steps} steps")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``shapes``, ``worlds``, ``eval`` and ``show``."""
+    p = sub.add_parser("shapes", help="list the built-in shapes")
+    p.set_defaults(func=cmd_shapes)
+    p = sub.add_parser("worlds", help="list the built-in worlds")
+    p.set_defaults(func=cmd_worlds)
+
+    p = sub.add_parser("eval", help="steps to goal of a policy over random starts")
+    add_task_arguments(p)
+    p.add_argument("--episodes", type=positive_int, default=1000, help="number of random starts")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                   help="step cap per episode (episodes reaching it are censored)")
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_executor_arguments(p)
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("show", help="print one episode as ASCII frames")
+    add_task_arguments(p)
+    p.add_argument("--max-steps", type=positive_int, default=200, help="step cap")
+    p.set_defaults(func=cmd_show)
