@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from shapeform.cli import main
+from shapeform.parallel import ProcessExecutor
 from shapeform.policy import load_policy
-from shapeform.studies import bootstrap_ci, find_runs
 from shapeform.studies.consistency import run_consistency
-from shapeform.studies.obstacles import WORLDS
+from shapeform.studies.groups import find_runs
+from shapeform.studies.obstacles import WORLDS, run_obstacles
+from shapeform.studies.report import bootstrap_ci
 
 TINY_PG = {"iterations": 1, "estimate_steps": 20_000, "eval_episodes": 20,
            "final_eval_episodes": 20}
@@ -52,8 +54,34 @@ def test_consistency_writes_every_episode_and_the_plot(consistency_out):
     assert "pooled p90" in text and "HQL" in text and "gradient ascent" in text
     saved = json.loads((out / "summary.json").read_text())
     assert set(saved["per_method"]) == {"gpomdp", "hql"}
-    assert saved["per_method"]["hql"]["group_mean_ratio"] >= 1.0
     assert summary["episodes"] == 12
+
+
+def test_group_statistics_are_those_of_the_episodes(consistency_out):
+    """Every group's figures, and each method's spread between groups, recomputed from
+    episodes.csv (censored episodes at the cap)."""
+    out, _ = consistency_out
+    steps: dict[tuple[str, int], list[int]] = {}
+    for r in _rows(out / "episodes.csv"):
+        steps.setdefault((r["method"], int(r["group"])), []).append(int(r["steps"]))
+    groups = {(r["method"], int(r["group"])): r for r in _rows(out / "groups.csv")}
+    assert set(groups) == set(steps)
+    for key, values in steps.items():
+        x = np.array(values, dtype=float)
+        row = groups[key]
+        assert float(row["mean"]) == pytest.approx(x.mean())
+        assert float(row["median"]) == pytest.approx(np.median(x))
+        assert float(row["max"]) == x.max()
+        assert float(row["sem"]) == pytest.approx(x.std(ddof=1) / np.sqrt(len(x)))
+    saved = json.loads((out / "summary.json").read_text())
+    for method, m in saved["per_method"].items():
+        means = [np.mean(v) for (k, _), v in steps.items() if k == method]
+        pooled = np.concatenate([v for (k, _), v in steps.items() if k == method])
+        assert m["group_mean_min"] == pytest.approx(min(means))
+        assert m["group_mean_max"] == pytest.approx(max(means))
+        assert m["group_mean_ratio"] == pytest.approx(max(means) / min(means))
+        assert m["pooled_median"] == pytest.approx(np.median(pooled))
+        assert m["pooled_max"] == pooled.max()
 
 
 def test_groups_are_distinct_and_runs_reusable(consistency_out):
@@ -105,9 +133,6 @@ def test_bootstrap_interval_covers_the_statistic():
 
 def test_parallel_groups_give_the_same_numbers(consistency_out, tmp_path):
     """The groups as jobs on worker processes: the same results as one after another."""
-    from shapeform.parallel import ProcessExecutor
-    from shapeform.studies.obstacles import run_obstacles
-
     out, serial = consistency_out
     parallel = run_consistency(tmp_path / "c", groups=2, episodes=12, seed=0, max_steps=4000,
                                pg_overrides=TINY_PG, hql_overrides=TINY_HQL,

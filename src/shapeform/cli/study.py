@@ -1,14 +1,221 @@
-"""``shapeform study ...``: the paper's experiments (being moved here from studies/)."""
+"""``shapeform study table1|consistency|obstacles|modelbased``: the paper's experiments
+(``shapeform.studies``). Thin: parse, call the study, print."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+from typing import Any
 
-from shapeform.cli.common import Parser
+from shapeform.cli.common import (
+    Parser,
+    add_executor_arguments,
+    executor_from_args,
+    positive_float,
+    positive_int,
+)
+from shapeform.errors import ShapeformError
+from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.learn.config import SCHEDULES, field_types
+from shapeform.studies import consistency, modelbased, obstacles, table1
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     """Add ``study`` and its experiments."""
     study = sub.add_parser("study", help="the paper's studies")
     study_sub = study.add_subparsers(dest="study", required=True, parser_class=Parser)
-    del study_sub
+    add_table1(study_sub)
+    add_consistency(study_sub)
+    add_obstacles(study_sub)
+    add_modelbased(study_sub)
+
+
+# --- table1 -----------------------------------------------------------------------------
+
+def add_table1(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "table1", help="Tables I-II: train each shape within its time; report the run folders",
+        description="Train every row of the paper's Table I (line2 5x5, square4 7x7, line4 "
+                    "7x7, plus5 7x7, ring8 5x5) for each seed into run folders under --out "
+                    "(OUT/<setting>/<shape>-seed<seed>; finished runs are reused, unfinished "
+                    "ones resumed), evaluate the untrained group, print one line per run "
+                    "and the report, and write OUT/table1.md and OUT/table1.json. With "
+                    "--report, only report existing folders.")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="folder for the run folders and the report")
+    p.add_argument("--report", type=Path, nargs="+", default=None, metavar="ROOT",
+                   help="train nothing: print the report of the finished runs under these "
+                        "folders (earlier --out folders, a setting folder, or run folders)")
+    p.add_argument("--rows", nargs="+", default=list(table1.ROWS), choices=list(table1.ROWS),
+                   help="rows to train (default: all)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0], help="run seeds (0)")
+    p.add_argument("--schedule", default=None, choices=SCHEDULES,
+                   help="the learner's schedule (default: TrainConfig's)")
+    p.add_argument("--tables", default=None, choices=["shared", "independent"],
+                   help="one table for all agents or one per agent (default: TrainConfig's)")
+    p.add_argument("--beta", type=float, default=None,
+                   help="GPOMDP discount (Table II: 0.5 against the default 0.9)")
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                   help="other TrainConfig fields to change (flat names, e.g. theta_range=5)")
+    p.add_argument("--time-scale", type=positive_float, default=1.0,
+                   help="multiply every row's time limit (1: the acceptance times)")
+    p.add_argument("--before-episodes", type=positive_int, default=1000,
+                   help="random starts for the untrained group's figure (1000)")
+    add_executor_arguments(p)
+    p.set_defaults(func=cmd_table1)
+
+
+TYPE_WORDS = {int: "a whole number", float: "a number", str: "a string"}
+
+
+def parse_set(items: list[str]) -> dict[str, Any]:
+    """``FIELD=VALUE`` items as typed configuration changes (flat names)."""
+    types = field_types()
+    changes: dict[str, Any] = {}
+    for item in items:
+        name, eq, text = item.partition("=")
+        if not eq or name not in types:
+            raise ShapeformError(f"--set {item!r}: use FIELD=VALUE with a TrainConfig field")
+        kind = types[name]
+        if kind is bool:
+            if text.lower() not in ("1", "true", "yes", "0", "false", "no"):
+                raise ShapeformError(f"--set {item!r}: {name} is true or false")
+            changes[name] = text.lower() in ("1", "true", "yes")
+            continue
+        try:
+            changes[name] = kind(text)
+        except ValueError:
+            raise ShapeformError(f"--set {item!r}: {name} must be {TYPE_WORDS[kind]}") from None
+    return changes
+
+
+def cmd_table1(args: argparse.Namespace) -> int:
+    if args.report is not None:
+        if args.out is not None:
+            raise ShapeformError("give --out DIR (train, then report) or --report ROOT... "
+                                 "(report only), not both")
+        groups = table1.collect(args.report)
+        if not groups:
+            raise ShapeformError("no finished Table I runs under "
+                                 + " ".join(map(str, args.report)))
+        print(table1.report_markdown(groups), end="")
+        return 0
+    if args.out is None:
+        raise ShapeformError("--out DIR is required (or --report ROOT... to report only)")
+    changes = table1.setting_changes(args.schedule, args.tables, args.beta,
+                                     parse_set(args.set))
+    print(f"settings: {table1.setting_label(changes)} (other fields: TrainConfig defaults)",
+          flush=True)
+    with executor_from_args(args) as executor:
+        results = table1.train_table1(
+            args.out, args.rows, args.seeds, changes, args.time_scale, args.before_episodes,
+            executor, log=lambda line: print(line, flush=True))
+    groups = table1.collect([args.out])
+    print()
+    print(table1.report_markdown(groups), end="")
+    written = table1.write_report(args.out, groups, results)
+    print(f"wrote {written[0]}, {written[1]}")
+    return 0
+
+
+# --- consistency and obstacles ----------------------------------------------------------
+
+def add_study_arguments(parser: argparse.ArgumentParser, groups: int,
+                        episodes_help: str) -> None:
+    """The flags both comparison studies share: output, groups, episodes, seed, cap,
+    training budgets, run folders and the executor."""
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder")
+    parser.add_argument("--groups", type=positive_int, default=groups,
+                        help=f"groups per method ({groups})")
+    parser.add_argument("--episodes", type=positive_int, default=100,
+                        help=f"{episodes_help} (100)")
+    parser.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    parser.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                        help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    parser.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
+                        help="where groups trained here go (default: OUT/runs)")
+    parser.add_argument("--pg-iterations", type=positive_int, default=10,
+                        help="gradient-ascent iterations of a group trained here (10, the "
+                             "paper's)")
+    parser.add_argument("--hql-steps", type=positive_int, default=5_000_000,
+                        help="HQL training steps of a group trained here (5,000,000, the "
+                             "paper's)")
+    add_executor_arguments(parser)
+
+
+def add_consistency(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "consistency", help="Fig. 5: spread of groups trained by each method (square4, 7x7)",
+        description="Train groups per method on square4 in 7x7, evaluate each on random "
+                    "starts, and write a CSV of every episode, a box plot per group (like "
+                    "the paper's Fig. 5) and a summary table.")
+    add_study_arguments(p, groups=5, episodes_help="random starts per group")
+    p.set_defaults(func=cmd_consistency)
+
+
+def add_obstacles(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "obstacles", help="Figs. 6-7: trained groups in worlds with unseen obstacles",
+        description="Evaluate trained groups of each method and an untrained group in the "
+                    "empty world and the five obstacle worlds of the paper's Fig. 6; write "
+                    "a CSV of every episode, a log-scale plot like Fig. 7 and a table with "
+                    "the paper's figures.")
+    add_study_arguments(p, groups=3, episodes_help="random starts per group and world")
+    p.add_argument("--runs", type=Path, nargs="*", default=[], metavar="PATH",
+                   help="run folders to reuse, or folders holding them (e.g. a "
+                        "consistency study's runs/); missing groups are trained")
+    p.add_argument("--corner-episodes", type=positive_int, default=500,
+                   help="random starts of the corner report that picks each group's "
+                        "corner (500)")
+    p.set_defaults(func=cmd_obstacles)
+
+
+def _budgets(args: argparse.Namespace) -> dict[str, dict[str, int]]:
+    return {"gpomdp": {"iterations": args.pg_iterations}, "hql": {"hql_steps": args.hql_steps}}
+
+
+def cmd_consistency(args: argparse.Namespace) -> int:
+    budgets = _budgets(args)
+    summary = consistency.run_consistency(
+        args.out, args.groups, args.episodes, args.seed, args.max_steps,
+        pg_overrides=budgets["gpomdp"], hql_overrides=budgets["hql"], runs_dir=args.runs_dir,
+        executor=executor_from_args(args))
+    print(consistency.summary_markdown(summary))
+    print(f"wrote {args.out}/{', '.join(consistency.OUTPUTS)}")
+    return 0
+
+
+def cmd_obstacles(args: argparse.Namespace) -> int:
+    summary = obstacles.run_obstacles(
+        args.out, args.groups, args.episodes, args.seed, args.max_steps, args.runs,
+        args.corner_episodes, _budgets(args), runs_dir=args.runs_dir,
+        executor=executor_from_args(args))
+    print(obstacles.summary_markdown(summary))
+    print(f"wrote {args.out}/{', '.join(obstacles.OUTPUTS)}")
+    return 0
+
+
+# --- modelbased -------------------------------------------------------------------------
+
+def add_modelbased(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("modelbased",
+                       help="planners vs a learned policy on line2 in 3x3 and 5x5")
+    p.add_argument("--out", required=True, help="folder for the table, plot and config")
+    p.add_argument("--time-limit", type=positive_float, default=600.0,
+                   help="wall-time budget per planner run, seconds (default 600)")
+    p.add_argument("--horizons", default="1-8", help="e.g. 1-8 or 1,2,3 (default 1-8)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the planners")
+    p.add_argument("--policy-3x3", default=None, help="a policy file trained in 3x3")
+    p.add_argument("--policy-5x5", default=None, help="a policy file trained in 5x5")
+    p.set_defaults(func=cmd_modelbased)
+
+
+def cmd_modelbased(args: argparse.Namespace) -> int:
+    policies = {w: p for w, p in (("3x3", args.policy_3x3), ("5x5", args.policy_5x5)) if p}
+    config = modelbased.StudyConfig(
+        out=args.out, time_limit=args.time_limit,
+        horizons=modelbased.parse_horizons(args.horizons), seed=args.seed, policies=policies)
+    modelbased.run_study(config, log=lambda line: print(line, flush=True))
+    print(f"wrote {args.out}/{', '.join(modelbased.OUTPUTS)}")
+    return 0

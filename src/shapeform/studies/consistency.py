@@ -23,7 +23,6 @@ gradient ascent's worst cases under about 100).
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,33 +31,29 @@ import numpy as np
 
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, preferred_corner
-from shapeform.parallel import (
-    Executor,
-    SerialExecutor,
-    executor_from_args,
-)
+from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.learn import rundir
+from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
-from shapeform.studies import (
+from shapeform.studies.groups import (
+    COLOURS,
     LABELS,
     METHODS,
     SHAPE,
     WORLD,
     Episodes,
-    add_study_arguments,
-    bootstrap_ci,
     check_out,
     evaluate_group,
-    fmt,
     group_seed,
     group_stats,
-    markdown_table,
     train_group,
-    write_csv,
 )
+from shapeform.studies.report import bootstrap_ci, fmt, markdown_table, write_csv
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
-DEFAULT_MAX_STEPS = 10_000_000
+OUTPUTS = ("episodes.csv", "groups.csv", "summary.md", rundir.SUMMARY, "fig5.png")
+"""The files a consistency study writes into its folder (beside ``runs/``)."""
 PAPER = {"gpomdp": "medians near 30, worst cases under about 100",
          "hql": "medians between about 20 and 60, outliers up to about 1,600"}
 
@@ -82,7 +77,7 @@ def run_group(job: GroupJob) -> tuple[Episodes, float]:
     (NaN for a finished run reused as it is).
     Module-level and seeded by the job alone, so any executor gives the same result."""
     start = time.perf_counter()
-    finished = (job.run_dir / "summary.json").is_file()
+    finished = rundir.is_finished(job.run_dir)
     policy = train_group(job.method, job.seed, job.run_dir, job.overrides)
     seconds = float("nan") if finished else time.perf_counter() - start
     task = make_task(load_world(WORLD), load_shape(SHAPE))
@@ -108,8 +103,9 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
         job, (ep, seconds) = jobs[i], result
         s = group_stats(ep)
         how = "reused its run" if np.isnan(seconds) else f"trained in {seconds:.0f} s"
-        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): {how}; mean {fmt(s['mean'])}, median {fmt(s['median'])}, max "
-            f"{fmt(s['max'])}, censored {s['censored']}")
+        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): {how}; mean "
+            f"{fmt(s['mean'])}, median {fmt(s['median'])}, max {fmt(s['max'])}, censored "
+            f"{s['censored']}")
 
     executor = executor or SerialExecutor()
     with executor:
@@ -176,7 +172,7 @@ def write_outputs(out: Path, results: dict[tuple[str, int], Episodes], seeds: di
     keys = ("method", "group", "seed", "mean", "median", "p90", "max", "sem", "censored",
             "preferred_corner", "in_corner", "train_seconds")
     write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
-    write_json_atomic(out / "summary.json", summary)
+    write_json_atomic(out / rundir.SUMMARY, summary)
     write_text_atomic(out / "summary.md", summary_markdown(summary))
     plot_fig5(out / "fig5.png", results, summary)
 
@@ -224,8 +220,7 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from shapeform.studies import COLOURS
+    from matplotlib.patches import Patch
 
     keys = list(results)
     fig, ax = plt.subplots(figsize=(max(6.0, 1.0 + 0.8 * len(keys)), 4.5))
@@ -246,8 +241,6 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
     ax.set_xticks(range(1, len(keys) + 1))
     ax.set_xticklabels([f"{'GA' if m == 'gpomdp' else 'HQL'} {g}" for m, g in keys])
     ax.set_ylabel("steps to goal (log scale; 0 drawn at 1)")
-    from matplotlib.patches import Patch
-
     ax.legend(handles=[Patch(facecolor=COLOURS[m], alpha=0.5, label=LABELS[m])
                        for m in dict.fromkeys(m for m, _ in keys)], fontsize=8,
               loc="upper right")
@@ -259,23 +252,3 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
     ax.grid(axis="y", which="both", alpha=0.3)
     save_figure(fig, path)
 
-
-def register(study_subparsers: argparse._SubParsersAction) -> None:
-    p = study_subparsers.add_parser(
-        "consistency", help="Fig. 5: spread of groups trained by each method (square4, 7x7)",
-        description="Train groups per method on square4 in 7x7, evaluate each on random "
-                    "starts, and write a CSV of every episode, a box plot per group (like "
-                    "the paper's Fig. 5) and a summary table.")
-    add_study_arguments(p, groups=5, episodes_help="random starts per group")
-    p.set_defaults(func=cmd_consistency)
-
-
-def cmd_consistency(args: argparse.Namespace) -> int:
-    summary = run_consistency(
-        args.out, args.groups, args.episodes, args.seed, args.max_steps,
-        pg_overrides={"iterations": args.pg_iterations},
-        hql_overrides={"hql_steps": args.hql_steps}, runs_dir=args.runs_dir,
-        executor=executor_from_args(args))
-    print(summary_markdown(summary))
-    print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig5.png")
-    return 0

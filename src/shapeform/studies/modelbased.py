@@ -9,7 +9,7 @@ file per world), or of the uniform random policy when no file is given.
 Brute force is not run again at a longer horizon once it has failed to finish (it only gets
 slower); the approximate planners run at every horizon and report the best policy found in
 the budget. Outputs in ``--out``: ``modelbased.csv``, ``modelbased.md``, ``modelbased.png``
-and ``config.json`` (the run's configuration).
+and ``config.json`` (the study's configuration, ``StudyConfig``).
 """
 
 from __future__ import annotations
@@ -29,9 +29,15 @@ from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
 from shapeform.decpomdp.planners import SOLVERS, memoryless_value, solve
 from shapeform.errors import ShapeformError
 from shapeform.plots import save_figure
+from shapeform.policy import load_policy
+from shapeform.world import load_shape, load_world
 
 WORLDS = ("3x3", "5x5")
 SHAPE = "line2"
+STUDY_CONFIG = "config.json"
+"""The study's own configuration (a ``StudyConfig``; not a training run's)."""
+OUTPUTS = ("modelbased.md", "modelbased.csv", "modelbased.png", STUDY_CONFIG)
+"""The files the study writes; its configuration is named as a run's (``StudyConfig``)."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +74,8 @@ def parse_horizons(text: str) -> tuple[int, ...]:
         else:
             out = tuple(int(x) for x in text.split(","))
     except ValueError:
-        raise ShapeformError(f"--horizons {text!r}: use a range like 1-8 or a list like 1,2,3")
+        raise ShapeformError(f"--horizons {text!r}: use a range like 1-8 or a list like "
+                             "1,2,3") from None
     if not out or min(out) < 1:
         raise ShapeformError(f"--horizons {text!r}: horizons must be at least 1")
     return out
@@ -78,8 +85,6 @@ def policy_probabilities(path: str | None, model: DecPOMDP) -> tuple[np.ndarray,
     """Action probabilities ``(n_agents, 6561, 5)`` of a policy file, or the uniform policy."""
     if path is None:
         return np.full((model.n_agents, 6561, 5), 0.2), "uniform random policy"
-    from shapeform.policy import load_policy
-
     policy = load_policy(path)
     if policy.n_agents != model.n_agents:
         raise ShapeformError(
@@ -89,9 +94,6 @@ def policy_probabilities(path: str | None, model: DecPOMDP) -> tuple[np.ndarray,
 
 def run_study(config: StudyConfig, log=print) -> list[Row]:
     """Run the comparison and write its outputs; returns the table's rows."""
-    from shapeform.policy import load_policy
-    from shapeform.world import load_shape, load_world
-
     for path in config.policies.values():
         load_policy(path)                     # refuse a bad file before hours of planning
     out = Path(config.out)
@@ -123,7 +125,7 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
             log(f"{SHAPE} {world_name} h={h} {label}: {value:.6g}")
     write_text_atomic(out / "modelbased.csv", format_csv(rows))
     write_text_atomic(out / "modelbased.md", format_markdown(rows, config, labels))
-    write_text_atomic(out / "config.json", json.dumps(asdict(config), indent=2) + "\n")
+    write_text_atomic(out / STUDY_CONFIG, json.dumps(asdict(config), indent=2) + "\n")
     plot(rows, out / "modelbased.png", labels)
     return rows
 

@@ -21,41 +21,34 @@ An episode that reaches the step cap is censored: kept, counted at the cap, flag
 
 from __future__ import annotations
 
-import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from shapeform.arguments import positive_int
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
-from shapeform.parallel import (
-    Executor,
-    SerialExecutor,
-    executor_from_args,
-)
+from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.learn import rundir
+from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
 from shapeform.policy import Policy, load_policy
-from shapeform.studies import (
+from shapeform.studies.groups import (
     COLOURS,
     LABELS,
     METHODS,
     SHAPE,
     WORLD,
     Episodes,
-    add_study_arguments,
     check_out,
     evaluate_group,
     find_runs,
-    fmt,
     group_seed,
     group_stats,
-    markdown_table,
     train_group,
-    write_csv,
 )
+from shapeform.studies.report import fmt, markdown_table, write_csv
 from shapeform.task import make_task
 from shapeform.world import CORNER_WORLDS, load_shape, load_world
 
@@ -81,8 +74,9 @@ PAPER_RANGES = {
     "vertical-wall": ((1000, 2000), (200, 400), (9000, 9000)),
     "horizontal-wall": ((1000, 2500), (400, 500000), (9000, 9000)),
 }
-DEFAULT_MAX_STEPS = 10_000_000
 KINDS = METHODS + ("random",)
+OUTPUTS = ("episodes.csv", "groups.csv", "summary.md", rundir.SUMMARY, "fig7.png")
+"""The files an obstacle study writes into its folder (beside ``runs/``)."""
 
 
 def world_spec(world: str, corner: str) -> str:
@@ -133,10 +127,10 @@ def run_member(job: MemberJob) -> tuple[dict, dict[str, Episodes], list[str]]:
     policy: Policy | None = None
     if job.method != "random":
         if job.train_seed is None:
-            policy = load_policy(Path(job.source) / "policy.npz")
+            policy = load_policy(Path(job.source) / rundir.POLICY)
         else:
             start = time.perf_counter()
-            finished = (Path(job.source) / "summary.json").is_file()
+            finished = rundir.is_finished(job.source)
             policy = train_group(job.method, job.train_seed, Path(job.source), job.overrides)
             lines.append(f"{LABELS[job.method]} group {job.group}: "
                          + (f"reused the finished run in {job.source}" if finished else
@@ -244,7 +238,7 @@ def write_outputs(out: Path, results: dict, info: list[dict], summary: dict) -> 
     keys = ("method", "group", "world", "world_spec", "mean", "median", "p90", "max",
             "sem", "censored")
     write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
-    write_json_atomic(out / "summary.json", summary)
+    write_json_atomic(out / rundir.SUMMARY, summary)
     write_text_atomic(out / "summary.md", summary_markdown(summary))
     plot_fig7(out / "fig7.png", summary)
 
@@ -336,30 +330,3 @@ def plot_fig7(path: Path, summary: dict) -> None:
     ax.grid(axis="y", which="both", alpha=0.3)
     save_figure(fig, path)
 
-
-def register(study_subparsers: argparse._SubParsersAction) -> None:
-    p = study_subparsers.add_parser(
-        "obstacles", help="Figs. 6-7: trained groups in worlds with unseen obstacles",
-        description="Evaluate trained groups of each method and an untrained group in the "
-                    "empty world and the five obstacle worlds of the paper's Fig. 6; write "
-                    "a CSV of every episode, a log-scale plot like Fig. 7 and a table with "
-                    "the paper's figures.")
-    add_study_arguments(p, groups=3, episodes_help="random starts per group and world")
-    p.add_argument("--runs", type=Path, nargs="*", default=[], metavar="PATH",
-                   help="run folders to reuse, or folders holding them (e.g. a "
-                        "consistency study's runs/); missing groups are trained")
-    p.add_argument("--corner-episodes", type=positive_int, default=500,
-                   help="random starts of the corner report that picks each group's "
-                        "corner (500)")
-    p.set_defaults(func=cmd_obstacles)
-
-
-def cmd_obstacles(args: argparse.Namespace) -> int:
-    summary = run_obstacles(
-        args.out, args.groups, args.episodes, args.seed, args.max_steps, args.runs,
-        args.corner_episodes, {"gpomdp": {"iterations": args.pg_iterations},
-                               "hql": {"hql_steps": args.hql_steps}}, runs_dir=args.runs_dir,
-        executor=executor_from_args(args))
-    print(summary_markdown(summary))
-    print(f"wrote {args.out}/episodes.csv, groups.csv, summary.md, summary.json, fig7.png")
-    return 0

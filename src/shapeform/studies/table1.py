@@ -1,0 +1,345 @@
+"""Tables I and II: the paper's learner on each shape, within the shape's time.
+
+``shapeform study table1 --out DIR`` trains every row (``ROWS``: the paper's shapes and
+worlds, with our time limit, the target every seed must reach, a stretch target, and the
+paper's own figure) for each seed with the learner's defaults but for the given changes,
+in one process, evaluates the best policy on ``final_eval_episodes`` random starts, and
+evaluates the untrained group of each row for the "before" figure. With ``--beta`` it is
+Table II's other column.
+
+Run folders (``shapeform.learn.rundir``) are kept as ``DIR/<setting>/<shape>-seed<seed>``,
+``<setting>`` naming the changes (``defaults``, ``schedule=per-agent-shared_policy=False``,
+``beta=0.5``); a finished run is reused, an unfinished one resumed, so the same command
+run again trains only what is missing. ``benchmarks/table1.py`` (version 0.1) wrote the
+same layout.
+
+The report (``collect`` and ``report_markdown``; ``shapeform study table1 --report
+ROOT...``) reads only the run folders: per row, setting and time limit, every seed's steps
+to goal after training, their mean and worst, the longest training time (the time limit
+is checked between iterations, so a long iteration overruns it) and how soon each seed's
+per-iteration evaluation first reached the row's stretch target. Settings are described
+from the runs' own configurations, so a table cannot name settings its runs did not have.
+The command writes it as ``DIR/table1.md`` and, with this invocation's runs and their
+"before" figures, ``DIR/table1.json``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shapeform.atomic import write_json_atomic, write_text_atomic
+from shapeform.errors import ShapeformError
+from shapeform.evaluate import StepsToGoal, steps_to_goal
+from shapeform.learn import rundir
+from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.run import ensure_trained, eval_seed, task_of
+from shapeform.parallel import Executor, SerialExecutor
+from shapeform.policy import uniform_policy
+from shapeform.studies.report import markdown_table
+
+
+@dataclass(frozen=True)
+class Row:
+    """A row of the paper's Table I and what we ask of it."""
+
+    shape: str
+    world: str
+    time_limit: float
+    """Training time here, seconds (scaled by ``time_scale``)."""
+    must: float
+    """Steps to goal every seed must reach within the time."""
+    stretch: float
+    """A harder target (the report gives the time each seed took to reach it)."""
+    paper_after: str
+    paper_time: str
+
+
+ROWS = {row.shape: row for row in (
+    Row("line2", "5x5", 30, 5, 4, "8", "1 h"),
+    Row("square4", "7x7", 300, 20, 12, "36", "24 h"),
+    Row("line4", "7x7", 300, 15, 9, "35", "24 h"),
+    Row("plus5", "7x7", 900, 60, 35, "111", "24 h"),
+    Row("ring8", "5x5", 1800, 100, 25, "4,689", "500 h"),
+)}
+BEFORE_SEED = 12345
+"""The untrained group's evaluation uses the final-evaluation seed of this run seed."""
+REPORT, RESULTS = "table1.md", "table1.json"
+FIXED = ("shape", "world", "seed", "time_limit") + EXECUTION_FIELDS
+"""Fields a change may not set: the row, the seed and the time are the table's own."""
+
+
+# --- settings ---------------------------------------------------------------------------
+
+def setting_changes(schedule: str | None = None, tables: str | None = None,
+                    beta: float | None = None, other: dict[str, Any] | None = None
+                    ) -> dict[str, Any]:
+    """The configuration changes of a setting (flat names, in the folder name's order):
+    ``tables`` is ``shared`` or ``independent``; ``other`` any further fields."""
+    changes: dict[str, Any] = {}
+    if schedule:
+        changes["schedule"] = schedule
+    if tables:
+        if tables not in ("shared", "independent"):
+            raise ShapeformError(f"unknown tables {tables!r} (use shared|independent)")
+        changes["shared_policy"] = tables == "shared"
+    if beta is not None:
+        changes["beta"] = beta
+    for name, value in (other or {}).items():
+        if name in FIXED:
+            raise ShapeformError(f"{name} is set by the table (rows, seeds, time scale, "
+                                 "backend), not by a change")
+        changes[name] = value
+    TrainConfig.from_flat(changes, "table1 setting")      # refuse a bad change now
+    return changes
+
+
+def setting_label(changes: dict[str, Any]) -> str:
+    """The folder name of a setting: ``defaults`` or ``name=value-name=value``."""
+    return "-".join(f"{k}={v}" for k, v in changes.items()) or "defaults"
+
+
+def setting_of(config: TrainConfig) -> str:
+    """A run's settings in words: schedule, tables, beta (CRN when off), then every other
+    field that differs from the defaults (but the row, the seed, the time limit and where
+    it ran)."""
+    g = config.gpomdp
+    if config.method == "gpomdp":
+        words = [g.schedule, "shared" if g.shared_policy else "independent",
+                 f"beta {g.beta:g}"] + ([] if g.crn else ["no CRN"])
+        skip = {"schedule", "shared_policy", "beta", "crn"}
+    else:
+        words, skip = [config.method], set()
+    defaults, other = TrainConfig().flat(), "hql" if config.method == "gpomdp" else "gpomdp"
+    for key, value in config.flat().items():
+        if key in skip or key in FIXED or key == "method" or flat_paths()[key][0] == other:
+            continue
+        if value != defaults[key]:
+            words.append(f"{key} {value:g}" if isinstance(value, float) else f"{key} {value}")
+    return ", ".join(words)
+
+
+# --- training ---------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class RunResult:
+    """One (row, seed) of a training invocation."""
+
+    shape: str
+    world: str
+    seed: int
+    setting: str
+    folder: str
+    before: dict[str, Any]
+    """The untrained group's evaluation (``StepsToGoal.as_dict``)."""
+    summary: dict[str, Any]
+    """The run folder's summary."""
+    seconds: float
+    """Wall time here, with the evaluations (about 0 for a reused run)."""
+    reused: bool
+
+    @property
+    def reached(self) -> bool:
+        return self.summary["steps_to_goal_mean"] <= ROWS[self.shape].must
+
+
+def run_folder(out: str | Path, changes: dict[str, Any], shape: str, seed: int) -> Path:
+    return Path(out) / setting_label(changes) / f"{shape}-seed{seed}"
+
+
+def before(shape: str, changes: dict[str, Any], episodes: int,
+           executor: Executor | None = None) -> StepsToGoal:
+    """Steps to goal of the untrained group of row ``shape`` on ``episodes`` random
+    starts (a fixed seed; the step cap of the setting's ``eval_max_steps``)."""
+    row = ROWS[shape]
+    config = TrainConfig.from_flat({"shape": row.shape, "world": row.world, **changes})
+    task = task_of(config)
+    return steps_to_goal(task, uniform_policy(task), episodes, eval_seed(BEFORE_SEED, True),
+                         config.eval.max_steps, executor=executor)
+
+
+def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
+                 seeds: Sequence[int] = (0,), changes: dict[str, Any] | None = None,
+                 time_scale: float = 1.0, before_episodes: int = 1000,
+                 executor: Executor | None = None,
+                 log: Callable[[str], None] = print) -> list[RunResult]:
+    """Train (or reuse, or resume) every (row, seed) into ``out``'s run folders and
+    evaluate each row's untrained group; ``log`` gets one line per run as it ends.
+    ``executor`` runs each run's estimates and evaluations (it changes no number)."""
+    changes = setting_changes(other=changes)
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        raise ShapeformError(f"unknown rows {unknown} (use {' '.join(ROWS)})")
+    if not time_scale > 0:
+        raise ShapeformError(f"time scale must be greater than 0, got {time_scale}")
+    if before_episodes < 1:
+        raise ShapeformError(f"before episodes must be at least 1, got {before_episodes}")
+    if Path(out).exists() and not Path(out).is_dir():
+        raise ShapeformError(f"{out}: exists and is not a folder")
+    executor = executor or SerialExecutor()
+    execution = {"backend": executor.backend, "workers": executor.workers}
+    plan = {(shape, seed): TrainConfig.from_flat(
+                {"shape": shape, "world": ROWS[shape].world, **changes, **execution,
+                 "seed": seed, "time_limit": ROWS[shape].time_limit * time_scale})
+            for shape in rows for seed in seeds}
+    reused = {key: rundir.state(config, run_folder(out, changes, *key)) == "finished"
+              for key, config in plan.items()}          # refuse another run before any work
+    results, untrained = [], {}
+    for (shape, seed), config in plan.items():
+        if shape not in untrained:
+            untrained[shape] = before(shape, changes, before_episodes, executor).as_dict()
+        start = time.perf_counter()
+        summary = ensure_trained(config, run_folder(out, changes, shape, seed),
+                                 executor=executor)
+        result = RunResult(shape, config.world, seed, setting_label(changes),
+                           str(run_folder(out, changes, shape, seed)), untrained[shape],
+                           summary, time.perf_counter() - start, reused[(shape, seed)])
+        results.append(result)
+        log(run_line(result))
+    return results
+
+
+def run_line(r: RunResult) -> str:
+    """One line per run: before and after, times, iterations, targets, the paper's."""
+    row, s, b = ROWS[r.shape], r.summary, r.before
+    how = "reused" if r.reused else f"{r.seconds:.0f} s with evaluations"
+    return (f"{r.shape:8s} {r.world} seed {r.seed}: before {b['mean']:,.1f} "
+            f"({b['episodes']} starts) -> after {s['steps_to_goal_mean']:.2f} +- "
+            f"{s['steps_to_goal_sem']:.2f} ({s['final_eval_episodes']} starts, "
+            f"{s['censored']} censored) in {s['wall_seconds']:.0f} s training ({how}), "
+            f"{s['iterations']} iterations, {s['simulated_steps']:,} simulated steps; must "
+            f"reach <= {row.must:g}: {'ok' if r.reached else 'MISSED'}; stretch <= "
+            f"{row.stretch:g}; paper {row.paper_after} in {row.paper_time}")
+
+
+# --- the report -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SeedResult:
+    """A finished run as the report sees it."""
+
+    seed: int
+    folder: str
+    after: float
+    sem: float
+    censored: int
+    trained: float
+    """Training seconds."""
+    to_stretch: float
+    """Training seconds at the first evaluation at or under the stretch target (NaN:
+    never)."""
+
+
+@dataclass(frozen=True)
+class Group:
+    """The runs of one row, setting and time limit, seeds in order."""
+
+    shape: str
+    setting: str
+    time_limit: float
+    runs: list[SeedResult] = field(default_factory=list)
+
+    @property
+    def afters(self) -> list[float]:
+        return [r.after for r in self.runs]
+
+
+def first_reached(history: list[dict[str, float]], threshold: float) -> float:
+    """Training seconds at the first iteration whose evaluation was <= threshold (NaN:
+    never)."""
+    for row in history:
+        if row.get("eval_steps_mean", math.nan) <= threshold:
+            return row["wall_seconds"]
+    return math.nan
+
+
+def table_runs(roots: Sequence[str | Path]) -> list[Path]:
+    """Finished run folders under each root: the root itself, its run folders, or those
+    of its setting folders (``ROOT/<setting>/<run>``)."""
+    folders: set[Path] = set()
+    for root in map(Path, roots):
+        if not root.is_dir():
+            raise ShapeformError(f"{root}: no such folder")
+        settings = [p for p in root.iterdir() if p.is_dir()]
+        folders.update(rundir.find_finished([root, *settings]))
+    return sorted(folders)
+
+
+def collect(roots: Sequence[str | Path]) -> list[Group]:
+    """The finished Table I runs under ``roots`` grouped by (row, setting, time limit),
+    in the table's row order; runs of other tasks are left out."""
+    groups: dict[tuple[str, str, float], Group] = {}
+    for folder in table_runs(roots):
+        config = rundir.read_config(folder)
+        row = ROWS.get(config.shape)
+        if row is None or row.world != config.world:
+            continue
+        summary = rundir.read_summary(folder)
+        run = SeedResult(config.seed, str(folder), summary["steps_to_goal_mean"],
+                         summary["steps_to_goal_sem"], summary["censored"],
+                         summary["wall_seconds"],
+                         first_reached(rundir.read_history(folder), row.stretch))
+        key = (config.shape, setting_of(config), config.time_limit)
+        groups.setdefault(key, Group(*key)).runs.append(run)
+    order = list(ROWS)
+    for group in groups.values():
+        group.runs.sort(key=lambda r: (r.seed, r.folder))
+    return [groups[k] for k in sorted(groups, key=lambda k: (order.index(k[0]), k[2], k[1]))]
+
+
+def _seconds(x: float) -> str:
+    return "never" if math.isnan(x) else f"{x:.0f}"
+
+
+def report_markdown(groups: Sequence[Group]) -> str:
+    """The report: one line per row, setting and time limit, then the paper's rows."""
+    head = ("row", "settings", "time limit", "longest run", "seeds", "after, per seed",
+            "mean", "worst", "s to stretch, per seed")
+    lines = []
+    for g in groups:
+        row, afters = ROWS[g.shape], g.afters
+        censored = sum(r.censored for r in g.runs)
+        note = f" ({censored} censored)" if censored else ""
+        lines.append((
+            f"{g.shape} {row.world} (<= {row.must:g}, stretch {row.stretch:g})", g.setting,
+            f"{g.time_limit:g} s", f"{max(r.trained for r in g.runs):.0f} s",
+            " ".join(str(r.seed) for r in g.runs),
+            " / ".join(f"{a:.2f}" for a in afters) + note,
+            f"{sum(afters) / len(afters):.2f}", f"{max(afters):.2f}",
+            " / ".join(_seconds(r.to_stretch) for r in g.runs)))
+    shown = [s for s in ROWS if any(g.shape == s for g in groups)]
+    paper = [(f"{s}, {ROWS[s].world}", f"{ROWS[s].paper_after} / {ROWS[s].paper_time}",
+              f"<= {ROWS[s].must:g} / {ROWS[s].time_limit:,.0f} s", f"<= {ROWS[s].stretch:g}")
+             for s in shown]
+    paper_head = ("shape, world", "paper: after / time",
+                  "must reach / within (time scale 1)", "stretch")
+    return "\n".join([markdown_table(head, lines), "", markdown_table(paper_head, paper), ""])
+
+
+def _nan_free(value: Any) -> Any:
+    """JSON has no NaN: NaN becomes null (a run that never reached its stretch target)."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _nan_free(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_nan_free(v) for v in value]
+    return value
+
+
+def write_report(out: str | Path, groups: Sequence[Group],
+                 results: Sequence[RunResult] = ()) -> tuple[Path, Path]:
+    """Write ``out/table1.md`` (the report) and ``out/table1.json`` (the report's groups
+    and ``results``, this invocation's runs); returns their paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out / REPORT, report_markdown(groups))
+    data = {"groups": [{**asdict(g), "mean": sum(g.afters) / len(g.afters),
+                        "worst": max(g.afters)} for g in groups],
+            "runs": [asdict(r) for r in results]}
+    write_json_atomic(out / RESULTS, _nan_free(data))
+    return out / REPORT, out / RESULTS
