@@ -68,9 +68,7 @@ def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[in
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
-        task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
-        task.goal_info, task.padded_width, task.world.width, task.world.height, cum,
-        task.n_agents, int(length), float(beta), block_length(beta),
+        *task.kernel_args(), cum, task.n_agents, int(length), float(beta), block_length(beta),
         stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
     return ChainResult(counts, int(goals), int(length), batch_sums)
 
