@@ -2,10 +2,13 @@
 
 - :mod:`shapeform.decpomdp.model`: the :class:`DecPOMDP` dataclass, DecTiger, and the
   shape-formation model generated from the simulator.
-- :mod:`shapeform.decpomdp.dpomdp_file`: reader and writer of the MADP toolbox's format.
-- :mod:`shapeform.decpomdp.planners`: exact evaluation, brute force, JESP, DICEPS and the
-  exact value of a memoryless stochastic policy.
-- :mod:`shapeform.decpomdp.study`: the ``study modelbased`` comparison.
+- :mod:`shapeform.decpomdp.dpomdp_file`: the MADP toolbox's format, read by
+  :mod:`~shapeform.decpomdp.dpomdp_reader` and written by
+  :mod:`~shapeform.decpomdp.dpomdp_writer`.
+- :mod:`shapeform.decpomdp.planners`: exact evaluation, best responses, brute force, JESP,
+  DICEPS and the exact value of a memoryless stochastic policy, one module each.
+
+Imports run one way: planners and the file modules use the model, never each other.
 """
 
 from shapeform.decpomdp.dpomdp_file import DpomdpError, read_dpomdp, write_dpomdp

@@ -1,0 +1,78 @@
+"""Finite-horizon Dec-POMDP planners (ALGORITHMS.md section 7).
+
+Every planner takes ``(model, horizon, *, seed, time_limit, ...)`` and returns a
+:class:`PlanResult`; all randomness comes from ``numpy.random.default_rng(seed)``. A planner
+checks the clock inside its loops; when ``time_limit`` (seconds) runs out it stops and
+returns the best policy found so far with ``finished=False`` ("did not finish").
+
+One module a concept; imports run down this list:
+
+- :mod:`.forward`: policies of observation histories, the forward pass over
+  ``(state, joint history)`` particles, the exact (and sampled) value of a joint policy,
+  :class:`PlanResult`, :class:`Clock`.
+- :mod:`.best_response`: one agent's exact best response to the others' policies.
+- :mod:`.brute`: :func:`brute_force`, the optimum by enumeration (tiny problems only).
+- :mod:`.jesp`: :func:`jesp`, joint equilibrium search.
+- :mod:`.diceps`: :func:`diceps`, direct cross-entropy policy search.
+- :mod:`.memoryless`: :func:`memoryless_value`, the exact value of a memoryless
+  stochastic policy (what the learners learn).
+
+:func:`solve` runs a planner by name with its default settings.
+"""
+
+from __future__ import annotations
+
+from shapeform.decpomdp.model import DecPOMDP
+from shapeform.decpomdp.planners.best_response import best_response
+from shapeform.decpomdp.planners.brute import BRUTE_BATCH, TABLE_LIMIT, brute_force
+from shapeform.decpomdp.planners.diceps import DicepsConfig, diceps
+from shapeform.decpomdp.planners.forward import (
+    Clock,
+    Fill,
+    History,
+    JointPolicy,
+    OutOfTime,
+    PlanResult,
+    all_histories,
+    evaluate_policy,
+)
+from shapeform.decpomdp.planners.jesp import IMPROVEMENT_TOL, jesp
+from shapeform.decpomdp.planners.memoryless import memoryless_value
+from shapeform.errors import ShapeformError
+
+__all__ = [
+    "BRUTE_BATCH",
+    "IMPROVEMENT_TOL",
+    "SOLVERS",
+    "TABLE_LIMIT",
+    "Clock",
+    "DicepsConfig",
+    "Fill",
+    "History",
+    "JointPolicy",
+    "OutOfTime",
+    "PlanResult",
+    "all_histories",
+    "best_response",
+    "brute_force",
+    "diceps",
+    "evaluate_policy",
+    "jesp",
+    "memoryless_value",
+    "solve",
+]
+
+SOLVERS = ("brute", "jesp", "diceps")
+"""The planners :func:`solve` runs by name."""
+
+
+def solve(model: DecPOMDP, solver: str, horizon: int, *, seed: int = 0,
+          time_limit: float | None = None, discount: float | None = None) -> PlanResult:
+    """Run planner ``solver`` (brute|jesp|diceps, default settings) on ``model``."""
+    if solver == "brute":
+        return brute_force(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
+    if solver == "jesp":
+        return jesp(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
+    if solver == "diceps":
+        return diceps(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
+    raise ShapeformError(f"unknown solver {solver!r} (use {'|'.join(SOLVERS)})")
