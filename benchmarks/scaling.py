@@ -126,8 +126,9 @@ def groups_benchmark(sizes: list[int], iter_steps: int, iterations: int,
         for n in sizes:
             side = world_side(n)
             shape = rectangle_file(Path(tmp), n)
-            config = TrainConfig(shape=shape, world=f"{side}x{side}", seed=0,
-                                 estimate_steps=iter_steps, shared_policy=shared)
+            config = TrainConfig.from_flat({"shape": shape, "world": f"{side}x{side}", "seed": 0,
+                                            "estimate_steps": iter_steps,
+                                            "shared_policy": shared})
             task = make_task(load_world(config.world), load_shape(shape))
             learner = MaGradAscent(task, config)
             learner.estimator.estimate(learner.theta, 1_000, (99,))  # warm the kernels
