@@ -26,6 +26,7 @@ from functools import cached_property
 
 import numpy as np
 
+from shapeform import reference
 from shapeform.errors import ShapeformError
 
 PROB_TOL = 1e-6
@@ -347,8 +348,6 @@ def shape_formation_model(world, shape, *, symmetric: bool = False) -> DecPOMDP:
     Reward ``R(s, ja) = 1`` if the reached state is a goal (``reference.is_goal``), else 0.
     No reset; start uniform over all states; discount 1.
     """
-    from shapeform import reference
-
     free = world.free_cells()
     n = shape.n
     if n > len(free):

@@ -25,20 +25,14 @@ steps an uninterrupted one would.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.hql import hysteretic_q
-from shapeform.learn.config import HQL_TIES
+from shapeform.learn.config import HQL_TIES, TrainConfig
 from shapeform.policy import Policy, task_metadata
 from shapeform.seeding import HQL, stream_state
 from shapeform.task import AGENT, N_ACTIONS, N_OBS, Task
-
-if TYPE_CHECKING:
-    from shapeform.learn.config import TrainConfig
-
 
 TIE_BIAS = 1e-12
 """Subtracted per action number from a ``lowest``-ties policy's table: far below any
