@@ -153,3 +153,22 @@ def test_one_definition_of_each_constant():
                     assert not (before == text or target.id.startswith("DEFAULT")), \
                         f"{target.id} defined in {where} and {name}"
                 seen[target.id] = (name, text)
+
+
+def test_internal_imports_are_at_module_level():
+    """An import of the package inside a function hides a dependency (or dodges a circle);
+    the one exception is a worker's warm-up, which imports the kernels on purpose."""
+    allowed = {("shapeform.parallel.executors", "_warm_up")}
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for inner in ast.walk(node):
+                if isinstance(inner, ast.ImportFrom):
+                    targets = [inner.module or ""] if not inner.level else ["shapeform."]
+                elif isinstance(inner, ast.Import):
+                    targets = [alias.name for alias in inner.names]
+                else:
+                    continue
+                if any(t.startswith("shapeform") for t in targets):
+                    assert (name, node.name) in allowed, f"{name}.{node.name} imports {targets}"
