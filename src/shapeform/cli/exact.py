@@ -1,0 +1,100 @@
+"""``shapeform exact``: ground truth for small tasks (``shapeform.exact``).
+
+Without ``--optimize``: the exact expected steps to goal of a policy (``random`` or a
+policy file) from a uniformly random start, solved on the task's absorbing chain. With
+``--optimize``: the best memoryless policy by exact gradient (L-BFGS-B from ``--restarts``
+random tables), written as a normal policy file (``eval`` and ``show`` take it).
+
+BLAS runs on one thread here: the solves are small and sparse, and on a shared 2-core
+machine BLAS threads only fight each other (about 3x slower measured).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from shapeform.cli.common import add_task_arguments, positive_float, positive_int, task_and_policy
+from shapeform.errors import ShapeformError
+from shapeform.exact import MAX_SIZE, build_chain, check_size, exact_steps, optimize
+from shapeform.policy import save_policy
+
+
+def cmd_exact(args: argparse.Namespace) -> int:
+    task, policy = task_and_policy(args)
+    if args.optimize and (args.out is None or args.policy != "random"):
+        raise ShapeformError("--optimize needs --out FILE (the best policy) and no --policy")
+    size = check_size(task, args.max_size)
+    began = time.perf_counter()
+    with threadpool_limits(limits=1):
+        chain = build_chain(task, args.max_size)
+        if args.optimize:
+            return _optimize(args, task, chain, size, began)
+        value = exact_steps(task, policy, chain=chain, greedy=args.greedy)
+    result = {"shape": args.shape, "world": args.world, "policy": args.policy,
+              "exact_steps": value, "states": size.states,
+              "joint_actions": size.joint_actions,
+              "seconds": time.perf_counter() - began}
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.shape} in {args.world}, policy {args.policy}: exact steps to goal "
+              f"{value:.6f} ({size.states:,} placements x {size.joint_actions:,} joint "
+              f"actions; {result['seconds']:.2f} s)")
+    return 0
+
+
+def _optimize(args: argparse.Namespace, task, chain, size, began: float) -> int:
+    found = optimize(task, restarts=args.restarts, seed=args.seed, shared=args.shared_policy,
+                     bound=args.bound, chain=chain)
+    save_policy(Path(args.out), found.policy)
+    values = np.sort(found.values)
+    result = {"shape": args.shape, "world": args.world,
+              "tables": "shared" if found.shared else "per agent", "best": found.value,
+              "restarts": len(values), "median": float(np.median(values)),
+              "worst": float(values[-1]), "values": [float(v) for v in found.values],
+              "bound": found.bound, "parameters": found.parameters, "seed": args.seed,
+              "policy": str(args.out), "states": size.states,
+              "seconds": time.perf_counter() - began}
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.shape} in {args.world}, best memoryless policy ({result['tables']} "
+              f"tables, {found.parameters:,} parameters, |theta| <= {found.bound:g}):")
+        print(f"  best {found.value:.6f} steps to goal; over {len(values)} restarts: "
+              f"median {result['median']:.6f}, worst {result['worst']:.6f}")
+        print(f"  wrote {args.out} ({result['seconds']:.1f} s)")
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``exact``."""
+    p = sub.add_parser(
+        "exact", help="exact steps to goal of a policy, or the best memoryless policy, "
+                      "on a small task's absorbing chain",
+        description="Solve a small task's absorbing Markov chain exactly: the expected "
+                    "steps to goal of a policy from a uniformly random start, or (with "
+                    "--optimize) the best memoryless policy by exact gradient.")
+    add_task_arguments(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--max-size", type=positive_int, default=MAX_SIZE,
+                   help=f"refuse chains over this many placements x joint actions "
+                        f"(default {MAX_SIZE:,})")
+    p.add_argument("--optimize", action="store_true",
+                   help="find the best memoryless policy (needs --out)")
+    p.add_argument("--out", default=None, help="with --optimize: the policy file to write")
+    p.add_argument("--restarts", type=positive_int, default=20,
+                   help="with --optimize: random starting tables (default 20; --seed seeds "
+                        "them)")
+    p.add_argument("--shared-policy", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --optimize: one table for all agents (default) or one per "
+                        "agent")
+    p.add_argument("--bound", type=positive_float, default=4.0,
+                   help="with --optimize: every parameter in [-bound, bound], a floor under "
+                        "every action's probability so the chain stays absorbing (default 4)")
+    p.set_defaults(func=cmd_exact)
