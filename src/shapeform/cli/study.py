@@ -89,6 +89,10 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     return changes
 
 
+LIMITS = "limits"
+"""Where ``study table1 --out DIR`` keeps the rows' limits (``DIR/limits/``)."""
+
+
 def cmd_table1(args: argparse.Namespace) -> int:
     if args.report is not None:
         if args.out is not None:
@@ -98,7 +102,9 @@ def cmd_table1(args: argparse.Namespace) -> int:
         if not groups:
             raise ShapeformError("no finished Table I runs under "
                                  + " ".join(map(str, args.report)))
-        print(table1.report_markdown(groups), end="")
+        caches = [Path(root) / LIMITS for root in args.report if (Path(root) / LIMITS).is_dir()]
+        limits = table1.limits_for(groups, caches[0] if caches else None)
+        print(table1.report_markdown(groups, limits), end="")
         return 0
     if args.out is None:
         raise ShapeformError("--out DIR is required (or --report ROOT... to report only)")
@@ -111,9 +117,10 @@ def cmd_table1(args: argparse.Namespace) -> int:
             args.out, args.rows, args.seeds, changes, args.time_scale, args.before_episodes,
             executor, log=lambda line: print(line, flush=True))
     groups = table1.collect([args.out])
+    limits = table1.limits_for(groups, Path(args.out) / LIMITS)
     print()
-    print(table1.report_markdown(groups), end="")
-    written = table1.write_report(args.out, groups, results)
+    print(table1.report_markdown(groups, limits), end="")
+    written = table1.write_report(args.out, groups, results, limits)
     print(f"wrote {written[0]}, {written[1]}")
     return 0
 

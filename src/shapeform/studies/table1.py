@@ -40,6 +40,7 @@ from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
 from shapeform.learn.run import ensure_trained, eval_seed, task_of
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import uniform_policy
+from shapeform.studies.limits import Limit, gap, limit
 from shapeform.studies.report import markdown_table
 
 
@@ -241,6 +242,8 @@ class Group:
     shape: str
     setting: str
     time_limit: float
+    shared: bool = True
+    """One table for all agents (the limit to compare with is that of shared tables)."""
     runs: list[SeedResult] = field(default_factory=list)
 
     @property
@@ -284,7 +287,7 @@ def collect(roots: Sequence[str | Path]) -> list[Group]:
                          summary["wall_seconds"],
                          first_reached(rundir.read_history(folder), row.stretch))
         key = (config.shape, setting_of(config), config.time_limit)
-        groups.setdefault(key, Group(*key)).runs.append(run)
+        groups.setdefault(key, Group(*key, config.gpomdp.shared_policy)).runs.append(run)
     order = list(ROWS)
     for group in groups.values():
         group.runs.sort(key=lambda r: (r.seed, r.folder))
@@ -295,13 +298,36 @@ def _seconds(x: float) -> str:
     return "never" if math.isnan(x) else f"{x:.0f}"
 
 
-def report_markdown(groups: Sequence[Group]) -> str:
-    """The report: one line per row, setting and time limit, then the paper's rows."""
+Limits = dict[tuple[str, bool], Limit | None]
+"""``(shape, shared)`` -> the row's limit (``studies.limits``; None where it cannot be
+computed)."""
+
+
+def limits_for(groups: Sequence[Group], cache: str | Path | None = None) -> Limits:
+    """The limit of every row and table kind in ``groups`` (exact, where it fits)."""
+    wanted = sorted({(g.shape, g.shared) for g in groups})
+    return {(shape, shared): limit(shape, ROWS[shape].world, shared, cache)
+            for shape, shared in wanted}
+
+
+def _gap(steps: float, best: Limit | None) -> str:
+    above = gap(steps, best)
+    return "-" if above is None else f"{100 * above:+.1f} %"
+
+
+def report_markdown(groups: Sequence[Group], limits: Limits | None = None) -> str:
+    """The report: one line per row, setting and time limit, then the paper's rows. With
+    ``limits``: the row's limit (the best memoryless policy's exact steps to goal, for the
+    group's kind of tables) and how far the mean and the worst seed are above it."""
+    limits = limits or {}
     head = ("row", "settings", "time limit", "longest run", "seeds", "after, per seed",
-            "mean", "worst", "s to stretch, per seed")
+            "mean", "worst", "s to stretch, per seed", "limit (exact)",
+            "mean / worst above it")
     lines = []
     for g in groups:
         row, afters = ROWS[g.shape], g.afters
+        best = limits.get((g.shape, g.shared))
+        mean = sum(afters) / len(afters)
         censored = sum(r.censored for r in g.runs)
         note = f" ({censored} censored)" if censored else ""
         lines.append((
@@ -309,8 +335,10 @@ def report_markdown(groups: Sequence[Group]) -> str:
             f"{g.time_limit:g} s", f"{max(r.trained for r in g.runs):.0f} s",
             " ".join(str(r.seed) for r in g.runs),
             " / ".join(f"{a:.2f}" for a in afters) + note,
-            f"{sum(afters) / len(afters):.2f}", f"{max(afters):.2f}",
-            " / ".join(_seconds(r.to_stretch) for r in g.runs)))
+            f"{mean:.2f}", f"{max(afters):.2f}",
+            " / ".join(_seconds(r.to_stretch) for r in g.runs),
+            "-" if best is None else f"{best.value:.3f} ({'shared' if g.shared else 'per agent'})",
+            "-" if best is None else f"{_gap(mean, best)} / {_gap(max(afters), best)}"))
     shown = [s for s in ROWS if any(g.shape == s for g in groups)]
     paper = [(f"{s}, {ROWS[s].world}", f"{ROWS[s].paper_after} / {ROWS[s].paper_time}",
               f"<= {ROWS[s].must:g} / {ROWS[s].time_limit:,.0f} s", f"<= {ROWS[s].stretch:g}")
@@ -318,6 +346,10 @@ def report_markdown(groups: Sequence[Group]) -> str:
     paper_head = ("shape, world", "paper: after / time",
                   "must reach / within (time scale 1)", "stretch")
     return "\n".join([markdown_table(head, lines), "", markdown_table(paper_head, paper), ""])
+
+
+def _limit_dict(best: Limit | None) -> dict[str, Any] | None:
+    return None if best is None else asdict(best)
 
 
 def _nan_free(value: Any) -> Any:
@@ -332,14 +364,18 @@ def _nan_free(value: Any) -> Any:
 
 
 def write_report(out: str | Path, groups: Sequence[Group],
-                 results: Sequence[RunResult] = ()) -> tuple[Path, Path]:
-    """Write ``out/table1.md`` (the report) and ``out/table1.json`` (the report's groups
-    and ``results``, this invocation's runs); returns their paths."""
+                 results: Sequence[RunResult] = (),
+                 limits: Limits | None = None) -> tuple[Path, Path]:
+    """Write ``out/table1.md`` (the report) and ``out/table1.json`` (the report's groups,
+    their limits and ``results``, this invocation's runs); returns their paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / REPORT, report_markdown(groups))
+    limits = limits or {}
+    write_text_atomic(out / REPORT, report_markdown(groups, limits))
     data = {"groups": [{**asdict(g), "mean": sum(g.afters) / len(g.afters),
-                        "worst": max(g.afters)} for g in groups],
+                        "worst": max(g.afters),
+                        "limit": _limit_dict(limits.get((g.shape, g.shared)))}
+                       for g in groups],
             "runs": [asdict(r) for r in results]}
     write_json_atomic(out / RESULTS, _nan_free(data))
     return out / REPORT, out / RESULTS

@@ -1,0 +1,79 @@
+"""The limit of a task: the best memoryless policy's exact steps to goal, where it can be
+computed (``shapeform.exact``), for reports to set learned groups beside.
+
+``limit(shape, world, shared)`` runs ``exact.optimize`` (``RESTARTS`` random starting
+tables, seed ``SEED``, the exact module's default floor) if the task's chain fits in
+``exact.MAX_SIZE``, else returns None. A result is kept in ``cache`` (a folder) as
+``limit-<shape>-<world>-<tables>.json`` with the policy beside it, so a report run again
+reads it instead of optimising again; the cached value names the restarts and seed it came
+from, and a cache made with other settings is recomputed.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from shapeform.atomic import write_json_atomic
+from shapeform.exact import MAX_SIZE, build_chain, chain_size, optimize
+from shapeform.policy import save_policy
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
+
+RESTARTS = 20
+SEED = 0
+
+
+@dataclass(frozen=True)
+class Limit:
+    """The best memoryless policy found for a task (exact values, steps)."""
+
+    shape: str
+    world: str
+    shared: bool
+    value: float
+    """The best restart's exact expected steps to goal."""
+    median: float
+    worst: float
+    restarts: int
+    seed: int
+    seconds: float
+
+
+def cache_name(shape: str, world: str, shared: bool) -> str:
+    tables = "shared" if shared else "per-agent"
+    return f"limit-{Path(shape).stem}-{Path(world).stem}-{tables}"
+
+
+def limit(shape: str, world: str, shared: bool = True,
+          cache: str | Path | None = None) -> Limit | None:
+    """The limit of ``shape`` in ``world`` with one shared table (or one per agent); None
+    if the task's chain is over ``exact.MAX_SIZE``."""
+    task = make_task(load_world(world), load_shape(shape))
+    if chain_size(task).size > MAX_SIZE:
+        return None
+    path = Path(cache) / f"{cache_name(shape, world, shared)}.json" if cache else None
+    if path is not None and path.is_file():
+        found = Limit(**json.loads(path.read_text(encoding="utf-8")))
+        if (found.restarts, found.seed) == (RESTARTS, SEED):
+            return found
+    with threadpool_limits(limits=1):
+        result = optimize(task, restarts=RESTARTS, seed=SEED, shared=shared,
+                          chain=build_chain(task))
+    values = np.sort(result.values)
+    found = Limit(shape, world, shared, result.value, float(np.median(values)),
+                  float(values[-1]), RESTARTS, SEED, result.seconds)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save_policy(path.with_suffix(".npz"), result.policy)
+        write_json_atomic(path, asdict(found))
+    return found
+
+
+def gap(steps: float, best: Limit | None) -> float | None:
+    """How far ``steps`` is above the limit, as a fraction of it (None: no limit)."""
+    return None if best is None else steps / best.value - 1.0
