@@ -29,3 +29,15 @@ lint: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist src/*.egg-info
+
+# POGEMA, the peer in benchmarks/peers.py, in a virtualenv of its own (it pins gymnasium
+# 0.28.1); inside .venv/ so that git ignores it and `make clean` removes it
+POGEMA_VENV ?= $(VENV)/pogema
+.PHONY: peers-venv
+peers-venv: $(POGEMA_VENV)/.installed-stamp
+
+$(POGEMA_VENV)/.installed-stamp:
+	$(PYTHON) -m venv $(POGEMA_VENV)
+	$(POGEMA_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(POGEMA_VENV)/bin/python -m pip install --quiet 'pogema==1.4.*'
+	touch $@

@@ -1,24 +1,35 @@
 """The PettingZoo environment, through its public API, against the contract
 (``../shared/spec/SEMANTICS.md``) and computations independent of the environment's own:
-goal sets enumerated by ``world.placements``, the numba kernels driven with the same
-actions, and hand-worked scenarios."""
+goal sets enumerated by ``world.placements``, the contract's plain-Python ``observe``, the
+simulator kernels driven with the same actions, and hand-worked scenarios; and PettingZoo's
+own test suite."""
 
 from __future__ import annotations
 
+import types
 import warnings
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pettingzoo
 import pytest
 from conftest import tasks
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+)
+from pettingzoo.utils import parallel_to_aec
 
-from shapeform import kernels
-from shapeform.env import ENV_ID, ShapeFormationEnv, register_env
+from shapeform import kernels, reference
+from shapeform.env import ENV_ID, VIEWS, ShapeFormationEnv, draw_image, register_env
+from shapeform.env import env as aec_env
 from shapeform.errors import ShapeformError
-from shapeform.task import MOVES, Task
+from shapeform.task import MOVES, NEIGHBOURS, Task
 from shapeform.world import parse_shape, placements
 
 PROPERTY = settings(max_examples=100, deadline=None)
@@ -53,9 +64,53 @@ def start_with(env: ShapeFormationEnv, cells: list[tuple[int, int]]) -> dict[str
 
 # --- PettingZoo ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("shape, world", [("line2", "5x5"), ("square4", "corner-block:br")])
-def test_passes_pettingzoos_parallel_api_test(shape, world):
-    parallel_api_test(ShapeFormationEnv(shape=shape, world=world), num_cycles=500)
+CASES = [("line2", "5x5", "code"), ("square4", "corner-block:br", "code"),
+         ("square4", "7x7", "view")]
+
+
+@pytest.mark.parametrize("shape, world, observation", CASES)
+def test_passes_pettingzoos_parallel_api_test(shape, world, observation):
+    parallel_api_test(ShapeFormationEnv(shape=shape, world=world, observation=observation),
+                      num_cycles=500)
+
+
+@pytest.mark.parametrize("shape, world, observation", CASES)
+def test_passes_pettingzoos_aec_api_test_through_parallel_to_aec(shape, world, observation):
+    api_test(parallel_to_aec(ShapeFormationEnv(shape=shape, world=world,
+                                               observation=observation)), num_cycles=200)
+
+
+@pytest.mark.parametrize("observation", ["code", "view"])
+def test_passes_pettingzoos_seed_test(observation):
+    parallel_seed_test(lambda: ShapeFormationEnv(shape="square4", world="7x7",
+                                                 observation=observation))
+
+
+@pytest.fixture
+def headless():
+    """matplotlib's Agg backend, as on a machine without a display."""
+    backend = plt.get_backend()
+    plt.switch_backend("Agg")
+    yield
+    plt.switch_backend(backend)
+
+
+def test_passes_pettingzoos_render_test_in_every_mode_including_human(headless):
+    def aec(render_mode=None):
+        return parallel_to_aec(ShapeFormationEnv(shape="square4", world="7x7",
+                                                 render_mode=render_mode))
+
+    assert aec().metadata["render_modes"] == ["ansi", "rgb_array", "human"]
+    render_test(aec)
+
+
+def test_passes_pettingzoos_max_cycles_test():
+    """ring8 in 5x5: a random start is a goal, or a goal is formed in 4 random steps, with
+    a probability of about 1e-5, which would end the episode before max_cycles."""
+    module = types.SimpleNamespace(
+        parallel_env=lambda **kw: ShapeFormationEnv(shape="ring8", world="5x5", **kw),
+        env=lambda **kw: aec_env(shape="ring8", world="5x5", **kw))
+    max_cycles_test(module)
 
 
 def test_is_registered_with_pettingzoo_as_the_readme_shows():
@@ -78,7 +133,8 @@ def test_is_registered_with_pettingzoo_as_the_readme_shows():
     {"shape": "line4", "world": "3x3"},             # fits nowhere
     {"shape": "no-such-shape"},
     {"world": "0x3"},
-    {"render_mode": "human"},
+    {"render_mode": "pixels"},
+    {"observation": "pixels"},
     {"max_cycles": 0},
     {"max_cycles": 2.5},
 ])
@@ -89,14 +145,123 @@ def test_bad_arguments_raise_shapeform_error_which_is_a_value_error(kwargs):
     assert "\n" not in str(info.value)
 
 
-def test_an_action_outside_the_space_is_refused_and_a_missing_one_waits():
+@pytest.mark.parametrize("seed", [-1, 2.5, "1", True])
+def test_a_bad_seed_is_refused(seed):
+    with pytest.raises(ShapeformError, match="seed"):
+        ShapeFormationEnv().reset(seed=seed)
+
+
+# --- actions ---------------------------------------------------------------------------
+
+def snapshot(env: ShapeFormationEnv) -> tuple:
+    return cells_of(env), list(env.agents), env.cycles
+
+
+@pytest.mark.parametrize("actions, agent, value", [
+    ({"agent_0": -1, "agent_1": 0}, "agent_0", "-1"),
+    ({"agent_0": 0, "agent_1": 5}, "agent_1", "5"),
+    ({"agent_0": 7, "agent_1": 0}, "agent_0", "7"),
+    ({"agent_0": 2.5, "agent_1": 0}, "agent_0", "2.5"),
+    ({"agent_0": 1, "agent_1": 2.0}, "agent_1", "2.0"),
+    ({"agent_0": np.float64(1), "agent_1": 0}, "agent_0", "1.0"),
+    ({"agent_0": "1", "agent_1": 0}, "agent_0", "'1'"),
+    ({"agent_0": True, "agent_1": 0}, "agent_0", "True"),
+    ({"agent_0": None, "agent_1": 0}, "agent_0", "None"),
+    ({"agent_0": np.array([1]), "agent_1": 0}, "agent_0", "array([1])"),
+    ({"agent_0": 1, "agent_1": 0, "agent_2": 3}, "agent_2", "3"),     # unknown agent
+    ({"agent_0": 1, "bob": 4}, "bob", "4"),                           # unknown agent
+    ({"agent_0": 1}, "agent_1", "no action"),                         # missing agent
+    ({}, "agent_0", "no action"),                                     # all missing
+])
+def test_a_bad_action_is_refused_naming_agent_and_value_and_nothing_changes(actions, agent,
+                                                                            value):
     env = ShapeFormationEnv(shape="line2", world="5x5")
+    twin = ShapeFormationEnv(shape="line2", world="5x5")
     env.reset(seed=3)
-    with pytest.raises(ShapeformError):
-        env.step({"agent_0": 5, "agent_1": 0})
-    before = cells_of(env)
-    env.step({})
-    assert cells_of(env) == before
+    twin.reset(seed=3)
+    env.step({"agent_0": 1, "agent_1": 2})
+    twin.step({"agent_0": 1, "agent_1": 2})
+    before = snapshot(env)
+    with pytest.raises(ShapeformError) as info:
+        env.step(actions)
+    assert isinstance(info.value, ValueError)
+    assert agent in str(info.value) and value in str(info.value)
+    assert snapshot(env) == before
+    # and the episode goes on exactly as one that was never given the bad actions
+    assert play_on(env, 11) == play_on(twin, 11)
+
+
+def play_on(env: ShapeFormationEnv, seed: int) -> list:
+    rng = np.random.default_rng(seed)
+    record = []
+    for _ in range(30):
+        if not env.agents:
+            env.reset()
+        out = env.step({a: int(rng.integers(5)) for a in env.agents})
+        record.append((out, cells_of(env)))
+    return record
+
+
+@pytest.mark.parametrize("u", [np.int64(3), np.int32(3), np.uint8(3), np.array(3), 3])
+def test_numpy_integers_are_actions(u):
+    env = ShapeFormationEnv(shape="line2", world="5x5")
+    twin = ShapeFormationEnv(shape="line2", world="5x5")
+    env.reset(seed=1)
+    twin.reset(seed=1)
+    assert env.step({"agent_0": u, "agent_1": u}) == twin.step({"agent_0": 3, "agent_1": 3})
+
+
+def test_after_the_episode_an_empty_step_returns_nothing_and_an_action_is_refused():
+    env = ShapeFormationEnv(shape="ring8", world="5x5", max_cycles=1)
+    env.reset(seed=0)
+    env.step(joint(env, [WAIT] * 8))
+    assert env.agents == []
+    assert env.step({}) == ({}, {}, {}, {}, {})
+    with pytest.raises(ShapeformError, match="agent_0"):
+        env.step({"agent_0": 1})
+
+
+# --- observations ----------------------------------------------------------------------
+
+def view_of(env: ShapeFormationEnv, cell: tuple[int, int]) -> np.ndarray:
+    """The 3x3 window around ``cell``, read off the world (independent of the code)."""
+    cells = cells_of(env)
+    window = np.zeros((3, 3), dtype=np.int8)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            r, c = cell[0] + dr, cell[1] + dc
+            window[dr + 1, dc + 1] = 2 if not env.world.is_free(r, c) else int((r, c) in cells)
+    return window
+
+
+def test_observations_are_np_int64_codes_in_the_space():
+    env = ShapeFormationEnv(shape="square4", world="center-block")
+    obs, _ = env.reset(seed=2)
+    for _ in range(20):
+        for agent, y in obs.items():
+            assert type(y) is np.int64 and env.observation_space(agent).contains(y)
+        obs, *_ = env.step({a: 1 for a in env.agents})
+
+
+def test_view_observations_are_the_3x3_window_around_each_agent():
+    env = ShapeFormationEnv(shape="square4", world="center-block", observation="view")
+    codes = ShapeFormationEnv(shape="square4", world="center-block")
+    obs, _ = env.reset(seed=4)
+    code_obs, _ = codes.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        for i, agent in enumerate(env.possible_agents):
+            view = obs[agent]
+            assert view.dtype == np.int8 and view.shape == (3, 3)
+            assert env.observation_space(agent).contains(view)
+            assert np.array_equal(view, view_of(env, cells_of(env)[i]))
+            ring = [view[1 + dr, 1 + dc] for dr, dc in NEIGHBOURS]
+            assert sum(int(c) * 3**k for k, c in enumerate(ring)) == code_obs[agent]
+        actions = {a: int(rng.integers(5)) for a in env.possible_agents}
+        obs, *_ = env.step(actions)
+        code_obs, *_ = codes.step(actions)
+        if not env.agents:
+            break
 
 
 # --- the contract, by property ---------------------------------------------------------
@@ -116,8 +281,9 @@ def test_every_step_follows_the_contract(task, seed, actions):
             break
         before = cells_of(env)
         chosen = step_actions[: task.n_agents]
-        _, rewards, terms, truncs, _ = env.step(joint(env, chosen))
+        obs, rewards, terms, truncs, _ = env.step(joint(env, chosen))
         after = cells_of(env)
+        assert [obs[a] for a in env.possible_agents] == reference.observe(task.world, after)
         assert len(set(after)) == task.n_agents, "agents overlap"
         assert all(task.world.is_free(*c) for c in after), "agent on a blocked cell"
         for u, (r0, c0), cell in zip(chosen, before, after):
@@ -227,7 +393,7 @@ def test_truncates_at_max_cycles():
         _, rewards, terms, truncs, _ = env.step(joint(env, [WAIT] * 8))
     assert all(truncs.values()) and not any(terms.values()) and env.agents == []
     assert set(rewards.values()) == {0.0}
-    assert env.step(joint(env, [WAIT] * 8)) == ({}, {}, {}, {}, {})
+    assert env.step({}) == ({}, {}, {}, {}, {})
 
 
 # --- seeding and rendering -------------------------------------------------------------
@@ -268,3 +434,37 @@ def test_renders_text_and_images():
     image = env.render()
     assert image.shape == (7 * 16, 7 * 16, 3) and image.dtype == np.uint8
     assert ShapeFormationEnv().render() is None
+
+
+def test_human_rendering_draws_the_image_in_a_matplotlib_figure_headless(headless):
+    env = ShapeFormationEnv(shape="square4", world="7x7", render_mode="human")
+    assert env.metadata["render_fps"] > 0
+    env.reset(seed=0)
+    figures = set(plt.get_fignums())
+    assert env.render() is None
+    env.step({a: 1 for a in env.agents})
+    assert env.render() is None
+    (new,) = set(plt.get_fignums()) - figures
+    shown = plt.figure(new).axes[0].images[0].get_array()
+    assert np.array_equal(shown, draw_image(env.world, cells_of(env), formed=env.is_goal()))
+    env.close()
+    assert new not in plt.get_fignums()
+
+
+def test_supersuit_turns_it_into_a_vector_env_if_installed():
+    """SuperSuit is not a dependency; where it is installed, its PettingZoo-to-vector
+    wrappers take the environment as it is."""
+    ss = pytest.importorskip("supersuit")
+    envs = ss.concat_vec_envs_v1(ss.pettingzoo_env_to_vec_env_v1(
+        ShapeFormationEnv(shape="square4", world="7x7")), 2, num_cpus=0,
+        base_class="gymnasium")
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (8,) and obs.dtype == np.int64
+    obs, rewards, *_ = envs.step(np.full(8, WAIT))
+    assert obs.shape == rewards.shape == (8,)
+
+
+def test_the_view_table_decodes_every_code():
+    for code in range(0, 3**8, 7):
+        ring = [int(VIEWS[code][1 + dr, 1 + dc]) for dr, dc in NEIGHBOURS]
+        assert ring == reference.decode(code) and VIEWS[code][1, 1] == 1

@@ -1,41 +1,60 @@
 """Shape formation as a PettingZoo ``ParallelEnv``.
 
 A group of ``n`` anonymous agents on a grid must gather into a prescribed shape anywhere in
-the world (``../shared/spec/SEMANTICS.md``). This environment is the simulator contract
-itself: it observes, steps and tests for the goal with ``shapeform.reference``'s
-``observe``, ``step`` and ``is_goal``, the functions the numba kernels are held equal to.
+the world (``../shared/spec/SEMANTICS.md``): the simulator contract, stepped by the numba
+kernels of ``shapeform.kernels.vector`` (``start_group``, ``step_group``), which the tests
+hold equal to the contract's plain-Python reading (``shapeform.reference``).
+
+| | |
+|---|---|
+| Import | ``from shapeform.env import parallel_env`` |
+| Agents | ``n`` = the shape's cells: ``agent_0 .. agent_{n-1}`` |
+| Action space | ``Discrete(5)`` |
+| Observation space | ``Discrete(6561)`` (``observation="code"``, the default); ``MultiDiscrete(full((3, 3), 3), int8)`` (``observation="view"``) |
+| Reward | 1.0 to every agent on the step that forms the shape, else 0.0 |
+| State | ``int64[n, 2]``: the agents' ``(row, col)`` |
+| Render modes | ``"ansi"``, ``"rgb_array"``, ``"human"`` |
 
 Arguments: ``shape`` (a built-in name, an ASCII file or a ``Shape``), ``world`` (``WxH``,
 a built-in name, an ASCII file or a ``World``), ``max_cycles`` (at least 1),
-``symmetric`` (rotations and reflections of the shape also count as the goal) and
-``render_mode``. Bad arguments raise ``shapeform.errors.ShapeformError``, a
-``ValueError``, in one line.
+``symmetric`` (rotations and reflections of the shape also count as the goal),
+``observation`` (``"code"`` or ``"view"``) and ``render_mode``. Bad arguments raise
+``shapeform.errors.ShapeformError``, a ``ValueError``, in one line.
 
-Agents: ``agent_0 .. agent_{n-1}``, ``n`` the number of cells of the shape. Agent ``i``'s
-actions are carried out ``i``-th in every step.
+Actions: 0 up, 1 right, 2 down, 3 left, 4 wait, carried out one agent at a time in agent
+order (agent ``i`` ``i``-th). ``step`` takes a dict holding exactly the live agents, each
+with a whole number in ``0..4``; anything else (out of range, not an integer, an unknown
+or a missing agent) raises ``ShapeformError`` naming the agent and the value, and nothing
+moves (``shapeform.env.actions``).
 
-Action space: ``Discrete(5)``: 0 up, 1 right, 2 down, 3 left, 4 wait. A live agent missing
-from the action dict waits; an action outside ``0..4`` raises ``ShapeformError``.
+Observations (``shapeform.env.observation``): ``"code"``, an ``np.int64``, the code
+``sum_k c_k 3**k`` of the 8 cells around the agent (NW, N, NE, E, SE, S, SW, W), each ``0``
+empty, ``1`` another agent, ``2`` blocked; ``"view"``, the same cells as the ``int8[3, 3]``
+window around the agent (its centre, the agent itself, ``1``).
 
-Observation space: ``Discrete(6561)``: the code ``sum_k c_k 3**k`` of the 8 cells around the
-agent (NW, N, NE, E, SE, S, SW, W), each ``0`` empty, ``1`` another agent, ``2`` blocked.
+Episode end: it terminates for all agents on the step that forms the shape (reward 1.0),
+or on the first step after a start that already is a goal (reward 0.0); otherwise it is
+truncated for all agents after ``max_cycles`` steps. Then ``agents`` is empty; ``step({})``
+returns empty dicts until the next ``reset``.
 
-Reward: every agent receives 1 on the step that forms the shape, else 0. The episode then
-terminates for all agents; it is truncated after ``max_cycles`` steps.
+Starting state: ``n`` distinct free cells chosen uniformly, in random order.
 
-Starting state: ``n`` distinct free cells chosen uniformly, in random order. An episode
-whose start is already a goal terminates on its first step with reward 0.
+Seeding: the one source of randomness, the random start, draws from a SplitMix64 stream.
+``reset(seed=s)`` (``s`` a whole number >= 0) starts it at ``shapeform.seeding.
+stream_state(s)`` and puts the free-cell list back in row-major order; ``reset()`` goes on
+with the stream (so episodes after a seeded reset are reproducible too); the first reset
+without a seed draws one from the operating system. Group ``i`` of
+``shapeform.vector.VectorEnv(seed=s)`` is this environment reset with seed ``s + i``, then
+reset without a seed after each episode.
 
-State: ``state()`` is ``int64[n, 2]``, the agents' ``(row, col)`` in agent order.
+Rendering: ``"ansi"`` returns the grid as text (agents as digits/letters, ``#`` blocked,
+``.`` free); ``"rgb_array"`` an ``uint8`` image, ``CELL`` pixels a cell, the agents gold
+once formed (``shapeform.env.render``); ``"human"`` shows that image in a matplotlib
+window at ``metadata["render_fps"]`` frames a second (``shapeform.env.window``).
 
-Seeding: all randomness flows through one ``numpy`` generator seeded by
-``reset(seed=...)``; the same seed and actions give the same episode.
-
-Rendering: ``render_mode="ansi"`` returns the grid as text (agents as digits/letters, ``#``
-blocked, ``.`` free); ``"rgb_array"`` returns an ``uint8`` image, ``CELL`` pixels a cell
-(``shapeform.env.render``).
-
-Version history: v0, first release.
+Version history: v1, observations are ``np.int64`` (or views), actions are checked and a
+missing agent is refused (v0 let it wait), human rendering, the kernels step it. v0, first
+release.
 """
 
 from __future__ import annotations
@@ -43,103 +62,132 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium.spaces import Discrete
-from pettingzoo import ParallelEnv
+from gymnasium.spaces import Discrete, Space
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils import parallel_to_aec
 
 from shapeform import reference
+from shapeform.env.actions import joint_action
+from shapeform.env.observation import VIEWS, check_observation, observation_space
 from shapeform.env.render import draw_frame, draw_image
+from shapeform.env.window import Window
 from shapeform.errors import ShapeformError
-from shapeform.task import N_ACTIONS, N_OBS
-from shapeform.world import Shape, World, check_task, load_shape, load_world, validate_world
+from shapeform.kernels.vector import start_group, step_group
+from shapeform.seeding import stream_state
+from shapeform.task import N_ACTIONS, make_task
+from shapeform.world import Shape, World, load_shape, load_world, validate_world
 
-RENDER_MODES = ("ansi", "rgb_array")
-WAIT = 4
+RENDER_MODES = ("ansi", "rgb_array", "human")
+RENDER_FPS = 4
+
+
+def seed_state(seed: Any) -> np.ndarray:
+    """The ``uint64[1]`` start state of the environment's stream for ``seed``."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ShapeformError(f"seed {seed!r}: must be a whole number >= 0")
+    return stream_state(int(seed))
+
+
+def fresh_state() -> np.ndarray:
+    """A ``uint64[1]`` start state from the operating system's entropy (no seed given)."""
+    return np.random.SeedSequence().generate_state(1, dtype=np.uint64)
+
+
+def build_task(shape: str | Shape, world: str | World, symmetric: bool, max_cycles: Any):
+    """The checked task of an environment's arguments, and ``max_cycles`` as an int."""
+    if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) \
+            or max_cycles < 1:
+        raise ShapeformError(f"max_cycles {max_cycles!r}: must be a whole number >= 1")
+    world = validate_world(world) if isinstance(world, World) else load_world(world)
+    shape = shape if isinstance(shape, Shape) else load_shape(shape)
+    return make_task(world, shape, bool(symmetric)), int(max_cycles)
 
 
 class ShapeFormationEnv(ParallelEnv):
     """Parallel shape-formation environment (see the module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "shapeform_v0",
+    metadata: ClassVar[dict[str, Any]] = {"name": "shapeform_v1",
                                           "render_modes": list(RENDER_MODES),
+                                          "render_fps": RENDER_FPS,
                                           "is_parallelizable": True}
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
-                 max_cycles: int = 1000, symmetric: bool = False,
+                 max_cycles: int = 1000, symmetric: bool = False, observation: str = "code",
                  render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ShapeformError(f"render_mode {render_mode!r}: use one of {RENDER_MODES}")
-        if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) \
-                or max_cycles < 1:
-            raise ShapeformError(f"max_cycles {max_cycles!r}: must be a whole number >= 1")
-        self.world = validate_world(world) if isinstance(world, World) else load_world(world)
-        self.shape = shape if isinstance(shape, Shape) else load_shape(shape)
-        check_task(self.world, self.shape, symmetric)
-        self.symmetric = bool(symmetric)
-        self.max_cycles = int(max_cycles)
+        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
+        self.world, self.shape, self.symmetric = self.task.world, self.task.shape, bool(symmetric)
+        self.observation = check_observation(observation)
         self.render_mode = render_mode
         self.possible_agents = [f"agent_{i}" for i in range(self.shape.n)]
-        self._observation_spaces = {a: Discrete(N_OBS) for a in self.possible_agents}
+        self._observation_spaces = {a: observation_space(observation)
+                                    for a in self.possible_agents}
         self._action_spaces = {a: Discrete(N_ACTIONS) for a in self.possible_agents}
         self.agents: list[str] = []
-        self.positions: list[tuple[int, int]] = []
         self.cycles = 0
-        self._rng = np.random.default_rng()
+        t = self.task
+        self._goal_args = (t.goal_offsets, t.goal_info, t.padded_width, t.world.width,
+                           t.world.height)
+        # one group, laid out as the kernels' [groups, ...] arrays with a single row
+        self._grid = t.grid0.copy()[None, :]
+        self._free = t.free_idx.copy()[None, :]
+        self._pos = np.full((1, self.shape.n), -1, dtype=np.int64)
+        self._obs = np.zeros((1, self.shape.n), dtype=np.int64)
+        self._state: np.ndarray | None = None
+        self._start_goal = False
+        self._window = Window(RENDER_FPS, "shapeform") if render_mode == "human" else None
 
-    def observation_space(self, agent: str) -> Discrete:
+    def observation_space(self, agent: str) -> Space:
         """The same space object every call (PettingZoo's API test requires it)."""
         return self._observation_spaces[agent]
 
     def action_space(self, agent: str) -> Discrete:
         return self._action_spaces[agent]
 
+    @property
+    def positions(self) -> list[tuple[int, int]]:
+        """The agents' cells ``(row, col)``, in agent order (empty before the first reset)."""
+        return [self.task.to_cell(p) for p in self._pos[0]] if self._pos[0, 0] >= 0 else []
+
     def is_goal(self) -> bool:
         """True if the agents now form the shape (``reference.is_goal``, the contract's)."""
         return reference.is_goal(self.world, self.shape, self.positions, self.symmetric)
 
-    def _observations(self) -> dict[str, int]:
-        codes = reference.observe(self.world, self.positions)
-        return {a: int(codes[i]) for i, a in enumerate(self.possible_agents) if a in self.agents}
-
-    def _joint_action(self, actions: dict[str, Any]) -> list[int]:
-        joint = []
-        for agent in self.possible_agents:
-            u = actions.get(agent, WAIT)
-            if not 0 <= int(u) < N_ACTIONS:
-                raise ShapeformError(f"{agent}: action {u!r} is not one of 0..{N_ACTIONS - 1}")
-            joint.append(int(u))
-        return joint
+    def _observations(self) -> dict[str, Any]:
+        if self.observation == "code":
+            return dict(zip(self.possible_agents, self._obs[0]))  # np.int64 values
+        return dict(zip(self.possible_agents, VIEWS[self._obs[0]]))
 
     def reset(self, seed: int | None = None,
-              options: dict | None = None) -> tuple[dict[str, int], dict[str, dict]]:
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        free = self.world.free_cells()
-        chosen = self._rng.choice(len(free), size=self.shape.n, replace=False)
-        self.positions = [free[int(k)] for k in chosen]
+              options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
+        if seed is not None or self._state is None:
+            self._state = seed_state(seed) if seed is not None else fresh_state()
+            self._grid[:] = self.task.grid0
+            self._free[:] = self.task.free_idx
+            self._pos[:] = -1
+        t = self.task
+        self._start_goal = bool(start_group(self._grid, self._pos, self._free, self._state, 0,
+                                            t.nbr, *self._goal_args, self._obs))
         self.agents = list(self.possible_agents)
         self.cycles = 0
         return self._observations(), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        if not self.agents:
+        if not self.agents and not actions:
             return {}, {}, {}, {}, {}
-        joint = self._joint_action(actions)
-        start_goal = self.is_goal()
-        self.positions = reference.step(self.world, self.positions, joint)
+        joint = np.array([joint_action(actions, self.agents)], dtype=np.int64)
+        formed = step_group(self._grid, self._pos, joint, 0, self.task.nbr, self.task.moves,
+                            *self._goal_args, self._obs)
         self.cycles += 1
-        formed = self.is_goal()
-        done = start_goal or formed
-        reward = 1.0 if formed and not start_goal else 0.0
+        done = self._start_goal or formed
+        reward = 1.0 if formed and not self._start_goal else 0.0
         truncated = not done and self.cycles >= self.max_cycles
-        observations = self._observations()
-        live = list(self.agents)
-        rewards = {a: reward for a in live}
-        terminations = {a: done for a in live}
-        truncations = {a: truncated for a in live}
-        infos: dict[str, dict] = {a: {} for a in live}
+        live = self.agents
         if done or truncated:
             self.agents = []
-        return observations, rewards, terminations, truncations, infos
+        return (self._observations(), dict.fromkeys(live, reward), dict.fromkeys(live, done),
+                dict.fromkeys(live, truncated), {a: {} for a in live})
 
     def state(self) -> np.ndarray:
         """The global state: the agents' ``(row, col)``, in agent order (int64, n x 2)."""
@@ -150,12 +198,23 @@ class ShapeFormationEnv(ParallelEnv):
             return None
         if self.render_mode == "ansi":
             return draw_frame(self.world, self.positions)
-        return draw_image(self.world, self.positions, formed=self.is_goal())
+        image = draw_image(self.world, self.positions, formed=self.is_goal())
+        if self._window is None:
+            return image
+        self._window.show(image)
+        return None
 
     def close(self) -> None:
-        pass
+        if self._window is not None:
+            self._window.close()
 
 
 def parallel_env(**kwargs: Any) -> ShapeFormationEnv:
     """PettingZoo's conventional constructor name."""
     return ShapeFormationEnv(**kwargs)
+
+
+def env(**kwargs: Any) -> AECEnv:
+    """The same environment through PettingZoo's AEC API (``parallel_to_aec``): agents act
+    one after another and the moves are carried out once all have chosen."""
+    return parallel_to_aec(ShapeFormationEnv(**kwargs))

@@ -4,6 +4,8 @@
 - ``simulator``: the random stream, observe, step, goal test, random starts, rollouts.
 - ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
 - ``hql``: hysteretic Q-learning.
+- ``vector``: the environments' steps: one group (``ShapeFormationEnv``) or many in one
+  call (``VectorEnv``), with the same-step autoreset.
 """
 
 from shapeform.kernels.simulator import (

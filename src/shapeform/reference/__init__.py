@@ -1,7 +1,8 @@
 """Plain-Python twins of ``shapeform.kernels``, and the simulator contract as code.
 
 ``shapeform.reference`` itself re-exports the simulator layer (``observe``, ``step``,
-``is_goal``, ...); the learners' twins live in ``reference.gpomdp`` and ``reference.hql``.
+``is_goal``, ...); the learners' twins live in ``reference.gpomdp`` and ``reference.hql``,
+the vector environment's in ``reference.vector``.
 """
 
 from shapeform.reference.simulator import (

@@ -1,0 +1,177 @@
+"""``VectorEnv``: many independent groups, stepped together in one numba call.
+
+Each of the ``num_envs`` groups is one ``shapeform.env.ShapeFormationEnv`` episode after
+another: the same task, rules, rewards, termination and truncation, the agents of a group
+acting in agent order. All groups are stepped by one call of
+``kernels.vector.step_groups`` (its plain-Python twin: ``reference.vector``).
+
+| | |
+|---|---|
+| Import | ``from shapeform.vector import VectorEnv`` |
+| Actions | ``int64[num_envs, n]`` (any integer dtype), each in ``0..4`` |
+| Observations | ``int64[num_envs, n]`` codes (``observation="code"``, the default) or ``int8[num_envs, n, 3, 3]`` views (``"view"``) |
+| Rewards | ``float64[num_envs]``: the group's reward (every agent of the group receives it) |
+| Terminated, truncated | ``bool[num_envs]`` |
+| Autoreset | same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``) |
+
+Autoreset: a group that terminates (forms the shape, or started formed) or is truncated
+(``max_cycles`` steps) is put at a fresh random start in the same ``step`` call. The
+observation returned for it is its new start's; as in Gymnasium's same-step mode,
+``infos["final_obs"]`` (an object array, ``None`` for groups that go on) holds the last
+observation of each group that ended, ``infos["_final_obs"]`` marks them, and
+``infos["final_info"]``/``infos["_final_info"]`` are their (empty) infos and the same mask.
+``infos`` is ``{}`` on a step where no group ended.
+
+Seeding: group ``i`` of ``VectorEnv(..., seed=s)`` (or ``reset(seed=s)``) is, bit for bit,
+a ``ShapeFormationEnv`` reset with ``seed=s + i`` and then reset without a seed after each
+of its episodes, given the same actions (Gymnasium's vector convention of seeding
+sub-environment ``i`` with ``s + i``). ``reset()`` without a seed goes on with every
+group's stream, as ``ShapeFormationEnv.reset()`` does; the constructor's ``seed`` serves
+the first ``reset()``; with no seed at all the streams come from the operating system.
+
+Actions are checked in one vectorised pass before anything moves: a shape other than
+``(num_envs, n)`` (an agent missing or unknown), a non-integer dtype or a value outside
+``0..4`` raises ``ShapeformError`` (a ``ValueError``) naming the group, the agent and the
+value, and the state is left as it was.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium.spaces import Discrete, MultiDiscrete, Space
+from gymnasium.vector import AutoresetMode
+
+from shapeform.env.observation import VIEW_SIDE, VIEWS, check_observation, observation_space
+from shapeform.env.parallel import build_task, fresh_state, seed_state
+from shapeform.errors import ShapeformError
+from shapeform.kernels.vector import reset_groups, step_groups
+from shapeform.task import N_ACTIONS, N_OBS
+from shapeform.world import Shape, World
+
+
+def check_actions(actions: Any, num_envs: int, n_agents: int) -> np.ndarray:
+    """``actions`` as a C-contiguous ``int64[num_envs, n_agents]`` if every one is an
+    action, else a ``ShapeformError`` naming the first bad one."""
+    array = np.asarray(actions)
+    if array.shape != (num_envs, n_agents):
+        raise ShapeformError(f"actions of shape {array.shape}: give one action for each of "
+                             f"the {n_agents} agents of each of the {num_envs} groups, "
+                             f"shape ({num_envs}, {n_agents})")
+    if array.dtype.kind not in "iu":  # floats (even 2.0), bools, objects: name the first
+        flat = array.ravel().tolist()
+        odd = [k for k, u in enumerate(flat) if type(u) is not int]
+        k = next((k for k in odd if not (type(flat[k]) is float and flat[k].is_integer())),
+                 odd[0] if odd else None)  # a fraction first, then a whole float or other
+        if k is not None:
+            raise ShapeformError(f"group {k // n_agents}, agent_{k % n_agents}: action "
+                                 f"{flat[k]!r} is not an integer in 0..{N_ACTIONS - 1} "
+                                 f"(actions of dtype {array.dtype})")
+    array = np.ascontiguousarray(array, dtype=np.int64)
+    wrapped = array.view(np.uint64)  # negative actions become huge: one pass finds both
+    if wrapped.max() >= N_ACTIONS:
+        g, i = np.argwhere(wrapped >= N_ACTIONS)[0]
+        raise ShapeformError(f"group {g}, agent_{i}: action {array[g, i].item()!r} is not "
+                             f"one of 0..{N_ACTIONS - 1}")
+    return array
+
+
+class VectorEnv:
+    """``num_envs`` independent shape-formation groups (see the module docstring)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
+                 num_envs: int = 1, seed: int | None = None, observation: str = "code",
+                 max_cycles: int = 1000, symmetric: bool = False) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
+            raise ShapeformError(f"num_envs {num_envs!r}: must be a whole number >= 1")
+        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
+        self.observation = check_observation(observation)
+        self.num_envs, self.n_agents = int(num_envs), self.task.n_agents
+        if seed is not None:
+            seed_state(seed)  # refuses a bad seed now rather than at the first reset
+        self.seed = seed
+        self.possible_agents = [f"agent_{i}" for i in range(self.n_agents)]
+        self.single_observation_space: Space = observation_space(observation)
+        self.single_action_space = Discrete(N_ACTIONS)
+        self.observation_space = self._batched_observation_space()
+        self.action_space = MultiDiscrete(np.full((self.num_envs, self.n_agents), N_ACTIONS))
+        t, g = self.task, self.num_envs
+        self._grids = np.tile(t.grid0, (g, 1))
+        self._free = np.tile(t.free_idx, (g, 1))
+        self._pos = np.full((g, self.n_agents), -1, dtype=np.int64)
+        self._states: np.ndarray | None = None
+        self._start_goal = np.zeros(g, dtype=np.bool_)
+        self._cycles = np.zeros(g, dtype=np.int64)
+        self._final = np.zeros((g, self.n_agents), dtype=np.int64)
+        self._goal_args = (t.goal_offsets, t.goal_info, t.padded_width, t.world.width,
+                           t.world.height)
+
+    def _batched_observation_space(self) -> MultiDiscrete:
+        if self.observation == "code":
+            return MultiDiscrete(np.full((self.num_envs, self.n_agents), N_OBS))
+        side = (VIEW_SIDE, VIEW_SIDE)
+        return MultiDiscrete(np.full((self.num_envs, self.n_agents, *side), 3), dtype=np.int8)
+
+    def _form(self, codes: np.ndarray) -> np.ndarray:
+        return codes if self.observation == "code" else VIEWS[codes]
+
+    def reset(self, seed: int | None = None,
+              options: dict | None = None) -> tuple[np.ndarray, dict]:
+        """Every group at a fresh random start: ``(observations, {})``."""
+        if seed is None and self._states is None:
+            seed = self.seed
+        if seed is not None:
+            seed_state(seed)  # a bad seed is refused before anything changes
+            self._states = np.array([seed_state(int(seed) + i)[0]
+                                     for i in range(self.num_envs)], dtype=np.uint64)
+        elif self._states is None:
+            self._states = np.array([fresh_state()[0] for _ in range(self.num_envs)],
+                                    dtype=np.uint64)
+        if seed is not None:
+            self._grids[:] = self.task.grid0
+            self._free[:] = self.task.free_idx
+            self._pos[:] = -1
+        codes = np.empty((self.num_envs, self.n_agents), dtype=np.int64)
+        reset_groups(self._grids, self._pos, self._free, self._states, self._start_goal,
+                     self._cycles, self.task.nbr, *self._goal_args, codes)
+        return self._form(codes), {}
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                          dict]:
+        """One step of every group: ``(observations, rewards, terminated, truncated,
+        infos)``, the groups that ended already restarted (see the module docstring)."""
+        if self._states is None:
+            raise ShapeformError("step() before reset(): reset the vector environment first")
+        joint = check_actions(actions, self.num_envs, self.n_agents)
+        g = self.num_envs
+        codes = np.empty((g, self.n_agents), dtype=np.int64)
+        rewards = np.empty(g, dtype=np.float64)
+        terminated = np.empty(g, dtype=np.bool_)
+        truncated = np.empty(g, dtype=np.bool_)
+        t = self.task
+        ended = step_groups(self._grids, self._pos, self._free, self._states, self._start_goal,
+                            self._cycles, joint, self.max_cycles, t.nbr, t.moves,
+                            *self._goal_args, codes, rewards, terminated, truncated,
+                            self._final)
+        infos = self._final_infos(terminated | truncated) if ended else {}
+        return self._form(codes), rewards, terminated, truncated, infos
+
+    def _final_infos(self, ended: np.ndarray) -> dict[str, Any]:
+        final = np.full(self.num_envs, None, dtype=object)
+        last = self._form(self._final[ended])
+        for k, g in enumerate(np.flatnonzero(ended)):
+            final[g] = last[k].copy()
+        return {"final_obs": final, "_final_obs": ended, "final_info": {},
+                "_final_info": ended.copy()}
+
+    def state(self) -> np.ndarray:
+        """Every group's agents' ``(row, col)``: ``int64[num_envs, n, 2]``."""
+        wp = self.task.padded_width
+        return np.stack((self._pos // wp - 1, self._pos % wp - 1), axis=-1)
+
+    def close(self) -> None:
+        pass
