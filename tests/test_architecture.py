@@ -23,6 +23,7 @@ LAYERS = {
     "shapeform.decpomdp": ("shapeform.cli", "shapeform.studies", "shapeform.learn"),
     "shapeform.studies": ("shapeform.cli",),
     "shapeform.env": ("shapeform.cli", "shapeform.studies", "shapeform.learn"),
+    "shapeform.vector": ("shapeform.cli", "shapeform.studies", "shapeform.learn"),
 }
 ALLOWED = {"shapeform.kernels": ("shapeform.kernels",),
            # a worker's initializer imports the kernels once (they import nothing)
