@@ -15,11 +15,12 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import run as runmod
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig, leaf_fields
+from shapeform.learn.config import VERSION_0_1, TrainConfig, leaf_fields
 from shapeform.learn.gsearch import MaGradAscent
 from shapeform.learn.hql import HQLLearner
 from shapeform.learn.learner import make_learner
 from shapeform.learn.run import Run, task_of, train
+from shapeform.parallel import ProcessExecutor
 from shapeform.policy import load_policy
 
 FIXTURES = Path(__file__).parent / "fixtures"
@@ -72,8 +73,9 @@ def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
     for column in ("wall_seconds", "simulated_steps", "estimates", "line_search_probes",
                    "step_size", "grad_norm", "estimate_steps", "eval_steps_mean"):
         assert all(math.isfinite(r[column]) for r in rows), column
-    best = min(r["eval_steps_mean"] for r in rows)
-    assert summary["best_eval_steps_mean"] == best
+    chosen = min(rows, key=lambda r: r["train_steps_per_goal"])  # select_by "train"
+    assert summary["best_eval_steps_mean"] == chosen["eval_steps_mean"]
+    assert summary["best_iteration"] == chosen["iteration"]
     config = rundir.read_config(folder)
     assert config.gpomdp.schedule == schedule and config.gpomdp.shared_policy == shared
 
@@ -169,7 +171,7 @@ def test_run_folders_of_version_0_1_resume_evaluate_and_plot(tmp_path, capsys, m
     flat = json.loads((out / rundir.CONFIG).read_text())
     assert "version" not in flat and flat["method"] == method      # the old layout
     old = rundir.read_config(out)
-    assert old.flat() == {**flat, "backend": "serial", "workers": 0}
+    assert old.flat() == {**TrainConfig().flat(), **VERSION_0_1, **flat}  # 0.1's learner
     assert main(["train", "--out", str(out), "--resume", "--iterations", "3", "--quiet"]) == 0
     assert [r["iteration"] for r in rundir.read_history(out)] == [1, 2, 3]
     assert rundir.read_config(out) == old.replace(iterations=3)
@@ -249,3 +251,64 @@ def test_with_one_shared_table_the_schedules_coincide(tmp_path):
     assert np.array_equal(a[0], b[0]) and a[1] == b[1]
     c, d = runs["per-agent", False], runs["joint", False]
     assert not np.array_equal(c[0], d[0])
+
+
+# --- restarts, polishing, selection by training steps per goal, short first estimates ---
+
+def test_a_stalled_ascent_is_polished_then_restarted_reproducibly(tmp_path, processes_pool):
+    """restart_patience 1 with an impossible restart_tol: every ascent stalls at once; the
+    first is polished (polish_range), then restarted; the same with processes."""
+    config = _config(world="3x3", iterations=6, restart_patience=1, restart_tol=0.99,
+                     polish_range=8.0)
+    train(config, tmp_path / "a")
+    rows = rundir.read_history(tmp_path / "a")
+    assert [r["polishing"] for r in rows] == [0, 0, 1, 1, 0, 0]
+    assert [r["restarts"] for r in rows] == [0, 0, 0, 0, 1, 1]
+    events = (tmp_path / "a" / rundir.EVENTS).read_text()
+    assert "polish with theta_range 8" in events and "restart (steps per goal" in events
+    train(config, tmp_path / "b", executor=processes_pool)
+    keys = [k for k in rows[0] if k != "wall_seconds"]
+    assert [[r[k] for k in keys] for r in rows] == \
+        [[r[k] for k in keys] for r in rundir.read_history(tmp_path / "b")]
+    train(_config(world="3x3", iterations=4, restart_patience=0), tmp_path / "c")
+    assert all(r["restarts"] == 0 and r["polishing"] == 0
+               for r in rundir.read_history(tmp_path / "c"))
+
+
+def test_a_restarted_run_resumes_identically(tmp_path):
+    config = _config(world="3x3", iterations=5, restart_patience=1, restart_tol=0.99)
+    train(config, tmp_path / "a")
+    train(config.replace(iterations=3), tmp_path / "b")
+    train(config, tmp_path / "b", resume=True)
+    ha, hb = rundir.read_history(tmp_path / "a"), rundir.read_history(tmp_path / "b")
+    keys = [k for k in ha[0] if k != "wall_seconds"]
+    assert [[r[k] for k in keys] for r in ha] == [[r[k] for k in keys] for r in hb]
+
+
+def test_select_by_train_keeps_the_lowest_training_steps_per_goal(tmp_path):
+    summary = train(_config(iterations=6, select_by="train"), tmp_path / "t")
+    rows = rundir.read_history(tmp_path / "t")
+    best = min(range(len(rows)), key=lambda i: rows[i]["train_steps_per_goal"])
+    assert summary["best_iteration"] == best + 1
+    assert summary["best_eval_steps_mean"] == rows[best]["eval_steps_mean"]
+    with pytest.raises(ShapeformError):
+        _config(select_by="luck")
+
+
+def test_goals_start_makes_the_first_estimates_short(tmp_path):
+    """Aiming for 20 goals instead of 1000 at the uniform policy: the first iteration's T
+    is over 10 times shorter."""
+    small = {"iterations": 2, "t_min": 200, "restart_patience": 0}
+    train(_config(goals_start=20.0, **small), tmp_path / "s")
+    train(_config(goals_start=0.0, **small), tmp_path / "p")
+    s, p = rundir.read_history(tmp_path / "s"), rundir.read_history(tmp_path / "p")
+    assert s[0]["estimate_steps"] * 10 < p[0]["estimate_steps"]
+    assert s[0]["simulated_steps"] * 10 < p[0]["simulated_steps"]
+    with pytest.raises(ShapeformError):
+        _config(goals_growth=0.5)
+
+
+@pytest.fixture(scope="module")
+def processes_pool():
+    with ProcessExecutor(2) as executor:
+        yield executor

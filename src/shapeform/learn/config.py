@@ -27,6 +27,7 @@ from shapeform.parallel.executors import BACKENDS
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
 HQL_TIES = ("random", "lowest")
+SELECT_BY = ("eval", "train")
 CONFIG_VERSION = 2
 """Version of the nested ``config.json`` layout (version 0.1 wrote a flat object)."""
 
@@ -53,6 +54,10 @@ class EvalConfig:
                                   "policy at the end", flag="final_eval_episodes")
     max_steps: int = setting(1_000_000, "step cap of an evaluation episode (longer ones are "
                              "censored and counted at the cap)", flag="eval_max_steps")
+    select_by: str = setting("train", "the best policy: the lowest per-iteration evaluation "
+                             "(eval) or, for gpomdp, the lowest training steps per goal of "
+                             "the estimate at the new point (train: many more goals, so "
+                             "less luck)", choices=SELECT_BY)
 
 
 @dataclass(frozen=True)
@@ -84,10 +89,28 @@ class GpomdpConfig:
                                "all ones (a curriculum; '': ones)")
     grad_tol: float = setting(0.0, "converged when every agent's g.g is below this (0: "
                               "never; the budget stops the run)")
+    restart_patience: int = setting(100, "restart from the initial tables when the training "
+                                    "steps per goal has not improved by restart_tol in this "
+                                    "many iterations (0: never, the paper)")
+    restart_tol: float = setting(0.01, "restarts: the relative improvement of the training "
+                                 "steps per goal that counts as progress")
+    polish_range: float = setting(8.0, "restarts: an ascent that stalls within restart_tol "
+                                  "of the best stalled ascent so far goes on with this "
+                                  "theta_range (a lower floor) until it stalls again (0: "
+                                  "restart at once)")
     estimate_steps: int = setting(0, "fixed T for every estimate (0: adapt T to the current "
                                   "policy)")
     goals_per_estimate: float = setting(1000.0, "adaptive T: aim for this many goal "
                                         "completions per estimate")
+    goals_start: float = setting(20.0, "adaptive T: aim for this many goals at an ascent's "
+                                 "first iteration, growing by goals_growth per iteration up "
+                                 "to goals_per_estimate (0: goals_per_estimate throughout, "
+                                 "the paper)")
+    goals_growth: float = setting(1.5, "adaptive T: factor by which the goals aimed for grow "
+                                  "per iteration from goals_start")
+    shrink_probes: bool = setting(True, "adaptive T: a line-search probe that sees over 4 "
+                                  "times the goals aimed for shortens the search's later "
+                                  "estimates to what its goal rate needs (at least t_min)")
     t_min: int = setting(100_000, "adaptive T: floor (steps)")
     t_max: int = setting(30_000_000, "adaptive T: cap (steps)")
     chains: int = setting(1, "independent chains per estimate (combined weighted by length)")
@@ -111,6 +134,12 @@ class HqlConfig:
 
 
 SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
+
+VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
+               "goals_start": 0.0, "shrink_probes": False}
+"""The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
+added since, set to what 0.1 did. A version 0.1 ``config.json`` lacks them and reads as
+this, so its run resumes as it began; ``--set`` these to rerun 0.1's figures."""
 """The nested sections of ``TrainConfig``, by attribute name."""
 
 
@@ -159,7 +188,7 @@ class TrainConfig:
         if not isinstance(data, dict):
             raise ShapeformError(f"{source}: not a run configuration")
         if "version" not in data and not any(isinstance(data.get(s), dict) for s in SECTIONS):
-            return cls.from_flat(data, source)
+            return cls.from_flat({**VERSION_0_1, **data}, source)
         data = dict(data)
         version = data.pop("version", CONFIG_VERSION)
         if version != CONFIG_VERSION:
@@ -274,6 +303,7 @@ def check(c: TrainConfig) -> None:
     _choose("method", c.method, METHODS)
     _choose("hql_ties", h.ties, HQL_TIES)
     _choose("schedule", g.schedule, SCHEDULES)
+    _choose("select_by", e.select_by, SELECT_BY)
     if c.workers < 0:
         raise ShapeformError("workers must not be negative")
     if not 0.0 <= g.beta < 1.0:
@@ -290,6 +320,8 @@ def check(c: TrainConfig) -> None:
         raise ShapeformError("final_eval_episodes, eval_max_steps and chains must be >= 1")
     if g.goals_per_estimate <= 0:
         raise ShapeformError("goals_per_estimate must be positive")
+    if g.goals_growth < 1:
+        raise ShapeformError("goals_growth must be at least 1")
     if c.method == "hql" and g.init_policy:
         raise ShapeformError("init_policy starts policy-gradient runs only (HQL starts at Q = 0)")
 

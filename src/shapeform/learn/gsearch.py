@@ -196,6 +196,24 @@ class MaGradAscent:
         self.started = False
         self.last_gg = np.full(self.tables, math.inf)
         self.events: list[str] = []
+        # restarts (restart_patience): the iteration before the current ascent's first,
+        # the best training steps per goal of this ascent and the iteration that set it
+        self.epoch_start = 0
+        self.epoch_best = math.inf
+        self.epoch_best_iteration = 0
+        self.restarts = 0
+        self.polishing = False
+        self.best_stall = math.inf
+        """the lowest training steps per goal at which an ascent stalled before polishing"""
+
+    def _goals(self) -> float:
+        """Goals aimed for per estimate: goals_per_estimate, or (goals_start > 0) from
+        goals_start growing by goals_growth per iteration of the current ascent."""
+        c = self.config.gpomdp
+        if c.goals_start <= 0:
+            return c.goals_per_estimate
+        n = max(self.iteration - self.epoch_start - 1, 0)
+        return min(c.goals_per_estimate, c.goals_start * c.goals_growth ** min(n, 200))
 
     # --- estimates --------------------------------------------------------------------
 
@@ -206,7 +224,7 @@ class MaGradAscent:
             return int(c.estimate_steps)
         if not math.isfinite(self.steps_per_goal):
             return int(c.t_max)
-        wanted = math.ceil(c.goals_per_estimate * self.steps_per_goal)
+        wanted = math.ceil(self._goals() * self.steps_per_goal)
         return int(min(max(wanted, c.t_min), c.t_max))
 
     def _estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
@@ -225,11 +243,13 @@ class MaGradAscent:
                 f"iteration 0: tables from {c.init_policy} (sha256 {self._init_digest})")
         n_steps = int(c.estimate_steps or c.t_min)
         attempt = 0
+        goals = self._goals()
+        first = self.epoch_start  # 0 for the run's first ascent: its keys are unchanged
         while True:
-            est = self._estimate(self.theta, n_steps, (0, 0, attempt))
-            if c.estimate_steps or est.goals >= c.goals_per_estimate or n_steps >= c.t_max:
+            est = self._estimate(self.theta, n_steps, (first, 0, attempt))
+            if c.estimate_steps or est.goals >= goals or n_steps >= c.t_max:
                 break
-            factor = 4.0 if est.goals == 0 else c.goals_per_estimate / est.goals * 1.2
+            factor = 4.0 if est.goals == 0 else goals / est.goals * 1.2
             n_steps = int(min(c.t_max, max(2 * n_steps, n_steps * factor)))
             attempt += 1
         self.g = est.grad.copy()
@@ -246,6 +266,9 @@ class MaGradAscent:
         c = self.config.gpomdp
         self._count_estimates = 0
         self._count_goals = 0
+        if (c.restart_patience and self.started
+                and self.iteration - self.epoch_best_iteration >= c.restart_patience):
+            self._stalled()
         self.iteration += 1
         if not self.started:
             self._start()
@@ -268,6 +291,8 @@ class MaGradAscent:
             if est.goals:
                 self.steps_per_goal = est.steps_per_goal
             self.last_gg = np.array([dot(g, g) for g in est.grad])
+        if self.steps_per_goal < self.epoch_best * (1.0 - c.restart_tol):
+            self.epoch_best, self.epoch_best_iteration = self.steps_per_goal, self.iteration
         return {
             "simulated_steps": float(self.simulated_steps),
             "estimates": float(self._count_estimates),
@@ -285,7 +310,51 @@ class MaGradAscent:
             "cap_s_max": float(counts["cap_s_max"]),
             "backtracks": float(counts["backtracks"]),
             "stays": float(counts["stays"]),
+            "restarts": float(self.restarts),
+            "polishing": float(self.polishing),
         }
+
+    # --- restarts ---------------------------------------------------------------------
+
+    def _stalled(self) -> None:
+        """The current ascent has not improved for restart_patience iterations: polish it
+        (polish_range) if it is the best so far and not yet polished, else restart."""
+        c = self.config.gpomdp
+        if self.polishing or not c.polish_range:
+            self._restart()
+            return
+        best = self.best_stall
+        self.best_stall = min(best, self.epoch_best)
+        if self.epoch_best > best * (1.0 + c.restart_tol):
+            self._restart()
+            return
+        self.events.append(f"iteration {self.iteration}: polish with theta_range "
+                           f"{c.polish_range:g} (steps per goal {self.steps_per_goal:.4g}, "
+                           f"best {self.epoch_best:.4g})")
+        self.polishing = True
+        self.epoch_best = math.inf  # the polished ascent's own progress from here
+        self.epoch_best_iteration = self.iteration
+
+    def _restart(self) -> None:
+        """Back to the initial tables (restart_patience): this ascent has stalled. The run
+        keeps the best policy it has seen; the new ascent's estimates draw fresh streams
+        (their keys carry the iteration)."""
+        self.events.append(
+            f"iteration {self.iteration}: restart (steps per goal {self.steps_per_goal:.4g}, "
+            f"best {self.epoch_best:.4g} at iteration {self.epoch_best_iteration})")
+        shape = self.theta.shape
+        self.theta = initial_theta(self.config, self.tables)
+        self.g = np.zeros(shape)
+        self.h = np.zeros(shape)
+        self.step_len = np.full(self.tables, float(self.config.gpomdp.step0))
+        self.steps_per_goal = math.nan
+        self.last_gg = np.full(self.tables, math.inf)
+        self.started = False
+        self.epoch_start = self.iteration
+        self.epoch_best = math.inf
+        self.epoch_best_iteration = self.iteration
+        self.restarts += 1
+        self.polishing = False
 
     def _line_search(self, k: int, group: list[int], n_steps: int,
                      counts: dict[str, int]) -> tuple[SearchResult, Estimate]:
@@ -302,13 +371,18 @@ class MaGradAscent:
             return SearchResult(0.0, None, None), self._estimate(theta0, n_steps, (self.iteration, k, 0))
         probe_index = [0]
         rate0 = 1.0 / self.steps_per_goal
+        t_now = [n_steps]
+        goals = self._goals()
 
         def probe(s: float) -> Probe:
             probe_index[0] += 1
             e = 1 if c.crn else probe_index[0]
-            est = self._estimate(at(theta0, s, direction), n_steps, (self.iteration, k, e),
+            est = self._estimate(at(theta0, s, direction), t_now[0], (self.iteration, k, e),
                                  direction)
             ok = est.goals > 0 and est.goals / est.steps >= c.rate_guard * rate0
+            if c.shrink_probes and c.estimate_steps == 0 and est.goals > 4 * goals:
+                wanted = math.ceil(goals * est.steps_per_goal)
+                t_now[0] = max(min(t_now[0], wanted), min(c.t_min, t_now[0]))
             return Probe(s, est.p, c.sign_z * est.p_se, ok)
 
         length = float(self.step_len[group[0]])
@@ -319,6 +393,7 @@ class MaGradAscent:
             counts[f"cap_{cap}"] += 1
             self.events.append(f"iteration {self.iteration}, search {k}: the {cap} cap fired "
                                f"(step length {result.step * scale:.4g})")
+        n_steps = t_now[0]
         est = self._estimate(at(theta0, result.step, direction), n_steps, (self.iteration, k, 0))
         if est.goals == 0 and result.step > 0:
             back = result.minus.step if result.minus is not None and result.minus.step < result.step else 0.0
@@ -342,7 +417,8 @@ class MaGradAscent:
         ``exp(-theta_range) / 5``: a group cannot freeze for long in a configuration
         where every agent's policy says wait)."""
         theta = theta0 + s * direction
-        limit = self.config.gpomdp.theta_range
+        c = self.config.gpomdp
+        limit = c.polish_range if self.polishing else c.theta_range
         if limit > 0:
             theta = np.maximum(theta, theta.max(axis=-1, keepdims=True) - limit)
         return theta
@@ -369,6 +445,10 @@ class MaGradAscent:
             "iteration": np.array(self.iteration, dtype=np.int64),
             "simulated_steps": np.array(self.simulated_steps, dtype=np.int64),
             "started": np.array(self.started),
+            "epoch": np.array([self.epoch_start, self.epoch_best_iteration, self.restarts],
+                              dtype=np.int64),
+            "epoch_best": np.array([self.epoch_best, self.best_stall]),
+            "polishing": np.array(self.polishing),
         }
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
@@ -385,3 +465,8 @@ class MaGradAscent:
         self.iteration = int(arrays["iteration"])
         self.simulated_steps = int(arrays["simulated_steps"])
         self.started = bool(arrays["started"])
+        if "epoch" in arrays:  # version 0.1 checkpoints have no restarts
+            self.epoch_start, self.epoch_best_iteration, self.restarts = (
+                int(v) for v in arrays["epoch"])
+            self.epoch_best, self.best_stall = (float(v) for v in arrays["epoch_best"])
+            self.polishing = bool(arrays["polishing"])

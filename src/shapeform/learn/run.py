@@ -68,6 +68,7 @@ class Run:
         self.iteration = 0
         self.elapsed = 0.0
         self.best_mean = math.inf
+        self.best_score = math.inf  # what eval.select_by compares: best_mean, or training's
         self.best_iteration = 0
         self.best: Policy | None = None
         self.last_mean = math.inf
@@ -116,6 +117,7 @@ class Run:
         self.iteration = int(arrays["run_iteration"])
         self.elapsed = float(arrays["run_elapsed"])
         self.best_mean = float(arrays["run_best_mean"])
+        self.best_score = float(arrays.get("run_best_score", self.best_mean))
         self.best_iteration = int(arrays["run_best_iteration"])
         self.last_mean = float(arrays["run_last_mean"])
         self.learner.load_state_arrays(
@@ -139,6 +141,7 @@ class Run:
         arrays = {f"learner_{k}": v for k, v in self.learner.state_arrays().items()}
         arrays.update(run_iteration=np.array(self.iteration), run_elapsed=np.array(self.elapsed),
                       run_best_mean=np.array(self.best_mean),
+                      run_best_score=np.array(self.best_score),
                       run_best_iteration=np.array(self.best_iteration),
                       run_last_mean=np.array(self.last_mean))
         rundir.write_checkpoint(self.out, arrays)
@@ -167,6 +170,13 @@ class Run:
                                c.max_steps, executor=self.executor)
         return result.mean, episodes, result.censored
 
+    def _score(self, mean: float, row: dict[str, float]) -> float:
+        """What chooses the best policy (``eval.select_by``): the per-iteration evaluation,
+        or for gradient ascent the training steps per goal at the new point."""
+        if self.config.eval.select_by == "train" and self.config.method == "gpomdp":
+            return row.get("train_steps_per_goal", math.nan)
+        return mean
+
     def step(self) -> dict[str, float]:
         """One iteration: learn, evaluate, record, checkpoint."""
         start = time.perf_counter()
@@ -176,9 +186,12 @@ class Run:
         mean, episodes, censored = self._evaluate(policy, row)
         self.iteration += 1
         self.last_mean = mean
-        if (math.isfinite(mean) and mean < self.best_mean) or self.best is None:
-            if math.isfinite(mean) and mean < self.best_mean:
-                self.best_mean, self.best_iteration = mean, self.iteration
+        score = self._score(mean, row)
+        better = math.isfinite(score) and math.isfinite(mean) and score < self.best_score
+        if better or self.best is None:
+            if better:
+                self.best_mean, self.best_score = mean, score
+                self.best_iteration = self.iteration
             self.best = policy
             save_policy(self.out / rundir.POLICY, policy)
         row = {"iteration": float(self.iteration), "wall_seconds": self.elapsed, **row,
