@@ -312,3 +312,16 @@ def test_goals_start_makes_the_first_estimates_short(tmp_path):
 def processes_pool():
     with ProcessExecutor(2) as executor:
         yield executor
+
+
+def test_a_saved_config_without_the_newer_learner_fields_reads_as_the_old_learner():
+    """A nested config.json written before restarts existed was made by the old learner:
+    read back, it is not the new defaults' configuration (so a study does not reuse it as
+    one), and it resumes as it began."""
+    data = TrainConfig().to_json()
+    for name in ("restart_patience", "polish_range", "goals_start", "shrink_probes"):
+        del data["gpomdp"][name]
+    del data["eval"]["select_by"]
+    old = TrainConfig.from_json(data)
+    assert old != TrainConfig()
+    assert old == TrainConfig().replace(**VERSION_0_1)

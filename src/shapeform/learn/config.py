@@ -138,8 +138,10 @@ SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
 VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
                "goals_start": 0.0, "shrink_probes": False}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
-added since, set to what 0.1 did. A version 0.1 ``config.json`` lacks them and reads as
-this, so its run resumes as it began; ``--set`` these to rerun 0.1's figures."""
+added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
+or one written before they were added) was made by that learner and reads as it, so its
+run resumes as it began and is never mistaken for a run of the new defaults; ``--set``
+these to rerun 0.1's figures."""
 """The nested sections of ``TrainConfig``, by attribute name."""
 
 
@@ -206,7 +208,7 @@ class TrainConfig:
                     flat[flat_name(leaves[name])] = leaf_value
             else:
                 flat[key] = value
-        return cls.from_flat(flat, source)
+        return cls.from_flat({**VERSION_0_1, **flat}, source)
 
     @classmethod
     def from_flat(cls, data: dict[str, Any], source: str = "configuration") -> TrainConfig:
