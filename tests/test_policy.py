@@ -97,3 +97,46 @@ def test_files_are_written_with_the_usual_permissions(tmp_path, task):
     mask = os.umask(0)
     os.umask(mask)
     assert stat.S_IMODE((tmp_path / "p.npz").stat().st_mode) == 0o666 & ~mask
+
+
+def _version1_file(path, theta):
+    """A policy file as version 1 wrote it: one table per agent, uncompressed."""
+    np.savez(path, format=np.array("shapeform-policy"), version=np.array(1), theta=theta,
+             method=np.array("gpomdp"), kind=np.array("softmax"), shape_name=np.array("line2"),
+             shape_ascii=np.array("XX"), world_name=np.array("5x5"),
+             world_ascii=np.array(".....\n" * 5), epsilon=np.array(0.0),
+             symmetric=np.array(False))
+
+
+def test_version1_files_still_load_and_round_trip(tmp_path):
+    theta = np.random.default_rng(1).normal(size=(2, 3**8, 5))
+    _version1_file(tmp_path / "old.npz", theta)
+    old = load_policy(tmp_path / "old.npz")
+    assert np.array_equal(old.theta, theta) and old.shape_name == "line2"
+    save_policy(tmp_path / "new.npz", old)
+    assert np.array_equal(load_policy(tmp_path / "new.npz").theta, theta)
+
+
+def test_a_shared_table_is_stored_once_compressed_and_without_pickle(tmp_path):
+    rng = np.random.default_rng(2)
+    table = np.ones((3**8, 5))
+    table[rng.integers(0, 3**8, 500)] += rng.normal(size=(500, 5))
+    theta = np.repeat(table[None], 8, axis=0)
+    _version1_file(tmp_path / "old.npz", theta)
+    save_policy(tmp_path / "new.npz", Policy(theta=theta, method="gpomdp"))
+    old_size, new_size = ((tmp_path / n).stat().st_size for n in ("old.npz", "new.npz"))
+    assert new_size < old_size / 8
+    with np.load(tmp_path / "new.npz", allow_pickle=False) as data:
+        assert data["theta"].shape == (1, 3**8, 5) and bool(data["shared"])
+        assert int(data["agents"]) == 8
+    loaded = load_policy(tmp_path / "new.npz")
+    assert loaded.n_agents == 8 and np.array_equal(loaded.theta, theta)
+
+
+def test_distinct_tables_are_kept_apart(tmp_path):
+    theta = np.ones((3, 3**8, 5))
+    theta[2, 7, 1] = 2.0
+    save_policy(tmp_path / "p.npz", Policy(theta=theta))
+    with np.load(tmp_path / "p.npz", allow_pickle=False) as data:
+        assert data["theta"].shape == (3, 3**8, 5) and not bool(data["shared"])
+    assert np.array_equal(load_policy(tmp_path / "p.npz").theta, theta)

@@ -5,10 +5,15 @@ observation codes ``y`` and 5 actions ``u`` and takes ``u`` with probability
 ``exp(theta[i,y,u]) / sum_u' exp(theta[i,y,u'])``. ``theta`` starts at all ones, which is
 the uniform random policy. An HQL policy holds Q-values instead and acts epsilon-greedily.
 
-Policy files are ``.npz`` archives of plain arrays, read with ``allow_pickle=False``:
-``theta`` (float64, agents x 6561 x 5), and metadata strings ``format`` (``shapeform-policy``),
-``version``, ``method`` (``gpomdp``, ``hql``, ``random``), ``kind`` (``softmax`` or ``q``),
-``shape`` and ``world`` (names and ASCII art), ``epsilon`` (for ``q``), ``symmetric``.
+Policy files are compressed ``.npz`` archives of plain arrays, read with
+``allow_pickle=False``: ``theta`` (float64, tables x 6561 x 5), and metadata strings
+``format`` (``shapeform-policy``), ``version``, ``method`` (``gpomdp``, ``hql``, ``random``),
+``kind`` (``softmax`` or ``q``), ``shape`` and ``world`` (names and ASCII art), ``epsilon``
+(for ``q``), ``symmetric``. Version 2 adds ``agents`` and ``shared``: a group whose agents
+all hold the same table (the learner's shared table) stores it once (``shared`` true,
+``theta`` 1 x 6561 x 5) and it is repeated for the ``agents`` on load, so a ring8 file is
+an eighth of its version-1 size before compression. Version 1 files (one table per agent,
+uncompressed) still load; in memory ``Policy.theta`` is always agents x 6561 x 5.
 """
 
 from __future__ import annotations
@@ -25,7 +30,9 @@ from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import load_world, parse_shape, parse_world
 
 FORMAT = "shapeform-policy"
-VERSION = 1
+VERSION = 2
+READABLE_VERSIONS = (1, 2)
+"""Version 1: one table per agent, uncompressed; version 2 adds the shared-table flag."""
 KINDS = ("softmax", "q")
 
 
@@ -90,16 +97,24 @@ def task_metadata(task: Task) -> dict:
             "symmetric": task.symmetric}
 
 
+def is_shared(theta: np.ndarray) -> bool:
+    """True if every agent's table equals the first (a shared table, stored once)."""
+    return theta.shape[0] > 1 and all(np.array_equal(theta[0], t) for t in theta[1:])
+
+
 def save_policy(path: str | Path, policy: Policy) -> None:
-    """Write ``policy`` to ``path`` atomically."""
+    """Write ``policy`` to ``path`` atomically, compressed; identical tables once."""
+    shared = is_shared(policy.theta)
     arrays = {
-        "format": np.array(FORMAT), "version": np.array(VERSION), "theta": policy.theta,
+        "format": np.array(FORMAT), "version": np.array(VERSION),
+        "theta": policy.theta[:1] if shared else policy.theta,
+        "agents": np.array(policy.n_agents), "shared": np.array(shared),
         "method": np.array(policy.method), "kind": np.array(policy.kind),
         "shape_name": np.array(policy.shape_name), "shape_ascii": np.array(policy.shape_ascii),
         "world_name": np.array(policy.world_name), "world_ascii": np.array(policy.world_ascii),
         "epsilon": np.array(policy.epsilon), "symmetric": np.array(policy.symmetric),
     }
-    write_atomic(path, lambda handle: np.savez(handle, **arrays))
+    write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
 def load_policy(path: str | Path) -> Policy:
@@ -114,15 +129,11 @@ def load_policy(path: str | Path) -> Policy:
         raise ShapeformError(f"{path}: not a shapeform policy file ({exc})") from None
     if str(fields.get("format", "")) != FORMAT:
         raise ShapeformError(f"{path}: not a shapeform policy file (no '{FORMAT}' marker)")
-    if int(fields.get("version", -1)) != VERSION:
+    if int(fields.get("version", -1)) not in READABLE_VERSIONS:
         raise ShapeformError(
             f"{path}: policy format version {fields.get('version')} is not supported "
-            f"(this shapeform reads version {VERSION})")
-    theta = np.asarray(fields.get("theta"))
-    if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) or theta.dtype.kind != "f":
-        raise ShapeformError(
-            f"{path}: policy table has shape {theta.shape}, expected agents x {N_OBS} x "
-            f"{N_ACTIONS} floats")
+            f"(this shapeform reads versions {READABLE_VERSIONS[0]}-{READABLE_VERSIONS[-1]})")
+    theta = _table(path, fields)
     if not np.all(np.isfinite(theta)):
         raise ShapeformError(f"{path}: policy table holds non-finite values")
     kind = str(fields.get("kind", ""))
@@ -136,6 +147,22 @@ def load_policy(path: str | Path) -> Policy:
         world_ascii=str(fields.get("world_ascii", "")),
         epsilon=float(fields.get("epsilon", 0.0)), symmetric=bool(fields.get("symmetric")),
     )
+
+
+def _table(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
+    """The file's tables, agents x 6561 x 5 (a shared table repeated for the agents)."""
+    theta = np.asarray(fields.get("theta"))
+    if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) or theta.dtype.kind != "f":
+        raise ShapeformError(
+            f"{path}: policy table has shape {theta.shape}, expected agents x {N_OBS} x "
+            f"{N_ACTIONS} floats")
+    if "shared" in fields and bool(fields["shared"]):
+        agents = int(fields.get("agents", 0))
+        if theta.shape[0] != 1 or agents < 1:
+            raise ShapeformError(f"{path}: a shared table needs one table and agents >= 1, "
+                                 f"got {theta.shape[0]} tables for {agents} agents")
+        theta = np.repeat(theta, agents, axis=0)
+    return theta
 
 
 def check_policy_fits(policy: Policy, task: Task, source: str) -> None:
