@@ -1,7 +1,8 @@
 """Figures, drawn with matplotlib's Agg backend (no display needed).
 
 - ``plot_training_curves``: the paper's Fig. 2, evaluated steps to goal per iteration (or
-  against training time) of one or more run folders, log scale, one line per run.
+  against training time) of one or more run folders, log scale, one line per run;
+- ``plot_learning_curves``: the same from iteration 0, the untrained group's figure first.
 """
 
 from __future__ import annotations
@@ -70,3 +71,25 @@ def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
     suffix = path.suffix.lstrip(".") or "png"
     write_atomic(path, lambda handle: fig.savefig(handle, format=suffix, dpi=dpi))
     plt.close(fig)
+
+
+def plot_learning_curves(curves: Sequence[tuple[str, float, list[dict[str, float]]]],
+                         out: str | Path) -> None:
+    """The paper's Fig. 2 from iteration 0: per curve ``(label, untrained mean, history
+    rows)``, the untrained group's steps to goal at iteration 0, then each iteration's
+    evaluation; log y axis, x linear to 1 and logarithmic beyond (symlog)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for label, before, rows in curves:
+        points = [(0.0, before)] + [(r["iteration"], r["eval_steps_mean"]) for r in rows
+                                    if math.isfinite(r.get("eval_steps_mean", math.nan))]
+        ax.plot([p[0] for p in points], [p[1] for p in points], "-", marker=".",
+                markersize=3, label=label)
+    ax.set_yscale("log")
+    ax.set_xscale("symlog", linthresh=1)       # 0 shown; long runs learn in their first few
+    ax.set_xlim(left=0)
+    ax.set_xlabel("iteration (0: the untrained group; log scale from 1)")
+    ax.set_ylabel("steps to goal (mean over random starts)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize="small")
+    save_figure(fig, out)

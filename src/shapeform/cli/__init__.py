@@ -8,6 +8,7 @@ One module per command family, each with an ``add_commands(subparsers)``:
 - ``exact``: ``exact`` (ground truth for small tasks);
 - ``dpomdp``: ``dpomdp export|solve|value``;
 - ``study``: ``study table1|consistency|obstacles|modelbased`` (the paper's experiments);
+- ``reproduce``: ``reproduce`` (all of them, one report).
 
 Every command that can fail on the user's input raises ``ShapeformError``; ``main`` prints
 its one line on stderr and returns 2.
@@ -19,7 +20,7 @@ import sys
 from collections.abc import Sequence
 
 from shapeform import __version__
-from shapeform.cli import corner, dpomdp, exact, simulate, study, train
+from shapeform.cli import corner, dpomdp, exact, reproduce, simulate, study, train
 from shapeform.cli.common import Parser
 from shapeform.errors import ShapeformError
 
@@ -35,6 +36,7 @@ def build_parser() -> Parser:
     exact.add_commands(sub)
     dpomdp.add_commands(sub)
     study.add_commands(sub)
+    reproduce.add_commands(sub)
     return parser
 
 

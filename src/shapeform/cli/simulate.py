@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from shapeform.cli.common import (
     add_executor_arguments,
@@ -16,7 +17,9 @@ from shapeform.cli.common import (
 )
 from shapeform.env import draw_frame
 from shapeform.episode import record_episode
+from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS, steps_to_goal
+from shapeform.studies import figures
 from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
 
 
@@ -56,8 +59,17 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_show(args: argparse.Namespace) -> int:
+    if args.out is not None and args.out.suffix not in figures.ANIMATION_SUFFIXES:
+        raise ShapeformError(f"{args.out}: --out writes an animation, .gif or .mp4")
     task, policy = task_and_policy(args)
     episode = record_episode(task, policy, args.seed, args.max_steps, args.greedy)
+    if args.out is not None:
+        actions = figures.episode_actions(task, policy, episode, args.seed, args.greedy)
+        figures.animate_episode(args.out, task, episode, actions, args.fps)
+        print(f"wrote {args.out}: {episode.steps + 1} frames, "
+              + (f"shape formed after {episode.steps} steps" if episode.reached
+                 else f"shape not formed within {args.max_steps} steps"))
+        return 0
     for t in range(episode.steps + 1):
         print(f"t = {t}")
         print(draw_frame(task.world, episode.frame(t)))
@@ -83,7 +95,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add_executor_arguments(p)
     p.set_defaults(func=cmd_eval)
 
-    p = sub.add_parser("show", help="print one episode as ASCII frames")
+    p = sub.add_parser("show", help="print one episode as ASCII frames, or animate it")
     add_task_arguments(p)
     p.add_argument("--max-steps", type=positive_int, default=200, help="step cap")
+    p.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="write the episode as an animation instead (.gif; .mp4 needs "
+                        "ffmpeg), each frame with the agents' chosen actions")
+    p.add_argument("--fps", type=positive_int, default=4, help="animation frames per second")
     p.set_defaults(func=cmd_show)

@@ -1,0 +1,35 @@
+"""``shapeform reproduce``: every experiment of the paper, one report
+(``shapeform.studies.reproduce``). Thin: parse, call the library, print."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from shapeform.cli.common import add_executor_arguments
+from shapeform.studies.reproduce import BUDGETS, reproduce
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    reproduce(args.out, args.budget, args.backend, args.workers,
+              log=lambda line: print(line, flush=True))
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    """Add ``reproduce``."""
+    p = sub.add_parser(
+        "reproduce", help="run every experiment of the paper and write one report",
+        description="Train and evaluate Tables I-II, draw Figs. 1-7 and an animation, run "
+                    "the consistency and obstacle comparisons at two training levels, "
+                    "section V-C and the ablation, and write DIR/report.md, "
+                    "DIR/report.html, DIR/figures/, DIR/table1.csv, DIR/policies/, "
+                    "DIR/claims.csv and DIR/config.json. Run again, it reuses the finished "
+                    "run folders under DIR/runs (an interrupted run resumes).")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--budget", choices=list(BUDGETS), default="smoke",
+                   help="smoke: minutes, proves the pipeline; quick: under an hour on 2 "
+                        "cores, Table I at a tenth of its times; paper: the full budgets "
+                        "(hours; or a Ray cluster with --backend ray). Default: smoke")
+    add_executor_arguments(p)
+    p.set_defaults(func=cmd_reproduce)

@@ -1,0 +1,204 @@
+"""What makes our Table I: from the paper's Algorithm 1 to our defaults, one change at a time.
+
+Step 0 is the paper's MAGRADASCENT as the paper ran it (``PAPER_ALGORITHM``): the
+per-agent schedule, one table per agent, a fixed ``T`` for every estimate, no floor under
+any action's probability (``theta_range`` 0), no goal-rate guard in the line search, an
+independent simulation for each estimate (no CRN), line searches free to halve and
+double as far as they like, and none of version 0.2's learner changes
+(``learn.config.VERSION_0_1``). Each later step adds one of our changes (``STEPS``), in order,
+so the last step is the learner's defaults. Every configuration trains each row and seed
+for the same wall-clock time; the table gives the final steps to goal (mean over seeds)
+and each change's factor against the step before, so it says which changes carry the
+headline.
+
+Run folders: ``DIR/<step>/<shape>-seed<seed>`` (reused, resumed: ``ensure_trained``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shapeform.learn.config import VERSION_0_1, TrainConfig
+from shapeform.learn.run import ensure_trained
+from shapeform.parallel import Executor, SerialExecutor
+from shapeform.plots import save_figure
+from shapeform.studies.report import fmt, markdown_table, write_csv
+from shapeform.studies.table1 import ROWS
+
+PAPER_FIXED_T = 300_000
+"""The fixed ``T`` of step 0: the paper's "about 12,000,000 computations toward gradient
+estimates" over "about 40" updates per agent is about 300,000 steps an estimate."""
+PAPER_ALGORITHM = {**VERSION_0_1, "schedule": "per-agent", "shared_policy": False,
+                   "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
+                   "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60}
+"""Step 0, flat ``TrainConfig`` names (``VERSION_0_1``: none of the later learner's
+restarts, growing estimates or best-policy choice)."""
+_DEFAULTS = TrainConfig().flat()
+STEPS = (
+    ("paper's Algorithm 1", {}),
+    ("+ shared table", {"shared_policy": True}),
+    ("+ joint schedule", {"schedule": "joint"}),
+    ("+ adaptive T", {"estimate_steps": 0}),
+    ("+ theta_range", {"theta_range": _DEFAULTS["theta_range"]}),
+    ("+ rate_guard", {"rate_guard": _DEFAULTS["rate_guard"]}),
+    ("+ CRN", {"crn": True}),
+    ("+ step caps", {k: _DEFAULTS[k] for k in ("step_min", "step_max", "max_brackets")}),
+    ("+ growing first estimates", {k: _DEFAULTS[k] for k in ("goals_start",
+                                                             "shrink_probes")}),
+    ("+ restarts on a stall", {k: _DEFAULTS[k] for k in ("restart_patience",
+                                                         "polish_range")}),
+    ("+ best policy by training steps per goal (= our defaults)",
+     {"select_by": _DEFAULTS["select_by"]}),
+)
+"""Each step's label and the changes it adds to the step before."""
+ABLATION_SHAPES = ("square4", "ring8")
+
+
+def step_changes(index: int, fixed_t: int = PAPER_FIXED_T) -> dict[str, Any]:
+    """The flat configuration of step ``index`` (step 0, with ``fixed_t`` steps an
+    estimate, plus every change up to it)."""
+    changes = {**PAPER_ALGORITHM, "estimate_steps": fixed_t}
+    for _, more in STEPS[1: index + 1]:
+        changes.update(more)
+    return changes
+
+
+@dataclass(frozen=True)
+class AblationRun:
+    step: int
+    shape: str
+    seed: int
+    after: float
+    sem: float
+    censored: int
+    seconds: float
+    iterations: int
+
+
+def train_job(job: tuple[TrainConfig, str]) -> dict[str, Any]:
+    """Train (or reuse) one run of the ablation here; its summary. Module-level, so that
+    an executor can run several at once (each in its own process, on its own core)."""
+    config, folder = job
+    return ensure_trained(config, folder)
+
+
+def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
+                 seeds: Sequence[int] = (0, 1, 2), seconds: float = 60.0,
+                 extra: dict[str, Any] | None = None, fixed_t: int = PAPER_FIXED_T,
+                 executor: Executor | None = None,
+                 log: Callable[[str], None] = print) -> list[AblationRun]:
+    """Train every step, shape and seed for ``seconds`` each (``extra``: more flat fields
+    for every run, e.g. smaller evaluations) and return the runs. The runs are mapped over
+    ``executor`` (default: one after another here): each trains on one core, so running
+    as many at once as there are free cores keeps the wall-clock budgets equal."""
+    keys, jobs = [], []
+    for index in range(len(STEPS)):
+        for shape in shapes:
+            for seed in seeds:
+                flat = {**step_changes(index, fixed_t), **(extra or {}), "shape": shape,
+                        "world": ROWS[shape].world, "seed": seed, "time_limit": seconds}
+                keys.append((index, shape, seed))
+                jobs.append((TrainConfig.from_flat(flat, "ablation"),
+                             str(Path(out) / f"step{index}" / f"{shape}-seed{seed}")))
+
+    def report(i: int, s: dict[str, Any]) -> None:
+        index, shape, seed = keys[i]
+        log(f"ablation step {index} ({STEPS[index][0]}) {shape} seed {seed}: "
+            f"{s['steps_to_goal_mean']:.2f} steps after {s['iterations']} iterations in "
+            f"{s['wall_seconds']:.0f} s")
+
+    executor = executor or SerialExecutor()
+    with executor:
+        summaries = executor.map(train_job, jobs, on_result=report)
+    return [AblationRun(index, shape, seed, s["steps_to_goal_mean"], s["steps_to_goal_sem"],
+                        s["censored"], s["wall_seconds"], s["iterations"])
+            for (index, shape, seed), s in zip(keys, summaries)]
+
+
+def summarise(runs: Sequence[AblationRun]) -> list[dict[str, Any]]:
+    """Per step and shape: the mean over seeds, its factor against the step before
+    (below 1: the change helped) and whether it is the change that helped that shape most."""
+    rows = []
+    shapes = list(dict.fromkeys(r.shape for r in runs))
+    for shape in shapes:
+        previous = math.nan
+        mine = []
+        for index, (label, _) in enumerate(STEPS):
+            afters = [r.after for r in runs if r.step == index and r.shape == shape]
+            if not afters:
+                continue
+            mean = float(np.mean(afters))
+            factor = mean / previous if math.isfinite(previous) and previous > 0 else math.nan
+            seconds = [r.seconds for r in runs if r.step == index and r.shape == shape]
+            mine.append({"step": index, "label": label, "shape": shape, "mean": mean,
+                         "worst": float(max(afters)), "seeds": len(afters),
+                         "train_seconds": float(np.mean(seconds)),
+                         "factor": factor, "censored": sum(
+                             r.censored for r in runs if r.step == index and r.shape == shape)})
+            previous = mean
+        factors = [r["factor"] for r in mine if math.isfinite(r["factor"])]
+        best = min(factors) if factors else math.nan
+        for r in mine:
+            r["carries"] = bool(math.isfinite(r["factor"]) and r["factor"] < 0.5
+                                or r["factor"] == best and best < 1)
+        rows += mine
+    return rows
+
+
+def markdown(rows: Sequence[dict[str, Any]], seconds: float) -> str:
+    head = ("step", "shape", "seeds", "training s (mean)", "steps to goal (mean)",
+            "worst seed", "x the step before", "carries the headline")
+    lines = [(r["label"], r["shape"], r["seeds"], f"{r.get('train_seconds', math.nan):.0f}",
+              fmt(r["mean"]) + (f" ({r['censored']} censored: a lower bound)"
+                                if r["censored"] else ""), fmt(r["worst"]),
+              "-" if math.isnan(r["factor"]) else f"{r['factor']:.2f}",
+              "**yes**" if r["carries"] else "") for r in rows]
+    return "\n".join([
+        (f"Every configuration trained each shape and seed for {seconds:g} s of wall-clock "
+         "time; steps to goal of the best policy on the final evaluation. A factor below 1 "
+         "is an improvement; 'carries' marks a change that at least halves the steps or "
+         "is the shape's largest improvement. A run stops at the end of the first iteration "
+         "past its budget: where one iteration takes longer than the budget (adaptive T on "
+         "a barely trained ring8), the training-time column shows the overrun."), "",
+        markdown_table(head, lines), ""])
+
+
+def write_outputs(out: Path, runs: Sequence[AblationRun], rows: Sequence[dict[str, Any]],
+                  figure: Path) -> None:
+    write_csv(out / "ablation.csv", ("step", "label", "shape", "seed", "after_mean",
+                                     "after_sem", "censored", "train_seconds", "iterations"),
+              [(r.step, STEPS[r.step][0], r.shape, r.seed, r.after, r.sem, r.censored,
+                r.seconds, r.iterations) for r in runs])
+    plot(figure, runs)
+
+
+def plot(path: Path, runs: Sequence[AblationRun]) -> None:
+    """Final steps to goal per step (one line per shape, a dot per seed), log scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    for k, shape in enumerate(dict.fromkeys(r.shape for r in runs)):
+        mine = [r for r in runs if r.shape == shape]
+        steps = sorted({r.step for r in mine})
+        means = [np.mean([r.after for r in mine if r.step == s]) for s in steps]
+        line, = ax.plot(steps, means, "-", label=f"{shape} (mean over seeds)")
+        ax.plot([r.step + 0.06 * (k - 0.5) for r in mine], [r.after for r in mine], ".",
+                color=line.get_color(), alpha=0.6)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(STEPS)))
+    ax.set_xticklabels([label for label, _ in STEPS], rotation=25, ha="right", fontsize=7)
+    ax.set_ylabel("steps to goal after training (log)")
+    ax.set_title("From the paper's Algorithm 1 to our defaults, at equal wall-clock time",
+                 fontsize=9)
+    ax.grid(axis="y", which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)

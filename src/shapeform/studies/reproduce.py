@@ -1,0 +1,331 @@
+"""The whole paper with one command: ``shapeform reproduce --out DIR --budget NAME``.
+
+``reproduce(out, budget)`` runs every experiment of the paper at one of the ``BUDGETS``
+and writes one report (``studies.reproduce_report``) with the paper's value beside ours:
+
+1. Tables I and II (``studies.table1``), every row and seed; the policies are copied,
+   compressed, to ``DIR/policies`` and listed in ``DIR/table1.csv``;
+2. the drawn figures (``studies.figures``): Fig. 1, Fig. 2 (learning curves from the
+   untrained group on), Fig. 3 (where trained groups of 2, 4 and 5 agents form), Fig. 4
+   (a filmstrip of square4) and an animation;
+3. the comparisons of Figs. 5-7 (``studies.consistency``, ``studies.obstacles``) at two
+   training levels of gradient ascent: ``paper`` (Algorithm 1 as the paper ran it, the
+   ablation's step 0: per-agent schedule, one table per agent, a fixed T, none of our
+   safeguards, 10 iterations) and ``plateau`` (our defaults
+   for the Table I time of square4, and never less than the slowest HQL group took); the
+   HQL groups are trained once and serve both levels;
+4. section V-C (``studies.modelbased``), with a line2 policy trained in 3x3 and Table I's
+   line2 policy in 5x5;
+5. the ablation (``studies.ablation``);
+6. the claims (``studies.claims``), ``report.md``, ``report.html`` and ``config.json``.
+
+Every training goes through ``learn.run.ensure_trained``: run again, ``reproduce`` reuses
+the finished run folders under ``DIR/runs`` and resumes an unfinished one, so an
+interrupted reproduction continues where it stopped. ``log`` gets a line per stage and
+per run as it ends.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from shapeform.atomic import write_json_atomic
+from shapeform.errors import ShapeformError
+from shapeform.learn import rundir
+from shapeform.learn.config import VERSION_0_1, TrainConfig
+from shapeform.learn.run import ensure_trained
+from shapeform.parallel import make_executor
+from shapeform.policy import load_policy, save_policy
+from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
+from shapeform.studies.report import write_csv
+from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
+from shapeform.studies.reproduce_report import LEVEL_WORDS, LEVELS, write_report
+
+PAPER_BEFORE = {"line2": "27", "square4": "9,290", "line4": "9,361", "plus5": "75,896",
+                "ring8": "129,504"}
+"""Table I's "before training" column."""
+PAPER_TABLE2 = {"square4": {"0.5": "44", "0.9": "100"}, "line4": {"0.5": "37", "0.9": "82"}}
+TABLE2_BETA = 0.5
+TABLE1_COLUMNS = ("shape", "world", "seed", "beta", "policy", "before_mean", "after_mean",
+                  "after_sem", "after_ci_low", "after_ci_high", "censored", "episodes",
+                  "max_steps", "train_seconds", "iterations", "paper_before", "paper_after",
+                  "paper_table2", "paper_time")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How big every experiment of a reproduction is."""
+
+    name: str
+    time_scale: float
+    """Table I's time limits times this."""
+    seeds: tuple[int, ...]
+    train: dict[str, Any] = field(default_factory=dict)
+    """Flat ``TrainConfig`` fields every training run of the reproduction gets (smaller
+    estimates and evaluations for the small budgets); empty: the learner's defaults."""
+    before_episodes: int = 1000
+    groups: int = 5
+    obstacle_groups: int = 3
+    study_episodes: int = 100
+    study_max_steps: int = 10_000_000
+    hql_steps: int = 5_000_000
+    paper_iterations: int = 10
+    corner_episodes: int = 500
+    figure_episodes: int = 1000
+    ablation_seconds: float = 300.0
+    ablation_seeds: tuple[int, ...] = (0, 1, 2)
+    ablation_shapes: tuple[str, ...] = ablation.ABLATION_SHAPES
+    ablation_fixed_t: int = ablation.PAPER_FIXED_T
+    ablation_eval: dict[str, Any] = field(default_factory=dict)
+    """Evaluation fields of the ablation's runs (on top of ``train``): its untrained-like
+    early groups make full evaluations the bulk of its time."""
+    modelbased_horizons: tuple[int, ...] = tuple(range(1, 9))
+    modelbased_seconds: float = 600.0
+    line2_3x3_seconds: float = 60.0
+
+
+_SMALL = {"t_min": 5_000, "t_max": 40_000, "max_brackets": 3, "eval_episodes": 20,
+          "eval_budget": 200_000, "final_eval_episodes": 200, "eval_max_steps": 20_000}
+BUDGETS = {
+    "smoke": Budget("smoke", time_scale=0.002, seeds=(0,), train=_SMALL, before_episodes=50,
+                    groups=2, obstacle_groups=1, study_episodes=20, study_max_steps=20_000,
+                    hql_steps=20_000, paper_iterations=1, corner_episodes=30,
+                    figure_episodes=50, ablation_seconds=0.5, ablation_seeds=(0,),
+                    ablation_shapes=("square4",), ablation_fixed_t=20_000,
+                    modelbased_horizons=(1, 2), modelbased_seconds=1.0,
+                    line2_3x3_seconds=0.5),
+    "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), before_episodes=300,
+                    groups=5, obstacle_groups=3, study_episodes=100,
+                    study_max_steps=1_000_000, hql_steps=5_000_000, corner_episodes=300,
+                    figure_episodes=500, ablation_seconds=10.0,
+                    ablation_eval={"eval_episodes": 50, "eval_budget": 200_000,
+                                   "final_eval_episodes": 300, "eval_max_steps": 200_000},
+                    modelbased_horizons=(1, 2, 3), modelbased_seconds=10.0,
+                    line2_3x3_seconds=10.0),
+    "paper": Budget("paper", time_scale=1.0, seeds=(0, 1, 2)),
+}
+
+
+def _progress(log: Callable[[str], None], stages: list[str]) -> Callable[[str], None]:
+    """A logger of stages: ``[k/N] name`` with the time since the reproduction began."""
+    began = time.perf_counter()
+
+    def stage(name: str) -> None:
+        log(f"[{stages.index(name) + 1}/{len(stages)}] {name} "
+            f"(at {time.perf_counter() - began:.0f} s)")
+
+    return stage
+
+
+STAGES = ["Tables I and II", "Figs. 1-4 and the animation", "Figs. 5-7 at two levels",
+          "section V-C", "ablation", "claims and report"]
+
+
+def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
+              workers: int = 0, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run every experiment at ``budget`` into ``out``; returns the results."""
+    if budget not in BUDGETS:
+        raise ShapeformError(f"unknown budget {budget!r} (use {'|'.join(BUDGETS)})")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ShapeformError(f"{out}: exists and is not a folder")
+    b = BUDGETS[budget]
+    stage = _progress(log, STAGES)
+    began = time.perf_counter()
+    results: dict[str, Any] = {"budget": asdict(b), "seconds": {}}
+
+    def timed(name: str, fn: Callable[[], Any]) -> Any:
+        stage(name)
+        start = time.perf_counter()
+        value = fn()
+        results["seconds"][name] = time.perf_counter() - start
+        return value
+
+    execution = {"backend": backend, "workers": workers}
+    results["table1"] = timed(STAGES[0], lambda: run_tables(out, b, execution, log))
+    results["figures"] = timed(STAGES[1], lambda: draw_table_figures(
+        out, results["table1"], b.figure_episodes, b.train.get("eval_max_steps")))
+    results["levels"] = timed(STAGES[2], lambda: run_levels(out, b, execution, log))
+    results["modelbased"] = timed(STAGES[3], lambda: run_modelbased(out, b, log))
+    results["ablation"] = timed(STAGES[4], lambda: run_ablation(out, b, execution, log))
+    stage(STAGES[5])
+    results["seconds"]["total"] = time.perf_counter() - began
+    results["config"] = {"out": str(out), "budget": asdict(b), **execution,
+                         "commit": rundir_commit()}
+    write_json_atomic(out / "config.json", results["config"])
+    write_json_atomic(out / "results.json", _json_safe(results))
+    written = write_report(out, results)
+    log(f"wrote {', '.join(str(p) for p in written)} in "
+        f"{time.perf_counter() - began:.0f} s")
+    return results
+
+
+def rundir_commit() -> str:
+    """The source's git commit (read-only ``git rev-parse``), or '' outside a clone."""
+    try:
+        done = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, timeout=10, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return done.stdout.strip() if done.returncode == 0 else ""
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+# --- Tables I and II --------------------------------------------------------------------
+
+def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any]]:
+    """Train Table I (beta 0.9, the default) and Table II's beta 0.5 rows; copy the
+    policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a run."""
+    settings = [(None, tuple(table1.ROWS)), (TABLE2_BETA, tuple(PAPER_TABLE2))]
+    rows = []
+    for beta, shapes in settings:
+        changes = dict(b.train) if beta is None else {**b.train, "beta": beta}
+        with make_executor(**execution) as executor:
+            results = table1.train_table1(out / "runs" / "table1", shapes, b.seeds, changes,
+                                          b.time_scale, b.before_episodes, executor, log=log)
+        for r in results:
+            rows.append(table_row(out, r, beta))
+    write_csv(out / "table1.csv", TABLE1_COLUMNS, [[r[k] for k in TABLE1_COLUMNS]
+                                                   for r in rows])
+    return rows
+
+
+def table_row(out: Path, r: table1.RunResult, beta: float | None) -> dict[str, Any]:
+    """One trained group as ``table1.csv`` lists it; its policy copied (compressed)."""
+    s, config = r.summary, rundir.read_config(r.folder)
+    beta_text = f"{config.gpomdp.beta:g}"
+    name = f"policies/{r.shape}-beta{beta_text}-seed{r.seed}.npz"
+    save_policy(out / name, load_policy(Path(r.folder) / rundir.POLICY))
+    half = 1.96 * s["steps_to_goal_sem"]
+    row = table1.ROWS[r.shape]
+    paper = PAPER_TABLE2[r.shape][beta_text] if beta is not None else row.paper_after
+    return {"shape": r.shape, "world": r.world, "seed": r.seed, "beta": beta_text,
+            "policy": name, "folder": r.folder, "before_mean": r.before["mean"],
+            "before_censored": r.before["censored"], "after_mean": s["steps_to_goal_mean"],
+            "after_sem": s["steps_to_goal_sem"],
+            "after_ci_low": s["steps_to_goal_mean"] - half,
+            "after_ci_high": s["steps_to_goal_mean"] + half, "censored": s["censored"],
+            "episodes": s["final_eval_episodes"], "max_steps": config.eval.max_steps,
+            "train_seconds": s["wall_seconds"],
+            "iterations": s["iterations"], "time_limit": config.time_limit,
+            "paper_before": PAPER_BEFORE[r.shape], "paper_after": paper,
+            "paper_table2": PAPER_TABLE2.get(r.shape, {}).get(beta_text, ""),
+            "paper_time": row.paper_time}
+
+
+# --- Figs. 5-7 at two training levels ---------------------------------------------------
+
+def level_overrides(level: str, b: Budget, hql_seconds: float) -> dict[str, Any]:
+    """The gradient-ascent groups' configuration changes at ``level``."""
+    if level == "paper":
+        return {**b.train, **ablation.step_changes(0, b.ablation_fixed_t),
+                "iterations": b.paper_iterations}
+    budget = table1.ROWS["square4"].time_limit * b.time_scale
+    ours = {k: v for k, v in TrainConfig().flat().items() if k in VERSION_0_1}
+    return {**b.train, **ours, "shared_policy": True, "schedule": "joint", "iterations": 0,
+            "time_limit": max(budget, hql_seconds)}
+
+
+def hql_wall_seconds(runs_dir: Path, groups: int) -> float:
+    """The longest training time of the HQL groups in ``runs_dir``."""
+    times = [rundir.read_summary(runs_dir / f"hql-{g}")["wall_seconds"] for g in range(groups)
+             if rundir.is_finished(runs_dir / f"hql-{g}")]
+    return max(times, default=0.0)
+
+
+def share_hql_groups(source: Path, target: Path, groups: int) -> None:
+    """Let ``target`` reuse ``source``'s finished HQL groups (symbolic links)."""
+    target.mkdir(parents=True, exist_ok=True)
+    for g in range(groups):
+        link, real = target / f"hql-{g}", source / f"hql-{g}"
+        if not link.exists() and rundir.is_finished(real):
+            link.symlink_to(Path("..") / source.name / real.name, target_is_directory=True)
+
+
+def run_levels(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
+    """Figs. 5 and 7 at both levels; the HQL groups trained at the first, reused at the
+    second."""
+    levels: dict[str, Any] = {}
+    hql = {**b.train, "hql_steps": b.hql_steps}
+    hql_seconds = 0.0
+    for level in LEVELS:
+        runs_dir = out / "runs" / f"groups-{level}"
+        if level != LEVELS[0]:
+            share_hql_groups(out / "runs" / f"groups-{LEVELS[0]}", runs_dir, b.groups)
+        pg = level_overrides(level, b, hql_seconds)
+        study = out / "studies" / level
+        log(f"Figs. 5-7, level {LEVEL_WORDS[level]}")
+        fig5 = consistency.run_consistency(
+            study / "consistency", b.groups, b.study_episodes, 0, b.study_max_steps,
+            pg_overrides=pg, hql_overrides=hql, log=log, runs_dir=runs_dir,
+            executor=make_executor(**execution))
+        hql_seconds = hql_wall_seconds(runs_dir, b.groups)
+        fig7 = obstacles.run_obstacles(
+            study / "obstacles", b.obstacle_groups, b.study_episodes, 0, b.study_max_steps,
+            [runs_dir], b.corner_episodes, {"gpomdp": pg, "hql": hql}, log=log,
+            runs_dir=runs_dir, executor=make_executor(**execution))
+        levels[level] = {"consistency": fig5, "obstacles": fig7, "overrides": pg,
+                         "hql_seconds": hql_seconds, "runs_dir": str(runs_dir),
+                         "pg_seconds": _longest(runs_dir, "gpomdp", b.groups),
+                         "pg_simulated": _mean_simulated(runs_dir, "gpomdp", b.groups)}
+    levels["figures"] = draw_comparison_figures(out, levels, b.figure_episodes,
+                                                b.study_max_steps)
+    return levels
+
+
+def _mean_simulated(runs_dir: Path, method: str, groups: int) -> float:
+    """The mean simulated steps of training (all agents' estimates) of the groups."""
+    steps = [rundir.read_summary(runs_dir / f"{method}-{g}")["simulated_steps"]
+             for g in range(groups) if rundir.is_finished(runs_dir / f"{method}-{g}")]
+    return sum(steps) / len(steps) if steps else math.nan
+
+
+def _longest(runs_dir: Path, method: str, groups: int) -> float:
+    times = [rundir.read_summary(runs_dir / f"{method}-{g}")["wall_seconds"]
+             for g in range(groups) if rundir.is_finished(runs_dir / f"{method}-{g}")]
+    return max(times, default=math.nan)
+
+
+# --- section V-C and the ablation -------------------------------------------------------
+
+def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
+    """The planners against a line2 policy in 3x3 (trained here) and in 5x5 (Table I's)."""
+    config = TrainConfig.from_flat({**b.train, "shape": "line2", "world": "3x3", "seed": 0,
+                                    "time_limit": b.line2_3x3_seconds}, "line2 3x3")
+    folder = out / "runs" / "line2-3x3"
+    ensure_trained(config, folder)
+    policies = {"3x3": str(folder / rundir.POLICY),
+                "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")}
+    study = modelbased.StudyConfig(out=str(out / "studies" / "modelbased"),
+                                   time_limit=b.modelbased_seconds,
+                                   horizons=b.modelbased_horizons, policies=policies)
+    rows = modelbased.run_study(study, log=log)
+    return [asdict(r) for r in rows]
+
+
+def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
+    with make_executor(**execution) as executor:
+        runs = ablation.run_ablation(out / "runs" / "ablation", b.ablation_shapes,
+                                     b.ablation_seeds, b.ablation_seconds,
+                                     {**b.train, **b.ablation_eval}, b.ablation_fixed_t,
+                                     executor, log)
+    rows = ablation.summarise(runs)
+    ablation.write_outputs(out / "studies" / "ablation", runs, rows,
+                           out / "figures" / "ablation.png")
+    return {"rows": rows, "seconds": b.ablation_seconds,
+            "runs": [asdict(r) for r in runs]}

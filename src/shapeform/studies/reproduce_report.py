@@ -1,0 +1,254 @@
+"""The reproduction's report: ``report.md``, a self-contained ``report.html`` (figures
+embedded as data URIs) and ``claims.csv``, all from a reproduction's measured results."""
+
+from __future__ import annotations
+
+import base64
+import html
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+from shapeform.atomic import write_text_atomic
+from shapeform.studies import ablation, claims
+from shapeform.studies.report import fmt, markdown_table, write_csv
+
+TITLE = "Model-Free Policy Gradients for Multi-Agent Shape Formation: the reproduction"
+_MIME = {".png": "image/png", ".gif": "image/gif"}
+LEVELS = ("paper", "plateau")
+"""The two training levels of gradient ascent in Figs. 5-7 (``studies.reproduce``)."""
+LEVEL_WORDS = {"paper": "(a) the paper's: Algorithm 1 as the paper ran it (per-agent "
+               "schedule, one table per agent, fixed T, no safeguards), 10 iterations",
+               "plateau": "(b) trained to its plateau: our defaults, the Table I time of "
+               "square4 and at least HQL's wall time"}
+
+
+def command_of(results: dict[str, Any]) -> str:
+    c = results["config"]
+    extra = f" --backend {c['backend']} --workers {c['workers']}" \
+        if c["backend"] != "serial" else ""
+    return f"shapeform reproduce --budget {c['budget']['name']} --out DIR{extra}"
+
+
+def _interval(r: dict[str, Any]) -> str:
+    return f"{fmt(r['after_mean'])} [{fmt(r['after_ci_low'])}, {fmt(r['after_ci_high'])}]"
+
+
+def table1_section(table: list[dict[str, Any]]) -> list[str]:
+    head = ("shape", "world", "paper: before", "ours: before", "paper: after",
+            "ours: after per seed, mean [95 % CI]", "paper: time", "ours: training time")
+    lines, main = [], [r for r in table if r["beta"] == "0.9"]
+    for shape in dict.fromkeys(r["shape"] for r in main):
+        mine = [r for r in main if r["shape"] == shape]
+        censored = mine[0]["before_censored"]
+        before = fmt(mine[0]["before_mean"]) + (f" ({censored} censored: a lower bound)"
+                                                 if censored else "")
+        lines.append((shape, mine[0]["world"], mine[0]["paper_before"], before,
+                      mine[0]["paper_after"], "; ".join(_interval(r) for r in mine),
+                      mine[0]["paper_time"],
+                      " / ".join(f"{r['train_seconds']:,.0f} s" for r in mine)))
+    head2 = ("shape", "paper: beta 0.5", "ours: beta 0.5", "paper: beta 0.9", "ours: beta 0.9")
+    lines2 = []
+    for shape in ("square4", "line4"):
+        cells = [shape]
+        for beta in ("0.5", "0.9"):
+            mine = [r for r in table if r["shape"] == shape and r["beta"] == beta]
+            cells += [mine[0]["paper_table2"] if mine else "-",
+                      "; ".join(_interval(r) for r in mine) or "-"]
+        lines2.append(cells)
+    return ["## Table I: steps to goal before and after training", "",
+            ("Mean steps to goal over the final evaluation's random starts, with a 95 % "
+             "interval (mean +- 1.96 standard errors) per seed; \"before\" is the untrained "
+             "group. Censored episodes count at the step cap (the mean is then a lower "
+             "bound). Every group's policy is in `policies/` and listed in `table1.csv` "
+             "with its evaluation's step cap (`max_steps`): `shapeform eval --policy "
+             "DIR/POLICY --episodes 2000 --max-steps MAX_STEPS --seed 1` re-evaluates it "
+             "on new starts."),
+            "", markdown_table(head, lines), "",
+            "## Table II: the GPOMDP discount beta", "", markdown_table(head2, lines2), ""]
+
+
+def embed(path: Path, depth: int) -> list[str]:
+    """A study's markdown summary inside the report: its title dropped, its headings
+    moved ``depth`` levels down."""
+    if not path.is_file():
+        return [f"(missing: `{path.name}`)", ""]
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if lines and lines[0].startswith("# "):
+        lines = lines[1:]
+    return ["#" * depth + line if line.startswith("#") else line for line in lines] + [""]
+
+
+def levels_section(root: Path, results: dict[str, Any]) -> list[str]:
+    levels = {k: v for k, v in results["levels"].items() if k != "figures"}
+    head = ("level", "gradient ascent: configuration changes", "GA training (longest)",
+            "GA simulated steps per group (mean)", "HQL training (longest)", "GA pooled median", "HQL pooled median",
+            "GA worst obstacle world", "HQL worst obstacle world")
+    lines = []
+    for level, data in levels.items():
+        pm, om = data["consistency"]["per_method"], data["obstacles"]["per_method"]
+        changes = ", ".join(f"{k}={v}" for k, v in data["overrides"].items()
+                            if k not in results["config"]["budget"]["train"])
+        lines.append((LEVEL_WORDS[level], changes, f"{data['pg_seconds']:,.1f} s",
+                      f"{data.get('pg_simulated', float('nan')):,.0f}",
+                      f"{data['hql_seconds']:,.1f} s", fmt(pm["gpomdp"]["pooled_median"]),
+                      fmt(pm["hql"]["pooled_median"]), om["gpomdp"]["worst_world"],
+                      om["hql"]["worst_world"]))
+    figs = results["levels"]["figures"]
+    out = ["## Figs. 5-7: consistency and unseen obstacles, at two training levels", "",
+           ("The paper trained its gradient-ascent groups for 10 iterations of Algorithm 1 "
+            "(\"about 12,000,000 computations toward gradient estimates\" per agent, "
+            "\"about 40\" updates) and HQL for 5,000,000 steps. Level (a) repeats that; "
+            "level (b) gives gradient ascent our defaults and at least HQL's wall-clock "
+            "time, so that neither method is compared under-trained. Each claim gets a "
+            "verdict at each level (the claims table)."), "",
+           markdown_table(head, lines), ""]
+    for level in levels:
+        suffix = "" if level == "paper" else f"-{level}"
+        out += [f"### Level {LEVEL_WORDS[level]}", "",
+                f"![Fig. 5, level {level}]({figs['fig5' + suffix]})", "",
+                f"![Fig. 7, level {level}]({figs['fig7' + suffix]})", ""]
+        for study in ("consistency", "obstacles"):
+            out += [f"#### {study.capitalize()} (`studies/{level}/{study}/summary.md`)", ""]
+            out += embed(root / "studies" / level / study / "summary.md", 3)
+    out += ["### Fig. 6: the obstacle worlds and the formations groups ended in most often",
+            "", f"![Fig. 6]({figs['fig6']})", ""]
+    return out
+
+
+def differences(items: list[claims.Claim], results: dict[str, Any]) -> list[str]:
+    """Where ours differ from the paper's, and why where an experiment shows it."""
+    out = ["## Where our results differ from the paper's", ""]
+    missed = [c for c in items if c.verdict != claims.HOLDS]
+    if not missed:
+        return out + ["Every claim holds here.", ""]
+    verdicts = {c.id: c.verdict for c in items}
+    for c in missed:
+        why = ""
+        for a, b in (("-paper", "-plateau"), ("-plateau", "-paper")):
+            if c.id.endswith(a) and verdicts.get(c.id[: -len(a)] + b) == claims.HOLDS:
+                why = (" At the other training level it holds: the verdict depends on how "
+                       "long gradient ascent trained, not on the method.")
+        out.append(f"- **{c.id}** ({c.verdict}): {c.claim}. Paper: {c.paper}; ours: "
+                   f"{c.ours}.{why}")
+    rows = results["ablation"]["rows"]
+    carried = [f"{r['label']} on {r['shape']} (x{r['factor']:.2f})" for r in rows
+               if r["carries"]]
+    if carried:
+        out += ["", ("Why our Table I differs from the paper's (the ablation, equal "
+                     f"wall-clock time): the changes that carry it are {'; '.join(carried)}.")]
+    return out + [""]
+
+
+def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim]) -> str:
+    c, t = results["config"], results["seconds"]
+    ep = results["figures"]["episode"]
+    abl = results["ablation"]
+    lines = [f"# {TITLE}", "",
+             (f"Budget **{c['budget']['name']}** (Table I times x {c['budget']['time_scale']:g}, "
+              f"seeds {', '.join(map(str, c['budget']['seeds']))}), commit "
+              f"`{c['commit'] or 'unknown'}`, backend {c['backend']}; made by `"
+              f"{command_of(results)}` (this invocation: {t['total']:,.0f} s, reusing any "
+              "finished run folders). Every number below is measured by that command; the "
+              "verdicts are computed from them (`claims.csv`)."), "",
+             "## Claims", "",
+             markdown_table(("claim", "section", "paper", "ours", "verdict"),
+                            [(x.claim, x.section, x.paper, x.ours, f"**{x.verdict}**")
+                             for x in items]), ""]
+    lines += differences(items, results)
+    lines += table1_section(results["table1"])
+    lines += ["## Fig. 1: eight agents forming a square, and some agents' views", "",
+              "![Fig. 1](figures/fig1.png)", "",
+              "## Fig. 2: learning curves from the untrained group on", "",
+              "![Fig. 2](figures/fig2.png)", "",
+              "## Fig. 3: where trained groups of 2, 4 and 5 agents form their shape", "",
+              "![Fig. 3](figures/fig3.png)", ""]
+    if ep:
+        lines += ["## Fig. 4: one square4 episode, each agent's chosen action", "",
+                  (f"Policy `{ep['policy']}`, seed {ep['seed']}: {ep['steps']} steps"
+                   f"{'' if ep['reached'] else ' (not formed within the cap)'}."), "",
+                  "![Fig. 4](figures/fig4.png)", "",
+                  ("The same episode, animated (`shapeform show --policy "
+                  f"{ep['policy']} --seed {ep['seed']} --out episode.gif`):"), "",
+                  "![episode](figures/episode.gif)", ""]
+    lines += levels_section(out, results)
+    lines += ["## Section V-C: model-based planners against a learned policy", "",
+              "![V-C](figures/modelbased.png)", ""]
+    lines += embed(out / "studies" / "modelbased" / "modelbased.md", 1)
+    lines += ["## Ablation: what makes our Table I", "",
+              ablation.markdown(abl["rows"], abl["seconds"]),
+              "![ablation](figures/ablation.png)", "",
+              "## Time per stage", "",
+              markdown_table(("stage", "seconds"),
+                             [(k, f"{v:,.0f}") for k, v in t.items()]), ""]
+    return "\n".join(lines)
+
+
+# --- markdown to self-contained HTML ----------------------------------------------------
+
+def _inline(text: str, root: Path) -> str:
+    text = html.escape(text, quote=False)
+
+    def image(m: re.Match) -> str:
+        path = root / m.group(2)
+        if not path.is_file():
+            return f"<em>missing figure {m.group(2)}</em>"
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        mime = _MIME.get(path.suffix, "application/octet-stream")
+        return f'<img alt="{m.group(1)}" src="data:{mime};base64,{data}">'
+
+    text = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", image, text)
+    text = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
+    return re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
+
+
+def _table(lines: list[str], root: Path) -> str:
+    cells = [[x.strip() for x in line.strip().strip("|").split("|")] for line in lines]
+    head = "".join(f"<th>{_inline(x, root)}</th>" for x in cells[0])
+    body = "".join("<tr>" + "".join(f"<td>{_inline(x, root)}</td>" for x in row) + "</tr>"
+                   for row in cells[2:])
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+def to_html(markdown: str, root: Path) -> str:
+    """The report's markdown (headings, paragraphs, lists, tables, images, bold, code)
+    as one HTML page, its images read from ``root`` and embedded."""
+    parts, lines, i = [], markdown.splitlines(), 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("|"):
+            j = i
+            while j < len(lines) and lines[j].startswith("|"):
+                j += 1
+            parts.append(_table(lines[i:j], root))
+            i = j
+            continue
+        heading = re.match(r"(#+) (.*)", line)
+        if heading:
+            level = len(heading.group(1))
+            parts.append(f"<h{level}>{_inline(heading.group(2), root)}</h{level}>")
+        elif line.startswith("- "):
+            parts.append(f"<ul><li>{_inline(line[2:], root)}</li></ul>")
+        elif line.strip():
+            parts.append(f"<p>{_inline(line, root)}</p>")
+        i += 1
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
+             "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
+             "td,th{border:1px solid #bbb;padding:3px 6px;vertical-align:top}"
+             "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}")
+    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{TITLE}</title>"
+            f"<style>{style}</style></head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
+
+
+def write_report(out: Path, results: dict[str, Any]) -> list[Path]:
+    """Write ``claims.csv``, ``report.md`` and ``report.html``; returns their paths."""
+    source = out / "studies" / "modelbased" / "modelbased.png"
+    if source.is_file():
+        shutil.copyfile(source, out / "figures" / "modelbased.png")
+    items = claims.claims(results, command_of(results))
+    write_csv(out / "claims.csv", claims.header(), claims.rows(items))
+    text = report_markdown(out, results, items)
+    write_text_atomic(out / "report.md", text)
+    write_text_atomic(out / "report.html", to_html(text, out))
+    return [out / "report.md", out / "report.html", out / "claims.csv"]

@@ -1,0 +1,122 @@
+"""``shapeform reproduce``: the smoke budget end to end, and the pieces its report is made of
+(budgets, the ablation's steps, the verdicts, the self-contained HTML)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+from dataclasses import fields
+
+import pytest
+
+from shapeform.cli import main
+from shapeform.evaluate import steps_to_goal
+from shapeform.learn.config import TrainConfig
+from shapeform.policy import load_policy, policy_task
+from shapeform.studies import ablation, claims
+from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget
+from shapeform.studies.reproduce_report import to_html
+from shapeform.studies.table1 import ROWS
+
+OUTPUTS = ["report.md", "report.html", "table1.csv", "claims.csv", "config.json"] + [
+    f"figures/fig{k}.png" for k in range(1, 8)] + ["figures/ablation.png",
+                                                   "figures/episode.gif"]
+
+
+def test_the_budgets_grow_from_smoke_to_paper():
+    smoke, quick, paper = BUDGETS["smoke"], BUDGETS["quick"], BUDGETS["paper"]
+    assert smoke.time_scale < quick.time_scale == 0.1 < paper.time_scale == 1.0
+    assert len(quick.seeds) == len(paper.seeds) == 3
+    assert paper.paper_iterations == quick.paper_iterations == 10
+    assert paper.hql_steps == 5_000_000 and paper.train == {}
+    for b in BUDGETS.values():
+        TrainConfig.from_flat({**b.train, **b.ablation_eval})   # valid changes
+    names = {f.name for f in fields(Budget)}
+    assert {"ablation_seconds", "groups", "modelbased_horizons"} <= names
+
+
+def test_the_ablation_goes_from_the_papers_algorithm_to_our_defaults():
+    first, last = ablation.step_changes(0), ablation.step_changes(len(ablation.STEPS) - 1)
+    assert first["schedule"] == "per-agent" and first["shared_policy"] is False
+    assert first["estimate_steps"] > 0 and first["crn"] is False
+    defaults = TrainConfig().flat()
+    assert all(defaults[k] == v for k, v in last.items())     # every change undone
+    assert set(ablation.PAPER_ALGORITHM) <= set(last)
+    for k in range(1, len(ablation.STEPS)):       # one change at a time
+        before, after = ablation.step_changes(k - 1), ablation.step_changes(k)
+        changed = {key for key in after if after[key] != before[key]}
+        assert changed and changed <= set(ablation.STEPS[k][1])
+
+
+def _row(shape, beta, after, sem=1.0, paper_after="36", paper_table2="44"):
+    return {"shape": shape, "beta": beta, "after_mean": after, "after_sem": sem,
+            "before_mean": 9000.0, "paper_before": "9,290", "paper_after": paper_after,
+            "paper_table2": paper_table2, "paper_time": "24 h", "train_seconds": 30.0}
+
+
+def test_verdicts_come_from_the_numbers():
+    table = [_row("square4", "0.9", 12.0), _row("square4", "0.5", 30.0),
+             _row("line4", "0.9", 20.0), _row("line4", "0.5", 10.0)]
+    assert claims.beta_claim(table, "cmd").verdict == claims.PARTLY
+    table[1] = _row("square4", "0.5", 5.0)
+    assert claims.beta_claim(table, "cmd").verdict == claims.HOLDS
+    assert claims.beta_claim([], "cmd").verdict == claims.UNMEASURED
+    level = {c.id: c.verdict for c in claims.table_claims(table[:1], "cmd")}
+    assert level == {"T1-square4-learns": claims.HOLDS, "T1-square4-level": claims.HOLDS,
+                     "T2-beta": claims.UNMEASURED}
+    assert claims.corner_claim("c", {"a": 0.95, "b": 0.6}, "x", "").verdict == claims.PARTLY
+    assert claims.corner_claim("c", {"a": 0.95}, "x", "").verdict == claims.HOLDS
+    assert claims.corner_claim("c", {"a": 0.2}, "x", "").verdict == claims.FAILS
+
+
+def test_the_html_is_self_contained(tmp_path):
+    from PIL import Image
+
+    Image.new("RGB", (4, 4)).save(tmp_path / "f.png")
+    page = to_html("# T\n\n| a | b |\n|---|---|\n| **1** | `x` |\n\n![f](f.png)\n- item",
+                   tmp_path)
+    assert "<table>" in page and "<b>1</b>" in page and "<code>x</code>" in page
+    assert 'src="data:image/png;base64,' in page and "<li>item</li>" in page
+
+
+def _csv(path):
+    with open(path, newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
+    out = tmp_path / "repro"
+    assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "[1/6] Tables I and II" in printed and "[6/6] claims and report" in printed
+    for name in OUTPUTS:
+        assert (out / name).is_file(), name
+    rows = _csv(out / "table1.csv")
+    assert set(TABLE1_COLUMNS) <= set(rows[0])
+    assert {r["shape"] for r in rows if r["beta"] == "0.9"} == set(ROWS)
+    assert {r["shape"] for r in rows if r["beta"] == "0.5"} == {"square4", "line4"}
+    for r in rows:          # the policies re-evaluate to the table's figures (same cap)
+        policy = load_policy(out / r["policy"])
+        assert (out / r["policy"]).stat().st_size < 300_000      # a shared table, once
+        stats = steps_to_goal(policy_task(policy), policy, 2000, 424242, int(r["max_steps"]))
+        error = math.hypot(stats.sem, float(r["after_sem"]))
+        assert abs(stats.mean - float(r["after_mean"])) < 4.5 * error + 1e-9, r["policy"]
+    verdicts = {r["verdict"] for r in _csv(out / "claims.csv")}
+    assert verdicts <= {claims.HOLDS, claims.PARTLY, claims.FAILS, claims.UNMEASURED}
+    ids = {r["id"] for r in _csv(out / "claims.csv")}
+    assert {"T2-beta", "F5-tails-paper", "F5-tails-plateau", "F7-adapts-paper",
+            "F3-corner-plateau", "VC-5x5-better"} <= ids
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert not re.search(r'src="(?!data:)', page) and page.count("data:image/") >= 10
+    assert json.loads((out / "config.json").read_text())["budget"]["name"] == "smoke"
+    before = (out / "runs" / "table1").stat().st_mtime
+    assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
+    assert "(reused)" in capsys.readouterr().out
+    assert (out / "runs" / "table1").stat().st_mtime == before
+
+
+def test_an_unknown_budget_is_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--budget", "huge", "--out", str(tmp_path)])
