@@ -324,7 +324,22 @@ def check(c: TrainConfig) -> None:
         raise ShapeformError("goals_per_estimate must be positive")
     if g.goals_growth < 1:
         raise ShapeformError("goals_growth must be at least 1")
-    if c.method == "hql" and g.init_policy:
+    if c.method == "hql":
+        check_hql(h, g.init_policy)
+
+
+def check_hql(h: HqlConfig, init_policy: str) -> None:
+    """Refuse HQL settings the update or the action choice cannot use."""
+    if not 0.0 <= h.epsilon <= 1.0:
+        raise ShapeformError(f"epsilon must be in [0, 1], got {h.epsilon}")
+    if not 0.0 <= h.gamma <= 1.0:
+        raise ShapeformError(f"gamma must be in [0, 1], got {h.gamma}")
+    if not (0.0 < h.alpha <= 1.0 and 0.0 <= h.beta <= 1.0):
+        raise ShapeformError(
+            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {h.alpha}, {h.beta}")
+    if h.chunk < 1:
+        raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")
+    if init_policy:
         raise ShapeformError("init_policy starts policy-gradient runs only (HQL starts at Q = 0)")
 
 

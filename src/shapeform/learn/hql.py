@@ -29,7 +29,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.hql import hysteretic_q
-from shapeform.learn.config import HQL_TIES, TrainConfig
+from shapeform.learn.config import TrainConfig
 from shapeform.policy import Policy, task_metadata
 from shapeform.seeding import HQL, stream_state
 from shapeform.task import AGENT, N_ACTIONS, N_OBS, Task
@@ -39,19 +39,14 @@ TIE_BIAS = 1e-12
 difference between learned Q-values, far above the float resolution of values near 1."""
 
 
-def tie_rule(config: TrainConfig) -> str:
-    """The configured tie rule, one of ``HQL_TIES``."""
-    return str(config.hql.ties)
-
-
 class HQLLearner:
     """Independent hysteretic Q-learners, one table ``q[i, y, u]`` per agent (start 0)."""
 
     method = "hql"
 
     def __init__(self, task: Task, config: TrainConfig, executor: object = None) -> None:
-        # executor: accepted for the Learner protocol and unused (one sequential chain)
-        check_config(config)
+        # executor: accepted for the Learner protocol and unused (one sequential chain);
+        # the settings were checked by TrainConfig (learn.config.check)
         self.task = task
         self.config = config
         n = task.n_agents
@@ -82,7 +77,7 @@ class HQLLearner:
             self.grid, self.pos, self.free_idx, t.nbr, t.moves, t.goal_offsets, t.goal_info,
             t.padded_width, t.world.width, t.world.height, self.q, n_steps,
             float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
-            bool(c.hql.terminal), tie_rule(c) == "lowest", self.rng, self._obs,
+            bool(c.hql.terminal), c.hql.ties == "lowest", self.rng, self._obs,
             self._actions)
         self.steps_done += n_steps
         self.goals += int(goals)
@@ -100,7 +95,7 @@ class HQLLearner:
         """The Q tables as an epsilon-greedy ``q`` policy (ties split evenly; with
         ``lowest`` ties, broken toward the lowest action number)."""
         theta = self.q.copy()
-        if tie_rule(self.config) == "lowest":
+        if self.config.hql.ties == "lowest":
             theta -= TIE_BIAS * np.arange(N_ACTIONS)
         return Policy(theta=theta, method="hql", kind="q",
                       epsilon=float(self.config.hql.epsilon), **task_metadata(self.task))
@@ -133,19 +128,3 @@ class HQLLearner:
         for p in self.pos:
             if p >= 0:
                 self.grid[p] = AGENT
-
-
-def check_config(config: TrainConfig) -> None:
-    """Refuse HQL settings the update or the action choice cannot use."""
-    if not 0.0 <= config.hql.epsilon <= 1.0:
-        raise ShapeformError(f"epsilon must be in [0, 1], got {config.hql.epsilon}")
-    if not 0.0 <= config.hql.gamma <= 1.0:
-        raise ShapeformError(f"gamma must be in [0, 1], got {config.hql.gamma}")
-    if not (0.0 < config.hql.alpha <= 1.0 and 0.0 <= config.hql.beta <= 1.0):
-        raise ShapeformError(
-            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {config.hql.alpha}, "
-            f"{config.hql.beta}")
-    if tie_rule(config) not in HQL_TIES:
-        raise ShapeformError(f"unknown tie rule {tie_rule(config)!r} (use {'|'.join(HQL_TIES)})")
-    if config.hql.steps < 0 or config.hql.chunk < 1:
-        raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")
