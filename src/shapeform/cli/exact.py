@@ -21,7 +21,7 @@ from threadpoolctl import threadpool_limits
 
 from shapeform.cli.common import add_task_arguments, positive_float, positive_int, task_and_policy
 from shapeform.errors import ShapeformError
-from shapeform.exact import MAX_SIZE, build_chain, check_size, exact_steps, optimize
+from shapeform.exact import MAX_SIZE, build_chain, exact_steps, optimize
 from shapeform.policy import save_policy
 
 
@@ -29,27 +29,26 @@ def cmd_exact(args: argparse.Namespace) -> int:
     task, policy = task_and_policy(args)
     if args.optimize and (args.out is None or args.policy != "random"):
         raise ShapeformError("--optimize needs --out FILE (the best policy) and no --policy")
-    size = check_size(task, args.max_size)
     began = time.perf_counter()
     with threadpool_limits(limits=1):
-        chain = build_chain(task, args.max_size)
+        chain = build_chain(task, args.max_size)  # refuses a chain over --max-size
         if args.optimize:
-            return _optimize(args, task, chain, size, began)
+            return _optimize(args, task, chain, began)
         value = exact_steps(task, policy, chain=chain, greedy=args.greedy)
     result = {"shape": args.shape, "world": args.world, "policy": args.policy,
-              "exact_steps": value, "states": size.states,
-              "joint_actions": size.joint_actions,
+              "exact_steps": value, "states": chain.n_states,
+              "joint_actions": chain.n_joint_actions,
               "seconds": time.perf_counter() - began}
     if args.json:
         print(json.dumps(result))
     else:
         print(f"{args.shape} in {args.world}, policy {args.policy}: exact steps to goal "
-              f"{value:.6f} ({size.states:,} placements x {size.joint_actions:,} joint "
+              f"{value:.6f} ({chain.n_states:,} placements x {chain.n_joint_actions:,} joint "
               f"actions; {result['seconds']:.2f} s)")
     return 0
 
 
-def _optimize(args: argparse.Namespace, task, chain, size, began: float) -> int:
+def _optimize(args: argparse.Namespace, task, chain, began: float) -> int:
     found = optimize(task, restarts=args.restarts, seed=args.seed, shared=args.shared_policy,
                      bound=args.bound, chain=chain)
     save_policy(Path(args.out), found.policy)
@@ -59,7 +58,7 @@ def _optimize(args: argparse.Namespace, task, chain, size, began: float) -> int:
               "restarts": len(values), "median": float(np.median(values)),
               "worst": float(values[-1]), "values": [float(v) for v in found.values],
               "bound": found.bound, "parameters": found.parameters, "seed": args.seed,
-              "policy": str(args.out), "states": size.states,
+              "policy": str(args.out), "states": chain.n_states,
               "seconds": time.perf_counter() - began}
     if args.json:
         print(json.dumps(result))
