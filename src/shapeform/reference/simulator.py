@@ -202,8 +202,11 @@ def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
 
 
 def record_episode(task: Task, cum: np.ndarray, uniform: bool, max_steps: int,
-                   state: int) -> tuple[list[list[Cell]], int]:
-    """Twin of ``kernels.record_episode``: the positions after each step, as cells."""
+                   state: int, actions_out: list[list[int]] | None = None
+                   ) -> tuple[list[list[Cell]], int]:
+    """Twin of ``kernels.record_episode``: the positions after each step, as cells.
+    ``actions_out``, if given, receives each step's actions in agent order (the kernel
+    records positions only)."""
     rng = SplitMix64(state)
     grid = [int(x) for x in task.grid0]
     free = [int(x) for x in task.free_idx]
@@ -213,6 +216,8 @@ def record_episode(task: Task, cum: np.ndarray, uniform: bool, max_steps: int,
     t = 0
     while t < max_steps and not _is_goal(task, grid, pos):
         _, actions = _choose(task, grid, pos, cum, uniform, rng)
+        if actions_out is not None:
+            actions_out.append(list(actions))
         _apply(task, grid, pos, actions)
         t += 1
         frames.append([task.to_cell(p) for p in pos])

@@ -11,8 +11,8 @@
   chosen actions; ``shapeform show --out``.
 
 ``episode_actions`` gives the actions an episode's agents drew: the kernel records
-positions only, so they are replayed in Python from the episode's own random stream (the
-SplitMix64 numbers of ``shapeform show --seed``) and checked against the recorded frames.
+positions only, so the kernel's plain-Python twin replays the episode from its own random
+stream (that of ``shapeform show --seed``), and its frames are checked against the record.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shapeform import reference
 from shapeform.atomic import write_atomic
 from shapeform.corner import CORNER_MAX_STEPS, formation_episodes
 from shapeform.env.render import (
@@ -38,7 +39,7 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import policy_arrays
 from shapeform.plots import save_figure
 from shapeform.policy import Policy
-from shapeform.reference import SplitMix64, decode, observe, step
+from shapeform.reference import decode, observe
 from shapeform.seeding import SHOW, stream_state
 from shapeform.task import ACTION_NAMES, MOVES, NEIGHBOURS, Task
 from shapeform.world import Shape, World, placements
@@ -62,27 +63,17 @@ def pyplot():
 def episode_actions(task: Task, policy: Policy | None, episode: Episode, seed: int,
                     greedy: bool = False) -> np.ndarray:
     """``int64[steps, n]``: the action agent ``i`` drew at step ``t`` of ``episode``
-    (recorded by ``record_episode(task, policy, seed, ...)``), replayed from the same
-    random stream: ``n`` numbers for the random start, then one per agent and step, each
-    sampled from the agent's row for its observation before the step. Raises if the
-    replayed actions do not lead from each frame to the next (a wrong seed or policy)."""
+    (recorded by ``record_episode(task, policy, seed, ...)``), replayed by the kernel's
+    plain-Python twin from the same random stream. Raises if the replay does not give the
+    recorded frames (a wrong seed or policy)."""
     cum, uniform = policy_arrays(policy, greedy)
-    rng = SplitMix64(int(stream_state(seed, SHOW)[0]))
-    n = task.n_agents
-    for _ in range(n):
-        rng.uniform01()
-    actions = np.zeros((episode.steps, n), dtype=np.int64)
-    for t in range(episode.steps):
-        frame = episode.frame(t)
-        codes = observe(task.world, frame)
-        for i in range(n):
-            u = rng.uniform01()
-            row = cum[0, 0] if uniform else cum[0 if cum.shape[0] == 1 else i, codes[i]]
-            actions[t, i] = min(int(np.searchsorted(row, u, side="right")), WAIT_ACTION)
-        if step(task.world, frame, actions[t].tolist()) != episode.frame(t + 1):
-            raise ShapeformError(f"step {t}: the replayed actions do not give the recorded "
-                                 "frame (another seed or policy recorded this episode)")
-    return actions
+    actions: list[list[int]] = []
+    frames, _ = reference.record_episode(task, cum, uniform, episode.steps,
+                                         int(stream_state(seed, SHOW)[0]), actions)
+    if frames != episode.frames():
+        raise ShapeformError("the replayed actions do not give the recorded frames (another "
+                             "seed or policy recorded this episode)")
+    return np.array(actions, dtype=np.int64).reshape(episode.steps, task.n_agents)
 
 
 # --- drawing one configuration ----------------------------------------------------------
