@@ -32,7 +32,7 @@ TASKS = {  # name: (shape file or name, world, seconds of training)
     "line2:3x3": ("line2", "3x3", 10),
     "line2:5x5": ("line2", "5x5", 30),
     "ltromino:4x4": ("benchmarks/shapes/ltromino.txt", "4x4", 60),
-    "square4:3x3": ("square4", "3x3", 30),
+    "square4:3x3": ("square4", "3x3", 120),
 }
 
 

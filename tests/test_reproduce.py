@@ -32,7 +32,7 @@ def test_the_budgets_grow_from_smoke_to_paper():
     assert paper.paper_iterations == quick.paper_iterations == 10
     assert paper.hql_steps == 5_000_000 and paper.train == {}
     for b in BUDGETS.values():
-        TrainConfig.from_flat({**b.train, **b.ablation_eval})   # valid changes
+        TrainConfig.from_flat({**b.train, **b.ablation_changes})   # valid changes
     names = {f.name for f in fields(Budget)}
     assert {"ablation_seconds", "groups", "modelbased_horizons"} <= names
 
@@ -103,6 +103,13 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
         stats = steps_to_goal(policy_task(policy), policy, 2000, 424242, int(r["max_steps"]))
         error = math.hypot(stats.sem, float(r["after_sem"]))
         assert abs(stats.mean - float(r["after_mean"])) < 4.5 * error + 1e-9, r["policy"]
+    for r in rows:          # the limit where the chain fits (line2 in 5x5), else empty
+        assert (r["limit"] != "") == (r["shape"] == "line2"), r["shape"]
+        if r["limit"]:
+            limit, exact = float(r["limit"]), float(r["exact_after"])
+            assert math.isclose(float(r["above_limit"]), exact / limit - 1)
+            assert exact >= limit * (1 - 1e-6)      # no policy beats the best found by much
+    assert "limit (exact)" in (out / "report.md").read_text(encoding="utf-8")
     verdicts = {r["verdict"] for r in _csv(out / "claims.csv")}
     assert verdicts <= {claims.HOLDS, claims.PARTLY, claims.FAILS, claims.UNMEASURED}
     ids = {r["id"] for r in _csv(out / "claims.csv")}

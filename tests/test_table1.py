@@ -126,3 +126,21 @@ def test_bad_folders_exit_2_with_one_line(tmp_path, monkeypatch, capsys, argv, m
 def test_report_of_a_folder_without_runs(tmp_path, capsys):
     assert main(["study", "table1", "--report", str(tmp_path)]) == 2
     assert "no finished Table I runs" in capsys.readouterr().err
+
+
+def test_runs_at_once_on_processes_train_the_same_runs(table, tmp_path, capsys):
+    """``--runs-at-once --backend processes``: the runs trained one per worker are the
+    runs trained one after another (iteration-limited: the same numbers)."""
+    out = tmp_path / "at-once"
+    assert main(["study", "table1", "--out", str(out), *TINY, "--runs-at-once",
+                 "--backend", "processes", "--workers", "2"]) == 0
+    assert "line2 seed 1: trained" in capsys.readouterr().out
+    for seed in (0, 1):
+        a = load_policy(table / SETTING / f"line2-seed{seed}" / rundir.POLICY).theta
+        b = load_policy(out / SETTING / f"line2-seed{seed}" / rundir.POLICY).theta
+        assert (a == b).all()
+        drop = {"wall_seconds"}
+        rows = [[{k: v for k, v in r.items() if k not in drop}
+                 for r in rundir.read_history(root / SETTING / f"line2-seed{seed}")]
+                for root in (table, out)]
+        assert rows[0] == rows[1]

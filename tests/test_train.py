@@ -264,6 +264,9 @@ def test_a_stalled_ascent_is_polished_then_restarted_reproducibly(tmp_path, proc
     rows = rundir.read_history(tmp_path / "a")
     assert [r["polishing"] for r in rows] == [0, 0, 1, 1, 0, 0]
     assert [r["restarts"] for r in rows] == [0, 0, 0, 0, 1, 1]
+    g = config.gpomdp       # a polished ascent's estimates are polish_t times longer
+    floor = min(g.t_min * g.polish_t, g.t_max)
+    assert all((r["estimate_steps"] >= floor) == bool(r["polishing"]) for r in rows)
     events = (tmp_path / "a" / rundir.EVENTS).read_text()
     assert "polish with theta_range 8" in events and "restart (steps per goal" in events
     train(config, tmp_path / "b", executor=processes_pool)
@@ -319,7 +322,8 @@ def test_a_saved_config_without_the_newer_learner_fields_reads_as_the_old_learne
     read back, it is not the new defaults' configuration (so a study does not reuse it as
     one), and it resumes as it began."""
     data = TrainConfig().to_json()
-    for name in ("restart_patience", "polish_range", "goals_start", "shrink_probes"):
+    for name in ("restart_patience", "polish_range", "goals_start", "shrink_probes",
+                 "polish_t"):
         del data["gpomdp"][name]
     del data["eval"]["select_by"]
     old = TrainConfig.from_json(data)

@@ -61,6 +61,9 @@ def add_table1(sub: argparse._SubParsersAction) -> None:
                    help="multiply every row's time limit (1: the acceptance times)")
     p.add_argument("--before-episodes", type=positive_int, default=1000,
                    help="random starts for the untrained group's figure (1000)")
+    p.add_argument("--runs-at-once", action="store_true",
+                   help="with --backend processes: train the runs one per worker at once "
+                        "(each serial inside) instead of one after another")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_table1)
 
@@ -115,7 +118,7 @@ def cmd_table1(args: argparse.Namespace) -> int:
     with executor_from_args(args) as executor:
         results = table1.train_table1(
             args.out, args.rows, args.seeds, changes, args.time_scale, args.before_episodes,
-            executor, log=lambda line: print(line, flush=True))
+            executor, runs_at_once=args.runs_at_once, log=lambda line: print(line, flush=True))
     groups = table1.collect([args.out])
     limits = table1.limits_for(groups, Path(args.out) / LIMITS)
     print()

@@ -27,7 +27,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import Bounds, minimize
 
 from shapeform.errors import ShapeformError
 from shapeform.exact.chain import MAX_SIZE, Chain, build_chain
@@ -109,6 +108,10 @@ def full_policy(chain: Chain, compact: np.ndarray) -> Policy:
 def descend(chain: Chain, param: Parametrisation, x0: np.ndarray, bound: float,
             max_iter: int, tol: float, solver: str) -> tuple[np.ndarray, float, int]:
     """One L-BFGS-B run from ``x0``: ``(x, E(x), iterations)``."""
+    # imported here, not with the module: scipy.optimize takes about 0.13 s to import,
+    # which every command line call would pay (``shapeform exact`` without --optimize too)
+    from scipy.optimize import Bounds, minimize
+
 
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         value, grad = value_and_gradient(chain, param.theta(x), solver)

@@ -98,15 +98,18 @@ class GpomdpConfig:
                                   "of the best stalled ascent so far goes on with this "
                                   "theta_range (a lower floor) until it stalls again (0: "
                                   "restart at once)")
+    polish_t: float = setting(10.0, "restarts: the polished ascent's estimates use at "
+                              "least this many times t_min steps (near an optimum the "
+                              "gradient is small against its noise)")
     estimate_steps: int = setting(0, "fixed T for every estimate (0: adapt T to the current "
                                   "policy)")
     goals_per_estimate: float = setting(1000.0, "adaptive T: aim for this many goal "
                                         "completions per estimate")
-    goals_start: float = setting(20.0, "adaptive T: aim for this many goals at an ascent's "
+    goals_start: float = setting(5.0, "adaptive T: aim for this many goals at an ascent's "
                                  "first iteration, growing by goals_growth per iteration up "
                                  "to goals_per_estimate (0: goals_per_estimate throughout, "
                                  "the paper)")
-    goals_growth: float = setting(1.5, "adaptive T: factor by which the goals aimed for grow "
+    goals_growth: float = setting(2.0, "adaptive T: factor by which the goals aimed for grow "
                                   "per iteration from goals_start")
     shrink_probes: bool = setting(True, "adaptive T: a line-search probe that sees over 4 "
                                   "times the goals aimed for shortens the search's later "
@@ -136,7 +139,7 @@ class HqlConfig:
 SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
 
 VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
-               "goals_start": 0.0, "shrink_probes": False}
+               "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
 added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
 or one written before they were added) was made by that learner and reads as it, so its
@@ -322,8 +325,8 @@ def check(c: TrainConfig) -> None:
         raise ShapeformError("final_eval_episodes, eval_max_steps and chains must be >= 1")
     if g.goals_per_estimate <= 0:
         raise ShapeformError("goals_per_estimate must be positive")
-    if g.goals_growth < 1:
-        raise ShapeformError("goals_growth must be at least 1")
+    if g.goals_growth < 1 or g.polish_t < 1:
+        raise ShapeformError("goals_growth and polish_t must be at least 1")
     if c.method == "hql":
         check_hql(h, g.init_policy)
 

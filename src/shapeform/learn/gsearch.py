@@ -225,7 +225,12 @@ class MaGradAscent:
         if not math.isfinite(self.steps_per_goal):
             return int(c.t_max)
         wanted = math.ceil(self._goals() * self.steps_per_goal)
-        return int(min(max(wanted, c.t_min), c.t_max))
+        return int(min(max(wanted, self._t_floor()), c.t_max))
+
+    def _t_floor(self) -> int:
+        """The least adaptive T: t_min, times polish_t while polishing (at most t_max)."""
+        c = self.config.gpomdp
+        return int(min(c.t_min * (c.polish_t if self.polishing else 1.0), c.t_max))
 
     def _estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                   direction: np.ndarray | None = None) -> Estimate:
@@ -382,7 +387,7 @@ class MaGradAscent:
             ok = est.goals > 0 and est.goals / est.steps >= c.rate_guard * rate0
             if c.shrink_probes and c.estimate_steps == 0 and est.goals > 4 * goals:
                 wanted = math.ceil(goals * est.steps_per_goal)
-                t_now[0] = max(min(t_now[0], wanted), min(c.t_min, t_now[0]))
+                t_now[0] = max(min(t_now[0], wanted), min(self._t_floor(), t_now[0]))
             return Probe(s, est.p, c.sign_z * est.p_se, ok)
 
         length = float(self.step_len[group[0]])

@@ -19,8 +19,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from shapeform.atomic import write_json_atomic
-from shapeform.exact import MAX_SIZE, build_chain, chain_size, optimize
-from shapeform.policy import save_policy
+from shapeform.exact import MAX_SIZE, build_chain, chain_size, exact_steps, optimize
+from shapeform.policy import Policy, save_policy
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -72,6 +72,13 @@ def limit(shape: str, world: str, shared: bool = True,
         save_policy(path.with_suffix(".npz"), result.policy)
         write_json_atomic(path, asdict(found))
     return found
+
+
+def exact_value(shape: str, world: str, policy: Policy) -> float:
+    """``policy``'s exact expected steps to goal for ``shape`` in ``world`` (a task whose
+    limit is known: its chain fits)."""
+    with threadpool_limits(limits=1):
+        return exact_steps(make_task(load_world(world), load_shape(shape)), policy)
 
 
 def gap(steps: float, best: Limit | None) -> float | None:

@@ -43,6 +43,7 @@ from shapeform.learn.run import ensure_trained
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
 from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
+from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.report import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
 from shapeform.studies.reproduce_report import LEVEL_WORDS, LEVELS, write_report
@@ -55,7 +56,7 @@ TABLE2_BETA = 0.5
 TABLE1_COLUMNS = ("shape", "world", "seed", "beta", "policy", "before_mean", "after_mean",
                   "after_sem", "after_ci_low", "after_ci_high", "censored", "episodes",
                   "max_steps", "train_seconds", "iterations", "paper_before", "paper_after",
-                  "paper_table2", "paper_time")
+                  "paper_table2", "paper_time", "limit", "exact_after", "above_limit")
 
 
 @dataclass(frozen=True)
@@ -82,9 +83,11 @@ class Budget:
     ablation_seeds: tuple[int, ...] = (0, 1, 2)
     ablation_shapes: tuple[str, ...] = ablation.ABLATION_SHAPES
     ablation_fixed_t: int = ablation.PAPER_FIXED_T
-    ablation_eval: dict[str, Any] = field(default_factory=dict)
-    """Evaluation fields of the ablation's runs (on top of ``train``): its untrained-like
-    early groups make full evaluations the bulk of its time."""
+    ablation_changes: dict[str, Any] = field(default_factory=dict)
+    """Flat fields of the ablation's runs (on top of ``train``): smaller evaluations (its
+    untrained-like early groups make full evaluations the bulk of its time) and, for a
+    short budget, a cap on T (``t_max``) under which one iteration of adaptive T at a
+    barely trained ring8 fits the budget. Every step of the ablation gets the same."""
     modelbased_horizons: tuple[int, ...] = tuple(range(1, 9))
     modelbased_seconds: float = 600.0
     line2_3x3_seconds: float = 60.0
@@ -104,8 +107,9 @@ BUDGETS = {
                     groups=5, obstacle_groups=3, study_episodes=100,
                     study_max_steps=1_000_000, hql_steps=5_000_000, corner_episodes=300,
                     figure_episodes=500, ablation_seconds=10.0,
-                    ablation_eval={"eval_episodes": 50, "eval_budget": 200_000,
-                                   "final_eval_episodes": 300, "eval_max_steps": 200_000},
+                    ablation_changes={"eval_episodes": 50, "eval_budget": 200_000,
+                                      "final_eval_episodes": 300, "eval_max_steps": 200_000,
+                                      "t_max": 2_000_000},
                     modelbased_horizons=(1, 2, 3), modelbased_seconds=10.0,
                     line2_3x3_seconds=10.0),
     "paper": Budget("paper", time_scale=1.0, seeds=(0, 1, 2)),
@@ -192,25 +196,34 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
     """Train Table I (beta 0.9, the default) and Table II's beta 0.5 rows; copy the
     policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a run."""
     settings = [(None, tuple(table1.ROWS)), (TABLE2_BETA, tuple(PAPER_TABLE2))]
-    rows = []
+    rows, limits = [], {}
     for beta, shapes in settings:
         changes = dict(b.train) if beta is None else {**b.train, "beta": beta}
         with make_executor(**execution) as executor:
             results = table1.train_table1(out / "runs" / "table1", shapes, b.seeds, changes,
-                                          b.time_scale, b.before_episodes, executor, log=log)
+                                          b.time_scale, b.before_episodes, executor,
+                                          runs_at_once=True, log=log)
         for r in results:
-            rows.append(table_row(out, r, beta))
+            key = (r.shape, rundir.read_config(r.folder).gpomdp.shared_policy)
+            if key not in limits:
+                limits[key] = limit(r.shape, r.world, key[1], out / "limits")
+            rows.append(table_row(out, r, beta, limits[key]))
     write_csv(out / "table1.csv", TABLE1_COLUMNS, [[r[k] for k in TABLE1_COLUMNS]
                                                    for r in rows])
     return rows
 
 
-def table_row(out: Path, r: table1.RunResult, beta: float | None) -> dict[str, Any]:
-    """One trained group as ``table1.csv`` lists it; its policy copied (compressed)."""
+def table_row(out: Path, r: table1.RunResult, beta: float | None,
+              best: Limit | None = None) -> dict[str, Any]:
+    """One trained group as ``table1.csv`` lists it; its policy copied (compressed). With
+    the row's limit ``best``: the limit, the policy's exact steps to goal and how far (a
+    fraction) it is above the limit; else those three are empty."""
     s, config = r.summary, rundir.read_config(r.folder)
     beta_text = f"{config.gpomdp.beta:g}"
     name = f"policies/{r.shape}-beta{beta_text}-seed{r.seed}.npz"
-    save_policy(out / name, load_policy(Path(r.folder) / rundir.POLICY))
+    policy = load_policy(Path(r.folder) / rundir.POLICY)
+    save_policy(out / name, policy)
+    exact = exact_value(r.shape, r.world, policy) if best is not None else None
     half = 1.96 * s["steps_to_goal_sem"]
     row = table1.ROWS[r.shape]
     paper = PAPER_TABLE2[r.shape][beta_text] if beta is not None else row.paper_after
@@ -225,7 +238,10 @@ def table_row(out: Path, r: table1.RunResult, beta: float | None) -> dict[str, A
             "iterations": s["iterations"], "time_limit": config.time_limit,
             "paper_before": PAPER_BEFORE[r.shape], "paper_after": paper,
             "paper_table2": PAPER_TABLE2.get(r.shape, {}).get(beta_text, ""),
-            "paper_time": row.paper_time}
+            "paper_time": row.paper_time,
+            "limit": best.value if best is not None else "",
+            "exact_after": exact if exact is not None else "",
+            "above_limit": exact / best.value - 1.0 if exact is not None else ""}
 
 
 # --- Figs. 5-7 at two training levels ---------------------------------------------------
@@ -322,10 +338,10 @@ def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
     with make_executor(**execution) as executor:
         runs = ablation.run_ablation(out / "runs" / "ablation", b.ablation_shapes,
                                      b.ablation_seeds, b.ablation_seconds,
-                                     {**b.train, **b.ablation_eval}, b.ablation_fixed_t,
+                                     {**b.train, **b.ablation_changes}, b.ablation_fixed_t,
                                      executor, log)
     rows = ablation.summarise(runs)
     ablation.write_outputs(out / "studies" / "ablation", runs, rows,
                            out / "figures" / "ablation.png")
     return {"rows": rows, "seconds": b.ablation_seconds,
-            "runs": [asdict(r) for r in runs]}
+            "changes": {**b.train, **b.ablation_changes}, "runs": [asdict(r) for r in runs]}

@@ -35,9 +35,18 @@ def _interval(r: dict[str, Any]) -> str:
     return f"{fmt(r['after_mean'])} [{fmt(r['after_ci_low'])}, {fmt(r['after_ci_high'])}]"
 
 
+def _limit_cells(mine: list[dict[str, Any]]) -> tuple[str, str]:
+    """The row's limit and every seed's exact distance above it ("-": no limit here)."""
+    if mine[0]["limit"] in ("", None):
+        return "-", "-"
+    return (fmt(mine[0]["limit"]),
+            "; ".join(f"{100 * r['above_limit']:+.1f} %" for r in mine))
+
+
 def table1_section(table: list[dict[str, Any]]) -> list[str]:
     head = ("shape", "world", "paper: before", "ours: before", "paper: after",
-            "ours: after per seed, mean [95 % CI]", "paper: time", "ours: training time")
+            "ours: after per seed, mean [95 % CI]", "limit (exact)",
+            "ours above the limit, per seed", "paper: time", "ours: training time")
     lines, main = [], [r for r in table if r["beta"] == "0.9"]
     for shape in dict.fromkeys(r["shape"] for r in main):
         mine = [r for r in main if r["shape"] == shape]
@@ -46,7 +55,7 @@ def table1_section(table: list[dict[str, Any]]) -> list[str]:
                                                  if censored else "")
         lines.append((shape, mine[0]["world"], mine[0]["paper_before"], before,
                       mine[0]["paper_after"], "; ".join(_interval(r) for r in mine),
-                      mine[0]["paper_time"],
+                      *_limit_cells(mine), mine[0]["paper_time"],
                       " / ".join(f"{r['train_seconds']:,.0f} s" for r in mine)))
     head2 = ("shape", "paper: beta 0.5", "ours: beta 0.5", "paper: beta 0.9", "ours: beta 0.9")
     lines2 = []
@@ -61,7 +70,10 @@ def table1_section(table: list[dict[str, Any]]) -> list[str]:
             ("Mean steps to goal over the final evaluation's random starts, with a 95 % "
              "interval (mean +- 1.96 standard errors) per seed; \"before\" is the untrained "
              "group. Censored episodes count at the step cap (the mean is then a lower "
-             "bound). Every group's policy is in `policies/` and listed in `table1.csv` "
+             "bound). The limit is the best memoryless policy's exact steps to goal "
+             "(`shapeform exact --optimize`, 20 restarts, the groups' kind of table), "
+             "where the task's chain fits in memory; a seed's distance above it is "
+             "its policy's exact value against it. Every group's policy is in `policies/` and listed in `table1.csv` "
              "with its evaluation's step cap (`max_steps`): `shapeform eval --policy "
              "DIR/POLICY --episodes 2000 --max-steps MAX_STEPS --seed 1` re-evaluates it "
              "on new starts."),
@@ -178,6 +190,10 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
     lines += embed(out / "studies" / "modelbased" / "modelbased.md", 1)
     lines += ["## Ablation: what makes our Table I", "",
               ablation.markdown(abl["rows"], abl["seconds"]),
+              *([("Every run of every step also had "
+                  + ", ".join(f"`{k}={v}`" for k, v in abl["changes"].items())
+                  + " (this budget's smaller evaluations and cap on T)."), ""]
+                if abl.get("changes") else []),
               "![ablation](figures/ablation.png)", "",
               "## Time per stage", "",
               markdown_table(("stage", "seconds"),

@@ -163,14 +163,27 @@ def before(shape: str, changes: dict[str, Any], episodes: int,
                          config.eval.max_steps, executor=executor)
 
 
+def train_timed(job: tuple[TrainConfig, str]) -> tuple[dict[str, Any], float]:
+    """Train (or resume) one run here: its summary and the seconds it took (evaluations
+    included). Module-level, so that a process pool can run several at once."""
+    config, folder = job
+    start = time.perf_counter()
+    summary = ensure_trained(config, folder)
+    return summary, time.perf_counter() - start
+
+
 def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
                  seeds: Sequence[int] = (0,), changes: dict[str, Any] | None = None,
                  time_scale: float = 1.0, before_episodes: int = 1000,
-                 executor: Executor | None = None,
+                 executor: Executor | None = None, runs_at_once: bool = False,
                  log: Callable[[str], None] = print) -> list[RunResult]:
     """Train (or reuse, or resume) every (row, seed) into ``out``'s run folders and
     evaluate each row's untrained group; ``log`` gets one line per run as it ends.
-    ``executor`` runs each run's estimates and evaluations (it changes no number)."""
+    ``executor`` runs each run's estimates and evaluations (it changes no number). With
+    ``runs_at_once`` and a process pool of several workers, the unfinished runs are
+    trained instead one per worker at once, each serial inside (``train_timed``): with
+    one chain an estimate cannot be split, and runs on separate cores keep their
+    wall-clock budgets."""
     changes = setting_changes(other=changes)
     unknown = [r for r in rows if r not in ROWS]
     if unknown:
@@ -189,16 +202,30 @@ def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
             for shape in rows for seed in seeds}
     reused = {key: rundir.state(config, run_folder(out, changes, *key)) == "finished"
               for key, config in plan.items()}          # refuse another run before any work
+    done: dict[tuple[str, int], tuple[dict[str, Any], float]] = {}
+    if runs_at_once and executor.backend == "processes" and executor.workers > 1:
+        todo = [key for key in plan if not reused[key]]
+        jobs = [(plan[key].replace(backend="serial", workers=0),
+                 str(run_folder(out, changes, *key))) for key in todo]
+
+        def ended(i: int, result: tuple[dict[str, Any], float]) -> None:
+            log(f"{todo[i][0]} seed {todo[i][1]}: trained ({result[0]['wall_seconds']:.0f} "
+                "s training)")
+
+        done = dict(zip(todo, executor.map(train_timed, jobs, on_result=ended)))
     results, untrained = [], {}
     for (shape, seed), config in plan.items():
         if shape not in untrained:
             untrained[shape] = before(shape, changes, before_episodes, executor).as_dict()
-        start = time.perf_counter()
-        summary = ensure_trained(config, run_folder(out, changes, shape, seed),
-                                 executor=executor)
-        result = RunResult(shape, config.world, seed, setting_label(changes),
-                           str(run_folder(out, changes, shape, seed)), untrained[shape],
-                           summary, time.perf_counter() - start, reused[(shape, seed)])
+        folder = run_folder(out, changes, shape, seed)
+        if (shape, seed) in done:
+            summary, seconds = done[(shape, seed)]
+        else:
+            start = time.perf_counter()
+            summary = ensure_trained(config, folder, executor=executor)
+            seconds = time.perf_counter() - start
+        result = RunResult(shape, config.world, seed, setting_label(changes), str(folder),
+                           untrained[shape], summary, seconds, reused[(shape, seed)])
         results.append(result)
         log(run_line(result))
     return results
