@@ -21,7 +21,8 @@ from machine import describe
 from threadpoolctl import threadpool_limits
 
 from shapeform.evaluate import steps_to_goal
-from shapeform.exact import exact_steps
+from shapeform.exact import build_chain, exact_steps
+from shapeform.exact.optimize import descend_from
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.run import ensure_trained, task_of
@@ -46,6 +47,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="fresh random starts of the independent evaluation")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="TrainConfig fields to change (flat names, JSON values)")
+    parser.add_argument("--basin", action="store_true",
+                        help="also descend the exact value from each learned policy: the "
+                             "optimum of the basin it is in (not converged, or a worse basin)")
     parser.add_argument("--out", default="runs/gap")
     args = parser.parse_args(argv)
     changes = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
@@ -67,11 +71,15 @@ def main(argv: list[str] | None = None) -> int:
             fresh = steps_to_goal(task, policy, args.episodes, seed=900_000 + seed)
             with threadpool_limits(limits=1):
                 exact = exact_steps(task, policy)
+                basin = (descend_from(build_chain(task), policy)[1] if args.basin
+                         else None)
             gaps.append(exact / best.value - 1)
+            more = (f"; its basin's optimum {basin:.4f} ({100 * (basin / best.value - 1):+.1f} %)"
+                    if basin is not None else "")
             print(f"  seed {seed}: {summary['iterations']} iterations, "
                   f"{summary['wall_seconds']:.1f} s; fresh {args.episodes} starts "
                   f"{fresh.mean:.4f} +- {fresh.sem:.4f}; exact {exact:.4f} "
-                  f"({100 * gaps[-1]:+.1f} % above the limit)", flush=True)
+                  f"({100 * gaps[-1]:+.1f} % above the limit){more}", flush=True)
         print(f"  worst {100 * max(gaps):+.1f} %, mean {100 * sum(gaps) / len(gaps):+.1f} %",
               flush=True)
     return 0

@@ -42,9 +42,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from machine import describe
 
+from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan, run_chains
-from shapeform.learn.gsearch import MaGradAscent
 from shapeform.parallel import ProcessExecutor, SerialExecutor, split
 from shapeform.policy import cumulative, softmax
 from shapeform.task import N_ACTIONS, N_OBS, make_task

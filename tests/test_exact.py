@@ -22,6 +22,7 @@ from shapeform.exact import (
     exact_steps,
     optimize,
 )
+from shapeform.exact.optimize import descend_from
 from shapeform.policy import Policy, load_policy, save_policy, softmax
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import load_shape, load_world, parse_shape, parse_world
@@ -217,6 +218,19 @@ def test_optimised_shared_table_serves_every_agent():
     unseen = np.ones(N_OBS, dtype=bool)
     unseen[build_chain(task).codes] = False
     assert np.all(result.policy.theta[:, unseen] == 1.0)
+
+
+def test_descending_from_a_policy_finds_its_basins_optimum():
+    """From a random softmax table the descent improves on it; from an optimum it stays."""
+    task = task_of("3x3")
+    chain = build_chain(task)
+    rng = np.random.default_rng(4)
+    start = Policy(theta=np.repeat(rng.normal(0, 1, (1, N_OBS, N_ACTIONS)), 2, axis=0))
+    polished, value, iterations = descend_from(chain, start)
+    assert iterations > 0 and value < exact_steps(task, start, chain=chain)
+    assert exact_steps(task, polished, chain=chain) == pytest.approx(value, rel=1e-9)
+    _, again, _ = descend_from(chain, polished)
+    assert again == pytest.approx(value, rel=1e-6)
 
 
 # --- refusals ----------------------------------------------------------------------------

@@ -57,7 +57,7 @@ def _run(tmp_path, name, **settings):
 
 
 def test_work_lands_on_both_nodes(two_nodes):
-    ray, cluster = two_nodes
+    ray, _ = two_nodes
     nodes = {n["NodeID"] for n in ray.nodes() if n["Alive"]}
     assert len(nodes) == 2
     executor = RayExecutor()

@@ -15,8 +15,9 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import run as runmod
 from shapeform.learn import rundir
+from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import VERSION_0_1, TrainConfig, leaf_fields
-from shapeform.learn.gsearch import MaGradAscent
+from shapeform.learn.gsearch import Probe, SearchResult
 from shapeform.learn.hql import HQLLearner
 from shapeform.learn.learner import make_learner
 from shapeform.learn.run import Run, task_of, train
@@ -259,23 +260,46 @@ def test_a_stalled_ascent_is_polished_then_restarted_reproducibly(tmp_path, proc
     """restart_patience 1 with an impossible restart_tol: every ascent stalls at once; the
     first is polished (polish_range), then restarted; the same with processes."""
     config = _config(world="3x3", iterations=6, restart_patience=1, restart_tol=0.99,
-                     polish_range=8.0)
+                     polish_range=8.0, polish_after=0)
     train(config, tmp_path / "a")
     rows = rundir.read_history(tmp_path / "a")
     assert [r["polishing"] for r in rows] == [0, 0, 1, 1, 0, 0]
     assert [r["restarts"] for r in rows] == [0, 0, 0, 0, 1, 1]
-    g = config.gpomdp       # a polished ascent's estimates are polish_t times longer
-    floor = min(g.t_min * g.polish_t, g.t_max)
-    assert all((r["estimate_steps"] >= floor) == bool(r["polishing"]) for r in rows)
     events = (tmp_path / "a" / rundir.EVENTS).read_text()
     assert "polish with theta_range 8" in events and "restart (steps per goal" in events
     train(config, tmp_path / "b", executor=processes_pool)
     keys = [k for k in rows[0] if k != "wall_seconds"]
     assert [[r[k] for k in keys] for r in rows] == \
         [[r[k] for k in keys] for r in rundir.read_history(tmp_path / "b")]
+    explore = config.replace(iterations=10, polish_after=2)   # two restarts, then polish
+    train(explore, tmp_path / "d")
+    rows = rundir.read_history(tmp_path / "d")
+    first = next(r for r in rows if r["polishing"])
+    assert first["restarts"] == 2 and rows[rows.index(first) - 1]["restarts"] == 2
     train(_config(world="3x3", iterations=4, restart_patience=0), tmp_path / "c")
     assert all(r["restarts"] == 0 and r["polishing"] == 0
                for r in rundir.read_history(tmp_path / "c"))
+
+
+def test_a_polished_ascent_lengthens_its_estimates_while_the_gradient_is_noise():
+    """While polishing, T's floor doubles (up to polish_t x t_min) after a line search whose
+    first probe cannot tell the sign of p, and halves (down to t_min) when it can by far."""
+    config = _config(world="3x3", polish_t=4.0)
+    learner = MaGradAscent(runmod.task_of(config), config)
+    noisy = SearchResult(1.0, None, None, [Probe(1.0, 0.5, 1.0)])
+    clear = SearchResult(1.0, None, None, [Probe(1.0, 9.0, 1.0)])
+    learner._rescale_t(noisy)
+    assert learner._t_floor() == config.gpomdp.t_min          # not polishing: unchanged
+    learner.polishing = True
+    floors = []
+    for result in (noisy, noisy, noisy, clear, clear, clear):
+        learner._rescale_t(result)
+        floors.append(learner._t_floor() // config.gpomdp.t_min)
+    assert floors == [2, 4, 4, 2, 1, 1]
+    restored = MaGradAscent(runmod.task_of(config), config)
+    learner._rescale_t(noisy)
+    restored.load_state_arrays(learner.state_arrays())
+    assert restored.t_scale == learner.t_scale == 2.0
 
 
 def test_a_restarted_run_resumes_identically(tmp_path):
@@ -323,7 +347,7 @@ def test_a_saved_config_without_the_newer_learner_fields_reads_as_the_old_learne
     one), and it resumes as it began."""
     data = TrainConfig().to_json()
     for name in ("restart_patience", "polish_range", "goals_start", "shrink_probes",
-                 "polish_t"):
+                 "polish_t", "polish_after"):
         del data["gpomdp"][name]
     del data["eval"]["select_by"]
     old = TrainConfig.from_json(data)

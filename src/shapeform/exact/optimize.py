@@ -124,6 +124,21 @@ def descend(chain: Chain, param: Parametrisation, x0: np.ndarray, bound: float,
     return result.x, float(result.fun), int(result.nit)
 
 
+def descend_from(chain: Chain, policy: Policy, shared: bool = True,
+                 bound: float = DEFAULT_BOUND, max_iter: int = 1000, tol: float = 1e-10,
+                 solver: str = "auto") -> tuple[Policy, float, int]:
+    """L-BFGS-B on the exact value from ``policy``'s tables (each row shifted so that its
+    largest entry is ``bound``, then clipped to the box): the optimum of the basin the
+    policy is in, ``(policy, value, iterations)``. With ``shared``, agent 0's table."""
+    tables = policy.theta[:1] if shared else policy.theta
+    compact = tables[:, chain.codes, :]
+    compact = np.clip(compact - compact.max(axis=2, keepdims=True) + bound, -bound, bound)
+    param = parametrisation(chain, shared)
+    x, value, iterations = descend(chain, param, param.free(compact), bound, max_iter, tol,
+                                   solver)
+    return full_policy(chain, param.theta(x)), value, iterations
+
+
 def optimize(task: Task, *, restarts: int = 20, seed: int = 0, shared: bool = True,
              bound: float = DEFAULT_BOUND, init_scale: float = DEFAULT_INIT_SCALE,
              max_iter: int = 1000, tol: float = 1e-10, chain: Chain | None = None,

@@ -98,9 +98,12 @@ class GpomdpConfig:
                                   "of the best stalled ascent so far goes on with this "
                                   "theta_range (a lower floor) until it stalls again (0: "
                                   "restart at once)")
-    polish_t: float = setting(10.0, "restarts: the polished ascent's estimates use at "
-                              "least this many times t_min steps (near an optimum the "
-                              "gradient is small against its noise)")
+    polish_after: int = setting(0, "restarts: polish only after this many restarts (the "
+                                "first ascents explore; then the best stalled one is "
+                                "polished)")
+    polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
+                              "to this many times t_min steps, doubling while the line "
+                              "search cannot tell the gradient from its noise")
     estimate_steps: int = setting(0, "fixed T for every estimate (0: adapt T to the current "
                                   "policy)")
     goals_per_estimate: float = setting(1000.0, "adaptive T: aim for this many goal "
@@ -139,7 +142,8 @@ class HqlConfig:
 SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
 
 VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
-               "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0}
+               "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0,
+               "polish_after": 0}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
 added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
 or one written before they were added) was made by that learner and reads as it, so its

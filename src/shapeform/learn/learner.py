@@ -12,8 +12,8 @@ from typing import Protocol
 import numpy as np
 
 from shapeform.errors import ShapeformError
+from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import METHODS, TrainConfig
-from shapeform.learn.gsearch import MaGradAscent
 from shapeform.learn.hql import HQLLearner
 from shapeform.parallel import Executor
 from shapeform.policy import Policy

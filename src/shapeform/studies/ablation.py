@@ -53,7 +53,8 @@ STEPS = (
                                                              "goals_growth",
                                                              "shrink_probes")}),
     ("+ restarts on a stall", {k: _DEFAULTS[k] for k in ("restart_patience",
-                                                         "polish_range", "polish_t")}),
+                                                         "polish_range", "polish_t",
+                                                         "polish_after")}),
     ("+ best policy by training steps per goal (= our defaults)",
      {"select_by": _DEFAULTS["select_by"]}),
 )
