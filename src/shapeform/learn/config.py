@@ -98,7 +98,7 @@ class GpomdpConfig:
                                   "of the best stalled ascent so far goes on with this "
                                   "theta_range (a lower floor) until it stalls again (0: "
                                   "restart at once)")
-    polish_after: int = setting(0, "restarts: polish only after this many restarts (the "
+    polish_after: int = setting(1, "restarts: polish only after this many restarts (the "
                                 "first ascents explore; then the best stalled one is "
                                 "polished)")
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
