@@ -36,14 +36,6 @@ def two_nodes():
     cluster.shutdown()
 
 
-def _where(seconds: float) -> str:
-    """Which node ran this task (after holding its CPU for ``seconds``)."""
-    import ray
-
-    time.sleep(seconds)
-    return ray.get_runtime_context().get_node_id()
-
-
 def _run(tmp_path, name, **settings):
     config = TrainConfig.from_flat({"shape": "line2", "world": "5x5", "iterations": 2,
                                     "chains": 4, "t_min": 20_000, "t_max": 200_000,
@@ -60,9 +52,17 @@ def test_work_lands_on_both_nodes(two_nodes):
     ray, _ = two_nodes
     nodes = {n["NodeID"] for n in ray.nodes() if n["Alive"]}
     assert len(nodes) == 2
+    def where(seconds: float) -> str:
+        """Which node ran this task, after holding its CPU for ``seconds`` (defined here,
+        so that Ray ships it by value: the workers cannot import this test module)."""
+        import ray as worker_ray
+
+        time.sleep(seconds)
+        return worker_ray.get_runtime_context().get_node_id()
+
     executor = RayExecutor()
     assert executor.workers == 2                      # one CPU on each node
-    ran_on = executor.map(_where, [0.5] * 6)
+    ran_on = executor.map(where, [0.5] * 6)
     assert set(ran_on) == nodes
 
 
