@@ -50,7 +50,6 @@ STEPS = (
     ("+ CRN", {"crn": True}),
     ("+ step caps", {k: _DEFAULTS[k] for k in ("step_min", "step_max", "max_brackets")}),
     ("+ growing first estimates", {k: _DEFAULTS[k] for k in ("goals_start",
-                                                             "goals_growth",
                                                              "shrink_probes")}),
     ("+ restarts on a stall", {k: _DEFAULTS[k] for k in ("restart_patience",
                                                          "polish_range", "polish_t",
