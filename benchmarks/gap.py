@@ -70,9 +70,9 @@ def main(argv: list[str] | None = None) -> int:
             policy = load_policy(folder / rundir.POLICY)
             fresh = steps_to_goal(task, policy, args.episodes, seed=900_000 + seed)
             with threadpool_limits(limits=1):
-                exact = exact_steps(task, policy)
-                basin = (descend_from(build_chain(task), policy)[1] if args.basin
-                         else None)
+                chain = build_chain(task)
+                exact = exact_steps(task, policy, chain=chain)
+                basin = descend_from(chain, policy)[1] if args.basin else None
             gaps.append(exact / best.value - 1)
             more = (f"; its basin's optimum {basin:.4f} ({100 * (basin / best.value - 1):+.1f} %)"
                     if basin is not None else "")

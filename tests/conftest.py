@@ -9,10 +9,23 @@ from hypothesis import assume
 from hypothesis import strategies as st
 
 from shapeform.errors import ShapeformError
+from shapeform.learn import rundir
+from shapeform.policy import load_policy
 from shapeform.task import Task, make_task
 from shapeform.world import Shape, World, _normalise, validate_world
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+TIMING_COLUMNS = {"wall_seconds"}
+"""history.csv columns that measure time (they differ between any two runs)."""
+
+
+def run_numbers(folder: Path) -> tuple[np.ndarray, list[dict]]:
+    """A finished run's policy tables and history rows without the timing columns: what
+    two runs of one configuration must share, whatever backend ran them."""
+    history = [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
+               for row in rundir.read_history(folder)]
+    return load_policy(folder / rundir.POLICY).theta, history
 
 
 @st.composite

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import run_numbers
 
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps
@@ -17,12 +18,8 @@ from shapeform.parallel import (
     make_executor,
     split,
 )
-from shapeform.policy import load_policy
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
-
-TIMING_COLUMNS = {"wall_seconds"}
-"""history.csv columns that measure time (they differ between any two runs)."""
 
 
 @pytest.fixture(scope="module")
@@ -84,10 +81,7 @@ def _short_run(tmp_path, name, executor=None, **exec_settings):
         final_eval_episodes=600, eval_max_steps=100_000, **exec_settings))
     folder = tmp_path / name
     train(config, folder, executor=executor)
-    theta = load_policy(folder / rundir.POLICY).theta
-    history = [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
-               for row in rundir.read_history(folder)]
-    return theta, history, rundir.read_summary(folder)
+    return (*run_numbers(folder), rundir.read_summary(folder))
 
 
 @pytest.mark.ray

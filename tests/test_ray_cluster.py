@@ -8,12 +8,11 @@ import time
 
 import numpy as np
 import pytest
+from conftest import run_numbers
 
-from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.run import train
 from shapeform.parallel import RayExecutor
-from shapeform.policy import load_policy
 
 pytestmark = pytest.mark.ray
 
@@ -43,9 +42,7 @@ def _run(tmp_path, name, **settings):
                                     "seed": 3, **settings})
     folder = tmp_path / name
     train(config, folder)
-    history = [{k: v for k, v in row.items() if k != "wall_seconds"}
-               for row in rundir.read_history(folder)]
-    return load_policy(folder / rundir.POLICY).theta, history
+    return run_numbers(folder)
 
 
 def test_work_lands_on_both_nodes(two_nodes):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import run_numbers
 
 from shapeform.cli import main
 from shapeform.exact import exact_steps
@@ -136,11 +137,7 @@ def test_runs_at_once_on_processes_train_the_same_runs(table, tmp_path, capsys):
                  "--backend", "processes", "--workers", "2"]) == 0
     assert "line2 seed 1: trained" in capsys.readouterr().out
     for seed in (0, 1):
-        a = load_policy(table / SETTING / f"line2-seed{seed}" / rundir.POLICY).theta
-        b = load_policy(out / SETTING / f"line2-seed{seed}" / rundir.POLICY).theta
+        (a, rows_a), (b, rows_b) = (run_numbers(root / SETTING / f"line2-seed{seed}")
+                                    for root in (table, out))
         assert (a == b).all()
-        drop = {"wall_seconds"}
-        rows = [[{k: v for k, v in r.items() if k not in drop}
-                 for r in rundir.read_history(root / SETTING / f"line2-seed{seed}")]
-                for root in (table, out)]
-        assert rows[0] == rows[1]
+        assert rows_a == rows_b

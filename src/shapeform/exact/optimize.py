@@ -112,7 +112,6 @@ def descend(chain: Chain, param: Parametrisation, x0: np.ndarray, bound: float,
     # which every command line call would pay (``shapeform exact`` without --optimize too)
     from scipy.optimize import Bounds, minimize
 
-
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         value, grad = value_and_gradient(chain, param.theta(x), solver)
         return value, param.free(grad)

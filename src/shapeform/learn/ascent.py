@@ -239,15 +239,14 @@ class MaGradAscent:
         stalled at, not yet polished, and at least polish_after ascents have been restarted
         before it; else restart."""
         c = self.config.gpomdp
+        best = self.best_stall
+        self.best_stall = min(best, self.epoch_best)    # a polished stall sets the bar too
         if self.polishing or not c.polish_range:
-            self.best_stall = min(self.best_stall, self.epoch_best)   # polished: the bar
             self._restart()
             return
-        best = self.best_stall
-        self.best_stall = min(best, self.epoch_best)
         if self.restarts < c.polish_after:      # still exploring: keep the best, restart
             if self.epoch_best <= best:
-                self.saved = {k: v.copy() for k, v in self._ascent().items()}
+                self.saved = self._ascent()
             self._restart()
             return
         if self.epoch_best > best * (1.0 + c.restart_tol):
@@ -255,7 +254,8 @@ class MaGradAscent:
                 self._restart()
                 return
             self.events.append(f"iteration {self.iteration}: back to the best stalled "
-                               f"ascent (steps per goal {float(self.saved['spg']):.4g})")
+                               f"ascent (steps per goal "
+                               f"{float(self.saved['steps_per_goal']):.4g})")
             self._load_ascent(self.saved)
         self.saved = None
         self.events.append(f"iteration {self.iteration}: polish with theta_range "
@@ -267,14 +267,18 @@ class MaGradAscent:
         self.epoch_best_iteration = self.iteration
 
     def _ascent(self) -> dict[str, np.ndarray]:
-        """The current ascent's search state (its point, CG vectors, step lengths)."""
-        return {"theta": self.theta, "g": self.g, "h": self.h, "step_len": self.step_len,
-                "last_gg": self.last_gg, "spg": np.array(self.steps_per_goal)}
+        """The current ascent's search state (its point, CG vectors, step lengths), as
+        copies: what ``saved`` keeps and the checkpoint holds."""
+        return {"theta": self.theta.copy(), "g": self.g.copy(), "h": self.h.copy(),
+                "step_len": self.step_len.copy(), "last_gg": self.last_gg.copy(),
+                "steps_per_goal": np.array(self.steps_per_goal)}
 
     def _load_ascent(self, state: dict[str, np.ndarray]) -> None:
-        self.theta, self.g, self.h = (state[k].copy() for k in ("theta", "g", "h"))
-        self.step_len, self.last_gg = state["step_len"].copy(), state["last_gg"].copy()
-        self.steps_per_goal = float(state["spg"])
+        """Back to an ascent's search state (``_ascent``'s keys), copied as float64."""
+        self.theta, self.g, self.h, self.step_len, self.last_gg = (
+            np.asarray(state[k], dtype=np.float64).copy()
+            for k in ("theta", "g", "h", "step_len", "last_gg"))
+        self.steps_per_goal = float(state["steps_per_goal"])
 
     def _restart(self) -> None:
         """Back to the initial tables (restart_patience): this ascent has stalled. The run
@@ -381,9 +385,7 @@ class MaGradAscent:
 
     def state_arrays(self) -> dict[str, np.ndarray]:
         return {
-            "theta": self.theta.copy(), "g": self.g.copy(), "h": self.h.copy(),
-            "step_len": self.step_len.copy(), "last_gg": self.last_gg.copy(),
-            "steps_per_goal": np.array(self.steps_per_goal),
+            **self._ascent(),
             "iteration": np.array(self.iteration, dtype=np.int64),
             "simulated_steps": np.array(self.simulated_steps, dtype=np.int64),
             "started": np.array(self.started),
@@ -400,12 +402,7 @@ class MaGradAscent:
         if theta.shape != self.theta.shape:
             raise ShapeformError(
                 f"checkpoint holds tables of shape {theta.shape}, expected {self.theta.shape}")
-        self.theta = theta.copy()
-        self.g = np.asarray(arrays["g"], dtype=np.float64).copy()
-        self.h = np.asarray(arrays["h"], dtype=np.float64).copy()
-        self.step_len = np.asarray(arrays["step_len"], dtype=np.float64).copy()
-        self.last_gg = np.asarray(arrays["last_gg"], dtype=np.float64).copy()
-        self.steps_per_goal = float(arrays["steps_per_goal"])
+        self._load_ascent(arrays)
         self.iteration = int(arrays["iteration"])
         self.simulated_steps = int(arrays["simulated_steps"])
         self.started = bool(arrays["started"])

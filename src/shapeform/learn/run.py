@@ -286,3 +286,14 @@ def ensure_trained(config: TrainConfig, out: str | Path, progress: bool = False,
     if found == "unfinished":
         return Run.resume(out, progress=progress, executor=executor).train()
     return Run.create(config, out, progress, executor).train()
+
+
+def train_job(job: tuple[TrainConfig, str | Path],
+              executor: Executor | None = None) -> tuple[dict[str, Any], float]:
+    """``ensure_trained`` for one ``(config, folder)``: the run's summary and the seconds
+    it took here, evaluations included. Module-level, so that a process pool can map it
+    over many runs (each then serial inside its worker)."""
+    config, folder = job
+    start = time.perf_counter()
+    summary = ensure_trained(config, folder, executor=executor)
+    return summary, time.perf_counter() - start

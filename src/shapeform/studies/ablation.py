@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from shapeform.learn.config import VERSION_0_1, TrainConfig
-from shapeform.learn.run import ensure_trained
+from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
 from shapeform.studies.report import fmt, markdown_table, write_csv
@@ -82,13 +82,6 @@ class AblationRun:
     iterations: int
 
 
-def train_job(job: tuple[TrainConfig, str]) -> dict[str, Any]:
-    """Train (or reuse) one run of the ablation here; its summary. Module-level, so that
-    an executor can run several at once (each in its own process, on its own core)."""
-    config, folder = job
-    return ensure_trained(config, folder)
-
-
 def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
                  seeds: Sequence[int] = (0, 1, 2), seconds: float = 60.0,
                  extra: dict[str, Any] | None = None, fixed_t: int = PAPER_FIXED_T,
@@ -108,15 +101,15 @@ def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
                 jobs.append((TrainConfig.from_flat(flat, "ablation"),
                              str(Path(out) / f"step{index}" / f"{shape}-seed{seed}")))
 
-    def report(i: int, s: dict[str, Any]) -> None:
-        index, shape, seed = keys[i]
+    def report(i: int, result: tuple[dict[str, Any], float]) -> None:
+        (index, shape, seed), s = keys[i], result[0]
         log(f"ablation step {index} ({STEPS[index][0]}) {shape} seed {seed}: "
             f"{s['steps_to_goal_mean']:.2f} steps after {s['iterations']} iterations in "
             f"{s['wall_seconds']:.0f} s")
 
     executor = executor or SerialExecutor()
     with executor:
-        summaries = executor.map(train_job, jobs, on_result=report)
+        summaries = [s for s, _ in executor.map(train_job, jobs, on_result=report)]
     return [AblationRun(index, shape, seed, s["steps_to_goal_mean"], s["steps_to_goal_sem"],
                         s["censored"], s["wall_seconds"], s["iterations"])
             for (index, shape, seed), s in zip(keys, summaries)]

@@ -26,7 +26,6 @@ The command writes it as ``DIR/table1.md`` and, with this invocation's runs and 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -37,7 +36,7 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, steps_to_goal
 from shapeform.learn import rundir
 from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
-from shapeform.learn.run import ensure_trained, eval_seed, task_of
+from shapeform.learn.run import eval_seed, task_of, train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import uniform_policy
 from shapeform.studies.limits import Limit, gap, limit
@@ -163,15 +162,6 @@ def before(shape: str, changes: dict[str, Any], episodes: int,
                          config.eval.max_steps, executor=executor)
 
 
-def train_timed(job: tuple[TrainConfig, str]) -> tuple[dict[str, Any], float]:
-    """Train (or resume) one run here: its summary and the seconds it took (evaluations
-    included). Module-level, so that a process pool can run several at once."""
-    config, folder = job
-    start = time.perf_counter()
-    summary = ensure_trained(config, folder)
-    return summary, time.perf_counter() - start
-
-
 def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
                  seeds: Sequence[int] = (0,), changes: dict[str, Any] | None = None,
                  time_scale: float = 1.0, before_episodes: int = 1000,
@@ -181,7 +171,7 @@ def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
     evaluate each row's untrained group; ``log`` gets one line per run as it ends.
     ``executor`` runs each run's estimates and evaluations (it changes no number). With
     ``runs_at_once`` and a process pool of several workers, the unfinished runs are
-    trained instead one per worker at once, each serial inside (``train_timed``): with
+    trained instead one per worker at once, each serial inside (``learn.run.train_job``): with
     one chain an estimate cannot be split, and runs on separate cores keep their
     wall-clock budgets."""
     changes = setting_changes(other=changes)
@@ -212,18 +202,13 @@ def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
             log(f"{todo[i][0]} seed {todo[i][1]}: trained ({result[0]['wall_seconds']:.0f} "
                 "s training)")
 
-        done = dict(zip(todo, executor.map(train_timed, jobs, on_result=ended)))
+        done = dict(zip(todo, executor.map(train_job, jobs, on_result=ended)))
     results, untrained = [], {}
     for (shape, seed), config in plan.items():
         if shape not in untrained:
             untrained[shape] = before(shape, changes, before_episodes, executor).as_dict()
         folder = run_folder(out, changes, shape, seed)
-        if (shape, seed) in done:
-            summary, seconds = done[(shape, seed)]
-        else:
-            start = time.perf_counter()
-            summary = ensure_trained(config, folder, executor=executor)
-            seconds = time.perf_counter() - start
+        summary, seconds = done.get((shape, seed)) or train_job((config, folder), executor)
         result = RunResult(shape, config.world, seed, setting_label(changes), str(folder),
                            untrained[shape], summary, seconds, reused[(shape, seed)])
         results.append(result)
