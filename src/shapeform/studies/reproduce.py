@@ -204,21 +204,22 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
                                           b.time_scale, b.before_episodes, executor,
                                           runs_at_once=True, log=log)
         for r in results:
-            key = (r.shape, rundir.read_config(r.folder).gpomdp.shared_policy)
+            config = rundir.read_config(r.folder)
+            key = (r.shape, config.gpomdp.shared_policy)
             if key not in limits:
                 limits[key] = limit(r.shape, r.world, key[1], out / "limits")
-            rows.append(table_row(out, r, beta, limits[key]))
+            rows.append(table_row(out, r, config, beta, limits[key]))
     write_csv(out / "table1.csv", TABLE1_COLUMNS, [[r[k] for k in TABLE1_COLUMNS]
                                                    for r in rows])
     return rows
 
 
-def table_row(out: Path, r: table1.RunResult, beta: float | None,
+def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float | None,
               best: Limit | None = None) -> dict[str, Any]:
-    """One trained group as ``table1.csv`` lists it; its policy copied (compressed). With
-    the row's limit ``best``: the limit, the policy's exact steps to goal and how far (a
-    fraction) it is above the limit; else those three are empty."""
-    s, config = r.summary, rundir.read_config(r.folder)
+    """One trained group (``config``: its run's) as ``table1.csv`` lists it; its policy
+    copied (compressed). With the row's limit ``best``: the limit, the policy's exact steps
+    to goal and how far (a fraction) it is above the limit; else those three are empty."""
+    s = r.summary
     beta_text = f"{config.gpomdp.beta:g}"
     name = f"policies/{r.shape}-beta{beta_text}-seed{r.seed}.npz"
     policy = load_policy(Path(r.folder) / rundir.POLICY)
