@@ -24,6 +24,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=777)
     args = parser.parse_args(argv)
     root = Path(args.root)
+    if not (root / "table1.csv").is_file():
+        parser.error(f"{root}: no table1.csv (give a reproduction's folder)")
     print(describe(), flush=True)
     outside = 0
     with open(root / "table1.csv", newline="", encoding="utf-8") as handle:
