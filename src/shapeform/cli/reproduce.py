@@ -28,8 +28,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                     "run folders under DIR/runs (an interrupted run resumes).")
     p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument("--budget", choices=list(BUDGETS), default="smoke",
-                   help="smoke: minutes, proves the pipeline; quick: under an hour on 2 "
-                        "cores, Table I at a tenth of its times; paper: the full budgets "
+                   help="smoke: minutes, proves the pipeline; quick: Table I at a tenth of its "
+                        "times, 25 minutes on 2 cores with --backend processes --workers 2 "
+                        "(docs/reproduction); paper: the full budgets "
                         "(hours; or a Ray cluster with --backend ray). Default: smoke")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_reproduce)
