@@ -55,9 +55,7 @@ def _simulate(task, cum: np.ndarray, steps: int) -> None:
     """The bare continuing run, no recording: the simulator's own cost."""
     n = task.n_agents
     kernels.continuing_run(
-        task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
-        task.goal_info, task.padded_width, task.world.width, task.world.height, cum, False, n,
-        steps, stream_state(1, 2), False, np.zeros((1, n), dtype=np.int32),
+        *task.kernel_args(), cum, False, n, steps, stream_state(1, 2), False, np.zeros((1, n), dtype=np.int32),
         np.zeros(1, dtype=np.int8))
 
 

@@ -37,10 +37,8 @@ def kernel_rate(task, cum, uniform, steps, repeats=7):
     def once(n):
         state = np.array([1], dtype=np.uint64)
         start = time.perf_counter()
-        kernels.continuing_run(task.grid0, task.free_idx.copy(), task.nbr, task.moves,
-                               task.goal_offsets, task.goal_info, task.padded_width,
-                               task.world.width, task.world.height, cum, uniform,
-                               task.n_agents, n, state, False, empty_cells, empty_rewards)
+        kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, n, state,
+                               False, empty_cells, empty_rewards)
         return time.perf_counter() - start
 
     once(1000)

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.policy import load_policy
-from shapeform.task import Task, make_task
+from shapeform.task import Task, make_task, make_world_set_task
 from shapeform.world import Shape, World, _normalise, validate_world
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
@@ -47,6 +47,28 @@ def tasks(draw, max_side: int = 7, max_agents: int = 6) -> Task:
     symmetric = draw(st.booleans())
     try:
         return make_task(world, shape, symmetric)
+    except ShapeformError:
+        assume(False)
+        raise
+
+
+@st.composite
+def world_sets(draw, max_side: int = 6, max_worlds: int = 4) -> Task:
+    """A random world set (2 to ``max_worlds`` worlds) and a shape that fits each."""
+    first = draw(tasks(max_side=max_side, max_agents=4))
+    worlds = [first.world]
+    for _ in range(draw(st.integers(1, max_worlds - 1))):
+        height = draw(st.integers(1, max_side))
+        width = draw(st.integers(2 if height == 1 else 1, max_side))
+        bits = draw(st.lists(st.floats(0, 1), min_size=height * width,
+                             max_size=height * width))
+        blocked = np.array(bits).reshape(height, width) < draw(st.sampled_from([0.0, 0.2]))
+        try:
+            worlds.append(validate_world(World(blocked=blocked, name="random")))
+        except ShapeformError:
+            assume(False)
+    try:
+        return make_world_set_task(worlds, first.shape, first.symmetric)
     except ShapeformError:
         assume(False)
         raise

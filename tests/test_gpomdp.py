@@ -33,10 +33,8 @@ def _counts(task, cum, n_steps, beta, block, state, dvec=None, dmean=None, batch
         dvec, dmean = np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS))
     sums = np.zeros(batches)
     goals = kernel.gpomdp_counts(
-        task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
-        task.goal_info, task.padded_width, task.world.width, task.world.height, cum,
-        task.n_agents, n_steps, beta, block, np.array([state], dtype=np.uint64), counts,
-        dvec, dmean, sums)
+        *task.kernel_args(), cum, task.n_agents, n_steps, beta, block,
+        np.array([state], dtype=np.uint64), counts, dvec, dmean, sums)
     return counts, goals, sums
 
 

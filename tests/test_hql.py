@@ -104,7 +104,7 @@ def test_kernel_run_hand_computed(terminal):
             q = np.zeros((2, N_OBS, N_ACTIONS))
             goals = khql.hysteretic_q(
                 task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(),
-                task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width,
+                task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width,
                 2, 1, q, n_steps, 0.1, 0.01, 0.9, 0.0, terminal, False,
                 np.array([seed], dtype=np.uint64), np.zeros(2, np.int64),
                 np.zeros(2, np.int64))
@@ -125,7 +125,8 @@ def test_kernel_beta_h_on_optimistic_start():
     task = _two_cell_task()
     q = np.full((2, N_OBS, N_ACTIONS), 5.0)
     khql.hysteretic_q(
-        task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.nbr,
+        task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.bounds,
+        task.nbr,
         task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1, 0.1,
         0.01, 0.9, 0.0, True, False, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
         np.zeros(2, np.int64))
@@ -213,7 +214,7 @@ def test_kernel_equals_twin(world, shape, terminal, gamma, lowest):
     s_r = seed_state
     for chunk in (700, 1300):           # two calls: the carried state continues the run
         g_k = khql.hysteretic_q(
-            grid, pos, free, task.nbr, task.moves, task.goal_offsets, task.goal_info,
+            grid, pos, free, task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info,
             task.padded_width, task.world.width, task.world.height, q_k, chunk, 0.1, 0.01,
             gamma, 0.1, terminal, lowest, state, np.zeros(n, np.int64), np.zeros(n, np.int64))
         g_r, pos_r, free_r, s_r = rhql.hysteretic_q(

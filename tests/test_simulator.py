@@ -22,7 +22,7 @@ def state(seed: int) -> np.ndarray:
 
 
 def kernel_args(task):
-    return (task.grid0, task.free_idx.copy(), task.nbr, task.moves, task.goal_offsets,
+    return (task.grid0, task.free_idx.copy(), task.bounds, task.nbr, task.moves, task.goal_offsets,
             task.goal_info, task.padded_width, task.world.width, task.world.height)
 
 

@@ -10,14 +10,25 @@ Goal test: a configuration equals ``S + d`` for a variant ``S`` of the shape iff
 that comes first in row-major order sits on the first cell of ``S + d`` (its *anchor*), the
 whole of ``S + d`` lies inside the grid, and every cell of ``S + d`` is occupied (there are
 exactly ``n`` agents, so all occupied means equal).
+
+A *world set* (``make_world_set_task``) is compiled the same way, onto one canvas: its
+worlds stacked top to bottom, each followed by a row of obstacles, all as wide as the
+widest (narrower ones filled out with obstacles). An agent can never cross from one world
+into another, and a goal placement that reaches into another world or a filler cell is
+refused by the occupancy test, so the one-world kernels run on the canvas unchanged; only a
+random start first draws the world (``kernels.simulator.random_start_in``). ``bounds``
+says which free cells belong to which world.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from shapeform.errors import ShapeformError
 from shapeform.world import Shape, World, check_task
 
 N_OBS = 3**8
@@ -42,6 +53,10 @@ class Task:
     goal_offsets: int64[V, n], for each goal variant the flat offsets of its cells from its
                   anchor (row 0 first, so ``goal_offsets[v, 0] == 0``).
     goal_info:    int64[V, 3], for each variant: anchor column, width, height.
+    bounds:       int64[K+1], world ``w``'s free cells are ``free_idx[bounds[w]:bounds[w+1]]``
+                  (``[0, n_free]`` for one world).
+    worlds:       the ``K`` worlds of a world set (empty for one world, the task's
+                  ``world``; for a set, ``world`` is the canvas).
     """
 
     world: World
@@ -53,6 +68,12 @@ class Task:
     moves: np.ndarray
     goal_offsets: np.ndarray
     goal_info: np.ndarray
+    bounds: np.ndarray
+    worlds: tuple[World, ...] = ()
+
+    @property
+    def n_worlds(self) -> int:
+        return max(1, len(self.worlds))
 
     @property
     def n_agents(self) -> int:
@@ -62,18 +83,19 @@ class Task:
     def padded_width(self) -> int:
         return self.world.width + 2
 
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                    np.ndarray, np.ndarray, int, int, int]:
         """The task as the simulator kernels take it, in their order: ``(grid0, free_idx,
-        nbr, moves, goal_offsets, goal_info, padded_width, width, height)``, so that a
+        bounds, nbr, moves, goal_offsets, goal_info, padded_width, width, height)``, so that a
         caller writes ``kernels.steps_to_goal(*task.kernel_args(), cum, ...)``.
 
         ``free_idx`` is a fresh copy on every call: the kernels' random starts shuffle it
         in place, and the task's own array must stay in row-major order. The kernels
         copy ``grid0`` themselves.
         """
-        return (self.grid0, self.free_idx.copy(), self.nbr, self.moves, self.goal_offsets,
-                self.goal_info, self.padded_width, self.world.width, self.world.height)
+        return (self.grid0, self.free_idx.copy(), self.bounds, self.nbr, self.moves,
+                self.goal_offsets, self.goal_info, self.padded_width, self.world.width,
+                self.world.height)
 
     def to_flat(self, cell: tuple[int, int]) -> int:
         """Padded flat index of the world cell ``(row, col)``."""
@@ -105,4 +127,29 @@ def make_task(world: World, shape: Shape, symmetric: bool = False) -> Task:
         ar, ac = cells[0]
         goal_offsets[v] = [(r - ar) * wp + (c - ac) for r, c in cells]
         goal_info[v] = (ac, 1 + max(c for _, c in cells), 1 + max(r for r, _ in cells))
-    return Task(world, shape, symmetric, grid0, free_idx, nbr, moves, goal_offsets, goal_info)
+    bounds = np.array([0, len(free_idx)], dtype=np.int64)
+    return Task(world, shape, symmetric, grid0, free_idx, nbr, moves, goal_offsets, goal_info,
+                bounds)
+
+
+def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool = False,
+                        name: str = "world set") -> Task:
+    """Compile a set of worlds (each validated against ``shape``) onto one canvas (see the
+    module docstring): a random start draws one of them uniformly. One world gives
+    ``make_task``'s task."""
+    if not worlds:
+        raise ShapeformError(f"{name}: the world set is empty")
+    if len(worlds) == 1:
+        return make_task(worlds[0], shape, symmetric)
+    for world in worlds:
+        check_task(world, shape, symmetric)
+    width = max(w.width for w in worlds)
+    rows = []
+    for world in worlds:
+        block = np.ones((world.height + 1, width), dtype=bool)
+        block[:world.height, :world.width] = world.blocked
+        rows.append(block)
+    canvas = World(np.concatenate(rows)[:-1], name=name)
+    task = make_task(canvas, shape, symmetric)
+    bounds = np.cumsum([0] + [w.n_free for w in worlds]).astype(np.int64)
+    return dataclasses.replace(task, bounds=bounds, worlds=tuple(worlds))

@@ -1,4 +1,4 @@
-"""``shapeform study table1|consistency|obstacles|modelbased``: the paper's experiments
+"""``shapeform study table1|consistency|obstacles|robust|modelbased``: the paper's experiments
 (``shapeform.studies``). Thin: parse, call the study, print."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from shapeform.cli.common import (
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.learn.config import SCHEDULES, field_types
-from shapeform.studies import consistency, modelbased, obstacles, table1
+from shapeform.studies import consistency, modelbased, obstacles, robust, table1
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -27,6 +27,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add_table1(study_sub)
     add_consistency(study_sub)
     add_obstacles(study_sub)
+    add_robust(study_sub)
     add_modelbased(study_sub)
 
 
@@ -203,6 +204,47 @@ def cmd_obstacles(args: argparse.Namespace) -> int:
         executor=executor_from_args(args))
     print(obstacles.summary_markdown(summary))
     print(f"wrote {args.out}/{', '.join(obstacles.OUTPUTS)}")
+    return 0
+
+
+# --- robust -----------------------------------------------------------------------------
+
+def add_robust(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robust", help="groups trained over a world distribution, tested in unseen worlds",
+        description="Train square4 groups of each learner over a distribution of random "
+                    "worlds and in the empty 7x7 world only; evaluate each, and an untrained "
+                    "group, in the empty world, the Fig. 6 worlds (corner ones at all four "
+                    "corners) and held-out random worlds; write a table and a Fig. 7-style "
+                    "plot.")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--groups", type=positive_int, default=3, help="groups per learner and "
+                   "training (3)")
+    p.add_argument("--episodes", type=positive_int, default=200,
+                   help="random starts per group and world (200)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                   help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    p.add_argument("--worlds", default=robust.TRAINING,
+                   help=f"the training distribution ({robust.TRAINING})")
+    p.add_argument("--pg-seconds", type=positive_float, default=300.0,
+                   help="gradient-ascent training seconds per group (300)")
+    p.add_argument("--hql-steps", type=positive_int, default=20_000_000,
+                   help="HQL training steps per group (20,000,000)")
+    p.add_argument("--corner-episodes", type=positive_int, default=500,
+                   help="random starts of the corner report that finds each group's "
+                        "preferred corner (500)")
+    add_executor_arguments(p)
+    p.set_defaults(func=cmd_robust)
+
+
+def cmd_robust(args: argparse.Namespace) -> int:
+    summary = robust.run_robust(
+        args.out, args.groups, args.episodes, args.seed, args.max_steps,
+        robust.Budget(args.pg_seconds, args.hql_steps), args.corner_episodes, args.worlds,
+        log=lambda line: print(line, flush=True), executor=executor_from_args(args))
+    print(robust.summary_markdown(summary))
+    print(f"wrote {args.out}/{', '.join(robust.OUTPUTS)}")
     return 0
 
 

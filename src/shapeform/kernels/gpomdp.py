@@ -32,7 +32,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.simulator import apply_actions, choose_actions, is_goal, random_start
+from shapeform.kernels.simulator import (
+    apply_actions,
+    choose_actions,
+    is_goal,
+    random_start_in,
+)
 
 
 @njit(cache=True)
@@ -71,8 +76,8 @@ def _discounted_start(rewards, m, beta):
 
 
 @njit(cache=True)
-def gpomdp_counts(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                  cum, n_agents, n_steps, beta, block, state, counts, dvec, dmean, batch_sums):
+def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
+                  height, cum, n_agents, n_steps, beta, block, state, counts, dvec, dmean, batch_sums):
     """Simulate the continuing training run of ``n_steps`` steps with policy ``cum`` (one
     table per agent, or one shared table) and add ``F(t)`` to ``counts[i, 5*y_t + u_t]``
     (float64[n_agents, N_OBS*5], zeroed by the caller). ``dvec``/``dmean``/``batch_sums``:
@@ -89,7 +94,7 @@ def gpomdp_counts(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, widt
     cur_rew = np.zeros(block, dtype=np.int8)
     prev_cells = np.zeros((block, n_agents), dtype=np.int32)
     prev_rew = np.zeros(block, dtype=np.int8)
-    random_start(grid, pos, free_idx, state)
+    random_start_in(grid, pos, free_idx, bounds, state)
     goals = 0
     done = 0
     prev_m = 0
@@ -104,7 +109,7 @@ def gpomdp_counts(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, widt
             if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
                 cur_rew[t] = 1
                 goals += 1
-                random_start(grid, pos, free_idx, state)
+                random_start_in(grid, pos, free_idx, bounds, state)
             else:
                 cur_rew[t] = 0
         if prev_m > 0:

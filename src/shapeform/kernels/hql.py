@@ -34,7 +34,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.simulator import apply_actions, is_goal, observe, random_start, uniform01
+from shapeform.kernels.simulator import (
+    apply_actions,
+    is_goal,
+    observe,
+    random_start_in,
+    uniform01,
+)
 
 
 @njit(cache=True, inline="always")
@@ -88,22 +94,22 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 
 @njit(cache=True)
-def hysteretic_q(grid, pos, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                 q, n_steps, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
+def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
+                 height, q, n_steps, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
                  actions):
     """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
 
     The run's state is carried in the arrays so that consecutive calls continue one run:
     ``grid`` (padded, with the agents marked), ``pos`` (the agents' padded cells; if
     ``pos[0] < 0`` the run first goes to a random start), ``free_idx`` (its order is the
-    random-start shuffle's state) and ``state`` (the SplitMix64 stream). ``obs`` and
+    random-start shuffle's state; ``bounds`` splits it into the worlds of a world set) and ``state`` (the SplitMix64 stream). ``obs`` and
     ``actions`` are int64[n] scratch. ``lowest_ties`` breaks greedy ties by the lowest
     action number instead of at random (an experiment, see ``learn/hql.py``). Returns the
     number of rewarded steps.
     """
     n = pos.shape[0]
     if pos[0] < 0:
-        random_start(grid, pos, free_idx, state)
+        random_start_in(grid, pos, free_idx, bounds, state)
     goals = 0
     for _ in range(n_steps):
         for i in range(n):
@@ -116,7 +122,7 @@ def hysteretic_q(grid, pos, free_idx, nbr, moves, goal_offsets, goal_info, wp, w
         if reached:
             r = 1.0
             goals += 1
-            random_start(grid, pos, free_idx, state)
+            random_start_in(grid, pos, free_idx, bounds, state)
         for i in range(n):
             y_next = 0 if (reached and terminal) else observe(grid, pos[i], nbr)
             hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma,

@@ -7,8 +7,10 @@ draw. All randomness comes from one SplitMix64 stream whose 64-bit state lives i
 run gives the same trajectory in both, on any machine and any backend.
 
 Random draws, in order, per call:
-- a random start: for ``i = 0 .. n-1`` one draw ``j = i + floor(u * (m - i))``
-  (a partial Fisher-Yates shuffle of the free cells, kept in place in ``free_idx``);
+- a random start: on a world set of ``K > 1`` worlds, first one draw ``w = floor(u K)``
+  for the world (none on one world); then for ``i = 0 .. n-1`` one draw ``j = i + floor(u * (m - i))``
+  (a partial Fisher-Yates shuffle of that world's free cells, kept in place in
+  ``free_idx``);
 - a time step: one draw ``u`` per agent, in agent order, mapped to an action through the
   cumulative policy row of that agent's observation.
 """
@@ -106,6 +108,21 @@ def random_start(grid, pos, free_idx, state):
 
 
 @njit(cache=True)
+def random_start_in(grid, pos, free_idx, bounds, state):
+    """A random start in one world of a world set (``shapeform.task``): with ``K > 1``
+    worlds (``bounds``: int64[K+1], world ``w``'s free cells are
+    ``free_idx[bounds[w]:bounds[w+1]]``) one draw ``w = floor(u K)`` picks the world, then
+    ``random_start`` places the agents on its free cells. With one world there is no
+    extra draw: exactly ``random_start``."""
+    k = bounds.shape[0] - 1
+    if k <= 1:
+        random_start(grid, pos, free_idx, state)
+        return
+    w = np.int64(uniform01(state) * k)
+    random_start(grid, pos, free_idx[bounds[w]:bounds[w + 1]], state)
+
+
+@njit(cache=True)
 def apply_actions(grid, pos, actions, moves):
     """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
     an agent moves iff its target cell is empty at that moment. Written without branches
@@ -139,8 +156,9 @@ def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
 
 
 @njit(cache=True)
-def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                  cum, uniform, n_agents, episodes, max_steps, state, steps_out, final_out):
+def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
+                  height, cum, uniform, n_agents, episodes, max_steps, state, steps_out,
+                  final_out):
     """Run ``episodes`` episodes, each from a fresh random start.
 
     ``steps_out[e]`` gets the number of steps until the configuration is a goal (0 if the
@@ -156,7 +174,7 @@ def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, widt
     actions = np.zeros(n_agents, dtype=np.int64)
     censored = 0
     for e in range(episodes):
-        random_start(grid, pos, free_idx, state)
+        random_start_in(grid, pos, free_idx, bounds, state)
         t = 0
         done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         while not done and t < max_steps:
@@ -176,8 +194,8 @@ def steps_to_goal(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, widt
 
 
 @njit(cache=True)
-def continuing_run(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                   cum, uniform, n_agents, n_steps, state, record, rec_cells, rec_reward):
+def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
+                   height, cum, uniform, n_agents, n_steps, state, record, rec_cells, rec_reward):
     """The training run (SEMANTICS.md, "Starting states and resets"): start at a random
     start and take ``n_steps`` steps; whenever a step reaches a goal, reward 1 and restart
     at a fresh random start before the next observation.
@@ -190,7 +208,7 @@ def continuing_run(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, wid
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
-    random_start(grid, pos, free_idx, state)
+    random_start_in(grid, pos, free_idx, bounds, state)
     goals = 0
     for t in range(n_steps):
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
@@ -202,20 +220,20 @@ def continuing_run(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, wid
             rec_reward[t] = 1 if reached else 0
         if reached:
             goals += 1
-            random_start(grid, pos, free_idx, state)
+            random_start_in(grid, pos, free_idx, bounds, state)
     return goals
 
 
 @njit(cache=True)
-def record_episode(grid0, free_idx, nbr, moves, goal_offsets, goal_info, wp, width, height,
-                   cum, uniform, n_agents, max_steps, state, pos_out):
+def record_episode(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
+                   height, cum, uniform, n_agents, max_steps, state, pos_out):
     """One episode from a random start; ``pos_out[t]`` gets the positions after ``t``
     steps. Returns the number of steps taken (the episode stops at a goal or the cap)."""
     grid = grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
-    random_start(grid, pos, free_idx, state)
+    random_start_in(grid, pos, free_idx, bounds, state)
     pos_out[0] = pos
     t = 0
     while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):

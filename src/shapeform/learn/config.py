@@ -159,7 +159,14 @@ class TrainConfig:
     # --- the task and the run
     shape: str = setting("line2", "goal shape: a built-in name (line2, square4, line4, plus5, "
                          "ring8) or an ASCII file")
-    world: str = setting("5x5", "world: WxH, an obstacle world's name, or an ASCII file")
+    world: str = setting("5x5", "world: WxH, an obstacle world's name, or an ASCII file (with "
+                         "--worlds: the world the policy is evaluated in and saved with)")
+    worlds: str = setting("", "train over a world set, a world drawn at every reset: "
+                          "random:KEY=VALUE,... (size=5-9,count=500,seed=0,blocks=3,block=3,"
+                          "walls=1,gaps=1-2), a folder of world files, or a comma list "
+                          "(empty: train in --world)")
+    held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a "
+                            "comma list): left out of a random set, refused in a listed one")
     symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "
                               "goals")
     method: str = setting("gpomdp", "learner: gpomdp (the paper's MAGRADASCENT) or hql "

@@ -74,8 +74,8 @@ class HQLLearner:
             return self._row(0, 0)
         t = self.task
         goals = hysteretic_q(
-            self.grid, self.pos, self.free_idx, t.nbr, t.moves, t.goal_offsets, t.goal_info,
-            t.padded_width, t.world.width, t.world.height, self.q, n_steps,
+            self.grid, self.pos, self.free_idx, t.bounds, t.nbr, t.moves, t.goal_offsets,
+            t.goal_info, t.padded_width, t.world.width, t.world.height, self.q, n_steps,
             float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
             bool(c.hql.terminal), c.hql.ties == "lowest", self.rng, self._obs,
             self._actions)

@@ -16,6 +16,7 @@ finished run, resume an unfinished one, or start it: what studies and sweeps nee
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -32,8 +33,9 @@ from shapeform.learn.learner import make_learner
 from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
 from shapeform.seeding import EVAL, stream_state
-from shapeform.task import Task, make_task
+from shapeform.task import Task, make_task, make_world_set_task
 from shapeform.world import load_shape, load_world
+from shapeform.worldset import load_world_set
 
 MIN_EVAL_EPISODES = 20
 """The fewest episodes of a per-iteration evaluation cut short by ``eval_budget``."""
@@ -45,7 +47,17 @@ def eval_seed(seed: int, final: bool = False) -> int:
 
 
 def task_of(config: TrainConfig) -> Task:
+    """The task a run evaluates in and saves its policy with: ``config.world``."""
     return make_task(load_world(config.world), load_shape(config.shape), config.symmetric)
+
+
+def training_task_of(config: TrainConfig) -> Task:
+    """The task a run trains on: ``config.worlds``'s world set, else ``config.world``."""
+    if not config.worlds:
+        return task_of(config)
+    shape = load_shape(config.shape)
+    worlds = load_world_set(config.worlds, shape, config.held_out)
+    return make_world_set_task(worlds, shape, config.symmetric, name=config.worlds)
 
 
 class Run:
@@ -57,12 +69,13 @@ class Run:
         self.out = Path(out)
         self.progress = progress
         self.task = task_of(config)
+        self.training_task = training_task_of(config)
         # estimates and evaluations run on the executor (``config.backend`` unless given);
         # it changes no number
         self._own_executor = executor is None
         self.executor = make_executor(config.backend, config.workers) if executor is None \
             else executor
-        self.learner = make_learner(self.task, config, executor=self.executor)
+        self.learner = make_learner(self.training_task, config, executor=self.executor)
         self.history: list[dict[str, float]] = []
         self._history_columns: list[str] | None = None  # set while the file matches history
         self.iteration = 0
@@ -170,6 +183,13 @@ class Run:
                                c.max_steps, executor=self.executor)
         return result.mean, episodes, result.censored
 
+    def _at_home(self, policy: Policy) -> Policy:
+        """``policy`` labelled with the run's world (a world set's is its canvas)."""
+        if self.training_task is self.task:
+            return policy
+        return dataclasses.replace(policy, world_name=self.task.world.name,
+                                   world_ascii=self.task.world.to_ascii())
+
     def _score(self, mean: float, row: dict[str, float]) -> float:
         """What chooses the best policy (``eval.select_by``): the per-iteration evaluation,
         or for gradient ascent the training steps per goal at the new point."""
@@ -181,7 +201,7 @@ class Run:
         """One iteration: learn, evaluate, record, checkpoint."""
         start = time.perf_counter()
         row = dict(self.learner.iterate())
-        policy = self.learner.policy()
+        policy = self._at_home(self.learner.policy())
         self.elapsed += time.perf_counter() - start
         mean, episodes, censored = self._evaluate(policy, row)
         self.iteration += 1
@@ -233,7 +253,7 @@ class Run:
     def finish(self) -> dict[str, Any]:
         """Evaluate the best policy on the final starts; write and return the summary."""
         c = self.config
-        policy = self.best if self.best is not None else self.learner.policy()
+        policy = self.best if self.best is not None else self._at_home(self.learner.policy())
         if self.best is None:
             save_policy(self.out / rundir.POLICY, policy)
         final = steps_to_goal(self.task, policy, c.eval.final_episodes,
@@ -251,6 +271,8 @@ class Run:
             "converged": bool(self.iteration and self.learner.converged()),
             "shape": c.shape, "world": c.world, "method": c.method, "seed": c.seed,
         }
+        if c.worlds:
+            summary.update(worlds=c.worlds, training_worlds=self.training_task.n_worlds)
         rundir.write_summary(self.out, summary)
         return summary
 

@@ -97,14 +97,21 @@ def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bo
 
 def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
                   rng: SplitMix64) -> None:
+    """Clear the agents, pick the world (one draw, on a set of several), then a partial
+    Fisher-Yates shuffle of that world's free cells (``kernels.simulator.random_start_in``)."""
     for p in pos:
         if p >= 0:
             grid[p] = EMPTY
-    m = len(free)
+    lo, hi = 0, len(free)
+    k = len(task.bounds) - 1
+    if k > 1:
+        w = int(rng.uniform01() * k)
+        lo, hi = int(task.bounds[w]), int(task.bounds[w + 1])
+    m = hi - lo
     for i in range(len(pos)):
         j = i + int(rng.uniform01() * (m - i))
-        free[i], free[j] = free[j], free[i]
-        pos[i] = free[i]
+        free[lo + i], free[lo + j] = free[lo + j], free[lo + i]
+        pos[i] = free[lo + i]
         grid[pos[i]] = AGENT
 
 

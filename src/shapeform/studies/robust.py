@@ -1,0 +1,325 @@
+"""Robust groups: trained over a distribution of worlds, tested in worlds they never saw.
+
+``shapeform study robust --out DIR`` trains ``groups`` square4 groups per learner (gradient
+ascent and HQL) on the training distribution (``TRAINING``, ``shapeform.worldset``'s
+generator; the Fig. 6 worlds are held out) and as many in the empty 7x7 world only, and
+evaluates every group, and an untrained one, on ``episodes`` random starts in:
+
+- the empty 7x7 world;
+- the five Fig. 6 worlds, the two corner ones at all four corners (the group's preferred
+  corner, from its corner report in the empty world, is marked);
+- ``held_out`` random worlds of another seed (``HELD_OUT``: 6x6 to 9x9), none of them in
+  the training set.
+
+Outputs in ``DIR``: ``groups.csv`` (per group and world: mean, median, p90, max, sem,
+censored), ``summary.json``, ``summary.md`` (the tables), ``robust.png`` (the Fig. 7-style
+plot: group means per world on a log scale, robust groups filled, empty-world groups
+hollow). New run folders go to ``DIR/runs`` (``<method>-<training>-<group>``), finished
+ones are reused. An episode that reaches the step cap is censored and counted at the cap,
+so a mean with censored episodes is a lower bound.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shapeform.atomic import write_json_atomic, write_text_atomic
+from shapeform.corner import corner_report
+from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.learn import rundir
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.run import ensure_trained
+from shapeform.parallel import Executor, SerialExecutor
+from shapeform.plots import save_figure
+from shapeform.policy import Policy, load_policy
+from shapeform.studies.groups import (
+    COLOURS,
+    LABELS,
+    METHODS,
+    SHAPE,
+    WORLD,
+    check_out,
+    evaluate_group,
+    group_seed,
+    group_stats,
+)
+from shapeform.studies.report import fmt, markdown_table, write_csv
+from shapeform.task import make_task
+from shapeform.world import CORNERS, World, load_shape, load_world
+from shapeform.worldset import RandomWorlds, held_out_random, load_world_set
+
+TRAINING = "random:size=5-9,count=500,seed=0,blocks=3,block=3,walls=1,gaps=1-2"
+"""The training distribution of the study's robust groups (``shapeform.worldset``)."""
+HELD_OUT = RandomWorlds(size=(6, 9), count=20, seed=1_000)
+"""The held-out random worlds: another seed, 6x6 to 9x9, none in the training set."""
+FIG6 = ("center-block", "vertical-wall", "horizontal-wall")
+CORNER_FIG6 = ("corner-block", "near-corner-block")
+TRAININGS = ("robust", "empty")
+TRAINING_LABELS = {"robust": "world distribution", "empty": "empty 7x7 only",
+                   "none": "untrained"}
+OUTPUTS = ("groups.csv", "summary.md", rundir.SUMMARY, "robust.png")
+
+
+def fixed_worlds() -> list[str]:
+    """The named test worlds: the empty one, then Fig. 6's, corner ones at each corner."""
+    return ([WORLD] + [f"{w}:{c}" for w in CORNER_FIG6 for c in CORNERS] + list(FIG6))
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Each group's training budget: gradient ascent's wall time, HQL's steps."""
+
+    gpomdp_seconds: float = 300.0
+    hql_steps: int = 20_000_000
+
+    def changes(self, method: str) -> dict:
+        if method == "gpomdp":
+            return {"time_limit": self.gpomdp_seconds}
+        return {"hql_steps": self.hql_steps, "hql_chunk": self.hql_steps}
+
+
+@dataclass(frozen=True)
+class Member:
+    """One group of the study: how it is trained (``training`` none: untrained), where its
+    run folder is, and how it is evaluated."""
+
+    method: str
+    training: str
+    group: int
+    folder: str
+    seed: int
+    budget: Budget
+    episodes: int
+    eval_seed: int
+    max_steps: int
+    corner_episodes: int
+    worlds: str = TRAINING
+
+
+def member_config(m: Member) -> TrainConfig:
+    """The run of a trained member: square4 saved with the 7x7 world, the learner's
+    defaults (one shared table for gradient ascent), trained over ``TRAINING`` or in 7x7."""
+    flat = {"method": m.method, "shape": SHAPE, "world": WORLD, "seed": m.seed,
+            **m.budget.changes(m.method)}
+    if m.training == "robust":
+        flat["worlds"] = m.worlds
+    return TrainConfig.from_flat(flat, "robust study group")
+
+
+def plan(out: Path, groups: int, seed: int, budget: Budget, episodes: int, max_steps: int,
+         corner_episodes: int, worlds: str = TRAINING) -> list[Member]:
+    members = []
+    for method in METHODS:
+        for training in TRAININGS:
+            for g in range(groups):
+                members.append(Member(
+                    method, training, g, str(out / "runs" / f"{method}-{training}-{g}"),
+                    group_seed(seed, method, g) + (50 if training == "empty" else 0),
+                    budget, episodes, seed, max_steps, corner_episodes, worlds))
+    members.append(Member("random", "none", 0, "", 0, budget, episodes, seed, max_steps,
+                          corner_episodes, worlds))
+    return members
+
+
+def evaluation_worlds(worlds: str = TRAINING) -> list[tuple[str, World]]:
+    """``(label, world)`` of every test world, the held-out random ones (not in the
+    training set ``worlds``) last."""
+    shape = load_shape(SHAPE)
+    named = [(name, load_world(name)) for name in fixed_worlds()]
+    training = load_world_set(worlds, shape)
+    held = held_out_random(HELD_OUT, shape, training)
+    return named + [(f"held-out-{k}", w) for k, w in enumerate(held)]
+
+
+def run_member(m: Member) -> tuple[dict, list[dict], list[str]]:
+    """``(group info, per-world statistics, log lines)`` of one member; seeded by the
+    member alone, so any executor gives the same numbers."""
+    lines = []
+    shape = load_shape(SHAPE)
+    policy: Policy | None = None
+    seconds = float("nan")
+    if m.method != "random":
+        summary = ensure_trained(member_config(m), m.folder)
+        seconds = float(summary["wall_seconds"])
+        policy = load_policy(Path(m.folder) / rundir.POLICY)
+        report = corner_report(make_task(load_world(WORLD), shape), policy,
+                               m.corner_episodes, m.eval_seed)
+        corner = report.preferred
+        lines.append(f"{LABELS[m.method]} ({TRAINING_LABELS[m.training]}) group {m.group}: "
+                     f"trained {seconds:.0f} s; preferred corner {corner}")
+    else:
+        corner = ""
+    rows = []
+    for label, world in evaluation_worlds(m.worlds):
+        ep = evaluate_group(make_task(world, shape), policy, m.episodes, m.eval_seed,
+                            m.max_steps)
+        rows.append({"method": m.method, "training": m.training, "group": m.group,
+                     "world": label, **group_stats(ep)})
+    held = [r["mean"] for r in rows if r["world"].startswith("held-out")]
+    lines.append(f"  7x7 {fmt(rows[0]['mean'])}; worst Fig. 6 world "
+                 f"{fmt(max(r['mean'] for r in rows[1:len(fixed_worlds())]))}; "
+                 f"held-out random mean {fmt(float(np.mean(held)))}")
+    info = {"method": m.method, "training": m.training, "group": m.group, "folder": m.folder,
+            "corner": corner, "train_seconds": seconds}
+    return info, rows, lines
+
+
+def run_robust(out: Path, groups: int = 3, episodes: int = 200, seed: int = 0,
+               max_steps: int = DEFAULT_MAX_STEPS, budget: Budget | None = None,
+               corner_episodes: int = 500, worlds: str = TRAINING, log=print,
+               executor: Executor | None = None) -> dict:
+    """Train and evaluate every member (on ``executor``), write the outputs; returns the
+    summary."""
+    check_out(out)
+    began = time.perf_counter()
+    members = plan(out, groups, seed, budget or Budget(), episodes, max_steps,
+                   corner_episodes, worlds)
+
+    def report(i: int, result: tuple[dict, list[dict], list[str]]) -> None:
+        for line in result[2]:
+            log(line)
+
+    executor = executor or SerialExecutor()
+    with executor:
+        outcomes = executor.map(run_member, members, on_result=report)
+    summary = summarise([o[0] for o in outcomes], [r for o in outcomes for r in o[1]],
+                        groups, episodes, seed, max_steps, budget or Budget(), worlds)
+    summary["wall_seconds"] = time.perf_counter() - began
+    summary["backend"], summary["workers"] = executor.backend, executor.workers
+    write_outputs(out, summary)
+    return summary
+
+
+def columns() -> list[str]:
+    """The table's and the plot's world columns: 7x7, each Fig. 6 world (corner ones at
+    the preferred corner), then the worst corner variant and the held-out mean."""
+    return [WORLD, *CORNER_FIG6, *FIG6, "worst corner variant", "held-out random"]
+
+
+def group_row(info: dict, rows: list[dict]) -> dict[str, float]:
+    """One group's figure per column (``columns``); corner worlds at its preferred corner
+    (the untrained group: the mean over the four)."""
+    by = {r["world"]: r for r in rows}
+    out = {WORLD: by[WORLD]["mean"]}
+    corner_means = []
+    for w in CORNER_FIG6:
+        four = [by[f"{w}:{c}"]["mean"] for c in CORNERS]
+        corner_means += four
+        out[w] = by[f"{w}:{info['corner']}"]["mean"] if info["corner"] else float(np.mean(four))
+    for w in FIG6:
+        out[w] = by[w]["mean"]
+    out["worst corner variant"] = max(corner_means)
+    out["held-out random"] = float(np.mean([r["mean"] for r in rows
+                                            if r["world"].startswith("held-out")]))
+    out["censored"] = int(sum(r["censored"] for r in rows))
+    return out
+
+
+def summarise(info: list[dict], rows: list[dict], groups: int, episodes: int, seed: int,
+              max_steps: int, budget: Budget, worlds: str) -> dict:
+    table = []
+    for i in info:
+        mine = [r for r in rows if (r["method"], r["training"], r["group"])
+                == (i["method"], i["training"], i["group"])]
+        table.append({**i, **group_row(i, mine)})
+    for t in table:
+        t["worst_fig6_ratio"] = _worst_ratio(t, rows)
+    return {"shape": SHAPE, "training": worlds, "held_out": HELD_OUT.spec(),
+            "groups": groups, "episodes": episodes, "seed": seed, "max_steps": max_steps,
+            "budget": {"gpomdp_seconds": budget.gpomdp_seconds, "hql_steps": budget.hql_steps},
+            "table": table, "per_world": rows}
+
+
+def _worst_ratio(t: dict, rows: list[dict]) -> float:
+    """The largest ratio of the group's mean to the untrained group's over the Fig. 6
+    worlds and every corner variant."""
+    def means(key):
+        return {r["world"]: r["mean"] for r in rows
+                if (r["method"], r["training"], r["group"]) == key}
+    mine = means((t["method"], t["training"], t["group"]))
+    base = means(("random", "none", 0))
+    return max(mine[w] / base[w] for w in fixed_worlds()[1:])
+
+
+def write_outputs(out: Path, summary: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    keys = ("method", "training", "group", "world", "mean", "median", "p90", "max", "sem",
+            "censored")
+    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_world"]])
+    write_json_atomic(out / rundir.SUMMARY, summary)
+    write_text_atomic(out / "summary.md", summary_markdown(summary))
+    plot_robust(out / "robust.png", summary)
+
+
+def _label(t: dict) -> str:
+    if t["method"] == "random":
+        return "untrained"
+    return f"{LABELS[t['method']]}, {TRAINING_LABELS[t['training']]}, group {t['group']}"
+
+
+def summary_markdown(summary: dict) -> str:
+    cols = columns()
+    head = ("group", "corner", *cols, "worst / untrained", "censored", "training s")
+    rows = [(_label(t), t["corner"] or "-", *(fmt(t[c]) for c in cols),
+             f"{t['worst_fig6_ratio']:.3f}", t["censored"],
+             "-" if t["method"] == "random" else f"{t['train_seconds']:.0f}")
+            for t in summary["table"]]
+    b = summary["budget"]
+    return "\n".join([
+        (f"# Robust groups: {summary['shape']}, trained over a world distribution or in "
+         "the empty 7x7 world"), "",
+        (f"Training distribution: `{summary['training']}`; held-out random worlds: "
+         f"`{summary['held_out']}` (none in the training set). Mean steps to goal over "
+         f"{summary['episodes']} random starts per world (seed {summary['seed']}), step cap "
+         f"{summary['max_steps']:,}; a censored episode counts at the cap. Corner worlds at "
+         "the group's preferred corner (untrained: the mean of the four); 'worst corner "
+         "variant' is the worst of all eight; 'worst / untrained' is the largest ratio to "
+         "the untrained group over every Fig. 6 world and corner variant. HQL acts "
+         "epsilon-greedily (0.1)."), "",
+        (f"Budgets: gradient ascent {b['gpomdp_seconds']:.0f} s of training per group, HQL "
+         f"{b['hql_steps']:,} steps."), "",
+        markdown_table(head, rows), "",
+        (f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on the "
+         f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
+    ])
+
+
+def plot_robust(path: Path, summary: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    cols = [c for c in columns() if c != "worst corner variant"]
+    fig, ax = plt.subplots(figsize=(10, 4.8))
+    slots = {("gpomdp", "robust"): -0.3, ("gpomdp", "empty"): -0.15, ("hql", "robust"): 0.0,
+             ("hql", "empty"): 0.15, ("random", "none"): 0.3}
+    markers = {"gpomdp": "o", "hql": "s", "random": "D"}
+    for t in summary["table"]:
+        colour = COLOURS[t["method"]]
+        face = colour if t["training"] != "empty" else "none"
+        for x, c in enumerate(cols):
+            xx = x + slots[(t["method"], t["training"])] + 0.03 * (t["group"] - 1)
+            ax.plot(xx, t[c], markers[t["method"]], markerfacecolor=face,
+                    markeredgecolor=colour, markersize=6)
+    ax.set_yscale("log")
+    ax.set_xticks(range(len(cols)))
+    ax.set_xticklabels([c.replace("-", " ") for c in cols], fontsize=8)
+    ax.set_ylabel("mean steps to goal per group (log scale)")
+    ax.set_title(f"{summary['shape']}: groups trained over a world distribution (filled) or "
+                 f"in the empty 7x7 world (hollow); {summary['episodes']} starts per world",
+                 fontsize=9)
+    handles = [Line2D([], [], marker=markers[m], color=COLOURS[m], linestyle="",
+                      label=LABELS[m]) for m in ("gpomdp", "hql", "random")]
+    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    ax.grid(axis="y", which="both", alpha=0.3)
+    save_figure(fig, path)
+
+
+__all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "Budget", "evaluation_worlds", "run_robust",
+           "summary_markdown"]
