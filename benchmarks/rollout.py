@@ -37,7 +37,7 @@ def kernel_rate(task, cum, uniform, steps, repeats=7):
     def once(n):
         state = np.array([1], dtype=np.uint64)
         start = time.perf_counter()
-        kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, n, state,
+        kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, n, 0, state,
                                False, empty_cells, empty_rewards)
         return time.perf_counter() - start
 

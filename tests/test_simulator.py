@@ -51,7 +51,7 @@ def test_continuing_run_kernel_equals_twin(task, seed, tables):
     cells = np.zeros((steps, task.n_agents), dtype=np.int64)
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
-    goals = kernels.continuing_run(*kernel_args(task), cum, False, task.n_agents, steps, s,
+    goals = kernels.continuing_run(*kernel_args(task), cum, False, task.n_agents, steps, 0, s,
                                    True, cells, rewards)
     twin_cells, twin_rewards, twin_state = reference.continuing_run(task, cum, False, steps,
                                                                     seed)

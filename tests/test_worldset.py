@@ -66,7 +66,7 @@ def test_set_kernels_equal_their_twins(task, seed, uniform):
     cells = np.zeros((50, task.n_agents), dtype=np.int64)
     rewards = np.zeros(50, dtype=np.int8)
     s = state(seed)
-    kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, 50, s, True,
+    kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, 50, 0, s, True,
                            cells, rewards)
     t_cells, t_rewards, t_state = reference.continuing_run(task, cum, uniform, 50, seed)
     assert rewards.tolist() == t_rewards and int(s[0]) == t_state
@@ -114,7 +114,7 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     cum = random_cum(np.random.default_rng(3), 1)
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 1500, 0.5, 64, state(11), counts,
+        *task.kernel_args(), cum, 2, 1500, 0, 0.5, 64, state(11), counts,
         np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 1500, 0.5, 11)
     assert goals == twin_goals > 0
@@ -252,3 +252,49 @@ def test_study_robust_from_the_cli(tmp_path, capsys):
     assert config["worlds"] == "random:size=5-7,count=40,seed=5"
     assert (out / "robust.png").stat().st_size > 10_000
     assert "| untrained |" in (out / "summary.md").read_text()
+
+
+def test_eval_over_a_world_set(tmp_path, capsys):
+    def mean(*args):
+        assert main(["eval", "--policy", "random", "--shape", "line2", "--episodes", "400",
+                     "--json", *args]) == 0
+        return json.loads(capsys.readouterr().out)["mean"]
+
+    assert mean("--world", "4x4") == mean("--world", "4x4", "--worlds", "4x4")
+    small, large = mean("--world", "3x3"), mean("--world", "6x6")
+    both = mean("--world", "3x3", "--worlds", "3x3,6x6,center-block")  # Fig. 6 allowed here
+    assert small < both < large
+    assert main(["eval", "--policy", "random", "--shape", "line2", "--world", "3x3",
+                 "--worlds", "random:count=0"]) == 2
+
+
+@pytest.mark.parametrize("reset_after", [1, 3, 17])
+def test_reset_after_kernels_equal_their_twins(reset_after):
+    """A start given up after ``reset_after`` steps: kernels and twins draw alike, and the
+    run has as many starts as goals plus give-ups."""
+    task = make_world_set_task([load_world("4x4"), load_world("center-block")],
+                               load_shape("line2"))
+    cum = random_cum(np.random.default_rng(reset_after), 1)
+    cells = np.zeros((300, 2), dtype=np.int64)
+    rewards = np.zeros(300, dtype=np.int8)
+    s = state(4)
+    goals = kernels.continuing_run(*task.kernel_args(), cum, False, 2, 300, reset_after, s,
+                                   True, cells, rewards)
+    t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, 300, 4,
+                                                           reset_after)
+    assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
+    assert int(s[0]) == t_state and goals == sum(t_rewards)
+    since, longest = 0, 0
+    for r in t_rewards:
+        since += 1
+        longest = max(longest, since)
+        if r or since == reset_after:
+            since = 0
+    assert longest <= reset_after
+    counts = np.zeros((2, N_OBS * N_ACTIONS))
+    k_goals = kgpomdp.gpomdp_counts(
+        *task.kernel_args(), cum, 2, 300, reset_after, 0.7, 300, state(4), counts,
+        np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
+    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 300, 0.7, 4, reset_after)
+    assert k_goals == twin_goals == goals
+    np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)

@@ -194,10 +194,12 @@ def load_listed(spec: str) -> list[World]:
     return [load_world(x) for x in items]
 
 
-def load_world_set(spec: str, shape: Shape, held_out: str = "") -> list[World]:
-    """The worlds ``spec`` names, for ``shape``, with the held-out worlds (Fig. 6's and
-    ``held_out``'s) left out of a random set and refused in a listed one."""
-    held = held_out_set(held_out)
+def load_world_set(spec: str, shape: Shape, held_out: str = "",
+                   training: bool = True) -> list[World]:
+    """The worlds ``spec`` names, for ``shape``. For ``training``, the held-out worlds
+    (Fig. 6's and ``held_out``'s) are left out of a random set and refused in a listed
+    one; an evaluation set keeps whatever it names."""
+    held = held_out_set(held_out) if training else set()
     if spec == RANDOM_PREFIX or spec.startswith(RANDOM_PREFIX + ":"):
         return generate(parse_random(spec), shape, held, spec)
     worlds = load_listed(spec)

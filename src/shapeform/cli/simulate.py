@@ -20,7 +20,9 @@ from shapeform.episode import record_episode
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS, steps_to_goal
 from shapeform.studies import figures
+from shapeform.task import make_world_set_task
 from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
+from shapeform.worldset import load_world_set
 
 
 def cmd_shapes(args: argparse.Namespace) -> int:
@@ -45,6 +47,10 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     task, policy = task_and_policy(args)
+    if args.worlds:
+        worlds = load_world_set(args.worlds, task.shape, training=False)
+        task = make_world_set_task(worlds, task.shape, task.symmetric, name=args.worlds)
+        args.world = f"{args.worlds} ({len(worlds)} worlds)"
     with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
         stats = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps,
                               greedy=args.greedy, on_block=bar.update, executor=executor)
@@ -92,6 +98,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
                    help="step cap per episode (episodes reaching it are censored)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--worlds", default="", metavar="SPEC",
+                   help="evaluate over a world set instead, a world drawn for every start "
+                        "(as train --worlds: random:KEY=VALUE,..., a folder or a comma list; "
+                        "here held-out worlds may be named, and a random set may draw "
+                        "them)")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_eval)
 

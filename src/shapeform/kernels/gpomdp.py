@@ -77,11 +77,14 @@ def _discounted_start(rewards, m, beta):
 
 @njit(cache=True)
 def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                  height, cum, n_agents, n_steps, beta, block, state, counts, dvec, dmean, batch_sums):
+                  height, cum, n_agents, n_steps, reset_after, beta, block, state, counts, dvec,
+                  dmean, batch_sums):
     """Simulate the continuing training run of ``n_steps`` steps with policy ``cum`` (one
     table per agent, or one shared table) and add ``F(t)`` to ``counts[i, 5*y_t + u_t]``
     (float64[n_agents, N_OBS*5], zeroed by the caller). ``dvec``/``dmean``/``batch_sums``:
     see the module docstring (pass ``dvec`` with 0 rows for no direction).
+    ``reset_after > 0``: a start still short of the goal after that many steps is given up
+    for a fresh random start, unrewarded (``simulator.continuing_run``).
     Returns the number of rewarded steps.
     """
     shared = cum.shape[0] == 1
@@ -95,6 +98,7 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
     prev_cells = np.zeros((block, n_agents), dtype=np.int32)
     prev_rew = np.zeros(block, dtype=np.int8)
     random_start_in(grid, pos, free_idx, bounds, state)
+    since = 0
     goals = 0
     done = 0
     prev_m = 0
@@ -106,12 +110,17 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
             apply_actions(grid, pos, actions, moves)
             for i in range(n_agents):
                 cur_cells[t, i] = 5 * obs[i] + actions[i]
+            since += 1
             if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
                 cur_rew[t] = 1
                 goals += 1
                 random_start_in(grid, pos, free_idx, bounds, state)
+                since = 0
             else:
                 cur_rew[t] = 0
+                if since == reset_after:
+                    random_start_in(grid, pos, free_idx, bounds, state)
+                    since = 0
         if prev_m > 0:
             f_next = _discounted_start(cur_rew, m, beta)
             _fold_block(prev_cells, prev_rew, prev_m, f_next, beta, prev_t0, n_steps, shared,

@@ -195,10 +195,13 @@ def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
 
 @njit(cache=True)
 def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                   height, cum, uniform, n_agents, n_steps, state, record, rec_cells, rec_reward):
+                   height, cum, uniform, n_agents, n_steps, reset_after, state, record,
+                   rec_cells, rec_reward):
     """The training run (SEMANTICS.md, "Starting states and resets"): start at a random
     start and take ``n_steps`` steps; whenever a step reaches a goal, reward 1 and restart
-    at a fresh random start before the next observation.
+    at a fresh random start before the next observation. ``reset_after > 0`` (a training
+    option, off in the contract's run): a start still short of the goal after that many
+    steps is also given up for a fresh random start, unrewarded.
 
     With ``record``: ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s observation code and
     action at step ``t``) and ``rec_reward[t]`` the reward of the state reached by step
@@ -209,10 +212,12 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
     random_start_in(grid, pos, free_idx, bounds, state)
+    since = 0
     goals = 0
     for t in range(n_steps):
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         apply_actions(grid, pos, actions, moves)
+        since += 1
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         if record:
             for i in range(n_agents):
@@ -220,7 +225,9 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
             rec_reward[t] = 1 if reached else 0
         if reached:
             goals += 1
+        if reached or since == reset_after:
             random_start_in(grid, pos, free_idx, bounds, state)
+            since = 0
     return goals
 
 

@@ -120,6 +120,9 @@ class GpomdpConfig:
     t_min: int = setting(100_000, "adaptive T: floor (steps)")
     t_max: int = setting(30_000_000, "adaptive T: cap (steps)")
     chains: int = setting(1, "independent chains per estimate (combined weighted by length)")
+    reset_after: int = setting(0, "training only: give up a start that has not reached the "
+                               "goal after this many steps, for a fresh random start, "
+                               "unrewarded (0: never, the paper's run)")
 
 
 @dataclass(frozen=True)

@@ -63,21 +63,24 @@ class ChainResult:
 
 
 def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[int, ...],
-              length: int, dvec: np.ndarray, dmean: np.ndarray) -> ChainResult:
+              length: int, dvec: np.ndarray, dmean: np.ndarray,
+              reset_after: int = 0) -> ChainResult:
     """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``)."""
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, int(length), float(beta), block_length(beta),
-        stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
+        *task.kernel_args(), cum, task.n_agents, int(length), int(reset_after), float(beta),
+        block_length(beta), stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
     return ChainResult(counts, int(goals), int(length), batch_sums)
 
 
 def run_chains(piece: tuple) -> list[ChainResult]:
     """``run_chain`` for each ``(key, length)`` of a piece of an estimate's plan (the
-    unit of work an executor maps: ``(task, cum, beta, seed, plan, dvec, dmean)``)."""
-    task, cum, beta, seed, plan, dvec, dmean = piece
-    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean) for k, length in plan]
+    unit of work an executor maps: ``(task, cum, beta, seed, plan, dvec, dmean,
+    reset_after)``)."""
+    task, cum, beta, seed, plan, dvec, dmean, reset_after = piece
+    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean, reset_after)
+            for k, length in plan]
 
 
 @dataclass(frozen=True)
@@ -105,10 +108,12 @@ class Estimate:
 class GpomdpEstimator:
     """Estimates for one task, discount ``beta`` and run seed; ``tables`` is 1 for a shared
     table, else the number of agents. With an ``executor`` the chains run on its workers
-    (the same numbers as without)."""
+    (the same numbers as without). ``reset_after > 0`` gives up a start after that many
+    steps without the goal (a training option; 0: the contract's run)."""
 
     def __init__(self, task: Task, beta: float, seed: int, shared: bool = False,
-                 chains: int = 1, executor: Executor | None = None) -> None:
+                 chains: int = 1, executor: Executor | None = None,
+                 reset_after: int = 0) -> None:
         if not 0.0 <= beta < 1.0:
             raise ValueError("beta must be in [0, 1)")
         self.task = task
@@ -118,6 +123,7 @@ class GpomdpEstimator:
         self.chains = int(chains)
         self.tables = 1 if shared else task.n_agents
         self.executor = executor
+        self.reset_after = int(reset_after)
 
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> Estimate:
@@ -134,9 +140,11 @@ class GpomdpEstimator:
             dmean = np.zeros((0, N_OBS))
         plan = chain_plan(key, n_steps, self.chains)
         if self.executor is None or self.executor.workers <= 1 or len(plan) == 1:
-            results = run_chains((self.task, cum, self.beta, self.seed, plan, dvec, dmean))
+            results = run_chains((self.task, cum, self.beta, self.seed, plan, dvec, dmean,
+                                  self.reset_after))
         else:
-            pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean)
+            pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean,
+                       self.reset_after)
                       for part in split(plan, self.executor.workers)]
             results = [r for rs in self.executor.map(run_chains, pieces) for r in rs]
         counts = results[0].counts.copy()  # a worker's result may be read-only (Ray)

@@ -188,23 +188,27 @@ def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max
 
 
 def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
-                   state: int) -> tuple[list[list[int]], list[int], int]:
+                   state: int, reset_after: int = 0) -> tuple[list[list[int]], list[int], int]:
     """Twin of ``kernels.continuing_run`` with recording: ``(cells, rewards, final state)``
-    where ``cells[t][i] = 5 y + u``."""
+    where ``cells[t][i] = 5 y + u``; ``reset_after > 0`` gives up a start after that many
+    steps without the goal."""
     rng = SplitMix64(state)
     grid = [int(x) for x in task.grid0]
     free = [int(x) for x in task.free_idx]
     pos = [-1] * task.n_agents
     _random_start(task, grid, pos, free, rng)
     cells, rewards = [], []
+    since = 0
     for _ in range(n_steps):
         obs, actions = _choose(task, grid, pos, cum, uniform, rng)
         _apply(task, grid, pos, actions)
+        since += 1
         reached = _is_goal(task, grid, pos)
         cells.append([5 * y + u for y, u in zip(obs, actions)])
         rewards.append(int(reached))
-        if reached:
+        if reached or since == reset_after:
             _random_start(task, grid, pos, free, rng)
+            since = 0
     return cells, rewards, rng.state
 
 

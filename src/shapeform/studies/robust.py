@@ -135,6 +135,18 @@ def evaluation_worlds(worlds: str = TRAINING) -> list[tuple[str, World]]:
     return named + [(f"held-out-{k}", w) for k, w in enumerate(held)]
 
 
+def evaluate_everywhere(policy: Policy | None, episodes: int, seed: int, max_steps: int,
+                        worlds: str = TRAINING) -> list[dict]:
+    """``policy`` (None: untrained) on ``episodes`` random starts of every test world
+    (``evaluation_worlds(worlds)``): one row of statistics per world, labelled ``world``."""
+    shape = load_shape(SHAPE)
+    rows = []
+    for label, world in evaluation_worlds(worlds):
+        ep = evaluate_group(make_task(world, shape), policy, episodes, seed, max_steps)
+        rows.append({"world": label, **group_stats(ep)})
+    return rows
+
+
 def run_member(m: Member) -> tuple[dict, list[dict], list[str]]:
     """``(group info, per-world statistics, log lines)`` of one member; seeded by the
     member alone, so any executor gives the same numbers."""
@@ -153,12 +165,9 @@ def run_member(m: Member) -> tuple[dict, list[dict], list[str]]:
                      f"trained {seconds:.0f} s; preferred corner {corner}")
     else:
         corner = ""
-    rows = []
-    for label, world in evaluation_worlds(m.worlds):
-        ep = evaluate_group(make_task(world, shape), policy, m.episodes, m.eval_seed,
-                            m.max_steps)
-        rows.append({"method": m.method, "training": m.training, "group": m.group,
-                     "world": label, **group_stats(ep)})
+    rows = [{"method": m.method, "training": m.training, "group": m.group, **row}
+            for row in evaluate_everywhere(policy, m.episodes, m.eval_seed, m.max_steps,
+                                           m.worlds)]
     held = [r["mean"] for r in rows if r["world"].startswith("held-out")]
     lines.append(f"  7x7 {fmt(rows[0]['mean'])}; worst Fig. 6 world "
                  f"{fmt(max(r['mean'] for r in rows[1:len(fixed_worlds())]))}; "
