@@ -104,8 +104,9 @@ def test_kernel_run_hand_computed(terminal):
             q = np.zeros((2, N_OBS, N_ACTIONS))
             goals = khql.hysteretic_q(
                 task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(),
-                task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width,
-                2, 1, q, n_steps, 0.1, 0.01, 0.9, 0.0, terminal, False,
+                task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info,
+                task.padded_width, 2, 1, q, n_steps, 0, np.zeros(1, np.int64), 0.1, 0.01, 0.9,
+                0.0, terminal, False,
                 np.array([seed], dtype=np.uint64), np.zeros(2, np.int64),
                 np.zeros(2, np.int64))
             assert goals == n_steps
@@ -126,9 +127,8 @@ def test_kernel_beta_h_on_optimistic_start():
     q = np.full((2, N_OBS, N_ACTIONS), 5.0)
     khql.hysteretic_q(
         task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.bounds,
-        task.nbr,
-        task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1, 0.1,
-        0.01, 0.9, 0.0, True, False, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
+        task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1,
+        0, np.zeros(1, np.int64), 0.1, 0.01, 0.9, 0.0, True, False, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
         np.zeros(2, np.int64))
     for i in range(2):
         assert np.sort(q[i].ravel())[0] == pytest.approx(4.96)
@@ -198,11 +198,12 @@ def test_lowest_ties_take_the_lowest_action():
 
 # --- kernel == twin ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("world, shape, terminal, gamma, lowest", [
-    ("5x5", "line2", True, 0.9, False), ("5x5", "line2", False, 0.9, False),
-    ("4x4", "square4", True, 0.5, False), ("corner-block", "line2", False, 0.99, False),
-    ("5x5", "line2", True, 0.9, True)])
-def test_kernel_equals_twin(world, shape, terminal, gamma, lowest):
+@pytest.mark.parametrize("world, shape, terminal, gamma, lowest, reset_after", [
+    ("5x5", "line2", True, 0.9, False, 0), ("5x5", "line2", False, 0.9, False, 0),
+    ("4x4", "square4", True, 0.5, False, 0), ("corner-block", "line2", False, 0.99, False, 0),
+    ("5x5", "line2", True, 0.9, True, 0), ("5x5", "line2", False, 0.9, False, 7),
+    ("4x4", "square4", True, 0.5, False, 40)])
+def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after):
     task = _task(world, shape)
     n = task.n_agents
     seed_state = 987654321
@@ -211,15 +212,18 @@ def test_kernel_equals_twin(world, shape, terminal, gamma, lowest):
     grid, pos, free = task.grid0.copy(), np.full(n, -1, dtype=np.int64), task.free_idx.copy()
     state = np.array([seed_state], dtype=np.uint64)
     pos_r = free_r = None
-    s_r = seed_state
+    s_r, since_r = seed_state, 0
+    since = np.zeros(1, np.int64)
     for chunk in (700, 1300):           # two calls: the carried state continues the run
         g_k = khql.hysteretic_q(
-            grid, pos, free, task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info,
-            task.padded_width, task.world.width, task.world.height, q_k, chunk, 0.1, 0.01,
-            gamma, 0.1, terminal, lowest, state, np.zeros(n, np.int64), np.zeros(n, np.int64))
-        g_r, pos_r, free_r, s_r = rhql.hysteretic_q(
-            task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest)
-        assert g_k == g_r
+            grid, pos, free, task.bounds, task.nbr, task.moves, task.goal_offsets,
+            task.goal_info, task.padded_width, task.world.width, task.world.height, q_k, chunk,
+            reset_after, since, 0.1, 0.01, gamma, 0.1, terminal, lowest, state,
+            np.zeros(n, np.int64), np.zeros(n, np.int64))
+        g_r, pos_r, free_r, s_r, since_r = rhql.hysteretic_q(
+            task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest,
+            reset_after, since_r)
+        assert g_k == g_r and int(since[0]) == since_r
         assert list(pos) == pos_r and list(free) == free_r and int(state[0]) == s_r
         assert np.array_equal(q_k, q_r)
     assert g_k > 0 and np.count_nonzero(q_k) > 0

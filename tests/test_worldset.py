@@ -123,10 +123,11 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     grid, pos, free = task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy()
     g_k = khql.hysteretic_q(grid, pos, free, task.bounds, task.nbr, task.moves,
                             task.goal_offsets, task.goal_info, task.padded_width,
-                            task.world.width, task.world.height, q_k, 2000, 0.1, 0.01, 0.9,
+                            task.world.width, task.world.height, q_k, 2000, 0,
+                            np.zeros(1, np.int64), 0.1, 0.01, 0.9,
                             0.1, True, False, state(5), np.zeros(2, np.int64),
                             np.zeros(2, np.int64))
-    g_r, pos_r, free_r, _ = rhql.hysteretic_q(task, q_r, 2000, 0.1, 0.01, 0.9, 0.1, True, 5)
+    g_r, pos_r, free_r, _, _ = rhql.hysteretic_q(task, q_r, 2000, 0.1, 0.01, 0.9, 0.1, True, 5)
     assert g_k == g_r > 0 and list(pos) == pos_r and list(free) == free_r
     assert np.array_equal(q_k, q_r)
 

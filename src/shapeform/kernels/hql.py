@@ -95,15 +95,18 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 @njit(cache=True)
 def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                 height, q, n_steps, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
+                 height, q, n_steps, reset_after, since, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
                  actions):
     """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
 
     The run's state is carried in the arrays so that consecutive calls continue one run:
     ``grid`` (padded, with the agents marked), ``pos`` (the agents' padded cells; if
     ``pos[0] < 0`` the run first goes to a random start), ``free_idx`` (its order is the
-    random-start shuffle's state; ``bounds`` splits it into the worlds of a world set) and ``state`` (the SplitMix64 stream). ``obs`` and
-    ``actions`` are int64[n] scratch. ``lowest_ties`` breaks greedy ties by the lowest
+    random-start shuffle's state; ``bounds`` splits it into the worlds of a world set),
+    ``since`` (int64[1]: steps since the last start) and ``state`` (the SplitMix64 stream).
+    ``obs`` and ``actions`` are int64[n] scratch. ``reset_after > 0``: a start short of the
+    goal after that many steps is given up, unrewarded and not terminal (the step's update
+    bootstraps from where the agents are), for a fresh random start. ``lowest_ties`` breaks greedy ties by the lowest
     action number instead of at random (an experiment, see ``learn/hql.py``). Returns the
     number of rewarded steps.
     """
@@ -117,14 +120,19 @@ def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_inf
             obs[i] = y
             actions[i] = epsilon_greedy(q, i, y, epsilon, uniform01(state), lowest_ties)
         apply_actions(grid, pos, actions, moves)
+        since[0] += 1
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         r = 0.0
         if reached:
             r = 1.0
             goals += 1
             random_start_in(grid, pos, free_idx, bounds, state)
+            since[0] = 0
         for i in range(n):
             y_next = 0 if (reached and terminal) else observe(grid, pos[i], nbr)
             hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma,
                               reached and terminal)
+        if not reached and since[0] == reset_after:
+            random_start_in(grid, pos, free_idx, bounds, state)
+            since[0] = 0
     return goals

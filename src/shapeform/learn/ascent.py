@@ -76,7 +76,7 @@ class MaGradAscent:
         g = config.gpomdp
         self.estimator = GpomdpEstimator(task, g.beta, config.seed, shared=g.shared_policy,
                                          chains=g.chains, executor=executor,
-                                         reset_after=g.reset_after)
+                                         reset_after=config.reset_after)
         shape = (self.tables, N_OBS, N_ACTIONS)
         self.theta = initial_theta(config, self.tables)
         self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()

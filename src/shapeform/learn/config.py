@@ -120,9 +120,6 @@ class GpomdpConfig:
     t_min: int = setting(100_000, "adaptive T: floor (steps)")
     t_max: int = setting(30_000_000, "adaptive T: cap (steps)")
     chains: int = setting(1, "independent chains per estimate (combined weighted by length)")
-    reset_after: int = setting(0, "training only: give up a start that has not reached the "
-                               "goal after this many steps, for a fresh random start, "
-                               "unrewarded (0: never, the paper's run)")
 
 
 @dataclass(frozen=True)
@@ -168,6 +165,9 @@ class TrainConfig:
                           "random:KEY=VALUE,... (size=5-9,count=500,seed=0,blocks=3,block=3,"
                           "walls=1,gaps=1-2), a folder of world files, or a comma list "
                           "(empty: train in --world)")
+    reset_after: int = setting(0, "training only, both learners: give up a start that has "
+                               "not reached the goal after this many steps, for a fresh "
+                               "random start, unrewarded (0: never, the paper's run)")
     held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a "
                             "comma list): left out of a random set, refused in a listed one")
     symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "

@@ -55,6 +55,7 @@ class HQLLearner:
         self.grid = task.grid0.copy()
         self.pos = np.full(n, -1, dtype=np.int64)
         self.free_idx = task.free_idx.copy()
+        self.since = np.zeros(1, dtype=np.int64)
         self.steps_done = 0
         self.goals = 0
         self._obs = np.zeros(n, dtype=np.int64)
@@ -76,7 +77,7 @@ class HQLLearner:
         goals = hysteretic_q(
             self.grid, self.pos, self.free_idx, t.bounds, t.nbr, t.moves, t.goal_offsets,
             t.goal_info, t.padded_width, t.world.width, t.world.height, self.q, n_steps,
-            float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
+            int(c.reset_after), self.since, float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
             bool(c.hql.terminal), c.hql.ties == "lowest", self.rng, self._obs,
             self._actions)
         self.steps_done += n_steps
@@ -109,6 +110,7 @@ class HQLLearner:
             "rng": self.rng.copy(),
             "pos": self.pos.copy(),
             "free_idx": self.free_idx.copy(),
+            "since": self.since.copy(),
             "steps_done": np.array(self.steps_done, dtype=np.int64),
             "goals": np.array(self.goals, dtype=np.int64),
         }
@@ -122,6 +124,7 @@ class HQLLearner:
         self.rng = np.asarray(arrays["rng"], dtype=np.uint64).reshape(1).copy()
         self.pos = np.asarray(arrays["pos"], dtype=np.int64).copy()
         self.free_idx = np.asarray(arrays["free_idx"], dtype=np.int64).copy()
+        self.since = np.asarray(arrays.get("since", 0), dtype=np.int64).reshape(1).copy()
         self.steps_done = int(arrays["steps_done"])
         self.goals = int(arrays["goals"])
         self.grid = self.task.grid0.copy()

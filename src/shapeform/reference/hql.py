@@ -43,9 +43,11 @@ def hysteretic_update(q: np.ndarray, i: int, y: int, u: int, r: float, y_next: i
 def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: float,
                  gamma: float, epsilon: float, terminal: bool, state: int,
                  pos: list[int] | None = None, free: list[int] | None = None,
-                 lowest_ties: bool = False) -> tuple[int, list[int], list[int], int]:
+                 lowest_ties: bool = False, reset_after: int = 0, since: int = 0
+                 ) -> tuple[int, list[int], list[int], int, int]:
     """Twin of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
-    ``(goals, pos, free, final state)``; pass ``pos`` and ``free`` back to continue."""
+    ``(goals, pos, free, final state, since)``; pass ``pos``, ``free`` and ``since`` back
+    to continue."""
     rng = SplitMix64(state)
     grid = [int(x) for x in task.grid0]
     free = [int(x) for x in task.free_idx] if free is None else list(free)
@@ -62,13 +64,18 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
         actions = [epsilon_greedy(q[i, obs[i]], epsilon, rng.uniform01(), lowest_ties)
                    for i in range(len(pos))]
         _apply(task, grid, pos, actions)
+        since += 1
         reached = _is_goal(task, grid, pos)
         r = 1.0 if reached else 0.0
         if reached:
             goals += 1
             _random_start(task, grid, pos, free, rng)
+            since = 0
         for i in range(len(pos)):
             end = reached and terminal
             y_next = 0 if end else _observe(task, grid, pos[i])
             hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma, end)
-    return goals, pos, free, rng.state
+        if not reached and since == reset_after:
+            _random_start(task, grid, pos, free, rng)
+            since = 0
+    return goals, pos, free, rng.state, since
