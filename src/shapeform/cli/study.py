@@ -231,6 +231,9 @@ def add_robust(sub: argparse._SubParsersAction) -> None:
                    help="gradient-ascent training seconds per group (300)")
     p.add_argument("--hql-steps", type=positive_int, default=20_000_000,
                    help="HQL training steps per group (20,000,000)")
+    p.add_argument("--reset-after", type=int, default=robust.RESET_AFTER,
+                   help="training runs give up a start after this many steps (0: never; "
+                        f"{robust.RESET_AFTER})")
     p.add_argument("--corner-episodes", type=positive_int, default=500,
                    help="random starts of the corner report that finds each group's "
                         "preferred corner (500)")
@@ -241,7 +244,8 @@ def add_robust(sub: argparse._SubParsersAction) -> None:
 def cmd_robust(args: argparse.Namespace) -> int:
     summary = robust.run_robust(
         args.out, args.groups, args.episodes, args.seed, args.max_steps,
-        robust.Budget(args.pg_seconds, args.hql_steps), args.corner_episodes, args.worlds,
+        robust.Budget(args.pg_seconds, args.hql_steps, args.reset_after), args.corner_episodes,
+        args.worlds,
         log=lambda line: print(line, flush=True), executor=executor_from_args(args))
     print(robust.summary_markdown(summary))
     print(f"wrote {args.out}/{', '.join(robust.OUTPUTS)}")

@@ -56,6 +56,8 @@ TRAINING = "random:size=5-9,count=500,seed=0,blocks=3,block=3,walls=1,gaps=1-2"
 """The training distribution of the study's robust groups (``shapeform.worldset``)."""
 HELD_OUT = RandomWorlds(size=(6, 9), count=20, seed=1_000)
 """The held-out random worlds: another seed, 6x6 to 9x9, none in the training set."""
+RESET_AFTER = 1000
+"""The study's training runs give up a start after this many steps (``reset_after``)."""
 FIG6 = ("center-block", "vertical-wall", "horizontal-wall")
 CORNER_FIG6 = ("corner-block", "near-corner-block")
 TRAININGS = ("robust", "empty")
@@ -71,15 +73,18 @@ def fixed_worlds() -> list[str]:
 
 @dataclass(frozen=True)
 class Budget:
-    """Each group's training budget: gradient ascent's wall time, HQL's steps."""
+    """Each group's training: gradient ascent's wall time, HQL's steps, and the training
+    run's ``reset_after`` (both learners, both trainings)."""
 
     gpomdp_seconds: float = 300.0
     hql_steps: int = 20_000_000
+    reset_after: int = RESET_AFTER
 
     def changes(self, method: str) -> dict:
         if method == "gpomdp":
-            return {"time_limit": self.gpomdp_seconds}
-        return {"hql_steps": self.hql_steps, "hql_chunk": self.hql_steps}
+            return {"time_limit": self.gpomdp_seconds, "reset_after": self.reset_after}
+        return {"hql_steps": self.hql_steps, "hql_chunk": self.hql_steps,
+                "reset_after": self.reset_after}
 
 
 @dataclass(frozen=True)
@@ -239,7 +244,8 @@ def summarise(info: list[dict], rows: list[dict], groups: int, episodes: int, se
         t["worst_fig6_ratio"] = _worst_ratio(t, rows)
     return {"shape": SHAPE, "training": worlds, "held_out": HELD_OUT.spec(),
             "groups": groups, "episodes": episodes, "seed": seed, "max_steps": max_steps,
-            "budget": {"gpomdp_seconds": budget.gpomdp_seconds, "hql_steps": budget.hql_steps},
+            "budget": {"gpomdp_seconds": budget.gpomdp_seconds, "hql_steps": budget.hql_steps,
+                       "reset_after": budget.reset_after},
             "table": table, "per_world": rows}
 
 
@@ -290,7 +296,8 @@ def summary_markdown(summary: dict) -> str:
          "the untrained group over every Fig. 6 world and corner variant. HQL acts "
          "epsilon-greedily (0.1)."), "",
         (f"Budgets: gradient ascent {b['gpomdp_seconds']:.0f} s of training per group, HQL "
-         f"{b['hql_steps']:,} steps."), "",
+         f"{b['hql_steps']:,} steps; every training run gives up a start after "
+         f"{b['reset_after']:,} steps (reset_after)."), "",
         markdown_table(head, rows), "",
         (f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on the "
          f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
