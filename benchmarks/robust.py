@@ -18,7 +18,7 @@ import numpy as np
 from machine import describe
 
 from shapeform.policy import load_policy
-from shapeform.studies.robust import TRAINING, evaluate_everywhere
+from shapeform.studies.robust import HELD_OUT, TRAINING, VALIDATION, evaluate_everywhere
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,14 +29,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-steps", type=int, default=1_000_000)
     p.add_argument("--worlds", default=TRAINING, help="the training distribution whose "
                    "worlds the held-out random ones avoid")
+    p.add_argument("--validation", action="store_true", help="the validation worlds (seed "
+                   "2000) instead of the held-out ones, to choose settings on")
     args = p.parse_args(argv)
     print(describe())
     start = time.perf_counter()
     policy = load_policy(args.policy)
-    mine = evaluate_everywhere(policy, args.episodes, args.seed, args.max_steps, args.worlds)
-    base = evaluate_everywhere(None, args.episodes, args.seed, args.max_steps, args.worlds)
+    random = VALIDATION if args.validation else HELD_OUT
+    mine = evaluate_everywhere(policy, args.episodes, args.seed, args.max_steps, args.worlds,
+                               random)
+    base = evaluate_everywhere(None, args.episodes, args.seed, args.max_steps, args.worlds,
+                               random)
     print(f"{args.policy}: {args.episodes} random starts per world, seed {args.seed}, cap "
-          f"{args.max_steps:,}")
+          f"{args.max_steps:,}; random worlds: {random.spec()}"
+          + (" (validation, not the held-out ones)" if args.validation else " (held out)"))
     print(f"{'world':<22} {'policy':>10} {'censored':>8} {'untrained':>10} {'ratio':>7}")
     for a, b in zip(mine, base):
         print(f"{a['world']:<22} {a['mean']:>10.1f} {a['censored']:>8} {b['mean']:>10.1f} "
@@ -52,7 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"worst Fig. 6 world or corner variant: {worst:.1f} (target <= 500, stretch <= 50), "
           f"worst ratio to untrained {ratio:.4f} (target <= 0.1): "
           f"{'met' if worst <= 500 and ratio <= 0.1 else 'missed'}")
-    print(f"held-out random worlds, mean of 20 means: {held:.1f} (target <= 200, stretch "
+    kind = "validation" if args.validation else "held-out"
+    print(f"{kind} random worlds, mean of 20 means: {held:.1f} (target <= 200, stretch "
           f"<= 50): {'met' if held <= 200 else 'missed'}")
     print(f"({time.perf_counter() - start:.0f} s)")
     return 0

@@ -107,3 +107,23 @@ def test_execution_settings_are_recorded_but_not_compared(tmp_path):
     run = Run.resume(tmp_path / "run", {"iterations": 2, "backend": "processes", "workers": 2})
     assert run.config.backend == "processes" and run.executor.workers == 2
     run.close()
+
+
+@pytest.mark.ray
+def test_a_world_set_run_is_the_same_on_every_backend(tmp_path, processes, local_ray):
+    """Training over a random world set, with give-ups: serial, processes and Ray agree."""
+    def run(name, executor=None, **settings):
+        config = TrainConfig.from_flat(dict(
+            shape="square4", world="6x6", worlds="random:size=5-7,count=25,seed=3",
+            reset_after=400, seed=2, iterations=3, chains=3, t_min=20_000, t_max=200_000,
+            eval_episodes=50, final_eval_episodes=50, **settings))
+        train(config, tmp_path / name, executor=executor)
+        return run_numbers(tmp_path / name)
+
+    theta, history = run("serial")
+    for name, executor, settings in [
+            ("processes", processes, {"backend": "processes", "workers": 2}),
+            ("ray", None, {"backend": "ray", "workers": 2})]:
+        other_theta, other_history = run(name, executor, **settings)
+        assert np.array_equal(theta, other_theta), name
+        assert other_history == history, name

@@ -56,8 +56,15 @@ TRAINING = "random:size=5-9,count=500,seed=0,blocks=3,block=3,walls=1,gaps=1-2"
 """The training distribution of the study's robust groups (``shapeform.worldset``)."""
 HELD_OUT = RandomWorlds(size=(6, 9), count=20, seed=1_000)
 """The held-out random worlds: another seed, 6x6 to 9x9, none in the training set."""
-RESET_AFTER = 1000
+VALIDATION = RandomWorlds(size=(6, 9), count=20, seed=2_000)
+"""Random worlds to choose between training settings on, so that the held-out ones stay
+unseen by every choice (``benchmarks/robust.py --validation``)."""
+RESET_AFTER = 2000
 """The study's training runs give up a start after this many steps (``reset_after``)."""
+GPOMDP_SETTINGS = {"restart_patience": 0, "goals_per_estimate": 5000.0, "theta_range": 4.0}
+"""Gradient ascent's settings in the study (both trainings): one ascent, no restarts (on a
+world set the estimates are noisy and restarts threw away progress), longer estimates,
+and a higher floor under every action's probability (fewer deadlocks; docs/robust.md)."""
 FIG6 = ("center-block", "vertical-wall", "horizontal-wall")
 CORNER_FIG6 = ("corner-block", "near-corner-block")
 TRAININGS = ("robust", "empty")
@@ -76,13 +83,14 @@ class Budget:
     """Each group's training: gradient ascent's wall time, HQL's steps, and the training
     run's ``reset_after`` (both learners, both trainings)."""
 
-    gpomdp_seconds: float = 300.0
-    hql_steps: int = 20_000_000
+    gpomdp_seconds: float = 240.0
+    hql_steps: int = 150_000_000
     reset_after: int = RESET_AFTER
 
     def changes(self, method: str) -> dict:
         if method == "gpomdp":
-            return {"time_limit": self.gpomdp_seconds, "reset_after": self.reset_after}
+            return {"time_limit": self.gpomdp_seconds, "reset_after": self.reset_after,
+                    **GPOMDP_SETTINGS}
         return {"hql_steps": self.hql_steps, "hql_chunk": self.hql_steps,
                 "reset_after": self.reset_after}
 
@@ -130,23 +138,26 @@ def plan(out: Path, groups: int, seed: int, budget: Budget, episodes: int, max_s
     return members
 
 
-def evaluation_worlds(worlds: str = TRAINING) -> list[tuple[str, World]]:
-    """``(label, world)`` of every test world, the held-out random ones (not in the
-    training set ``worlds``) last."""
+def evaluation_worlds(worlds: str = TRAINING, random: RandomWorlds = HELD_OUT
+                      ) -> list[tuple[str, World]]:
+    """``(label, world)`` of every test world, the held-out random ones (``random``'s, not
+    in the training set ``worlds``) last."""
     shape = load_shape(SHAPE)
     named = [(name, load_world(name)) for name in fixed_worlds()]
     training = load_world_set(worlds, shape)
-    held = held_out_random(HELD_OUT, shape, training)
+    held = held_out_random(random, shape, training)
     return named + [(f"held-out-{k}", w) for k, w in enumerate(held)]
 
 
 def evaluate_everywhere(policy: Policy | None, episodes: int, seed: int, max_steps: int,
-                        worlds: str = TRAINING) -> list[dict]:
+                        worlds: str = TRAINING, random: RandomWorlds = HELD_OUT
+                        ) -> list[dict]:
     """``policy`` (None: untrained) on ``episodes`` random starts of every test world
-    (``evaluation_worlds(worlds)``): one row of statistics per world, labelled ``world``."""
+    (``evaluation_worlds(worlds, random)``): one row of statistics per world, labelled
+    ``world``."""
     shape = load_shape(SHAPE)
     rows = []
-    for label, world in evaluation_worlds(worlds):
+    for label, world in evaluation_worlds(worlds, random):
         ep = evaluate_group(make_task(world, shape), policy, episodes, seed, max_steps)
         rows.append({"world": label, **group_stats(ep)})
     return rows
@@ -295,9 +306,11 @@ def summary_markdown(summary: dict) -> str:
          "variant' is the worst of all eight; 'worst / untrained' is the largest ratio to "
          "the untrained group over every Fig. 6 world and corner variant. HQL acts "
          "epsilon-greedily (0.1)."), "",
-        (f"Budgets: gradient ascent {b['gpomdp_seconds']:.0f} s of training per group, HQL "
-         f"{b['hql_steps']:,} steps; every training run gives up a start after "
-         f"{b['reset_after']:,} steps (reset_after)."), "",
+        (f"Budgets: gradient ascent {b['gpomdp_seconds']:.0f} s of training per group "
+         f"(restart_patience 0, goals_per_estimate 5,000, theta_range 4), HQL "
+         f"{b['hql_steps']:,} steps "
+         "(its measured seconds are in the last column); every training run gives up a "
+         f"start after {b['reset_after']:,} steps (reset_after)."), "",
         markdown_table(head, rows), "",
         (f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on the "
          f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
