@@ -229,8 +229,9 @@ def add_robust(sub: argparse._SubParsersAction) -> None:
                    help=f"the training distribution ({robust.TRAINING})")
     p.add_argument("--pg-seconds", type=positive_float, default=240.0,
                    help="gradient-ascent training seconds per group (240)")
-    p.add_argument("--hql-steps", type=positive_int, default=150_000_000,
-                   help="HQL training steps per group (150,000,000)")
+    p.add_argument("--hql-steps", type=positive_int, default=1_100_000_000,
+                   help="HQL training steps per group (1,100,000,000: about the gradient "
+                        "ascent's 240 s on this machine)")
     p.add_argument("--reset-after", type=int, default=robust.RESET_AFTER,
                    help="training runs give up a start after this many steps (0: never; "
                         f"{robust.RESET_AFTER})")

@@ -84,7 +84,7 @@ class Budget:
     run's ``reset_after`` (both learners, both trainings)."""
 
     gpomdp_seconds: float = 240.0
-    hql_steps: int = 150_000_000
+    hql_steps: int = 1_100_000_000
     reset_after: int = RESET_AFTER
 
     def changes(self, method: str) -> dict:
