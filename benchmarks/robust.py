@@ -14,11 +14,18 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
 from machine import describe
 
 from shapeform.policy import load_policy
-from shapeform.studies.robust import HELD_OUT, TRAINING, VALIDATION, evaluate_everywhere
+from shapeform.studies.robust import (
+    HELD_OUT,
+    TRAINING,
+    VALIDATION,
+    evaluate_everywhere,
+    fixed_worlds,
+    held_out_mean,
+    worst_ratio,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,11 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{a['world']:<22} {a['mean']:>10.1f} {a['censored']:>8} {b['mean']:>10.1f} "
               f"{a['mean'] / b['mean']:>7.4f}")
     empty = mine[0]["mean"]
-    fig6 = [(a, b) for a, b in zip(mine, base)
-            if not a["world"].startswith("held-out") and a["world"] != "7x7"]
-    worst = max(a["mean"] for a, _ in fig6)
-    ratio = max(a["mean"] / b["mean"] for a, b in fig6)
-    held = float(np.mean([a["mean"] for a in mine if a["world"].startswith("held-out")]))
+    worst = max(a["mean"] for a in mine[1:len(fixed_worlds())])
+    ratio = worst_ratio(mine, base)
+    held = held_out_mean(mine)
     print(f"empty 7x7: {empty:.2f} (target <= 15, stretch <= 10): "
           f"{'met' if empty <= 15 else 'missed'}")
     print(f"worst Fig. 6 world or corner variant: {worst:.1f} (target <= 500, stretch <= 50), "

@@ -128,8 +128,8 @@ def test_kernel_beta_h_on_optimistic_start():
     khql.hysteretic_q(
         task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.bounds,
         task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1,
-        0, np.zeros(1, np.int64), 0.1, 0.01, 0.9, 0.0, True, False, np.array([7], dtype=np.uint64), np.zeros(2, np.int64),
-        np.zeros(2, np.int64))
+        0, np.zeros(1, np.int64), 0.1, 0.01, 0.9, 0.0, True, False,
+        np.array([7], dtype=np.uint64), np.zeros(2, np.int64), np.zeros(2, np.int64))
     for i in range(2):
         assert np.sort(q[i].ravel())[0] == pytest.approx(4.96)
         assert np.count_nonzero(q[i] != 5.0) == 1

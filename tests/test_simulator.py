@@ -4,7 +4,7 @@ held by property tests over many random worlds, shapes and group sizes."""
 from __future__ import annotations
 
 import numpy as np
-from conftest import random_cum, tasks
+from conftest import random_cum, tasks, world_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,11 +19,6 @@ PROPERTY = settings(max_examples=150, deadline=None)
 
 def state(seed: int) -> np.ndarray:
     return np.array([seed], dtype=np.uint64)
-
-
-def kernel_args(task):
-    return (task.grid0, task.free_idx.copy(), task.bounds, task.nbr, task.moves, task.goal_offsets,
-            task.goal_info, task.padded_width, task.world.width, task.world.height)
 
 
 def placed(task, seed):
@@ -42,41 +37,48 @@ def test_random_stream_matches_its_twin():
     assert int(s[0]) == twin.state
 
 
+ANY_TASK = st.one_of(tasks(), world_sets())
+"""One world, or a world set (the kernels take both through ``Task.kernel_args``)."""
+
+
 @PROPERTY
-@given(task=tasks(), seed=st.integers(0, 2**63), tables=st.sampled_from(["one", "each"]))
+@given(task=ANY_TASK, seed=st.integers(0, 2**63),
+       tables=st.sampled_from(["one", "each", "uniform"]))
 def test_continuing_run_kernel_equals_twin(task, seed, tables):
     rng = np.random.default_rng(seed % 1000)
-    cum = random_cum(rng, 1 if tables == "one" else task.n_agents)
+    uniform = tables == "uniform"
+    cum = UNIFORM_CUM if uniform else random_cum(rng, 1 if tables == "one" else task.n_agents)
     steps = 60
     cells = np.zeros((steps, task.n_agents), dtype=np.int64)
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
-    goals = kernels.continuing_run(*kernel_args(task), cum, False, task.n_agents, steps, 0, s,
-                                   True, cells, rewards)
-    twin_cells, twin_rewards, twin_state = reference.continuing_run(task, cum, False, steps,
+    goals = kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, steps, 0,
+                                   s, True, cells, rewards)
+    twin_cells, twin_rewards, twin_state = reference.continuing_run(task, cum, uniform, steps,
                                                                     seed)
-    assert cells.tolist() == twin_cells
+    if not uniform:  # the uniform policy observes nothing: no codes to compare
+        assert cells.tolist() == twin_cells
     assert rewards.tolist() == twin_rewards
     assert goals == sum(twin_rewards)
     assert int(s[0]) == twin_state
 
 
 @PROPERTY
-@given(task=tasks(), seed=st.integers(0, 2**63), uniform=st.booleans())
+@given(task=ANY_TASK, seed=st.integers(0, 2**63), uniform=st.booleans())
 def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
     cum = UNIFORM_CUM if uniform else random_cum(np.random.default_rng(seed % 997),
                                                  task.n_agents)
     out = np.zeros(5, dtype=np.int64)
     s = state(seed)
     finals = np.zeros((5, task.n_agents), dtype=np.int64)
-    kernels.steps_to_goal(*kernel_args(task), cum, uniform, task.n_agents, 5, 40, s, out,
+    kernels.steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, 5, 40, s, out,
                           finals)
     twin, twin_finals, twin_state = reference.steps_to_goal(task, cum, uniform, 5, 40, seed)
     assert out.tolist() == twin and int(s[0]) == twin_state
     assert finals.tolist() == twin_finals
 
     frames = np.zeros((41, task.n_agents), dtype=np.int64)
-    steps = kernels.record_episode(*kernel_args(task), cum, uniform, task.n_agents, 40,
+    steps = kernels.record_episode(*task.kernel_args(), cum, uniform, task.n_agents, 40,
                                    state(seed), frames)
     twin_frames, _ = reference.record_episode(task, cum, uniform, 40, seed)
     assert [[task.to_cell(p) for p in f] for f in frames[: steps + 1]] == twin_frames

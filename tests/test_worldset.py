@@ -16,7 +16,7 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.kernels import gpomdp as kgpomdp
 from shapeform.kernels import hql as khql
-from shapeform.policy import UNIFORM_CUM, load_policy
+from shapeform.policy import load_policy
 from shapeform.reference import gpomdp as rgpomdp
 from shapeform.reference import hql as rhql
 from shapeform.task import N_ACTIONS, N_OBS, make_task, make_world_set_task
@@ -50,29 +50,8 @@ def world_of(task, cell):
 
 # --- the kernels on a set --------------------------------------------------------------
 
-@PROPERTY
-@given(task=world_sets(), seed=st.integers(0, 2**63), uniform=st.booleans())
-def test_set_kernels_equal_their_twins(task, seed, uniform):
-    cum = UNIFORM_CUM if uniform else random_cum(np.random.default_rng(seed % 991),
-                                                 task.n_agents)
-    out = np.zeros(6, dtype=np.int64)
-    finals = np.zeros((6, task.n_agents), dtype=np.int64)
-    s = state(seed)
-    kernels.steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, 6, 30, s, out,
-                          finals)
-    twin, twin_finals, twin_state = reference.steps_to_goal(task, cum, uniform, 6, 30, seed)
-    assert out.tolist() == twin and finals.tolist() == twin_finals
-    assert int(s[0]) == twin_state
-    cells = np.zeros((50, task.n_agents), dtype=np.int64)
-    rewards = np.zeros(50, dtype=np.int8)
-    s = state(seed)
-    kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, 50, 0, s, True,
-                           cells, rewards)
-    t_cells, t_rewards, t_state = reference.continuing_run(task, cum, uniform, 50, seed)
-    assert rewards.tolist() == t_rewards and int(s[0]) == t_state
-    if not uniform:
-        assert cells.tolist() == t_cells
-
+# steps_to_goal, continuing_run and record_episode equal their twins on world sets too:
+# tests/test_simulator.py draws its tasks from one world or a set (ANY_TASK).
 
 @PROPERTY
 @given(task=world_sets(), seed=st.integers(0, 2**63))

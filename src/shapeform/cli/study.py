@@ -131,19 +131,25 @@ def cmd_table1(args: argparse.Namespace) -> int:
 
 # --- consistency and obstacles ----------------------------------------------------------
 
+def add_group_arguments(parser: argparse.ArgumentParser, groups: int, groups_help: str,
+                        episodes: int, episodes_help: str) -> None:
+    """The flags every group study has: output, groups, episodes, seed and step cap."""
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
+                        help="output folder")
+    parser.add_argument("--groups", type=positive_int, default=groups,
+                        help=f"{groups_help} ({groups})")
+    parser.add_argument("--episodes", type=positive_int, default=episodes,
+                        help=f"{episodes_help} ({episodes})")
+    parser.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    parser.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
+                        help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+
+
 def add_study_arguments(parser: argparse.ArgumentParser, groups: int,
                         episodes_help: str) -> None:
     """The flags both comparison studies share: output, groups, episodes, seed, cap,
     training budgets, run folders and the executor."""
-    parser.add_argument("--out", required=True, type=Path, metavar="DIR",
-                        help="output folder")
-    parser.add_argument("--groups", type=positive_int, default=groups,
-                        help=f"groups per method ({groups})")
-    parser.add_argument("--episodes", type=positive_int, default=100,
-                        help=f"{episodes_help} (100)")
-    parser.add_argument("--seed", type=int, default=0, help="study seed (0)")
-    parser.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
-                        help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    add_group_arguments(parser, groups, "groups per method", 100, episodes_help)
     parser.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
                         help="where groups trained here go (default: OUT/runs)")
     parser.add_argument("--pg-iterations", type=positive_int, default=10,
@@ -217,14 +223,8 @@ def add_robust(sub: argparse._SubParsersAction) -> None:
                     "group, in the empty world, the Fig. 6 worlds (corner ones at all four "
                     "corners) and held-out random worlds; write a table and a Fig. 7-style "
                     "plot.")
-    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    p.add_argument("--groups", type=positive_int, default=3, help="groups per learner and "
-                   "training (3)")
-    p.add_argument("--episodes", type=positive_int, default=200,
-                   help="random starts per group and world (200)")
-    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
-    p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
-                   help=f"step cap per episode ({DEFAULT_MAX_STEPS:,}; longer: censored)")
+    add_group_arguments(p, 3, "groups per learner and training", 200,
+                        "random starts per group and world")
     p.add_argument("--worlds", default=robust.TRAINING,
                    help=f"the training distribution ({robust.TRAINING})")
     p.add_argument("--pg-seconds", type=positive_float, default=240.0,

@@ -25,5 +25,6 @@ from shapeform.kernels.simulator import (
 
 __all__ = [
     "apply_actions", "choose_actions", "continuing_run", "is_goal", "next_u64", "observe",
-    "random_start", "random_start_in", "record_episode", "sample_action", "steps_to_goal", "uniform01",
+    "random_start", "random_start_in", "record_episode", "sample_action", "steps_to_goal",
+    "uniform01",
 ]

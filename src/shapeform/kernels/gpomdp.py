@@ -111,16 +111,13 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
             for i in range(n_agents):
                 cur_cells[t, i] = 5 * obs[i] + actions[i]
             since += 1
-            if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
-                cur_rew[t] = 1
+            reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+            cur_rew[t] = 1 if reached else 0
+            if reached:
                 goals += 1
+            if reached or since == reset_after:
                 random_start_in(grid, pos, free_idx, bounds, state)
                 since = 0
-            else:
-                cur_rew[t] = 0
-                if since == reset_after:
-                    random_start_in(grid, pos, free_idx, bounds, state)
-                    since = 0
         if prev_m > 0:
             f_next = _discounted_start(cur_rew, m, beta)
             _fold_block(prev_cells, prev_rew, prev_m, f_next, beta, prev_t0, n_steps, shared,

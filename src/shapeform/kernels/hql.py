@@ -95,8 +95,8 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 @njit(cache=True)
 def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                 height, q, n_steps, reset_after, since, alpha, beta_h, gamma, epsilon, terminal, lowest_ties, state, obs,
-                 actions):
+                 height, q, n_steps, reset_after, since, alpha, beta_h, gamma, epsilon,
+                 terminal, lowest_ties, state, obs, actions):
     """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
 
     The run's state is carried in the arrays so that consecutive calls continue one run:
@@ -106,9 +106,9 @@ def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_inf
     ``since`` (int64[1]: steps since the last start) and ``state`` (the SplitMix64 stream).
     ``obs`` and ``actions`` are int64[n] scratch. ``reset_after > 0``: a start short of the
     goal after that many steps is given up, unrewarded and not terminal (the step's update
-    bootstraps from where the agents are), for a fresh random start. ``lowest_ties`` breaks greedy ties by the lowest
-    action number instead of at random (an experiment, see ``learn/hql.py``). Returns the
-    number of rewarded steps.
+    bootstraps from where the agents are), for a fresh random start. ``lowest_ties``
+    breaks greedy ties by the lowest action number instead of at random (an experiment,
+    see ``learn/hql.py``). Returns the number of rewarded steps.
     """
     n = pos.shape[0]
     if pos[0] < 0:

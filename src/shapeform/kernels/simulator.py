@@ -8,9 +8,9 @@ run gives the same trajectory in both, on any machine and any backend.
 
 Random draws, in order, per call:
 - a random start: on a world set of ``K > 1`` worlds, first one draw ``w = floor(u K)``
-  for the world (none on one world); then for ``i = 0 .. n-1`` one draw ``j = i + floor(u * (m - i))``
-  (a partial Fisher-Yates shuffle of that world's free cells, kept in place in
-  ``free_idx``);
+  for the world (none on one world); then for ``i = 0 .. n-1`` one draw
+  ``j = i + floor(u * (m - i))`` (a partial Fisher-Yates shuffle of that world's free
+  cells, kept in place in ``free_idx``);
 - a time step: one draw ``u`` per agent, in agent order, mapped to an action through the
   cumulative policy row of that agent's observation.
 """

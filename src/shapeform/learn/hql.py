@@ -77,9 +77,9 @@ class HQLLearner:
         goals = hysteretic_q(
             self.grid, self.pos, self.free_idx, t.bounds, t.nbr, t.moves, t.goal_offsets,
             t.goal_info, t.padded_width, t.world.width, t.world.height, self.q, n_steps,
-            int(c.reset_after), self.since, float(c.hql.alpha), float(c.hql.beta), float(c.hql.gamma), float(c.hql.epsilon),
-            bool(c.hql.terminal), c.hql.ties == "lowest", self.rng, self._obs,
-            self._actions)
+            int(c.reset_after), self.since, float(c.hql.alpha), float(c.hql.beta),
+            float(c.hql.gamma), float(c.hql.epsilon), bool(c.hql.terminal),
+            c.hql.ties == "lowest", self.rng, self._obs, self._actions)
         self.steps_done += n_steps
         self.goals += int(goals)
         return self._row(n_steps, int(goals))

@@ -51,13 +51,13 @@ def task_of(config: TrainConfig) -> Task:
     return make_task(load_world(config.world), load_shape(config.shape), config.symmetric)
 
 
-def training_task_of(config: TrainConfig) -> Task:
-    """The task a run trains on: ``config.worlds``'s world set, else ``config.world``."""
+def training_task_of(config: TrainConfig, task: Task) -> Task:
+    """The task a run trains on: ``config.worlds``'s world set, else ``task`` itself (the
+    run's ``task_of``)."""
     if not config.worlds:
-        return task_of(config)
-    shape = load_shape(config.shape)
-    worlds = load_world_set(config.worlds, shape, config.held_out)
-    return make_world_set_task(worlds, shape, config.symmetric, name=config.worlds)
+        return task
+    worlds = load_world_set(config.worlds, task.shape, config.held_out)
+    return make_world_set_task(worlds, task.shape, config.symmetric, name=config.worlds)
 
 
 class Run:
@@ -69,7 +69,7 @@ class Run:
         self.out = Path(out)
         self.progress = progress
         self.task = task_of(config)
-        self.training_task = training_task_of(config)
+        self.training_task = training_task_of(config, self.task)
         # estimates and evaluations run on the executor (``config.backend`` unless given);
         # it changes no number
         self._own_executor = executor is None

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -138,15 +139,17 @@ def plan(out: Path, groups: int, seed: int, budget: Budget, episodes: int, max_s
     return members
 
 
+@lru_cache(maxsize=4)
 def evaluation_worlds(worlds: str = TRAINING, random: RandomWorlds = HELD_OUT
-                      ) -> list[tuple[str, World]]:
+                      ) -> tuple[tuple[str, World], ...]:
     """``(label, world)`` of every test world, the held-out random ones (``random``'s, not
-    in the training set ``worlds``) last."""
+    in the training set ``worlds``) last. Cached: generating the training set to avoid
+    it is the costly part, and every group of a study is tested in the same worlds."""
     shape = load_shape(SHAPE)
     named = [(name, load_world(name)) for name in fixed_worlds()]
     training = load_world_set(worlds, shape)
     held = held_out_random(random, shape, training)
-    return named + [(f"held-out-{k}", w) for k, w in enumerate(held)]
+    return tuple(named + [(f"held-out-{k}", w) for k, w in enumerate(held)])
 
 
 def evaluate_everywhere(policy: Policy | None, episodes: int, seed: int, max_steps: int,
@@ -184,10 +187,9 @@ def run_member(m: Member) -> tuple[dict, list[dict], list[str]]:
     rows = [{"method": m.method, "training": m.training, "group": m.group, **row}
             for row in evaluate_everywhere(policy, m.episodes, m.eval_seed, m.max_steps,
                                            m.worlds)]
-    held = [r["mean"] for r in rows if r["world"].startswith("held-out")]
     lines.append(f"  7x7 {fmt(rows[0]['mean'])}; worst Fig. 6 world "
                  f"{fmt(max(r['mean'] for r in rows[1:len(fixed_worlds())]))}; "
-                 f"held-out random mean {fmt(float(np.mean(held)))}")
+                 f"held-out random mean {fmt(held_out_mean(rows))}")
     info = {"method": m.method, "training": m.training, "group": m.group, "folder": m.folder,
             "corner": corner, "train_seconds": seconds}
     return info, rows, lines
@@ -238,21 +240,22 @@ def group_row(info: dict, rows: list[dict]) -> dict[str, float]:
     for w in FIG6:
         out[w] = by[w]["mean"]
     out["worst corner variant"] = max(corner_means)
-    out["held-out random"] = float(np.mean([r["mean"] for r in rows
-                                            if r["world"].startswith("held-out")]))
+    out["held-out random"] = held_out_mean(rows)
     out["censored"] = int(sum(r["censored"] for r in rows))
     return out
 
 
 def summarise(info: list[dict], rows: list[dict], groups: int, episodes: int, seed: int,
               max_steps: int, budget: Budget, worlds: str) -> dict:
+    by_group: dict[tuple, list[dict]] = {}
+    for r in rows:
+        by_group.setdefault((r["method"], r["training"], r["group"]), []).append(r)
+    untrained = by_group[("random", "none", 0)]
     table = []
     for i in info:
-        mine = [r for r in rows if (r["method"], r["training"], r["group"])
-                == (i["method"], i["training"], i["group"])]
-        table.append({**i, **group_row(i, mine)})
-    for t in table:
-        t["worst_fig6_ratio"] = _worst_ratio(t, rows)
+        mine = by_group[(i["method"], i["training"], i["group"])]
+        table.append({**i, **group_row(i, mine),
+                      "worst_fig6_ratio": worst_ratio(mine, untrained)})
     return {"shape": SHAPE, "training": worlds, "held_out": HELD_OUT.spec(),
             "groups": groups, "episodes": episodes, "seed": seed, "max_steps": max_steps,
             "budget": {"gpomdp_seconds": budget.gpomdp_seconds, "hql_steps": budget.hql_steps,
@@ -260,14 +263,16 @@ def summarise(info: list[dict], rows: list[dict], groups: int, episodes: int, se
             "table": table, "per_world": rows}
 
 
-def _worst_ratio(t: dict, rows: list[dict]) -> float:
-    """The largest ratio of the group's mean to the untrained group's over the Fig. 6
-    worlds and every corner variant."""
-    def means(key):
-        return {r["world"]: r["mean"] for r in rows
-                if (r["method"], r["training"], r["group"]) == key}
-    mine = means((t["method"], t["training"], t["group"]))
-    base = means(("random", "none", 0))
+def held_out_mean(rows: list[dict]) -> float:
+    """The mean of one group's means over the held-out (or validation) random worlds."""
+    return float(np.mean([r["mean"] for r in rows if r["world"].startswith("held-out")]))
+
+
+def worst_ratio(rows: list[dict], untrained: list[dict]) -> float:
+    """The largest ratio of a group's mean to the untrained group's (``untrained``: its
+    rows) over the Fig. 6 worlds and every corner variant."""
+    mine = {r["world"]: r["mean"] for r in rows}
+    base = {r["world"]: r["mean"] for r in untrained}
     return max(mine[w] / base[w] for w in fixed_worlds()[1:])
 
 
@@ -350,5 +355,6 @@ def plot_robust(path: Path, summary: dict) -> None:
     save_figure(fig, path)
 
 
-__all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "Budget", "evaluation_worlds", "run_robust",
-           "summary_markdown"]
+__all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "VALIDATION", "Budget", "evaluate_everywhere",
+           "evaluation_worlds", "held_out_mean", "run_robust", "summary_markdown",
+           "worst_ratio"]
