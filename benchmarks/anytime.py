@@ -23,12 +23,12 @@ from pathlib import Path
 from machine import describe
 
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.plots import save_figure
 from shapeform.world import PAPER_WORLDS
 
-METHODS = {"gpomdp": {}, "hql": {"hql_steps": 10**12, "hql_chunk": 250_000}}
+METHODS = {"gpomdp": dict(ONE_CHAIN), "hql": {"hql_steps": 10**12, "hql_chunk": 250_000}}
 
 
 def best_at(history: list[dict[str, float]], t: float) -> float:

@@ -24,7 +24,7 @@ from shapeform.evaluate import steps_to_goal
 from shapeform.exact import build_chain, exact_steps
 from shapeform.exact.optimize import descend_from
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained, task_of
 from shapeform.policy import load_policy
 from shapeform.studies.limits import limit
@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         for seed in args.seeds:
             config = TrainConfig.from_flat({
                 "shape": shape, "world": world, "seed": seed,
-                "time_limit": args.seconds or seconds, **changes})
+                "time_limit": args.seconds or seconds, **ONE_CHAIN, **changes})
             folder = Path(args.out) / f"{name.replace(':', '-')}-seed{seed}"
             summary = ensure_trained(config, folder)
             task = task_of(config)

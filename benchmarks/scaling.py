@@ -43,7 +43,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe
 
 from shapeform.learn.ascent import MaGradAscent
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan, run_chains
 from shapeform.parallel import ProcessExecutor, SerialExecutor, split
 from shapeform.policy import cumulative, softmax
@@ -128,7 +128,7 @@ def groups_benchmark(sizes: list[int], iter_steps: int, iterations: int,
             shape = rectangle_file(Path(tmp), n)
             config = TrainConfig.from_flat({"shape": shape, "world": f"{side}x{side}", "seed": 0,
                                             "estimate_steps": iter_steps,
-                                            "shared_policy": shared})
+                                            "shared_policy": shared, **ONE_CHAIN})
             task = make_task(load_world(config.world), load_shape(shape))
             learner = MaGradAscent(task, config)
             learner.estimator.estimate(learner.theta, 1_000, (99,))  # warm the kernels

@@ -35,7 +35,7 @@ def rollout(task, cum, uniform, steps):
     n = task.n_agents
     start = time.perf_counter()
     goals = kernels.continuing_run(*task.kernel_args(), cum, uniform, n, steps, 0,
-                                   np.array([1], dtype=np.uint64), False,
+                                   *task.training_args(), np.array([1], dtype=np.uint64), False,
                                    np.zeros((0, n), dtype=np.int64), np.zeros(0, np.int8))
     return time.perf_counter() - start, goals
 

@@ -33,7 +33,7 @@ def _counts(task, cum, n_steps, beta, block, state, dvec=None, dmean=None, batch
         dvec, dmean = np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS))
     sums = np.zeros(batches)
     goals = kernel.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, n_steps, 0, beta, block,
+        *task.kernel_args(), cum, task.n_agents, n_steps, 0, *task.training_args(), beta, block,
         np.array([state], dtype=np.uint64), counts, dvec, dmean, sums)
     return counts, goals, sums
 

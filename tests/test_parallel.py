@@ -3,6 +3,8 @@ gives the same policy table and history with any backend and any number of worke
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import run_numbers
@@ -11,6 +13,7 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
+from shapeform.learn.gpomdp import chain_plan
 from shapeform.learn.run import Run, train
 from shapeform.parallel import (
     ProcessExecutor,
@@ -127,3 +130,30 @@ def test_a_world_set_run_is_the_same_on_every_backend(tmp_path, processes, local
         other_theta, other_history = run(name, executor, **settings)
         assert np.array_equal(theta, other_theta), name
         assert other_history == history, name
+
+
+def test_the_default_cuts_long_estimates_into_enough_chains_for_8_workers():
+    """32 chains of at least ``chain_min`` steps: each worker count up to 8 gets fewer
+    chains per worker than the count below it; short estimates stay whole."""
+    g = TrainConfig().gpomdp
+    plan = chain_plan((0,), 10_000_000, g.chains, g.chain_min)
+    assert len(plan) == 32 and sum(n for _, n in plan) == 10_000_000
+    per_worker = [max(len(piece) for piece in split(plan, w)) for w in range(1, 9)]
+    assert all(a > b for a, b in itertools.pairwise(per_worker))
+    assert len(chain_plan((0,), g.chain_min * 3 + 7, g.chains, g.chain_min)) == 3
+    assert len(chain_plan((0,), g.chain_min - 1, g.chains, g.chain_min)) == 1
+    assert len(chain_plan((0,), 5, 3)) == 3     # chain_min 1: exactly the chains asked for
+
+
+def test_the_default_configuration_trains_the_same_run_on_processes(tmp_path, processes):
+    """No --chains: the default's chains run on the workers, with the serial numbers."""
+    def run(name, executor=None):
+        config = TrainConfig.from_flat({
+            "shape": "square4", "world": "5x5", "seed": 1, "iterations": 2,
+            "t_min": 400_000, "eval_episodes": 50, "final_eval_episodes": 50})
+        train(config, tmp_path / name, executor=executor)
+        return run_numbers(tmp_path / name)
+
+    theta, history = run("serial")
+    other_theta, other_history = run("processes", processes)
+    assert np.array_equal(theta, other_theta) and other_history == history

@@ -13,7 +13,7 @@ import pytest
 
 from shapeform.cli import main
 from shapeform.evaluate import steps_to_goal
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.policy import load_policy, policy_task
 from shapeform.studies import ablation, claims
 from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget
@@ -30,7 +30,7 @@ def test_the_budgets_grow_from_smoke_to_paper():
     assert smoke.time_scale < quick.time_scale == 0.1 < paper.time_scale == 1.0
     assert len(quick.seeds) == len(paper.seeds) == 3
     assert paper.paper_iterations == quick.paper_iterations == 10
-    assert paper.hql_steps == 5_000_000 and paper.train == {}
+    assert paper.hql_steps == 5_000_000 and paper.train == quick.train == ONE_CHAIN
     for b in BUDGETS.values():
         TrainConfig.from_flat({**b.train, **b.ablation_changes})   # valid changes
     names = {f.name for f in fields(Budget)}
@@ -41,7 +41,7 @@ def test_the_ablation_goes_from_the_papers_algorithm_to_our_defaults():
     first, last = ablation.step_changes(0), ablation.step_changes(len(ablation.STEPS) - 1)
     assert first["schedule"] == "per-agent" and first["shared_policy"] is False
     assert first["estimate_steps"] > 0 and first["crn"] is False
-    defaults = TrainConfig().flat()
+    defaults = {**TrainConfig().flat(), **ONE_CHAIN}   # every step: one chain an estimate
     assert all(defaults[k] == v for k, v in last.items())     # every change undone
     assert set(ablation.PAPER_ALGORITHM) <= set(last)
     for k in range(1, len(ablation.STEPS)):       # one change at a time

@@ -53,7 +53,7 @@ def test_continuing_run_kernel_equals_twin(task, seed, tables):
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
     goals = kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, steps, 0,
-                                   s, True, cells, rewards)
+                                   *task.training_args(), s, True, cells, rewards)
     twin_cells, twin_rewards, twin_state = reference.continuing_run(task, cum, uniform, steps,
                                                                     seed)
     if not uniform:  # the uniform policy observes nothing: no codes to compare

@@ -347,7 +347,7 @@ def test_a_saved_config_without_the_newer_learner_fields_reads_as_the_old_learne
     one), and it resumes as it began."""
     data = TrainConfig().to_json()
     for name in ("restart_patience", "polish_range", "goals_start", "shrink_probes",
-                 "polish_t", "polish_after"):
+                 "polish_t", "polish_after", "chain_min"):
         del data["gpomdp"][name]
     del data["eval"]["select_by"]
     old = TrainConfig.from_json(data)

@@ -93,7 +93,7 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     cum = random_cum(np.random.default_rng(3), 1)
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 1500, 0, 0.5, 64, state(11), counts,
+        *task.kernel_args(), cum, 2, 1500, 0, *task.training_args(), 0.5, 64, state(11), counts,
         np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 1500, 0.5, 11)
     assert goals == twin_goals > 0
@@ -258,8 +258,8 @@ def test_reset_after_kernels_equal_their_twins(reset_after):
     cells = np.zeros((300, 2), dtype=np.int64)
     rewards = np.zeros(300, dtype=np.int8)
     s = state(4)
-    goals = kernels.continuing_run(*task.kernel_args(), cum, False, 2, 300, reset_after, s,
-                                   True, cells, rewards)
+    goals = kernels.continuing_run(*task.kernel_args(), cum, False, 2, 300, reset_after,
+                                   *task.training_args(), s, True, cells, rewards)
     t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, 300, 4,
                                                            reset_after)
     assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
@@ -273,7 +273,7 @@ def test_reset_after_kernels_equal_their_twins(reset_after):
     assert longest <= reset_after
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     k_goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 300, reset_after, 0.7, 300, state(4), counts,
+        *task.kernel_args(), cum, 2, 300, reset_after, *task.training_args(), 0.7, 300, state(4), counts,
         np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 300, 0.7, 4, reset_after)
     assert k_goals == twin_goals == goals

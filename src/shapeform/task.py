@@ -55,6 +55,10 @@ class Task:
     goal_info:    int64[V, 3], for each variant: anchor column, width, height.
     bounds:       int64[K+1], world ``w``'s free cells are ``free_idx[bounds[w]:bounds[w+1]]``
                   (``[0, n_free]`` for one world).
+    placements:   int64[P, n], the padded cells of every placement of every goal variant
+                  inside the world(s), grouped by world (for near-goal training starts).
+    pbounds:      int64[K+1], world ``w``'s placements are ``placements[pbounds[w]:
+                  pbounds[w+1]]``.
     worlds:       the ``K`` worlds of a world set (empty for one world, the task's
                   ``world``; for a set, ``world`` is the canvas).
     """
@@ -69,6 +73,8 @@ class Task:
     goal_offsets: np.ndarray
     goal_info: np.ndarray
     bounds: np.ndarray
+    placements: np.ndarray
+    pbounds: np.ndarray
     worlds: tuple[World, ...] = ()
 
     @property
@@ -96,6 +102,15 @@ class Task:
         return (self.grid0, self.free_idx.copy(), self.bounds, self.nbr, self.moves,
                 self.goal_offsets, self.goal_info, self.padded_width, self.world.width,
                 self.world.height)
+
+    def training_args(self, near_goal: int = 0,
+                      slack: int = 0) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """The training options of ``continuing_run`` and ``gpomdp_counts``:
+        ``(placements, pbounds, near_goal, slack)``. ``near_goal = 0`` is the contract's
+        uniformly random start, ``d > 0`` a goal placement with ``d`` agents displaced;
+        ``slack = 0`` the contract's goal, ``k > 0`` also all but ``k`` agents on one
+        placement (one world only)."""
+        return self.placements, self.pbounds, int(near_goal), int(slack)
 
     def to_flat(self, cell: tuple[int, int]) -> int:
         """Padded flat index of the world cell ``(row, col)``."""
@@ -128,8 +143,27 @@ def make_task(world: World, shape: Shape, symmetric: bool = False) -> Task:
         goal_offsets[v] = [(r - ar) * wp + (c - ac) for r, c in cells]
         goal_info[v] = (ac, 1 + max(c for _, c in cells), 1 + max(r for r, _ in cells))
     bounds = np.array([0, len(free_idx)], dtype=np.int64)
+    placements = goal_placements(grid0, free_idx, goal_offsets, goal_info, world)
     return Task(world, shape, symmetric, grid0, free_idx, nbr, moves, goal_offsets, goal_info,
-                bounds)
+                bounds, placements, np.array([0, len(placements)], dtype=np.int64))
+
+
+def goal_placements(grid0: np.ndarray, free_idx: np.ndarray, goal_offsets: np.ndarray,
+                    goal_info: np.ndarray, world: World) -> np.ndarray:
+    """int64[P, n]: the padded cells of every translate of every goal variant that lies
+    inside the world on free cells, ordered by anchor cell (so by world on a canvas)."""
+    wp = world.width + 2
+    rows = []
+    for anchor in free_idx:
+        r, c = divmod(int(anchor), wp)
+        for v in range(goal_offsets.shape[0]):
+            c0 = c - 1 - int(goal_info[v, 0])
+            inside = (c0 >= 0 and c0 + goal_info[v, 1] <= world.width
+                      and r - 1 + goal_info[v, 2] <= world.height)
+            cells = anchor + goal_offsets[v]
+            if inside and np.all(grid0[cells] == EMPTY):
+                rows.append(cells)
+    return np.array(rows, dtype=np.int64).reshape(len(rows), goal_offsets.shape[1])
 
 
 def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool = False,
@@ -152,4 +186,8 @@ def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool =
     canvas = World(np.concatenate(rows)[:-1], name=name)
     task = make_task(canvas, shape, symmetric)
     bounds = np.cumsum([0] + [w.n_free for w in worlds]).astype(np.int64)
-    return dataclasses.replace(task, bounds=bounds, worlds=tuple(worlds))
+    # a placement belongs to the world of its anchor (its first cell, on that world's rows)
+    where = np.searchsorted(task.free_idx, task.placements[:, 0])
+    world_of = np.searchsorted(bounds, where, side="right") - 1
+    pbounds = np.searchsorted(world_of, np.arange(len(worlds) + 1)).astype(np.int64)
+    return dataclasses.replace(task, bounds=bounds, pbounds=pbounds, worlds=tuple(worlds))

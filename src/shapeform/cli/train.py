@@ -16,9 +16,17 @@ from shapeform.cli.common import add_executor_arguments, executor_from_args
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig, field_types, flat_name, leaf_fields
+from shapeform.learn.config import (
+    EXECUTION_FIELDS,
+    TrainConfig,
+    field_types,
+    flat_name,
+    leaf_fields,
+)
+from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import Run, eval_seed, task_of, train
 from shapeform.learn.sweep import RESULTS, finished_summary, load_sweep, run_sweep
+from shapeform.parallel import make_executor
 from shapeform.plots import X_AXES, plot_training_curves
 from shapeform.policy import uniform_policy
 from shapeform.world import PAPER_WORLDS
@@ -63,8 +71,34 @@ def config_from_args(args: argparse.Namespace) -> dict[str, Any]:
             if hasattr(args, flat_name(f))}
 
 
+def cmd_curriculum(args: argparse.Namespace, given: dict[str, Any]) -> int:
+    """``train --curriculum FILE.toml``: every stage in turn (see ``learn.curriculum``)."""
+    flags = [f"--{s.replace('_', '-')}" for s in sorted(set(given) - set(EXECUTION_FIELDS))]
+    if flags or args.resume:
+        raise ShapeformError(f"--curriculum takes its settings from the file, not from "
+                             f"{', '.join(flags) or '--resume'} (run the same command again "
+                             "to resume)")
+    curriculum = load_curriculum(args.curriculum)
+    log = (lambda *a, **k: None) if args.quiet else (lambda text: print(text, flush=True))
+    with make_executor(given.get("backend", "serial"), given.get("workers", 0)) as executor:
+        try:
+            summaries = run_curriculum(curriculum, args.out, executor,
+                                       progress=not args.quiet, log=log)
+        except KeyboardInterrupt:
+            print("interrupted; run the same command again to continue", file=sys.stderr)
+            return 130
+    last, total = summaries[-1], sum(s["wall_seconds"] for s in summaries)
+    print(f"curriculum {args.curriculum}: {len(summaries)} stages, {total:.1f} s of training; "
+          f"last stage ({last['world']}): {last['steps_to_goal_mean']:.2f} steps to goal "
+          f"(+- {last['steps_to_goal_sem']:.2f}, {last['final_eval_episodes']} starts, "
+          f"{last['censored']} censored); policy in {Path(args.out) / rundir.POLICY}")
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     given = config_from_args(args)
+    if args.curriculum:
+        return cmd_curriculum(args, given)
     if args.resume:
         run = Run.resume(args.out, given, progress=not args.quiet)
     else:
@@ -132,6 +166,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="run folder (refused if it holds a run, "
                                                 "unless --resume)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--curriculum", metavar="FILE.toml", default="",
+                   help="train a curriculum's stages in turn, one run folder each under "
+                        "--out (settings from the file; --backend and --workers only); run "
+                        "the same command again to resume")
     p.add_argument("--quiet", action="store_true", help="no progress display")
     add_config_flags(p)
     p.set_defaults(func=cmd_train)

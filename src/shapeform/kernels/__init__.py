@@ -13,6 +13,7 @@ from shapeform.kernels.simulator import (
     choose_actions,
     continuing_run,
     is_goal,
+    near_goal_start,
     next_u64,
     observe,
     random_start,
@@ -20,11 +21,12 @@ from shapeform.kernels.simulator import (
     record_episode,
     sample_action,
     steps_to_goal,
+    training_start,
     uniform01,
 )
 
 __all__ = [
-    "apply_actions", "choose_actions", "continuing_run", "is_goal", "next_u64", "observe",
-    "random_start", "random_start_in", "record_episode", "sample_action", "steps_to_goal",
-    "uniform01",
+    "apply_actions", "choose_actions", "continuing_run", "is_goal", "near_goal_start",
+    "next_u64", "observe", "random_start", "random_start_in", "record_episode",
+    "sample_action", "steps_to_goal", "training_start", "uniform01",
 ]

@@ -16,8 +16,8 @@ When block ``k`` is folded in, ``F`` at the first step of block ``k+1`` is compu
 block ``k+1``'s rewards only: rewards further ahead reach block ``k`` discounted by at least
 ``beta^block``, which the caller makes smaller than rounding (``block_length``).
 
-Random draws: exactly those of ``kernels.simulator.continuing_run`` (a random start, one
-draw per agent per step, a fresh random start after every rewarded step), so the twin in
+Random draws: exactly those of ``kernels.simulator.continuing_run`` (a training start, one
+draw per agent per step, a fresh training start after every rewarded step), so the twin in
 ``shapeform.reference.gpomdp`` replays the same trajectory.
 
 With a direction ``d`` (``n_dir > 0`` tables of ``N_OBS * 5``), the kernel also sums the
@@ -35,8 +35,8 @@ from numba import njit
 from shapeform.kernels.simulator import (
     apply_actions,
     choose_actions,
-    is_goal,
-    random_start_in,
+    training_goal,
+    training_start,
 )
 
 
@@ -77,14 +77,16 @@ def _discounted_start(rewards, m, beta):
 
 @njit(cache=True)
 def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                  height, cum, n_agents, n_steps, reset_after, beta, block, state, counts, dvec,
-                  dmean, batch_sums):
+                  height, cum, n_agents, n_steps, reset_after, placements, pbounds, near_goal,
+                  slack, beta, block, state, counts, dvec, dmean, batch_sums):
     """Simulate the continuing training run of ``n_steps`` steps with policy ``cum`` (one
     table per agent, or one shared table) and add ``F(t)`` to ``counts[i, 5*y_t + u_t]``
     (float64[n_agents, N_OBS*5], zeroed by the caller). ``dvec``/``dmean``/``batch_sums``:
     see the module docstring (pass ``dvec`` with 0 rows for no direction).
     ``reset_after > 0``: a start still short of the goal after that many steps is given up
-    for a fresh random start, unrewarded (``simulator.continuing_run``).
+    for a fresh random start, unrewarded; ``near_goal > 0``: every start is a near-goal
+    start with that many displaced agents; ``slack > 0``: the intermediate goal (all as
+    ``simulator.continuing_run``).
     Returns the number of rewarded steps.
     """
     shared = cum.shape[0] == 1
@@ -93,11 +95,12 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
-    cur_cells = np.zeros((block, n_agents), dtype=np.int32)
-    cur_rew = np.zeros(block, dtype=np.int8)
-    prev_cells = np.zeros((block, n_agents), dtype=np.int32)
-    prev_rew = np.zeros(block, dtype=np.int8)
-    random_start_in(grid, pos, free_idx, bounds, state)
+    rows = max(1, min(block, n_steps))  # a short chain needs no full-length buffers
+    cur_cells = np.zeros((rows, n_agents), dtype=np.int32)
+    cur_rew = np.zeros(rows, dtype=np.int8)
+    prev_cells = np.zeros((rows, n_agents), dtype=np.int32)
+    prev_rew = np.zeros(rows, dtype=np.int8)
+    training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
     since = 0
     goals = 0
     done = 0
@@ -111,12 +114,14 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
             for i in range(n_agents):
                 cur_cells[t, i] = 5 * obs[i] + actions[i]
             since += 1
-            reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+            reached = training_goal(grid, pos, goal_offsets, goal_info, wp, width, height,
+                                    placements, slack)
             cur_rew[t] = 1 if reached else 0
             if reached:
                 goals += 1
             if reached or since == reset_after:
-                random_start_in(grid, pos, free_idx, bounds, state)
+                training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal,
+                               state)
                 since = 0
         if prev_m > 0:
             f_next = _discounted_start(cur_rew, m, beta)

@@ -11,6 +11,10 @@ Random draws, in order, per call:
   for the world (none on one world); then for ``i = 0 .. n-1`` one draw
   ``j = i + floor(u * (m - i))`` (a partial Fisher-Yates shuffle of that world's free
   cells, kept in place in ``free_idx``);
+- a near-goal start (``near_goal_start``, a training option): the world draw as above,
+  one draw for the goal placement, ``d`` draws choosing the displaced agents (a partial
+  Fisher-Yates shuffle of the agents), then for each displaced agent draws of a free cell
+  until one is empty (rejection);
 - a time step: one draw ``u`` per agent, in agent order, mapped to an action through the
   cumulative policy row of that agent's observation.
 """
@@ -123,6 +127,73 @@ def random_start_in(grid, pos, free_idx, bounds, state):
 
 
 @njit(cache=True)
+def near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, displaced, state):
+    """A start near the goal (a training option): clear the agents, draw a world of the set
+    (as ``random_start_in``) and one of its goal placements (``placements[p]``, the
+    padded cells of placement ``p``; world ``w``'s are ``pbounds[w]:pbounds[w+1]``), put
+    the agents on it, then move ``displaced`` agents, chosen uniformly, to uniformly random
+    empty free cells of that world, one after the other. With ``displaced >= n`` the
+    start has the distribution of ``random_start_in``'s (not its draws)."""
+    n = pos.shape[0]
+    for i in range(n):
+        if pos[i] >= 0:
+            grid[pos[i]] = 0
+    k = bounds.shape[0] - 1
+    w = np.int64(uniform01(state) * k) if k > 1 else 0
+    lo = pbounds[w]
+    p = lo + np.int64(uniform01(state) * (pbounds[w + 1] - lo))
+    for i in range(n):
+        pos[i] = placements[p, i]
+        grid[pos[i]] = 1
+    d = min(displaced, n)
+    for i in range(d):
+        j = i + np.int64(uniform01(state) * (n - i))
+        tmp = pos[i]
+        pos[i] = pos[j]
+        pos[j] = tmp
+    for i in range(d):
+        grid[pos[i]] = 0
+    f0 = bounds[w]
+    m = bounds[w + 1] - f0
+    for i in range(d):
+        c = free_idx[f0 + np.int64(uniform01(state) * m)]
+        while grid[c] != 0:
+            c = free_idx[f0 + np.int64(uniform01(state) * m)]
+        pos[i] = c
+        grid[c] = 1
+
+
+@njit(cache=True)
+def training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state):
+    """A start of the training run: ``near_goal_start`` with ``near_goal`` displaced
+    agents if ``near_goal > 0``, else ``random_start_in`` (the contract's run)."""
+    if near_goal > 0:
+        near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
+    else:
+        random_start_in(grid, pos, free_idx, bounds, state)
+
+
+@njit(cache=True)
+def training_goal(grid, pos, goal_offsets, goal_info, wp, width, height, placements, slack):
+    """The goal of the training run: ``is_goal``, or with ``slack > 0`` (an intermediate
+    goal, a training option) all but at most ``slack`` agents on the cells of one goal
+    placement (``placements``: ``Task.placements``, one world)."""
+    if slack <= 0:
+        return is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+    n = pos.shape[0]
+    for p in range(placements.shape[0]):
+        miss = 0
+        for i in range(n):
+            if grid[placements[p, i]] != 1:
+                miss += 1
+                if miss > slack:
+                    break
+        if miss <= slack:
+            return True
+    return False
+
+
+@njit(cache=True)
 def apply_actions(grid, pos, actions, moves):
     """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
     an agent moves iff its target cell is empty at that moment. Written without branches
@@ -195,13 +266,17 @@ def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
 
 @njit(cache=True)
 def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                   height, cum, uniform, n_agents, n_steps, reset_after, state, record,
-                   rec_cells, rec_reward):
+                   height, cum, uniform, n_agents, n_steps, reset_after, placements, pbounds,
+                   near_goal, slack, state, record, rec_cells, rec_reward):
     """The training run (SEMANTICS.md, "Starting states and resets"): start at a random
     start and take ``n_steps`` steps; whenever a step reaches a goal, reward 1 and restart
     at a fresh random start before the next observation. ``reset_after > 0`` (a training
     option, off in the contract's run): a start still short of the goal after that many
-    steps is also given up for a fresh random start, unrewarded.
+    steps is also given up for a fresh random start, unrewarded. ``near_goal > 0`` (a
+    training option too): every start is ``near_goal_start``'s, with ``near_goal``
+    displaced agents; ``slack > 0``: a start also ends, rewarded, when all but ``slack``
+    agents fill a goal placement (``training_goal``; ``placements`` ... ``slack``:
+    ``Task.training_args``).
 
     With ``record``: ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s observation code and
     action at step ``t``) and ``rec_reward[t]`` the reward of the state reached by step
@@ -211,14 +286,15 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
-    random_start_in(grid, pos, free_idx, bounds, state)
+    training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
     since = 0
     goals = 0
     for t in range(n_steps):
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         apply_actions(grid, pos, actions, moves)
         since += 1
-        reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+        reached = training_goal(grid, pos, goal_offsets, goal_info, wp, width, height,
+                                placements, slack)
         if record:
             for i in range(n_agents):
                 rec_cells[t, i] = 5 * obs[i] + actions[i]
@@ -226,7 +302,7 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
         if reached:
             goals += 1
         if reached or since == reset_after:
-            random_start_in(grid, pos, free_idx, bounds, state)
+            training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
             since = 0
     return goals
 

@@ -75,8 +75,11 @@ class MaGradAscent:
         self.tables = 1 if config.gpomdp.shared_policy else task.n_agents
         g = config.gpomdp
         self.estimator = GpomdpEstimator(task, g.beta, config.seed, shared=g.shared_policy,
-                                         chains=g.chains, executor=executor,
-                                         reset_after=config.reset_after)
+                                         chains=g.chains, chain_min=g.chain_min,
+                                         executor=executor,
+                                         reset_after=config.reset_after,
+                                         near_goal=config.near_goal,
+                                         slack=config.goal_slack)
         shape = (self.tables, N_OBS, N_ACTIONS)
         self.theta = initial_theta(config, self.tables)
         self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()

@@ -119,7 +119,12 @@ class GpomdpConfig:
                                   "estimates to what its goal rate needs (at least t_min)")
     t_min: int = setting(100_000, "adaptive T: floor (steps)")
     t_max: int = setting(30_000_000, "adaptive T: cap (steps)")
-    chains: int = setting(1, "independent chains per estimate (combined weighted by length)")
+    chains: int = setting(32, "independent chains per estimate, at most (combined weighted "
+                          "by length; they run on the workers, so with 32 every worker count "
+                          "up to 8 is faster than the one below it, with the same numbers)")
+    chain_min: int = setting(50_000, "fewest steps of a chain: an estimate of T steps has "
+                             "min(chains, T // chain_min) chains, at least 1 (short estimates "
+                             "are not cut up)")
 
 
 @dataclass(frozen=True)
@@ -143,12 +148,18 @@ SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
 
 VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
                "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0,
-               "polish_after": 0}
+               "polish_after": 0, "chain_min": 1}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
 added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
 or one written before they were added) was made by that learner and reads as it, so its
 run resumes as it began and is never mistaken for a run of the new defaults; ``--set``
 these to rerun 0.1's figures."""
+ONE_CHAIN = {"chains": 1, "chain_min": 1}
+"""The estimate as every run before the default of ``chains`` became 32 made it: one
+continuing run per estimate (the paper's). The studies, the reproduction and the
+benchmarks behind the committed figures keep it, so that those figures rerun from their
+commands; they run their groups in parallel, one per worker, so chains would not speed
+them up."""
 """The nested sections of ``TrainConfig``, by attribute name."""
 
 
@@ -168,6 +179,14 @@ class TrainConfig:
     reset_after: int = setting(0, "training only, both learners: give up a start that has "
                                "not reached the goal after this many steps, for a fresh "
                                "random start, unrewarded (0: never, the paper's run)")
+    near_goal: int = setting(0, "training only, gpomdp: start every training start at a "
+                             "random goal placement with this many agents, chosen at random, "
+                             "moved to random empty cells (a curriculum's easy starts; 0: "
+                             "uniformly random starts, the paper's run)")
+    goal_slack: int = setting(0, "training only, gpomdp, one world: also reward (and restart) "
+                              "when all but this many agents fill a placement of the shape, "
+                              "an intermediate goal (0: the exact shape only, the paper's "
+                              "run)")
     held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a "
                             "comma list): left out of a random set, refused in a listed one")
     symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "
@@ -335,14 +354,20 @@ def check(c: TrainConfig) -> None:
         if key != "seed" and isinstance(value, (int, float)) and not isinstance(value, bool) \
                 and value < 0:
             raise ShapeformError(f"{key} must not be negative")
-    if e.final_episodes < 1 or e.max_steps < 1 or g.chains < 1:
-        raise ShapeformError("final_eval_episodes, eval_max_steps and chains must be >= 1")
+    if e.final_episodes < 1 or e.max_steps < 1 or g.chains < 1 or g.chain_min < 1:
+        raise ShapeformError("final_eval_episodes, eval_max_steps, chains and chain_min must "
+                             "be >= 1")
     if g.goals_per_estimate <= 0:
         raise ShapeformError("goals_per_estimate must be positive")
     if g.goals_growth < 1 or g.polish_t < 1:
         raise ShapeformError("goals_growth and polish_t must be at least 1")
     if c.method == "hql":
         check_hql(h, g.init_policy)
+        if c.near_goal or c.goal_slack:
+            raise ShapeformError("near_goal and goal_slack are options of policy-gradient "
+                                 "training only (not hql)")
+    if c.goal_slack and c.worlds:
+        raise ShapeformError("goal_slack trains in one world (not with worlds)")
 
 
 def check_hql(h: HqlConfig, init_policy: str) -> None:

@@ -46,10 +46,12 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.sum(np.multiply(a, b)))
 
 
-def chain_plan(key: tuple[int, ...], n_steps: int, chains: int) -> list[tuple[tuple[int, ...], int]]:
-    """The chains of one estimate: ``(random-stream key, length)``, lengths summing to
-    ``n_steps``, as even as possible."""
-    chains = max(1, min(int(chains), int(n_steps)))
+def chain_plan(key: tuple[int, ...], n_steps: int, chains: int,
+               chain_min: int = 1) -> list[tuple[tuple[int, ...], int]]:
+    """The chains of one estimate: ``min(chains, n_steps // chain_min)`` of them (at least
+    one) as ``(random-stream key, length)``, lengths summing to ``n_steps``, as even as
+    possible."""
+    chains = max(1, min(int(chains), int(n_steps) // max(1, int(chain_min))))
     base, extra = divmod(int(n_steps), chains)
     return [(key + (c,), base + (1 if c < extra else 0)) for c in range(chains)]
 
@@ -64,12 +66,15 @@ class ChainResult:
 
 def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[int, ...],
               length: int, dvec: np.ndarray, dmean: np.ndarray,
-              reset_after: int = 0) -> ChainResult:
-    """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``)."""
+              options: tuple[int, int, int] = (0, 0, 0)) -> ChainResult:
+    """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``);
+    ``options``: the training options ``(reset_after, near_goal, slack)``."""
+    reset_after, near_goal, slack = options
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, int(length), int(reset_after), float(beta),
+        *task.kernel_args(), cum, task.n_agents, int(length), int(reset_after),
+        *task.training_args(near_goal, slack), float(beta),
         block_length(beta), stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
     return ChainResult(counts, int(goals), int(length), batch_sums)
 
@@ -77,9 +82,9 @@ def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[in
 def run_chains(piece: tuple) -> list[ChainResult]:
     """``run_chain`` for each ``(key, length)`` of a piece of an estimate's plan (the
     unit of work an executor maps: ``(task, cum, beta, seed, plan, dvec, dmean,
-    reset_after)``)."""
-    task, cum, beta, seed, plan, dvec, dmean, reset_after = piece
-    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean, reset_after)
+    options)``)."""
+    task, cum, beta, seed, plan, dvec, dmean, options = piece
+    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean, options)
             for k, length in plan]
 
 
@@ -109,11 +114,13 @@ class GpomdpEstimator:
     """Estimates for one task, discount ``beta`` and run seed; ``tables`` is 1 for a shared
     table, else the number of agents. With an ``executor`` the chains run on its workers
     (the same numbers as without). ``reset_after > 0`` gives up a start after that many
-    steps without the goal (a training option; 0: the contract's run)."""
+    steps without the goal, ``near_goal > 0`` starts every start at a goal placement with
+    that many agents displaced, ``slack > 0`` also rewards all but that many agents on a
+    goal placement (training options; 0: the contract's run)."""
 
     def __init__(self, task: Task, beta: float, seed: int, shared: bool = False,
-                 chains: int = 1, executor: Executor | None = None,
-                 reset_after: int = 0) -> None:
+                 chains: int = 1, executor: Executor | None = None, chain_min: int = 1,
+                 reset_after: int = 0, near_goal: int = 0, slack: int = 0) -> None:
         if not 0.0 <= beta < 1.0:
             raise ValueError("beta must be in [0, 1)")
         self.task = task
@@ -121,9 +128,10 @@ class GpomdpEstimator:
         self.seed = int(seed)
         self.shared = bool(shared)
         self.chains = int(chains)
+        self.chain_min = int(chain_min)
         self.tables = 1 if shared else task.n_agents
         self.executor = executor
-        self.reset_after = int(reset_after)
+        self.options = (int(reset_after), int(near_goal), int(slack))
 
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> Estimate:
@@ -138,13 +146,12 @@ class GpomdpEstimator:
         else:
             dvec = np.zeros((0, N_OBS * N_ACTIONS))
             dmean = np.zeros((0, N_OBS))
-        plan = chain_plan(key, n_steps, self.chains)
+        plan = chain_plan(key, n_steps, self.chains, self.chain_min)
         if self.executor is None or self.executor.workers <= 1 or len(plan) == 1:
             results = run_chains((self.task, cum, self.beta, self.seed, plan, dvec, dmean,
-                                  self.reset_after))
+                                  self.options))
         else:
-            pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean,
-                       self.reset_after)
+            pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean, self.options)
                       for part in split(plan, self.executor.workers)]
             results = [r for rs in self.executor.map(run_chains, pieces) for r in rs]
         counts = results[0].counts.copy()  # a worker's result may be read-only (Ray)

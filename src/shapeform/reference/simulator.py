@@ -115,6 +115,52 @@ def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
         grid[pos[i]] = AGENT
 
 
+def _near_goal_start(task: Task, grid: list[int], pos: list[int], free: list[int],
+                     rng: SplitMix64, displaced: int) -> None:
+    """Twin of ``kernels.simulator.near_goal_start``: a goal placement of a random world,
+    then ``displaced`` random agents moved, one by one, to random empty free cells."""
+    for p in pos:
+        if p >= 0:
+            grid[p] = EMPTY
+    k = len(task.bounds) - 1
+    w = int(rng.uniform01() * k) if k > 1 else 0
+    lo, hi = int(task.pbounds[w]), int(task.pbounds[w + 1])
+    placement = task.placements[lo + int(rng.uniform01() * (hi - lo))]
+    n = len(pos)
+    pos[:] = [int(c) for c in placement]
+    for p in pos:
+        grid[p] = AGENT
+    d = min(displaced, n)
+    for i in range(d):
+        j = i + int(rng.uniform01() * (n - i))
+        pos[i], pos[j] = pos[j], pos[i]
+    for i in range(d):
+        grid[pos[i]] = EMPTY
+    f0, m = int(task.bounds[w]), int(task.bounds[w + 1] - task.bounds[w])
+    for i in range(d):
+        cell = free[f0 + int(rng.uniform01() * m)]
+        while grid[cell] != EMPTY:
+            cell = free[f0 + int(rng.uniform01() * m)]
+        pos[i] = cell
+        grid[cell] = AGENT
+
+
+def _training_start(task: Task, grid: list[int], pos: list[int], free: list[int],
+                    rng: SplitMix64, near_goal: int) -> None:
+    """Twin of ``kernels.simulator.training_start``."""
+    if near_goal > 0:
+        _near_goal_start(task, grid, pos, free, rng, near_goal)
+    else:
+        _random_start(task, grid, pos, free, rng)
+
+
+def _training_goal(task: Task, grid: list[int], pos: list[int], slack: int) -> bool:
+    """Twin of ``kernels.simulator.training_goal``."""
+    if slack <= 0:
+        return _is_goal(task, grid, pos)
+    return any(sum(grid[int(c)] != AGENT for c in cells) <= slack for cells in task.placements)
+
+
 def _observe(task: Task, grid: list[int], p: int) -> int:
     return sum(grid[p + int(task.nbr[k])] * 3**k for k in range(8))
 
@@ -188,26 +234,29 @@ def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max
 
 
 def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
-                   state: int, reset_after: int = 0) -> tuple[list[list[int]], list[int], int]:
+                   state: int, reset_after: int = 0,
+                   near_goal: int = 0,
+                   slack: int = 0) -> tuple[list[list[int]], list[int], int]:
     """Twin of ``kernels.continuing_run`` with recording: ``(cells, rewards, final state)``
     where ``cells[t][i] = 5 y + u``; ``reset_after > 0`` gives up a start after that many
-    steps without the goal."""
+    steps without the goal; ``near_goal > 0`` starts near the goal; ``slack > 0`` also
+    rewards the intermediate goal."""
     rng = SplitMix64(state)
     grid = [int(x) for x in task.grid0]
     free = [int(x) for x in task.free_idx]
     pos = [-1] * task.n_agents
-    _random_start(task, grid, pos, free, rng)
+    _training_start(task, grid, pos, free, rng, near_goal)
     cells, rewards = [], []
     since = 0
     for _ in range(n_steps):
         obs, actions = _choose(task, grid, pos, cum, uniform, rng)
         _apply(task, grid, pos, actions)
         since += 1
-        reached = _is_goal(task, grid, pos)
+        reached = _training_goal(task, grid, pos, slack)
         cells.append([5 * y + u for y, u in zip(obs, actions)])
         rewards.append(int(reached))
         if reached or since == reset_after:
-            _random_start(task, grid, pos, free, rng)
+            _training_start(task, grid, pos, free, rng, near_goal)
             since = 0
     return cells, rewards, rng.state
 

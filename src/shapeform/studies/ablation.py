@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from shapeform.learn.config import VERSION_0_1, TrainConfig
+from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
@@ -34,11 +34,12 @@ from shapeform.studies.table1 import ROWS
 PAPER_FIXED_T = 300_000
 """The fixed ``T`` of step 0: the paper's "about 12,000,000 computations toward gradient
 estimates" over "about 40" updates per agent is about 300,000 steps an estimate."""
-PAPER_ALGORITHM = {**VERSION_0_1, "schedule": "per-agent", "shared_policy": False,
+PAPER_ALGORITHM = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
                    "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
                    "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60}
 """Step 0, flat ``TrainConfig`` names (``VERSION_0_1``: none of the later learner's
-restarts, growing estimates or best-policy choice)."""
+restarts, growing estimates or best-policy choice; one chain per estimate, which every step
+keeps: chains change how an estimate is cut up for the workers, not the algorithm)."""
 _DEFAULTS = TrainConfig().flat()
 STEPS = (
     ("paper's Algorithm 1", {}),

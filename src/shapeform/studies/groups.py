@@ -22,7 +22,7 @@ from shapeform.corner import formation_episodes, regions_of
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, summarise
 from shapeform.learn import rundir
-from shapeform.learn.config import METHODS, VERSION_0_1, TrainConfig
+from shapeform.learn.config import METHODS, ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.policy import Policy, load_policy
 from shapeform.task import Task
@@ -93,13 +93,14 @@ def group_seed(base_seed: int, method: str, index: int) -> int:
 
 def study_config(method: str, seed: int, overrides: dict[str, Any]) -> TrainConfig:
     """The ``TrainConfig`` of a study group: square4 in 7x7, the learner as version 0.1 ran
-    it (``VERSION_0_1``: no restarts, the paper's estimate lengths and best-policy choice,
-    so the studies' committed figures rerun from their commands) but for ``overrides``
+    it (``VERSION_0_1``: no restarts, the paper's estimate lengths and best-policy choice;
+    ``ONE_CHAIN``: one chain an estimate; so the studies' committed figures rerun from
+    their commands) but for ``overrides``
     (flat names). Policy-gradient groups have one table per agent, as the paper's (the
     learner's default is one shared table). An HQL run is one iteration of all its steps,
     so that its policy is the one after the whole budget (the paper's), not the best of
     its chunks."""
-    overrides = {**VERSION_0_1, **overrides}
+    overrides = {**VERSION_0_1, **ONE_CHAIN, **overrides}
     if method == "gpomdp":
         overrides = {"shared_policy": False, **overrides}
     if method == "hql":

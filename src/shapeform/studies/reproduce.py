@@ -38,7 +38,7 @@ from typing import Any
 from shapeform.atomic import write_json_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
-from shapeform.learn.config import VERSION_0_1, TrainConfig
+from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
@@ -68,8 +68,9 @@ class Budget:
     """Table I's time limits times this."""
     seeds: tuple[int, ...]
     train: dict[str, Any] = field(default_factory=dict)
-    """Flat ``TrainConfig`` fields every training run of the reproduction gets (smaller
-    estimates and evaluations for the small budgets); empty: the learner's defaults."""
+    """Flat ``TrainConfig`` fields every training run of the reproduction gets: one chain
+    per estimate (``ONE_CHAIN``, as the committed reproduction ran; its groups already run
+    one per worker) and, for the small budgets, smaller estimates and evaluations."""
     before_episodes: int = 1000
     groups: int = 5
     obstacle_groups: int = 3
@@ -96,14 +97,16 @@ class Budget:
 _SMALL = {"t_min": 5_000, "t_max": 40_000, "max_brackets": 3, "eval_episodes": 20,
           "eval_budget": 200_000, "final_eval_episodes": 200, "eval_max_steps": 20_000}
 BUDGETS = {
-    "smoke": Budget("smoke", time_scale=0.002, seeds=(0,), train=_SMALL, before_episodes=50,
+    "smoke": Budget("smoke", time_scale=0.002, seeds=(0,), train={**_SMALL, **ONE_CHAIN},
+                    before_episodes=50,
                     groups=2, obstacle_groups=1, study_episodes=20, study_max_steps=20_000,
                     hql_steps=20_000, paper_iterations=1, corner_episodes=30,
                     figure_episodes=50, ablation_seconds=0.5, ablation_seeds=(0,),
                     ablation_shapes=("square4",), ablation_fixed_t=20_000,
                     modelbased_horizons=(1, 2), modelbased_seconds=1.0,
                     line2_3x3_seconds=0.5),
-    "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), before_episodes=300,
+    "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), train=dict(ONE_CHAIN),
+                    before_episodes=300,
                     groups=5, obstacle_groups=3, study_episodes=100,
                     study_max_steps=1_000_000, hql_steps=5_000_000, corner_episodes=300,
                     figure_episodes=500, ablation_seconds=10.0,
@@ -112,7 +115,7 @@ BUDGETS = {
                                       "t_max": 2_000_000},
                     modelbased_horizons=(1, 2, 3), modelbased_seconds=10.0,
                     line2_3x3_seconds=10.0),
-    "paper": Budget("paper", time_scale=1.0, seeds=(0, 1, 2)),
+    "paper": Budget("paper", time_scale=1.0, seeds=(0, 1, 2), train=dict(ONE_CHAIN)),
 }
 
 

@@ -32,7 +32,7 @@ from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import corner_report
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
@@ -62,10 +62,12 @@ VALIDATION = RandomWorlds(size=(6, 9), count=20, seed=2_000)
 unseen by every choice (``benchmarks/robust.py --validation``)."""
 RESET_AFTER = 2000
 """The study's training runs give up a start after this many steps (``reset_after``)."""
-GPOMDP_SETTINGS = {"restart_patience": 0, "goals_per_estimate": 5000.0, "theta_range": 4.0}
+GPOMDP_SETTINGS = {"restart_patience": 0, "goals_per_estimate": 5000.0, "theta_range": 4.0,
+                   **ONE_CHAIN}
 """Gradient ascent's settings in the study (both trainings): one ascent, no restarts (on a
 world set the estimates are noisy and restarts threw away progress), longer estimates,
-and a higher floor under every action's probability (fewer deadlocks; docs/robust.md)."""
+and a higher floor under every action's probability (fewer deadlocks; docs/robust.md); one
+chain per estimate, as the settings were chosen with (groups run one per worker)."""
 FIG6 = ("center-block", "vertical-wall", "horizontal-wall")
 CORNER_FIG6 = ("corner-block", "near-corner-block")
 TRAININGS = ("robust", "empty")

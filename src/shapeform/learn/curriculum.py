@@ -1,0 +1,217 @@
+"""A curriculum: training runs in sequence, each stage starting from the policy the stage
+before it returned (``shapeform train --curriculum FILE.toml --out DIR``).
+
+The file holds the settings every stage shares and the stages, in order; any
+``TrainConfig`` field (``shapeform train --help``) may appear in either::
+
+    # curriculum.toml
+    [config]                     # every stage's, unless the stage sets it
+    shape = "benchmarks/shapes/square16.txt"
+    seed = 0
+
+    [[stage]]                    # 1: dense, so goals are frequent from random starts
+    name = "4x5"
+    world = "4x5"
+    time_limit = 60
+
+    [[stage]]                    # 2: a bigger world, starting near the goal
+    name = "6x6-near2"
+    world = "6x6"
+    near_goal = 2
+    time_limit = 120
+    target_steps = 50            # a rule for moving on: the evaluated mean reaches 50
+
+A stage ends, and the next begins, at the first of its budget fields that is reached:
+``iterations``, ``time_limit`` (seconds of training) or ``target_steps`` (the evaluated
+mean steps to the goal from uniformly random starts, the paper's measure). Stage ``k > 1``
+starts from stage ``k-1``'s returned policy (its ``policy.npz``: ``init_policy``, so the
+tables carry over between group sizes and worlds with a shared table); the first stage
+starts from ``init_policy`` if the file sets it, else from all ones.
+
+Each stage trains into ``DIR/<k>-<name>`` as ``shapeform train`` would, and ``DIR`` also
+gets ``curriculum.json`` (the whole curriculum: every stage's full configuration),
+``stages.csv`` (one row per finished stage, with the cumulative training time) and the
+last stage's ``policy.npz``, all written atomically. Run again, an interrupted curriculum
+skips its finished stages and resumes the unfinished one from its checkpoint; a folder
+holding another curriculum is refused.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from shapeform.atomic import write_atomic
+from shapeform.errors import ShapeformError
+from shapeform.learn import rundir
+from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.run import ensure_trained
+from shapeform.parallel import Executor
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+CURRICULUM = "curriculum.json"
+STAGES = "stages.csv"
+STAGE_COLUMNS = ("steps_to_goal_mean", "steps_to_goal_sem", "censored", "iterations",
+                 "simulated_steps", "wall_seconds", "final_eval_seconds")
+
+
+@dataclass(frozen=True)
+class Curriculum:
+    """The shared settings and the stages (name, own settings), in order."""
+
+    fixed: dict[str, Any]
+    stages: tuple[tuple[str, dict[str, Any]], ...]
+    source: str = "curriculum"
+
+    def folders(self) -> list[str]:
+        """Each stage's folder name: ``01-4x5``, ``02-6x6-near2``, ..."""
+        return [f"{k:02d}-{name}" for k, (name, _) in enumerate(self.stages, 1)]
+
+    def configs(self, out: str | Path) -> list[TrainConfig]:
+        """Every stage's full configuration, in order, for the curriculum in ``out``."""
+        out = Path(out)
+        configs: list[TrainConfig] = []
+        for k, (name, own) in enumerate(self.stages):
+            data = {**self.fixed, **own}
+            if k > 0:
+                if "init_policy" in own:
+                    raise ShapeformError(f"{self.source}: stage {name!r}: only the first "
+                                         "stage may set init_policy (a later one starts "
+                                         "from the stage before)")
+                data["init_policy"] = str(out / self.folders()[k - 1] / rundir.POLICY)
+            for needed in ("shape", "world"):
+                if needed not in data:
+                    raise ShapeformError(f"{self.source}: stage {name!r} has no {needed}")
+            if data.get("method", "gpomdp") != "gpomdp":
+                raise ShapeformError(f"{self.source}: stage {name!r}: a curriculum trains "
+                                     "with gpomdp (HQL cannot start from a policy)")
+            configs.append(TrainConfig.from_flat(data, source=f"{self.source}, stage {name!r}"))
+        return configs
+
+
+def load_curriculum(path: str | Path) -> Curriculum:
+    """The curriculum described by a TOML file (one clear error if it is not one)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except OSError as exc:
+        raise ShapeformError(f"{path}: cannot read the curriculum ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ShapeformError(f"{path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(data) - {"config", "stage"})
+    if unknown:
+        raise ShapeformError(f"{path}: unknown tables {unknown} (use [config], [[stage]])")
+    stages = data.get("stage", [])
+    if not isinstance(stages, list) or not stages:
+        raise ShapeformError(f"{path}: no stages (add [[stage]] tables)")
+    known = set(flat_paths()) - set(EXECUTION_FIELDS)
+    fixed = dict(data.get("config", {}))
+    _check_fields(path, "[config]", fixed, known)
+    parsed, names = [], set()
+    for k, stage in enumerate(stages, 1):
+        own = dict(stage)
+        name = str(own.pop("name", f"stage{k}"))
+        if not re.fullmatch(r"[A-Za-z0-9._+-]+", name) or name in names:
+            raise ShapeformError(f"{path}: stage {k}: name {name!r} must be unique and use "
+                                 "only letters, digits and . _ + -")
+        names.add(name)
+        _check_fields(path, f"stage {name!r}", own, known)
+        parsed.append((name, own))
+    curriculum = Curriculum(fixed, tuple(parsed), str(path))
+    curriculum.configs("curriculum")  # every stage must be a valid configuration
+    return curriculum
+
+
+def _check_fields(path: Path, where: str, values: dict[str, Any], known: set[str]) -> None:
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ShapeformError(f"{path}: unknown fields in {where}: {unknown}")
+
+
+def saved_form(curriculum: Curriculum, out: str | Path) -> dict[str, Any]:
+    """What ``curriculum.json`` holds: the stages with their full configurations."""
+    return {"source": curriculum.source,
+            "stages": [{"name": name, "folder": folder, "config": config.to_json()}
+                       for (name, _), folder, config in zip(
+                           curriculum.stages, curriculum.folders(), curriculum.configs(out))]}
+
+
+def _comparable(saved: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The stages of a saved curriculum without their execution settings."""
+    out = []
+    for stage in saved["stages"]:
+        flat = TrainConfig.from_json(stage["config"]).flat()
+        out.append((stage["folder"], {k: v for k, v in flat.items()
+                                      if k not in EXECUTION_FIELDS}))
+    return out
+
+
+def check_folder(curriculum: Curriculum, out: Path) -> None:
+    """Refuse a folder that holds another curriculum (or is a file); write this one's
+    ``curriculum.json`` if it has none."""
+    if out.exists() and not out.is_dir():
+        raise ShapeformError(f"{out}: exists and is not a folder")
+    form = saved_form(curriculum, out)
+    path = out / CURRICULUM
+    if path.is_file():
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+            same = _comparable(saved) == _comparable(form)
+        except (ValueError, KeyError, TypeError, ShapeformError):
+            same = False
+        if not same:
+            raise ShapeformError(f"{out}: holds another curriculum ({CURRICULUM} differs); "
+                                 "use a new --out")
+        return
+    if out.is_dir() and any(out.iterdir()):
+        raise ShapeformError(f"{out}: not empty and holds no curriculum; use a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(form, indent=2) + "\n"
+    write_atomic(path, lambda h: h.write(text.encode("utf-8")))
+
+
+def write_stages(path: Path, folders: list[str], summaries: list[dict[str, Any]]) -> None:
+    """``stages.csv``: one row per finished stage, with the cumulative training seconds."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["stage", "world", "near_goal", *STAGE_COLUMNS, "total_wall_seconds"])
+    total = 0.0
+    for folder, s in zip(folders, summaries):
+        total += float(s["wall_seconds"])
+        writer.writerow([folder, s["world"], s.get("near_goal", 0),
+                         *(s.get(k, "") for k in STAGE_COLUMNS), round(total, 3)])
+    write_atomic(path, lambda h: h.write(buffer.getvalue().encode("utf-8")))
+
+
+def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor | None = None,
+                   progress: bool = False, log=print) -> list[dict[str, Any]]:
+    """Train every stage of ``curriculum`` into ``out`` in order (finished stages reused,
+    an unfinished one resumed); returns the stages' summaries."""
+    out = Path(out)
+    check_folder(curriculum, out)
+    folders = curriculum.folders()
+    summaries: list[dict[str, Any]] = []
+    for folder, config in zip(folders, curriculum.configs(out)):
+        before = rundir.state(config, out / folder)
+        summary = dict(ensure_trained(config, out / folder, progress, executor))
+        summary["near_goal"] = config.near_goal
+        summaries.append(summary)
+        write_stages(out / STAGES, folders, summaries)
+        done = "reused" if before == "finished" else f"{summary['wall_seconds']:.0f} s"
+        log(f"[{len(summaries)}/{len(folders)}] {folder} ({config.world}"
+            f"{f', near_goal {config.near_goal}' if config.near_goal else ''}): "
+            f"{summary['steps_to_goal_mean']:.4g} steps to goal after "
+            f"{summary['iterations']} iterations ({done})")
+    policy = (out / folders[-1] / rundir.POLICY).read_bytes()
+    write_atomic(out / rundir.POLICY, lambda h: h.write(policy))
+    return summaries

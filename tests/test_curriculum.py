@@ -1,0 +1,134 @@
+"""``shapeform train --curriculum``: stages in turn, each from the policy of the one before,
+one run folder each, the whole curriculum saved, resumable, and refused when it is bad."""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from shapeform.cli import main
+from shapeform.errors import ShapeformError
+from shapeform.learn import rundir
+from shapeform.learn.curriculum import load_curriculum, run_curriculum
+from shapeform.policy import load_policy
+
+POLICY = rundir.POLICY
+CURRICULUM = """
+[config]
+shape = "line2"
+seed = 3
+eval_episodes = 50
+final_eval_episodes = 100
+eval_max_steps = 100000
+
+[[stage]]
+name = "small"
+world = "3x3"
+iterations = 2
+
+[[stage]]
+name = "near"
+world = "5x5"
+near_goal = 1
+iterations = 2
+
+[[stage]]
+name = "big"
+world = "5x5"
+iterations = 2
+"""
+FOLDERS = ["01-small", "02-near", "03-big"]
+
+
+@pytest.fixture
+def curriculum_file(tmp_path):
+    path = tmp_path / "curriculum.toml"
+    path.write_text(CURRICULUM)
+    return path
+
+
+def _stages(out):
+    with open(out / "stages.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_stages_chain_their_policies_and_the_curriculum_is_saved(curriculum_file, tmp_path):
+    out = tmp_path / "c"
+    curriculum = load_curriculum(curriculum_file)
+    summaries = run_curriculum(curriculum, out, log=lambda *_: None)
+    assert [s["world"] for s in summaries] == ["3x3", "5x5", "5x5"]
+    configs = [rundir.read_config(out / f) for f in FOLDERS]
+    assert configs[0].gpomdp.init_policy == ""
+    assert configs[1].gpomdp.init_policy == str(out / "01-small" / rundir.POLICY)
+    assert configs[2].gpomdp.init_policy == str(out / "02-near" / rundir.POLICY)
+    assert [c.near_goal for c in configs] == [0, 1, 0]
+    saved = json.loads((out / "curriculum.json").read_text())
+    assert [s["folder"] for s in saved["stages"]] == FOLDERS
+    assert saved["stages"][1]["config"] == configs[1].to_json()
+    rows = _stages(out)
+    assert [r["stage"] for r in rows] == FOLDERS
+    total = sum(float(s["wall_seconds"]) for s in summaries)
+    assert float(rows[-1]["total_wall_seconds"]) == pytest.approx(total, abs=1e-2)
+    final = load_policy(out / rundir.POLICY)
+    np.testing.assert_array_equal(final.theta, load_policy(out / "03-big" / POLICY).theta)
+    assert final.world_name == "5x5" and final.shape_ascii
+
+
+def test_an_interrupted_curriculum_resumes_with_the_same_numbers(curriculum_file, tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    curriculum = load_curriculum(curriculum_file)
+    run_curriculum(curriculum, whole, log=lambda *_: None)
+    run_curriculum(curriculum, cut, log=lambda *_: None)
+    # as if killed during stage 2's final evaluation: drop what came after
+    (cut / "02-near" / "summary.json").unlink()
+    shutil.rmtree(cut / "03-big")
+    (cut / "stages.csv").unlink()
+    lines = []
+    run_curriculum(curriculum, cut, log=lines.append)
+    assert "reused" in lines[0] and "reused" not in lines[2]
+    # folder names differ, so compare the tables and the histories' numbers
+    for folder in FOLDERS:
+        a, b = load_policy(whole / folder / POLICY), load_policy(cut / folder / POLICY)
+        np.testing.assert_array_equal(a.theta, b.theta)
+    again = []
+    run_curriculum(curriculum, cut, log=again.append)
+    assert all("reused" in line for line in again)
+
+
+def test_the_cli_trains_a_curriculum_and_refuses_another_in_its_folder(curriculum_file,
+                                                                      tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["train", "--curriculum", str(curriculum_file), "--out", str(out),
+                 "--quiet"]) == 0
+    assert "3 stages" in capsys.readouterr().out
+    other = tmp_path / "other.toml"
+    other.write_text(CURRICULUM.replace("seed = 3", "seed = 4"))
+    assert main(["train", "--curriculum", str(other), "--out", str(out), "--quiet"]) == 2
+    assert "another curriculum" in capsys.readouterr().err
+    assert main(["train", "--curriculum", str(curriculum_file), "--out", str(out),
+                 "--seed", "1"]) == 2
+    assert "--seed" in capsys.readouterr().err
+
+
+TWO = "[config]\nshape = 'line2'\nworld = '5x5'\n[[stage]]\n"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[config]\nshape = 'line2'\n", "no stages"),
+    ("[[stage]]\nworld = '5x5'\n", "no shape"),
+    ("[[stage]]\nshape = 'line2'\nworld = '5x5'\ncolour = 1\n", "unknown fields"),
+    ("[[stage]]\nshape = 'line2'\nworld = '5x5'\nmethod = 'hql'\n", "gpomdp"),
+    (TWO + "name = 'a'\n[[stage]]\nname = 'a'\n", "unique"),
+    (TWO + "[[stage]]\ninit_policy = 'x.npz'\n", "only the first"),
+    ("[[stage\n", "not valid TOML"),
+    ("[grid]\nshape = 'line2'\n", "unknown tables"),
+])
+def test_bad_curricula_are_refused_in_one_line(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ShapeformError, match=message):
+        load_curriculum(path)

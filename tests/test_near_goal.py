@@ -1,0 +1,120 @@
+"""Near-goal training starts (``near_goal``): the kernel against its twin, the start's
+invariants over random worlds and world sets, its distribution, and training with it."""
+
+from __future__ import annotations
+
+import collections
+import itertools
+
+import numpy as np
+import pytest
+from conftest import random_cum, tasks, world_sets
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shapeform import kernels, reference
+from shapeform.errors import ShapeformError
+from shapeform.kernels import gpomdp as kgpomdp
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.run import train
+from shapeform.policy import cumulative
+from shapeform.reference import gpomdp as rgpomdp
+from shapeform.task import N_ACTIONS, N_OBS, make_task
+from shapeform.world import load_shape, load_world
+
+PROPERTY = settings(max_examples=150, deadline=None)
+ANY_TASK = st.one_of(tasks(), world_sets())
+
+
+def state(seed: int) -> np.ndarray:
+    return np.array([seed], dtype=np.uint64)
+
+
+def near_start(task, displaced, seed):
+    grid = task.grid0.copy()
+    pos = np.full(task.n_agents, -1, dtype=np.int64)
+    kernels.near_goal_start(grid, pos, task.free_idx.copy(), task.bounds, task.placements,
+                            task.pbounds, displaced, state(seed))
+    return grid, pos
+
+
+def test_placements_are_every_goal_translate():
+    task = make_task(load_world("6x6"), load_shape("square4"))
+    assert task.placements.shape == (25, 4)
+    symmetric = make_task(load_world("5x5"), load_shape("line2"), symmetric=True)
+    assert symmetric.placements.shape == (40, 2)  # 20 across, 20 down
+
+
+@PROPERTY
+@given(task=ANY_TASK, seed=st.integers(0, 2**63), displaced=st.integers(1, 8))
+def test_near_goal_start_invariants(task, seed, displaced):
+    grid, pos = near_start(task, displaced, seed)
+    assert len(set(pos.tolist())) == task.n_agents            # no two agents share a cell
+    assert np.all(task.grid0[pos] == 0)                      # only free cells
+    assert np.array_equal(np.flatnonzero(grid == 1), np.sort(pos))  # occupancy = positions
+    # the start lies in one world, and all but ``displaced`` agents sit on one placement
+    world = np.searchsorted(task.bounds, np.searchsorted(task.free_idx, pos), side="right") - 1
+    assert len(set(world.tolist())) == 1
+    w = int(world[0])
+    members = task.placements[task.pbounds[w]:task.pbounds[w + 1]]
+    kept = max(len(set(pos.tolist()) & set(p.tolist())) for p in members)
+    assert kept >= task.n_agents - displaced
+
+
+@PROPERTY
+@given(task=ANY_TASK, seed=st.integers(0, 2**63), displaced=st.integers(1, 8),
+       reset_after=st.sampled_from([0, 7]))
+def test_continuing_run_near_goal_equals_twin(task, seed, displaced, reset_after):
+    cum = random_cum(np.random.default_rng(seed % 1000), 1)
+    steps = 60
+    cells = np.zeros((steps, task.n_agents), dtype=np.int64)
+    rewards = np.zeros(steps, dtype=np.int8)
+    s = state(seed)
+    goals = kernels.continuing_run(*task.kernel_args(), cum, False, task.n_agents, steps,
+                                   reset_after, *task.training_args(displaced), s, True, cells,
+                                   rewards)
+    t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, steps, seed,
+                                                           reset_after, displaced)
+    assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
+    assert int(s[0]) == t_state and goals == sum(t_rewards)
+
+
+def test_gpomdp_counts_near_goal_equals_twin():
+    task = make_task(load_world("5x5"), load_shape("square4"))
+    cum = cumulative(np.tile([0.05, 0.05, 0.05, 0.05, 0.8], (1, N_OBS, 1)))  # mostly waits
+    counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
+    goals = kgpomdp.gpomdp_counts(
+        *task.kernel_args(), cum, task.n_agents, 20_000, 0, *task.training_args(1), 0.8, 300,
+        state(5), counts, np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
+        np.zeros(1))
+    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 20_000, 0.8, 5, 0, 1)
+    assert goals == twin_goals > 0
+    np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
+
+
+def test_all_displaced_is_a_uniform_start():
+    """With every agent displaced the start is uniform over the placements of the group:
+    square4's 4 agents in 3x3 (126 sets of cells), 63,000 draws, each set within 20 % of
+    500 (over 5 standard deviations)."""
+    task = make_task(load_world("3x3"), load_shape("square4"))
+    seen = collections.Counter(
+        tuple(sorted(near_start(task, 4, seed)[1].tolist())) for seed in range(63_000))
+    assert len(seen) == len(list(itertools.combinations(range(9), 4)))
+    assert all(400 <= count <= 600 for count in seen.values())
+
+
+def test_one_displaced_agent_keeps_the_rest_in_place():
+    task = make_task(load_world("6x6"), load_shape("square4"))
+    for seed in range(200):
+        _, pos = near_start(task, 1, seed)
+        kept = max(len(set(pos.tolist()) & set(p.tolist())) for p in task.placements)
+        assert kept >= 3
+
+
+def test_training_near_goal_learns_and_is_refused_for_hql(tmp_path):
+    config = TrainConfig(shape="square4", world="6x6", near_goal=2, iterations=3, seed=0,
+                         time_limit=0)
+    summary = train(config, tmp_path / "run", progress=False)
+    assert summary["iterations"] == 3
+    with pytest.raises(ShapeformError, match="near_goal"):
+        TrainConfig(shape="square4", world="6x6", near_goal=2, method="hql")
