@@ -62,19 +62,21 @@ def test_near_goal_start_invariants(task, seed, displaced):
 
 
 @PROPERTY
-@given(task=ANY_TASK, seed=st.integers(0, 2**63), displaced=st.integers(1, 8),
-       reset_after=st.sampled_from([0, 7]))
-def test_continuing_run_near_goal_equals_twin(task, seed, displaced, reset_after):
+@given(task=ANY_TASK, seed=st.integers(0, 2**63), displaced=st.integers(0, 8),
+       reset_after=st.sampled_from([0, 7]), slack=st.integers(0, 3))
+def test_continuing_run_near_goal_equals_twin(task, seed, displaced, reset_after, slack):
+    if task.n_worlds > 1:
+        slack = 0  # intermediate goals train in one world
     cum = random_cum(np.random.default_rng(seed % 1000), 1)
     steps = 60
     cells = np.zeros((steps, task.n_agents), dtype=np.int64)
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
     goals = kernels.continuing_run(*task.kernel_args(), cum, False, task.n_agents, steps,
-                                   reset_after, *task.training_args(displaced), s, True, cells,
-                                   rewards)
+                                   reset_after, *task.training_args(displaced, slack), s, True,
+                                   cells, rewards)
     t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, steps, seed,
-                                                           reset_after, displaced)
+                                                           reset_after, displaced, slack)
     assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
     assert int(s[0]) == t_state and goals == sum(t_rewards)
 
@@ -90,6 +92,32 @@ def test_gpomdp_counts_near_goal_equals_twin():
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 20_000, 0.8, 5, 0, 1)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
+
+
+@PROPERTY
+@given(task=tasks(), seed=st.integers(0, 2**63), slack=st.integers(0, 4))
+def test_the_intermediate_goal_agrees_with_brute_force(task, seed, slack):
+    """``training_goal``: the exact goal at slack 0, else some translate of a goal variant
+    inside the world with all but ``slack`` of its cells occupied (brute force over every
+    offset of every variant, from the world and the shape)."""
+    grid, pos = near_start(task, 1 + seed % task.n_agents, seed)
+    got = kernels.training_goal(grid, pos, task.goal_offsets, task.goal_info,
+                                task.padded_width, task.world.width, task.world.height,
+                                task.placements, slack)
+    occupied = {task.to_cell(p) for p in pos}
+    if slack == 0:
+        assert got == reference.is_goal(task.world, task.shape,
+                                        [task.to_cell(p) for p in pos], task.symmetric)
+        return
+    best = 0
+    for cells in task.shape.variants(task.symmetric):
+        for dr in range(-task.world.height, task.world.height):
+            for dc in range(-task.world.width, task.world.width):
+                moved = [(r + dr, c + dc) for r, c in cells]
+                if all(0 <= r < task.world.height and 0 <= c < task.world.width
+                       and not task.world.blocked[r, c] for r, c in moved):
+                    best = max(best, len(occupied & set(moved)))
+    assert got == (best >= task.n_agents - slack)
 
 
 def test_all_displaced_is_a_uniform_start():

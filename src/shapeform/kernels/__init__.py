@@ -21,6 +21,7 @@ from shapeform.kernels.simulator import (
     record_episode,
     sample_action,
     steps_to_goal,
+    training_goal,
     training_start,
     uniform01,
 )
@@ -28,5 +29,5 @@ from shapeform.kernels.simulator import (
 __all__ = [
     "apply_actions", "choose_actions", "continuing_run", "is_goal", "near_goal_start",
     "next_u64", "observe", "random_start", "random_start_in", "record_episode",
-    "sample_action", "steps_to_goal", "training_start", "uniform01",
+    "sample_action", "steps_to_goal", "training_goal", "training_start", "uniform01",
 ]
