@@ -14,6 +14,7 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
+from shapeform.parallel import ProcessExecutor
 from shapeform.policy import load_policy
 
 POLICY = rundir.POLICY
@@ -132,3 +133,19 @@ def test_bad_curricula_are_refused_in_one_line(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ShapeformError, match=message):
         load_curriculum(path)
+
+
+def test_a_curriculum_on_two_workers_is_the_serial_one(curriculum_file, tmp_path):
+    """The default chains: long estimates run on the workers, with the serial numbers."""
+    text = CURRICULUM.replace("eval_max_steps = 100000", "eval_max_steps = 100000\n"
+                              "t_min = 200000\nchain_min = 20000")
+    path = tmp_path / "chains.toml"
+    path.write_text(text)
+    curriculum = load_curriculum(path)
+    run_curriculum(curriculum, tmp_path / "serial", log=lambda *_: None)
+    with ProcessExecutor(2) as pool:
+        run_curriculum(curriculum, tmp_path / "pool", pool, log=lambda *_: None)
+    for folder in FOLDERS:
+        a = load_policy(tmp_path / "serial" / folder / POLICY)
+        b = load_policy(tmp_path / "pool" / folder / POLICY)
+        np.testing.assert_array_equal(a.theta, b.theta)

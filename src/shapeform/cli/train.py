@@ -79,11 +79,11 @@ def cmd_curriculum(args: argparse.Namespace, given: dict[str, Any]) -> int:
                              f"{', '.join(flags) or '--resume'} (run the same command again "
                              "to resume)")
     curriculum = load_curriculum(args.curriculum)
-    log = (lambda *a, **k: None) if args.quiet else (lambda text: print(text, flush=True))
     with make_executor(given.get("backend", "serial"), given.get("workers", 0)) as executor:
-        try:
+        try:  # a line per stage, even with --quiet (which hides the progress bars)
             summaries = run_curriculum(curriculum, args.out, executor,
-                                       progress=not args.quiet, log=log)
+                                       progress=not args.quiet,
+                                       log=lambda text: print(text, flush=True))
         except KeyboardInterrupt:
             print("interrupted; run the same command again to continue", file=sys.stderr)
             return 130

@@ -14,11 +14,16 @@ The file holds the settings every stage shares and the stages, in order; any
     world = "4x5"
     time_limit = 60
 
-    [[stage]]                    # 2: a bigger world, starting near the goal
-    name = "6x6-near2"
+    [[stage]]                    # 2: a bigger world, with an intermediate goal
+    name = "6x6-slack2"
     world = "6x6"
-    near_goal = 2
+    goal_slack = 2               # also rewarded: all but 2 agents on a placement
     time_limit = 120
+
+    [[stage]]                    # 3: the exact shape
+    name = "6x6"
+    world = "6x6"
+    time_limit = 300
     target_steps = 50            # a rule for moving on: the evaluated mean reaches 50
 
 A stage ends, and the next begins, at the first of its budget fields that is reached:
@@ -73,7 +78,7 @@ class Curriculum:
     source: str = "curriculum"
 
     def folders(self) -> list[str]:
-        """Each stage's folder name: ``01-4x5``, ``02-6x6-near2``, ..."""
+        """Each stage's folder name: ``01-4x5``, ``02-6x6-slack2``, ..."""
         return [f"{k:02d}-{name}" for k, (name, _) in enumerate(self.stages, 1)]
 
     def configs(self, out: str | Path) -> list[TrainConfig]:
@@ -184,11 +189,12 @@ def write_stages(path: Path, folders: list[str], summaries: list[dict[str, Any]]
     """``stages.csv``: one row per finished stage, with the cumulative training seconds."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["stage", "world", "near_goal", *STAGE_COLUMNS, "total_wall_seconds"])
+    writer.writerow(["stage", "world", "near_goal", "goal_slack", *STAGE_COLUMNS,
+                     "total_wall_seconds"])
     total = 0.0
     for folder, s in zip(folders, summaries):
         total += float(s["wall_seconds"])
-        writer.writerow([folder, s["world"], s.get("near_goal", 0),
+        writer.writerow([folder, s["world"], s.get("near_goal", 0), s.get("goal_slack", 0),
                          *(s.get(k, "") for k in STAGE_COLUMNS), round(total, 3)])
     write_atomic(path, lambda h: h.write(buffer.getvalue().encode("utf-8")))
 
@@ -204,12 +210,13 @@ def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor |
     for folder, config in zip(folders, curriculum.configs(out)):
         before = rundir.state(config, out / folder)
         summary = dict(ensure_trained(config, out / folder, progress, executor))
-        summary["near_goal"] = config.near_goal
+        summary.update(near_goal=config.near_goal, goal_slack=config.goal_slack)
         summaries.append(summary)
         write_stages(out / STAGES, folders, summaries)
         done = "reused" if before == "finished" else f"{summary['wall_seconds']:.0f} s"
-        log(f"[{len(summaries)}/{len(folders)}] {folder} ({config.world}"
-            f"{f', near_goal {config.near_goal}' if config.near_goal else ''}): "
+        options = "".join(f", {name} {value}" for name, value in (
+            ("near_goal", config.near_goal), ("goal_slack", config.goal_slack)) if value)
+        log(f"[{len(summaries)}/{len(folders)}] {folder} ({config.world}{options}): "
             f"{summary['steps_to_goal_mean']:.4g} steps to goal after "
             f"{summary['iterations']} iterations ({done})")
     policy = (out / folders[-1] / rundir.POLICY).read_bytes()
