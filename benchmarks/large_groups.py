@@ -1,0 +1,81 @@
+"""The 16-agent square's policies against issue 13's targets, and a curriculum's stages.
+
+    python benchmarks/large_groups.py docs/large-groups/square16-6x6.npz \\
+        docs/large-groups/square16-8x8.npz [--curriculum DIR] [--episodes 1000]
+
+For each policy file: the mean steps to the goal (the exact 4x4 square) from
+``--episodes`` uniformly random starts in the policy's own world (seed ``--seed``, episodes
+capped at ``--max-steps`` and counted at the cap if censored), with the standard error,
+median, 90th percentile and the censored count, and the verdict on the world's targets:
+6x6 <= 100 (stretch 40), 8x8 <= 2,000 (stretch 100), 14x14 stretch <= 5,000. With
+``--curriculum DIR`` (a ``train --curriculum`` folder) it also prints the stages: each
+stage's world, options, result, training seconds and the running total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+from machine import describe
+
+from shapeform.evaluate import steps_to_goal
+from shapeform.policy import load_policy
+from shapeform.task import make_task
+from shapeform.world import parse_shape, parse_world
+
+TARGETS = {"6x6": (100.0, 40.0), "8x8": (2000.0, 100.0), "14x14": (None, 5000.0)}
+"""World: (must reach, stretch) mean steps to the goal from 1,000 random starts."""
+
+
+def verdict(world: str, mean: float) -> str:
+    must, stretch = TARGETS.get(world, (None, None))
+    parts = []
+    if must is not None:
+        parts.append(f"must reach <= {must:,.0f}: {'met' if mean <= must else 'NOT met'}")
+    if stretch is not None:
+        parts.append(f"stretch <= {stretch:,.0f}: {'met' if mean <= stretch else 'not met'}")
+    return "; ".join(parts) or "no target"
+
+
+def print_stages(folder: Path) -> None:
+    with open(folder / "stages.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    print(f"\ncurriculum {folder}: {len(rows)} stages (training seconds; the per-iteration "
+          "evaluations come on top)")
+    print(f"{'stage':<18} {'world':>6} {'slack':>5} {'near':>4} {'mean':>10} {'censored':>8} "
+          f"{'iters':>6} {'seconds':>8} {'total':>8}")
+    for r in rows:
+        print(f"{r['stage']:<18} {r['world']:>6} {r.get('goal_slack', '?'):>5} {r['near_goal']:>4} "
+              f"{float(r['steps_to_goal_mean']):>10.1f} {r['censored']:>8} "
+              f"{r['iterations']:>6} {float(r['wall_seconds']):>8.1f} "
+              f"{float(r['total_wall_seconds']):>8.1f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("policies", nargs="+")
+    p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-steps", type=int, default=1_000_000)
+    p.add_argument("--curriculum", default="", help="a train --curriculum folder")
+    args = p.parse_args(argv)
+    print(describe(), flush=True)
+    for path in args.policies:
+        policy = load_policy(path)
+        world = parse_world(policy.world_ascii, source=path)
+        task = make_task(world, parse_shape(policy.shape_ascii, source=path))
+        result = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps)
+        print(f"{path} ({task.n_agents} agents, world {policy.world_name}): mean "
+              f"{result.mean:,.1f} +- {result.sem:,.1f}, median {result.median:,.1f}, p90 "
+              f"{result.p90:,.1f}, censored {result.censored} of {result.episodes} at "
+              f"{args.max_steps:,} ({result.seconds:.1f} s; seed {args.seed}); "
+              f"{verdict(policy.world_name, result.mean)}", flush=True)
+    if args.curriculum:
+        print_stages(Path(args.curriculum))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
