@@ -1,7 +1,7 @@
 """How often a policy's training run is rewarded, under each training option: the
 frequency of goals that decides whether a GPOMDP estimate sees any reward at all.
 
-    python benchmarks/training_goals.py POLICY --world 6x6 [--steps 2000000]
+    python benchmarks/training_goals.py POLICY --world 6x6 [--shape S] [--steps 2000000]
         [--near 0 1 2 4] [--slack 0 1 2 3 4] [--uniform]
 
 The continuing training run (``kernels.continuing_run``, the run an estimate simulates)
@@ -26,13 +26,15 @@ from shapeform import kernels
 from shapeform.policy import UNIFORM_CUM, cumulative, load_policy, softmax
 from shapeform.seeding import stream_state
 from shapeform.task import make_task
-from shapeform.world import load_world, parse_shape
+from shapeform.world import load_shape, load_world, parse_shape
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("policy", help="a policy file: its shape, and its table unless --uniform")
     p.add_argument("--world", required=True)
+    p.add_argument("--shape", default="", help="another shape (default: the policy's own; a "
+                   "shared table runs any group)")
     p.add_argument("--steps", type=int, default=2_000_000)
     p.add_argument("--near", nargs="+", type=int, default=[0])
     p.add_argument("--slack", nargs="+", type=int, default=[0])
@@ -41,9 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     print(describe(), flush=True)
     policy = load_policy(args.policy)
-    task = make_task(load_world(args.world), parse_shape(policy.shape_ascii, args.policy))
+    shape = load_shape(args.shape) if args.shape else parse_shape(policy.shape_ascii,
+                                                                    args.policy)
+    task = make_task(load_world(args.world), shape)
     n = task.n_agents
-    cum = UNIFORM_CUM if args.uniform else cumulative(softmax(policy.theta))
+    cum = UNIFORM_CUM if args.uniform else cumulative(softmax(policy.theta[:1] if args.shape
+                                                              else policy.theta))
     who = "the uniform policy" if args.uniform else args.policy
     print(f"{who}, {n} agents, in {args.world}: {args.steps:,} steps of the training run "
           f"per line")

@@ -24,6 +24,7 @@ from machine import describe
 
 from shapeform import kernels
 from shapeform.kernels.gpomdp import gpomdp_counts
+from shapeform.learn.gpomdp import chain_buffers
 from shapeform.policy import UNIFORM_CUM, load_policy
 from shapeform.studies.robust import TRAINING
 from shapeform.task import N_ACTIONS, N_OBS, make_task, make_world_set_task
@@ -44,10 +45,10 @@ def estimate(task, cum, uniform, steps):
     n = task.n_agents
     counts = np.zeros((n, N_OBS * N_ACTIONS))
     start = time.perf_counter()
-    goals = gpomdp_counts(*task.kernel_args(), cum, n, steps, 0, 0.9, 400,
-                          np.array([1], dtype=np.uint64), counts,
+    goals = gpomdp_counts(*task.kernel_args(), cum, n, steps, 0, *task.training_args(), 0.9,
+                          400, np.array([1], dtype=np.uint64), counts,
                           np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
-                          np.zeros(1))
+                          np.zeros(1), *chain_buffers(task, 0.9, steps))
     return time.perf_counter() - start, goals
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from shapeform.kernels import gpomdp as kernel
-from shapeform.learn.gpomdp import GpomdpEstimator, block_length, chain_plan
+from shapeform.learn.gpomdp import GpomdpEstimator, block_length, chain_buffers, chain_plan
 from shapeform.policy import cumulative, softmax
 from shapeform.reference import gpomdp as ref
 from shapeform.reference.simulator import continuing_run, is_goal, observe, step
@@ -34,7 +34,8 @@ def _counts(task, cum, n_steps, beta, block, state, dvec=None, dmean=None, batch
     sums = np.zeros(batches)
     goals = kernel.gpomdp_counts(
         *task.kernel_args(), cum, task.n_agents, n_steps, 0, *task.training_args(), beta, block,
-        np.array([state], dtype=np.uint64), counts, dvec, dmean, sums)
+        np.array([state], dtype=np.uint64), counts, dvec, dmean, sums,
+        *chain_buffers(task, beta, n_steps))
     return counts, goals, sums
 
 
@@ -109,6 +110,23 @@ def test_chains_split_the_length_and_combine_weighted_by_length():
     kernel.combine(counts_b, softmax(theta), False, 400, grad_b)
     np.testing.assert_allclose(est.grad, (401 * a.grad + 400 * grad_b) / 801, atol=1e-14)
     assert est.goals == a.goals + goals_b
+
+
+def test_sparse_chain_counts_add_up_to_the_dense_sum_bit_for_bit():
+    """A chain sends back only its nonzero counts; added in chain order they equal the
+    chains' dense counts added in chain order, exactly."""
+    task = _task("5x5", "square4")
+    theta = _theta(9, 4)
+    cum = cumulative(softmax(theta))
+    dense = np.zeros((4, N_OBS * N_ACTIONS))
+    for c, length in enumerate((700, 700, 600)):
+        counts, _, _ = _counts(task, cum, length, 0.8, block_length(0.8),
+                               int(stream_state(3, TRAIN, 5, c)[0]))
+        dense += counts
+    grad = np.zeros_like(theta)
+    kernel.combine(dense, softmax(theta), False, 2000, grad)
+    est = GpomdpEstimator(task, 0.8, seed=3, chains=3).estimate(theta, 2000, (5,))
+    assert np.array_equal(est.grad, grad)
 
 
 # --- the exact gradient on a chain small enough to write down ---------------------------

@@ -16,6 +16,7 @@ from shapeform import kernels, reference
 from shapeform.errors import ShapeformError
 from shapeform.kernels import gpomdp as kgpomdp
 from shapeform.learn.config import TrainConfig
+from shapeform.learn.gpomdp import chain_buffers
 from shapeform.learn.run import train
 from shapeform.policy import cumulative
 from shapeform.reference import gpomdp as rgpomdp
@@ -88,7 +89,7 @@ def test_gpomdp_counts_near_goal_equals_twin():
     goals = kgpomdp.gpomdp_counts(
         *task.kernel_args(), cum, task.n_agents, 20_000, 0, *task.training_args(1), 0.8, 300,
         state(5), counts, np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
-        np.zeros(1))
+        np.zeros(1), *chain_buffers(task, 0.8, 20_000))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 20_000, 0.8, 5, 0, 1)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)

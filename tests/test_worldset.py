@@ -16,6 +16,7 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.kernels import gpomdp as kgpomdp
 from shapeform.kernels import hql as khql
+from shapeform.learn.gpomdp import chain_buffers
 from shapeform.policy import load_policy
 from shapeform.reference import gpomdp as rgpomdp
 from shapeform.reference import hql as rhql
@@ -94,7 +95,8 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(
         *task.kernel_args(), cum, 2, 1500, 0, *task.training_args(), 0.5, 64, state(11), counts,
-        np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
+        np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1),
+        *chain_buffers(task, 0.5, 1500))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 1500, 0.5, 11)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
@@ -273,8 +275,9 @@ def test_reset_after_kernels_equal_their_twins(reset_after):
     assert longest <= reset_after
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     k_goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 300, reset_after, *task.training_args(), 0.7, 300, state(4), counts,
-        np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1))
+        *task.kernel_args(), cum, 2, 300, reset_after, *task.training_args(), 0.7, 300,
+        state(4), counts, np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1),
+        *chain_buffers(task, 0.7, 300))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 300, 0.7, 4, reset_after)
     assert k_goals == twin_goals == goals
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)

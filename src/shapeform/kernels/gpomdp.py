@@ -11,7 +11,8 @@ So a backward pass over the recorded run adds ``F(t)`` to the *count* ``C_i[y_t,
 (O(n) work per step, whatever the size of the table), and only the final combine
 ``Delta_i[y, u'] = (C_i[y, u'] - mu_i(u'|y) sum_u C_i[y, u]) / T`` touches the table.
 
-The run is simulated in blocks of ``block`` steps (two buffers of ``block x n`` int32).
+The run is simulated in blocks of ``block`` steps (two buffers of ``block x n`` int32, the
+caller's).
 When block ``k`` is folded in, ``F`` at the first step of block ``k+1`` is computed from
 block ``k+1``'s rewards only: rewards further ahead reach block ``k`` discounted by at least
 ``beta^block``, which the caller makes smaller than rounding (``block_length``).
@@ -78,7 +79,8 @@ def _discounted_start(rewards, m, beta):
 @njit(cache=True)
 def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
                   height, cum, n_agents, n_steps, reset_after, placements, pbounds, near_goal,
-                  slack, beta, block, state, counts, dvec, dmean, batch_sums):
+                  slack, beta, block, state, counts, dvec, dmean, batch_sums, cells_buf,
+                  rew_buf):
     """Simulate the continuing training run of ``n_steps`` steps with policy ``cum`` (one
     table per agent, or one shared table) and add ``F(t)`` to ``counts[i, 5*y_t + u_t]``
     (float64[n_agents, N_OBS*5], zeroed by the caller). ``dvec``/``dmean``/``batch_sums``:
@@ -86,7 +88,9 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
     ``reset_after > 0``: a start still short of the goal after that many steps is given up
     for a fresh random start, unrewarded; ``near_goal > 0``: every start is a near-goal
     start with that many displaced agents; ``slack > 0``: the intermediate goal (all as
-    ``simulator.continuing_run``).
+    ``simulator.continuing_run``). ``cells_buf`` (int32[2, R, n_agents]) and ``rew_buf``
+    (int8[2, R]), ``R >= min(block, n_steps)``, are the two block buffers, any content:
+    the caller's, so that the chains of an estimate reuse them.
     Returns the number of rewarded steps.
     """
     shared = cum.shape[0] == 1
@@ -95,11 +99,10 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
-    rows = max(1, min(block, n_steps))  # a short chain needs no full-length buffers
-    cur_cells = np.zeros((rows, n_agents), dtype=np.int32)
-    cur_rew = np.zeros(rows, dtype=np.int8)
-    prev_cells = np.zeros((rows, n_agents), dtype=np.int32)
-    prev_rew = np.zeros(rows, dtype=np.int8)
+    cur_cells = cells_buf[0]    # every row is written before it is read
+    cur_rew = rew_buf[0]
+    prev_cells = cells_buf[1]
+    prev_rew = rew_buf[1]
     training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
     since = 0
     goals = 0

@@ -56,9 +56,18 @@ def chain_plan(key: tuple[int, ...], n_steps: int, chains: int,
     return [(key + (c,), base + (1 if c < extra else 0)) for c in range(chains)]
 
 
+def chain_buffers(task: Task, beta: float, length: int) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's two block buffers for chains of up to ``length`` steps (reused by the
+    chains of a piece: fresh ones for each chain would cost a page fault per 4 KiB)."""
+    rows = max(1, min(block_length(beta), int(length)))
+    return (np.empty((2, rows, task.n_agents), dtype=np.int32),
+            np.empty((2, rows), dtype=np.int8))
+
+
 @dataclass(frozen=True)
 class ChainResult:
-    counts: np.ndarray      # float64[n_agents, N_OBS*5]: sum of F(t) per visited (y, u)
+    cells: np.ndarray       # int64[k]: the flat (agent, y, u) cells of the counts not zero
+    values: np.ndarray      # float64[k]: their counts, the sum of F(t) per visit of (y, u)
     goals: int
     steps: int
     batch_sums: np.ndarray  # float64[BATCHES]: per-batch sums of the terms of Delta . d
@@ -66,17 +75,27 @@ class ChainResult:
 
 def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[int, ...],
               length: int, dvec: np.ndarray, dmean: np.ndarray,
-              options: tuple[int, int, int] = (0, 0, 0)) -> ChainResult:
+              options: tuple[int, int, int] = (0, 0, 0),
+              scratch: tuple[np.ndarray, ...] | None = None) -> ChainResult:
     """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``);
-    ``options``: the training options ``(reset_after, near_goal, slack)``."""
+    ``options``: the training options ``(reset_after, near_goal, slack)``; ``scratch``:
+    ``(counts, *chain_buffers(...))`` to reuse, the counts all zero (left all zero)."""
     reset_after, near_goal, slack = options
-    counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
+    if scratch is None:
+        scratch = (np.zeros((task.n_agents, N_OBS * N_ACTIONS)),
+                   *chain_buffers(task, beta, length))
+    counts, cells_buf, rew_buf = scratch
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
         *task.kernel_args(), cum, task.n_agents, int(length), int(reset_after),
         *task.training_args(near_goal, slack), float(beta),
-        block_length(beta), stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums)
-    return ChainResult(counts, int(goals), int(length), batch_sums)
+        block_length(beta), stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums,
+        cells_buf, rew_buf)
+    flat = counts.ravel()
+    cells = np.flatnonzero(flat)  # the counts are sparse: only these travel back
+    values = flat[cells]
+    flat[cells] = 0.0
+    return ChainResult(cells, values, int(goals), int(length), batch_sums)
 
 
 def run_chains(piece: tuple) -> list[ChainResult]:
@@ -84,7 +103,9 @@ def run_chains(piece: tuple) -> list[ChainResult]:
     unit of work an executor maps: ``(task, cum, beta, seed, plan, dvec, dmean,
     options)``)."""
     task, cum, beta, seed, plan, dvec, dmean, options = piece
-    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean, options)
+    scratch = (np.zeros((task.n_agents, N_OBS * N_ACTIONS)),
+               *chain_buffers(task, beta, max(length for _, length in plan)))
+    return [run_chain(task, cum, beta, seed, k, length, dvec, dmean, options, scratch)
             for k, length in plan]
 
 
@@ -154,9 +175,12 @@ class GpomdpEstimator:
             pieces = [(self.task, cum, self.beta, self.seed, part, dvec, dmean, self.options)
                       for part in split(plan, self.executor.workers)]
             results = [r for rs in self.executor.map(run_chains, pieces) for r in rs]
-        counts = results[0].counts.copy()  # a worker's result may be read-only (Ray)
-        for r in results[1:]:
-            counts += r.counts
+        # the chains' counts added in chain order, as dense arrays would be (the cells left
+        # out add exact zeros), so the sum is the same bit for bit on every backend
+        counts = np.zeros((self.task.n_agents, N_OBS * N_ACTIONS))
+        flat = counts.ravel()
+        for r in results:
+            flat[r.cells] += r.values
         grad = np.zeros_like(theta)
         kernel.combine(counts, probs, self.shared, int(n_steps), grad)
         goals = sum(r.goals for r in results)
