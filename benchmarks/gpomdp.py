@@ -55,8 +55,8 @@ def _simulate(task, cum: np.ndarray, steps: int) -> None:
     """The bare continuing run, no recording: the simulator's own cost."""
     n = task.n_agents
     kernels.continuing_run(
-        *task.kernel_args(), cum, False, n, steps, 0, *task.training_args(), stream_state(1, 2), False,
-        np.zeros((1, n), dtype=np.int32), np.zeros(1, dtype=np.int8))
+        *task.kernel_args(), cum, False, n, steps, 0, *task.training_args(),
+        stream_state(1, 2), False, np.zeros((1, n), dtype=np.int32), np.zeros(1, dtype=np.int8))
 
 
 def crn_effect(path: str, beta: float, steps: int, pairs: int) -> None:
