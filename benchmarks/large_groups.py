@@ -7,7 +7,8 @@ For each policy file: the mean steps to the goal (the exact 4x4 square) from
 ``--episodes`` uniformly random starts in the policy's own world (seed ``--seed``, episodes
 capped at ``--max-steps`` and counted at the cap if censored), with the standard error,
 median, 90th percentile and the censored count, and the verdict on the world's targets:
-6x6 <= 100 (stretch 40), 8x8 <= 2,000 (stretch 100), 14x14 stretch <= 5,000. With
+6x6 <= 100 (stretch 40), 8x8 <= 2,000 (stretch 100), 14x14 stretch <= 5,000 (the
+32-agent stretch has no number: any density below 50 %, printed). With
 ``--curriculum DIR`` (a ``train --curriculum`` folder) it also prints the stages: each
 stage's world, options, result, training seconds and the running total.
 """
@@ -67,7 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         world = parse_world(policy.world_ascii, source=path)
         task = make_task(world, parse_shape(policy.shape_ascii, source=path))
         result = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps)
-        print(f"{path} ({task.n_agents} agents, world {policy.world_name}): mean "
+        density = task.n_agents / world.n_free
+        print(f"{path} ({task.n_agents} agents, world {policy.world_name}, density "
+              f"{100 * density:.0f} %): mean "
               f"{result.mean:,.1f} +- {result.sem:,.1f}, median {result.median:,.1f}, p90 "
               f"{result.p90:,.1f}, censored {result.censored} of {result.episodes} at "
               f"{args.max_steps:,} ({result.seconds:.1f} s; seed {args.seed}); "
