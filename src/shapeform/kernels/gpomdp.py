@@ -36,7 +36,8 @@ from numba import njit
 from shapeform.kernels.simulator import (
     apply_actions,
     choose_actions,
-    training_goal,
+    is_goal,
+    near_shape,
     training_start,
 )
 
@@ -117,8 +118,10 @@ def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
             for i in range(n_agents):
                 cur_cells[t, i] = 5 * obs[i] + actions[i]
             since += 1
-            reached = training_goal(grid, pos, goal_offsets, goal_info, wp, width, height,
-                                    placements, slack)
+            if slack > 0:
+                reached = near_shape(grid, placements, slack)
+            else:
+                reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
             cur_rew[t] = 1 if reached else 0
             if reached:
                 goals += 1

@@ -174,13 +174,10 @@ def training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, 
 
 
 @njit(cache=True)
-def training_goal(grid, pos, goal_offsets, goal_info, wp, width, height, placements, slack):
-    """The goal of the training run: ``is_goal``, or with ``slack > 0`` (an intermediate
-    goal, a training option) all but at most ``slack`` agents on the cells of one goal
-    placement (``placements``: ``Task.placements``, one world)."""
-    if slack <= 0:
-        return is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
-    n = pos.shape[0]
+def near_shape(grid, placements, slack):
+    """The intermediate goal (a training option): all but at most ``slack`` agents on the
+    cells of one goal placement (``placements``: ``Task.placements``, one world)."""
+    n = placements.shape[1]
     for p in range(placements.shape[0]):
         miss = 0
         for i in range(n):
@@ -191,6 +188,15 @@ def training_goal(grid, pos, goal_offsets, goal_info, wp, width, height, placeme
         if miss <= slack:
             return True
     return False
+
+
+@njit(cache=True)
+def training_goal(grid, pos, goal_offsets, goal_info, wp, width, height, placements, slack):
+    """The goal of the training run: ``is_goal``, or with ``slack > 0`` ``near_shape``.
+    (The hot loops make this choice at the call, so that ``is_goal`` stays inlined.)"""
+    if slack > 0:
+        return near_shape(grid, placements, slack)
+    return is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
 
 
 @njit(cache=True)
@@ -293,8 +299,10 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         apply_actions(grid, pos, actions, moves)
         since += 1
-        reached = training_goal(grid, pos, goal_offsets, goal_info, wp, width, height,
-                                placements, slack)
+        if slack > 0:
+            reached = near_shape(grid, placements, slack)
+        else:
+            reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         if record:
             for i in range(n_agents):
                 rec_cells[t, i] = 5 * obs[i] + actions[i]
