@@ -151,19 +151,21 @@ def make_task(world: World, shape: Shape, symmetric: bool = False) -> Task:
 def goal_placements(grid0: np.ndarray, free_idx: np.ndarray, goal_offsets: np.ndarray,
                     goal_info: np.ndarray, world: World) -> np.ndarray:
     """int64[P, n]: the padded cells of every translate of every goal variant that lies
-    inside the world on free cells, ordered by anchor cell (so by world on a canvas)."""
+    inside the world on free cells, ordered by anchor cell, then variant (so by world on a
+    canvas). The bounds test is ``is_goal``'s, for every anchor at once."""
     wp = world.width + 2
-    rows = []
-    for anchor in free_idx:
-        r, c = divmod(int(anchor), wp)
-        for v in range(goal_offsets.shape[0]):
-            c0 = c - 1 - int(goal_info[v, 0])
-            inside = (c0 >= 0 and c0 + goal_info[v, 1] <= world.width
-                      and r - 1 + goal_info[v, 2] <= world.height)
-            cells = anchor + goal_offsets[v]
-            if inside and np.all(grid0[cells] == EMPTY):
-                rows.append(cells)
-    return np.array(rows, dtype=np.int64).reshape(len(rows), goal_offsets.shape[1])
+    rows, cols = np.divmod(free_idx, wp)
+    found, anchors = [], []
+    for v in range(goal_offsets.shape[0]):
+        c0 = cols - 1 - goal_info[v, 0]
+        inside = (c0 >= 0) & (c0 + goal_info[v, 1] <= world.width) \
+            & (rows - 1 + goal_info[v, 2] <= world.height)
+        cells = free_idx[inside, None] + goal_offsets[v]
+        keep = np.all(grid0[cells] == EMPTY, axis=1)
+        found.append(cells[keep])
+        anchors.append(free_idx[inside][keep])
+    order = np.argsort(np.concatenate(anchors), kind="stable")
+    return np.concatenate(found).astype(np.int64)[order]
 
 
 def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool = False,
