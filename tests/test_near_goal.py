@@ -98,13 +98,11 @@ def test_gpomdp_counts_near_goal_equals_twin():
 @PROPERTY
 @given(task=tasks(), seed=st.integers(0, 2**63), slack=st.integers(0, 4))
 def test_the_intermediate_goal_agrees_with_brute_force(task, seed, slack):
-    """``training_goal``: the exact goal at slack 0, else some translate of a goal variant
-    inside the world with all but ``slack`` of its cells occupied (brute force over every
-    offset of every variant, from the world and the shape)."""
+    """``near_shape``: the exact goal at slack 0 (as ``is_goal``), else some translate of a
+    goal variant inside the world with all but ``slack`` of its cells occupied (brute force
+    over every offset of every variant, from the world and the shape)."""
     grid, pos = near_start(task, 1 + seed % task.n_agents, seed)
-    got = kernels.training_goal(grid, pos, task.goal_offsets, task.goal_info,
-                                task.padded_width, task.world.width, task.world.height,
-                                task.placements, slack)
+    got = kernels.near_shape(grid, task.placements, slack)
     occupied = {task.to_cell(p) for p in pos}
     if slack == 0:
         assert got == reference.is_goal(task.world, task.shape,

@@ -12,8 +12,10 @@ from shapeform.kernels.simulator import (
     apply_actions,
     choose_actions,
     continuing_run,
+    draw_world,
     is_goal,
     near_goal_start,
+    near_shape,
     next_u64,
     observe,
     random_start,
@@ -21,13 +23,13 @@ from shapeform.kernels.simulator import (
     record_episode,
     sample_action,
     steps_to_goal,
-    training_goal,
     training_start,
     uniform01,
 )
 
 __all__ = [
-    "apply_actions", "choose_actions", "continuing_run", "is_goal", "near_goal_start",
-    "next_u64", "observe", "random_start", "random_start_in", "record_episode",
-    "sample_action", "steps_to_goal", "training_goal", "training_start", "uniform01",
+    "apply_actions", "choose_actions", "continuing_run", "draw_world", "is_goal",
+    "near_goal_start", "near_shape", "next_u64", "observe", "random_start",
+    "random_start_in", "record_episode", "sample_action", "steps_to_goal", "training_start",
+    "uniform01",
 ]

@@ -112,17 +112,22 @@ def random_start(grid, pos, free_idx, state):
 
 
 @njit(cache=True)
+def draw_world(bounds, state):
+    """The world of a start in a world set (``bounds``: int64[K+1], see
+    ``random_start_in``): one draw ``w = floor(u K)`` with ``K > 1`` worlds, else 0 and no
+    draw."""
+    k = bounds.shape[0] - 1
+    return np.int64(uniform01(state) * k) if k > 1 else 0
+
+
+@njit(cache=True)
 def random_start_in(grid, pos, free_idx, bounds, state):
     """A random start in one world of a world set (``shapeform.task``): with ``K > 1``
     worlds (``bounds``: int64[K+1], world ``w``'s free cells are
     ``free_idx[bounds[w]:bounds[w+1]]``) one draw ``w = floor(u K)`` picks the world, then
     ``random_start`` places the agents on its free cells. With one world there is no
     extra draw: exactly ``random_start``."""
-    k = bounds.shape[0] - 1
-    if k <= 1:
-        random_start(grid, pos, free_idx, state)
-        return
-    w = np.int64(uniform01(state) * k)
+    w = draw_world(bounds, state)
     random_start(grid, pos, free_idx[bounds[w]:bounds[w + 1]], state)
 
 
@@ -138,8 +143,7 @@ def near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, displaced,
     for i in range(n):
         if pos[i] >= 0:
             grid[pos[i]] = 0
-    k = bounds.shape[0] - 1
-    w = np.int64(uniform01(state) * k) if k > 1 else 0
+    w = draw_world(bounds, state)
     lo = pbounds[w]
     p = lo + np.int64(uniform01(state) * (pbounds[w + 1] - lo))
     for i in range(n):
@@ -188,15 +192,6 @@ def near_shape(grid, placements, slack):
         if miss <= slack:
             return True
     return False
-
-
-@njit(cache=True)
-def training_goal(grid, pos, goal_offsets, goal_info, wp, width, height, placements, slack):
-    """The goal of the training run: ``is_goal``, or with ``slack > 0`` ``near_shape``.
-    (The hot loops make this choice at the call, so that ``is_goal`` stays inlined.)"""
-    if slack > 0:
-        return near_shape(grid, placements, slack)
-    return is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
 
 
 @njit(cache=True)
@@ -281,8 +276,8 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
     steps is also given up for a fresh random start, unrewarded. ``near_goal > 0`` (a
     training option too): every start is ``near_goal_start``'s, with ``near_goal``
     displaced agents; ``slack > 0``: a start also ends, rewarded, when all but ``slack``
-    agents fill a goal placement (``training_goal``; ``placements`` ... ``slack``:
-    ``Task.training_args``).
+    agents fill a goal placement (``near_shape``, chosen at the call so that ``is_goal``
+    stays inlined; ``placements`` ... ``slack``: ``Task.training_args``).
 
     With ``record``: ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s observation code and
     action at step ``t``) and ``rec_reward[t]`` the reward of the state reached by step

@@ -95,6 +95,12 @@ def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bo
 
 # --- twins of the kernels --------------------------------------------------------------
 
+def _draw_world(task: Task, rng: SplitMix64) -> int:
+    """Twin of ``kernels.simulator.draw_world``: one draw on a set of several worlds."""
+    k = len(task.bounds) - 1
+    return int(rng.uniform01() * k) if k > 1 else 0
+
+
 def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
                   rng: SplitMix64) -> None:
     """Clear the agents, pick the world (one draw, on a set of several), then a partial
@@ -102,11 +108,8 @@ def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
     for p in pos:
         if p >= 0:
             grid[p] = EMPTY
-    lo, hi = 0, len(free)
-    k = len(task.bounds) - 1
-    if k > 1:
-        w = int(rng.uniform01() * k)
-        lo, hi = int(task.bounds[w]), int(task.bounds[w + 1])
+    w = _draw_world(task, rng)
+    lo, hi = int(task.bounds[w]), int(task.bounds[w + 1])
     m = hi - lo
     for i in range(len(pos)):
         j = i + int(rng.uniform01() * (m - i))
@@ -122,8 +125,7 @@ def _near_goal_start(task: Task, grid: list[int], pos: list[int], free: list[int
     for p in pos:
         if p >= 0:
             grid[p] = EMPTY
-    k = len(task.bounds) - 1
-    w = int(rng.uniform01() * k) if k > 1 else 0
+    w = _draw_world(task, rng)
     lo, hi = int(task.pbounds[w]), int(task.pbounds[w + 1])
     placement = task.placements[lo + int(rng.uniform01() * (hi - lo))]
     n = len(pos)
@@ -155,7 +157,8 @@ def _training_start(task: Task, grid: list[int], pos: list[int], free: list[int]
 
 
 def _training_goal(task: Task, grid: list[int], pos: list[int], slack: int) -> bool:
-    """Twin of ``kernels.simulator.training_goal``."""
+    """Twin of the kernels' goal test in the training run: ``is_goal``, or with
+    ``slack > 0`` ``near_shape``."""
     if slack <= 0:
         return _is_goal(task, grid, pos)
     return any(sum(grid[int(c)] != AGENT for c in cells) <= slack for cells in task.placements)
