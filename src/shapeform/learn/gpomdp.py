@@ -75,15 +75,13 @@ class ChainResult:
 
 def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[int, ...],
               length: int, dvec: np.ndarray, dmean: np.ndarray,
-              options: tuple[int, int, int] = (0, 0, 0),
-              scratch: tuple[np.ndarray, ...] | None = None) -> ChainResult:
+              options: tuple[int, int, int],
+              scratch: tuple[np.ndarray, np.ndarray, np.ndarray]) -> ChainResult:
     """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``);
     ``options``: the training options ``(reset_after, near_goal, slack)``; ``scratch``:
-    ``(counts, *chain_buffers(...))`` to reuse, the counts all zero (left all zero)."""
+    ``(counts, *chain_buffers(...))``, shared by a piece's chains, the counts all zero
+    (and left all zero)."""
     reset_after, near_goal, slack = options
-    if scratch is None:
-        scratch = (np.zeros((task.n_agents, N_OBS * N_ACTIONS)),
-                   *chain_buffers(task, beta, length))
     counts, cells_buf, rew_buf = scratch
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
