@@ -54,14 +54,10 @@ from typing import Any
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
-from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.run import ensure_trained
+from shapeform.learn.settings_file import check_fields, read_toml
 from shapeform.parallel import Executor
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
 
 CURRICULUM = "curriculum.json"
 STAGES = "stages.csv"
@@ -106,22 +102,12 @@ class Curriculum:
 def load_curriculum(path: str | Path) -> Curriculum:
     """The curriculum described by a TOML file (one clear error if it is not one)."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ShapeformError(f"{path}: cannot read the curriculum ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ShapeformError(f"{path}: not valid TOML ({exc})") from None
-    unknown = sorted(set(data) - {"config", "stage"})
-    if unknown:
-        raise ShapeformError(f"{path}: unknown tables {unknown} (use [config], [[stage]])")
+    data = read_toml(path, "curriculum", ("config", "stage"), "[config], [[stage]]")
     stages = data.get("stage", [])
     if not isinstance(stages, list) or not stages:
         raise ShapeformError(f"{path}: no stages (add [[stage]] tables)")
-    known = set(flat_paths()) - set(EXECUTION_FIELDS)
     fixed = dict(data.get("config", {}))
-    _check_fields(path, "[config]", fixed, known)
+    check_fields(path, "[config]", fixed)
     parsed, names = [], set()
     for k, stage in enumerate(stages, 1):
         own = dict(stage)
@@ -130,48 +116,30 @@ def load_curriculum(path: str | Path) -> Curriculum:
             raise ShapeformError(f"{path}: stage {k}: name {name!r} must be unique and use "
                                  "only letters, digits and . _ + -")
         names.add(name)
-        _check_fields(path, f"stage {name!r}", own, known)
+        check_fields(path, f"stage {name!r}", own)
         parsed.append((name, own))
     curriculum = Curriculum(fixed, tuple(parsed), str(path))
     curriculum.configs("curriculum")  # every stage must be a valid configuration
     return curriculum
 
 
-def _check_fields(path: Path, where: str, values: dict[str, Any], known: set[str]) -> None:
-    unknown = sorted(set(values) - known)
-    if unknown:
-        raise ShapeformError(f"{path}: unknown fields in {where}: {unknown}")
+def _settings(config: TrainConfig) -> dict[str, Any]:
+    """A stage's configuration as two curricula are compared: without execution settings."""
+    return {k: v for k, v in config.flat().items() if k not in EXECUTION_FIELDS}
 
 
-def saved_form(curriculum: Curriculum, out: str | Path) -> dict[str, Any]:
-    """What ``curriculum.json`` holds: the stages with their full configurations."""
-    return {"source": curriculum.source,
-            "stages": [{"name": name, "folder": folder, "config": config.to_json()}
-                       for (name, _), folder, config in zip(
-                           curriculum.stages, curriculum.folders(), curriculum.configs(out))]}
-
-
-def _comparable(saved: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
-    """The stages of a saved curriculum without their execution settings."""
-    out = []
-    for stage in saved["stages"]:
-        flat = TrainConfig.from_json(stage["config"]).flat()
-        out.append((stage["folder"], {k: v for k, v in flat.items()
-                                      if k not in EXECUTION_FIELDS}))
-    return out
-
-
-def check_folder(curriculum: Curriculum, out: Path) -> None:
+def check_folder(curriculum: Curriculum, out: Path, configs: list[TrainConfig]) -> None:
     """Refuse a folder that holds another curriculum (or is a file); write this one's
-    ``curriculum.json`` if it has none."""
+    ``curriculum.json`` (the stages with their full ``configs``) if it has none."""
     if out.exists() and not out.is_dir():
         raise ShapeformError(f"{out}: exists and is not a folder")
-    form = saved_form(curriculum, out)
+    folders = curriculum.folders()
     path = out / CURRICULUM
     if path.is_file():
         try:
-            saved = json.loads(path.read_text(encoding="utf-8"))
-            same = _comparable(saved) == _comparable(form)
+            saved = json.loads(path.read_text(encoding="utf-8"))["stages"]
+            same = ([(s["folder"], _settings(TrainConfig.from_json(s["config"])))
+                     for s in saved] == [(f, _settings(c)) for f, c in zip(folders, configs)])
         except (ValueError, KeyError, TypeError, ShapeformError):
             same = False
         if not same:
@@ -181,6 +149,10 @@ def check_folder(curriculum: Curriculum, out: Path) -> None:
     if out.is_dir() and any(out.iterdir()):
         raise ShapeformError(f"{out}: not empty and holds no curriculum; use a new --out")
     out.mkdir(parents=True, exist_ok=True)
+    form = {"source": curriculum.source,
+            "stages": [{"name": name, "folder": folder, "config": config.to_json()}
+                       for (name, _), folder, config in zip(curriculum.stages, folders,
+                                                            configs)]}
     text = json.dumps(form, indent=2) + "\n"
     write_atomic(path, lambda h: h.write(text.encode("utf-8")))
 
@@ -204,10 +176,11 @@ def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor |
     """Train every stage of ``curriculum`` into ``out`` in order (finished stages reused,
     an unfinished one resumed); returns the stages' summaries."""
     out = Path(out)
-    check_folder(curriculum, out)
+    configs = curriculum.configs(out)
+    check_folder(curriculum, out, configs)
     folders = curriculum.folders()
     summaries: list[dict[str, Any]] = []
-    for folder, config in zip(folders, curriculum.configs(out)):
+    for folder, config in zip(folders, configs):
         before = rundir.state(config, out / folder)
         summary = dict(ensure_trained(config, out / folder, progress, executor))
         summary.update(near_goal=config.near_goal, goal_slack=config.goal_slack)

@@ -40,15 +40,11 @@ from typing import Any
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
-from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.config import TrainConfig
 from shapeform.learn.run import ensure_trained
+from shapeform.learn.settings_file import check_fields, read_toml
 from shapeform.parallel import Executor
 from shapeform.world import PAPER_WORLDS
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
 
 RESULTS = "results.csv"
 SUMMARY_COLUMNS = ("steps_to_goal_mean", "steps_to_goal_sem", "steps_to_goal_median",
@@ -92,23 +88,11 @@ class Sweep:
 def load_sweep(path: str | Path) -> Sweep:
     """The sweep described by a TOML file (one clear error if it is not one)."""
     path = Path(path)
-    try:
-        with open(path, "rb") as handle:
-            data = tomllib.load(handle)
-    except OSError as exc:
-        raise ShapeformError(f"{path}: cannot read the sweep ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ShapeformError(f"{path}: not valid TOML ({exc})") from None
-    unknown_tables = sorted(set(data) - {"grid", "config"})
-    if unknown_tables:
-        raise ShapeformError(f"{path}: unknown tables {unknown_tables} (use [grid], [config])")
+    data = read_toml(path, "sweep", ("grid", "config"), "[grid], [config]")
     grid = {k: v if isinstance(v, list) else [v] for k, v in data.get("grid", {}).items()}
     fixed = dict(data.get("config", {}))
-    known = set(flat_paths()) - set(EXECUTION_FIELDS)
     for table, names in (("grid", grid), ("config", fixed)):
-        unknown = sorted(set(names) - known)
-        if unknown:
-            raise ShapeformError(f"{path}: unknown fields in [{table}]: {unknown}")
+        check_fields(path, f"[{table}]", names)
     both = sorted(set(grid) & set(fixed))
     if both:
         raise ShapeformError(f"{path}: {both} in both [grid] and [config]")
