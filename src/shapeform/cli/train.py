@@ -79,7 +79,9 @@ def cmd_curriculum(args: argparse.Namespace, given: dict[str, Any]) -> int:
                              f"{', '.join(flags) or '--resume'} (run the same command again "
                              "to resume)")
     curriculum = load_curriculum(args.curriculum)
-    with make_executor(given.get("backend", "serial"), given.get("workers", 0)) as executor:
+    defaults = TrainConfig()
+    with make_executor(given.get("backend", defaults.backend),
+                       given.get("workers", defaults.workers)) as executor:
         try:  # a line per stage, even with --quiet (which hides the progress bars)
             summaries = run_curriculum(curriculum, args.out, executor,
                                        progress=not args.quiet,
