@@ -114,3 +114,14 @@ def test_conjpomdp_maximises_a_concave_quadratic():
         h, _, _ = polak_ribiere(g, h, delta)
         g = delta
     np.testing.assert_allclose(x, x_star, atol=1e-6)
+
+
+def test_the_cg_rules_pr_plus_and_steepest():
+    g, h = np.array([1.0, 0.0]), np.array([1.0, 0.0])
+    delta = np.array([0.5, 0.1])            # gamma = (delta - g) . delta / g.g = -0.24
+    h_pr, gamma, reset = polak_ribiere(g, h, delta, "pr")
+    assert gamma < 0 and not reset and np.allclose(h_pr, delta + gamma * h)
+    h_plus, _, reset = polak_ribiere(g, h, delta, "pr+")
+    assert reset and np.array_equal(h_plus, delta)
+    h_st, gamma, reset = polak_ribiere(g, h, np.array([2.0, 1.0]), "steepest")
+    assert np.array_equal(h_st, [2.0, 1.0]) and gamma == 0.0 and not reset

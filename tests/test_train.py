@@ -353,3 +353,67 @@ def test_a_saved_config_without_the_newer_learner_fields_reads_as_the_old_learne
     old = TrainConfig.from_json(data)
     assert old != TrainConfig()
     assert old == TrainConfig().replace(**VERSION_0_1)
+
+
+def test_presets_are_config_values_that_flags_override(tmp_path):
+    """``--preset NAME``: a ``TrainConfig`` value (``learn.config.PRESETS``); explicit flags
+    win; config.json records the name and the preset's values; the run resumes."""
+    from shapeform.learn.config import PAPER, PRESETS, preset
+
+    paper = PRESETS["paper"]
+    assert isinstance(paper, TrainConfig) and paper.preset == "paper"
+    assert all(paper.flat()[k] == v for k, v in PAPER.items())
+    assert PRESETS["defaults"] == TrainConfig()     # the label changes no number
+    assert preset("one-chain").gpomdp.chains == 1
+    assert preset("v0.1").flat()["restart_patience"] == 0
+    with pytest.raises(ShapeformError):
+        preset("fastest")
+    out = tmp_path / "run"
+    assert main(["train", "--preset", "paper", "--shape", "line2", "--world", "3x3",
+                 "--iterations", "1", "--estimate-steps", "20000", "--eval-episodes", "20",
+                 "--final-eval-episodes", "20", "--out", str(out), "--quiet"]) == 0
+    saved = json.loads((out / rundir.CONFIG).read_text())
+    assert saved["preset"] == "paper"
+    assert saved["preset_values"]["estimate_steps"] == PAPER["estimate_steps"]
+    config = rundir.read_config(out)
+    assert config.gpomdp.estimate_steps == 20_000                    # the flag won
+    assert config.gpomdp.schedule == "per-agent" and not config.gpomdp.step_reuse
+    assert main(["train", "--out", str(out), "--resume", "--iterations", "2", "--quiet"]) == 0
+    assert [r["iteration"] for r in rundir.read_history(out)] == [1, 2]
+    assert main(["train", "--preset", "fastest", "--shape", "line2", "--out",
+                 str(tmp_path / "bad")]) == 2
+
+
+def test_the_readings_of_algorithm_1_change_the_search_as_documented():
+    """``step_reuse`` off: every search starts at step0; ``refresh all``: the estimate after
+    an agent's search updates every agent's g; ``step_unit raw``: step0 is the multiple
+    of the direction."""
+    base = {"schedule": "per-agent", "shared_policy": False, "estimate_steps": 20_000,
+            "iterations": 2}
+    task = task_of(_config())
+    firsts = {}
+    for name, extra in {"reuse": {}, "fresh": {"step_reuse": False},
+                        "raw": {"step_reuse": False, "step_unit": "raw", "step0": 0.01,
+                                "step_min": 1e-9, "step_max": 1e9}}.items():
+        learner = MaGradAscent(task, _config(**base, **extra))
+        seen = []
+        original = learner._point
+
+        def spy(theta0, s, d, original=original, seen=seen):
+            seen.append(float(s * np.abs(d).max()))
+            return original(theta0, s, d)
+
+        learner._point = spy
+        learner.iterate()
+        before = len(seen)
+        learner.iterate()
+        firsts[name] = (seen[0], seen[before])
+    assert firsts["fresh"][0] == pytest.approx(1.0) and firsts["fresh"][1] == pytest.approx(1.0)
+    assert firsts["reuse"][1] != pytest.approx(1.0)
+    assert firsts["raw"][0] < 1e-3                     # 0.01 d moves a parameter by 0.01 |d|
+    own = MaGradAscent(task, _config(**base))
+    every = MaGradAscent(task, _config(**base, refresh="all"))
+    for learner in (own, every):
+        learner.iterate()
+    # after the last agent's search, "all" holds that estimate for both agents
+    assert not np.array_equal(own.g[0], every.g[0])

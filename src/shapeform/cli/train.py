@@ -22,6 +22,7 @@ from shapeform.learn.config import (
     field_types,
     flat_name,
     leaf_fields,
+    preset,
 )
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import Run, eval_seed, task_of, train
@@ -110,8 +111,9 @@ def cmd_train(args: argparse.Namespace) -> int:
             if given["shape"] not in PAPER_WORLDS:
                 raise ShapeformError("--world is required for a shape that is not built in")
             given["world"] = PAPER_WORLDS[given["shape"]]
-        run = Run.create(TrainConfig.from_flat(given, "command line"), args.out,
-                         progress=not args.quiet)
+        config = (preset(given["preset"], **given) if given.get("preset")
+                  else TrainConfig.from_flat(given, "command line"))
+        run = Run.create(config, args.out, progress=not args.quiet)
     try:
         summary = run.train()
     except KeyboardInterrupt:

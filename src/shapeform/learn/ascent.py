@@ -204,11 +204,13 @@ class MaGradAscent:
             result, est = self._line_search(k, group, n_steps, counts)
             lengths.append(result.step * float(np.abs(self.h[group]).max(initial=0.0)))
             steps_s.append(result.step)
-            delta = est.grad[group]
-            h_new, _, reset = polak_ribiere(self.g[group], self.h[group], delta)
-            counts["resets"] += int(reset)
-            self.g[group] = delta
-            self.h[group] = h_new
+            # refresh own: this search's group only; all: every table, one at a time
+            for j in ([group] if c.refresh == "own" else [[j] for j in range(self.tables)]):
+                delta = est.grad[j]
+                h_new, _, reset = polak_ribiere(self.g[j], self.h[j], delta, c.cg_rule)
+                counts["resets"] += int(reset)
+                self.g[j] = delta
+                self.h[j] = h_new
             if est.goals:
                 self.steps_per_goal = est.steps_per_goal
             self.last_gg = np.array([dot(g, g) for g in est.grad])
@@ -332,10 +334,11 @@ class MaGradAscent:
             if c.shrink_probes and c.estimate_steps == 0 and est.goals > 4 * goals:
                 wanted = math.ceil(goals * est.steps_per_goal)
                 t_now[0] = max(min(t_now[0], wanted), min(self._t_floor(), t_now[0]))
-            return Probe(s, est.p, c.sign_z * est.p_se, ok)
+            return Probe(s, est.p, c.sign_z * est.p_se + c.sign_eps, ok)
 
-        length = float(self.step_len[group[0]])
-        result = gsearch(probe, length / scale, c.step_min / scale, c.step_max / scale,
+        unit = scale if c.step_unit == "largest" else 1.0
+        length = float(self.step_len[group[0]]) if c.step_reuse else float(c.step0)
+        result = gsearch(probe, length / unit, c.step_min / unit, c.step_max / unit,
                          c.max_brackets)
         counts["probes"] += len(result.probes)
         self._rescale_t(result)
@@ -354,7 +357,7 @@ class MaGradAscent:
             est = self._estimate(at(theta0, back, direction), n_steps, (self.iteration, k, 0))
         if result.step > 0:
             self.theta = at(theta0, result.step, direction)
-            new_len = min(max(result.step * scale, c.step_min), c.step_max)
+            new_len = min(max(result.step * unit, c.step_min), c.step_max)
         else:
             counts["stays"] += 1
             new_len = max(length / 4, c.step_min)

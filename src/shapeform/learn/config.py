@@ -28,6 +28,11 @@ SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
 HQL_TIES = ("random", "lowest")
 SELECT_BY = ("eval", "train")
+PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain")
+"""The named presets (``PRESETS``): ``shapeform train --preset NAME``."""
+STEP_UNITS = ("largest", "raw")
+CG_RULES = ("pr", "pr+", "steepest")
+REFRESH = ("own", "all")
 CONFIG_VERSION = 2
 """Version of the nested ``config.json`` layout (version 0.1 wrote a flat object)."""
 
@@ -77,8 +82,24 @@ class GpomdpConfig:
     step_max: float = setting(8.0, "s_max: largest line-search step (largest parameter "
                               "change); the doubling stops there")
     max_brackets: int = setting(8, "cap on the halvings or doublings of one line search")
+    step_unit: str = setting("largest", "what step0, step_min and step_max measure: the "
+                             "largest change of any parameter (largest) or the multiple s of "
+                             "the direction in theta + s d (raw, as Baxter and Bartlett)",
+                             choices=STEP_UNITS)
+    step_reuse: bool = setting(True, "each line search starts from the step its agent (or "
+                               "the group) used last (--no-step-reuse: from step0 every "
+                               "time, the published GSEARCH)")
     sign_z: float = setting(1.0, "GSEARCH eps as a multiple of the standard error of "
                             "p = grad . d (0: pure signs)")
+    sign_eps: float = setting(0.0, "GSEARCH eps, absolute: added to sign_z standard errors "
+                              "(0: none)")
+    cg_rule: str = setting("pr", "CONJPOMDP's direction: pr (Polak-Ribiere, reset to the "
+                           "gradient when h . delta < 0), pr+ (also reset when gamma < 0) "
+                           "or steepest (h = delta every iteration)", choices=CG_RULES)
+    refresh: str = setting("own", "per-agent schedule: the estimate after an agent's line "
+                           "search updates that agent's g and h only (own) or every agent's "
+                           "(all: the next agent searches along a direction from the current "
+                           "joint point)", choices=REFRESH)
     rate_guard: float = setting(0.8, "a line-search point with a goal rate below this times "
                                 "the start's counts as overshot (0: off)")
     crn: bool = setting(True, "common random numbers: one simulator seed for every estimate "
@@ -204,6 +225,10 @@ class TrainConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
     gpomdp: GpomdpConfig = field(default_factory=GpomdpConfig)
     hql: HqlConfig = field(default_factory=HqlConfig)
+    # --- the preset it started from: a label (its values are the fields above)
+    preset: str = setting("", "start from a named preset's values (defaults, paper, v0.1, "
+                          "one-chain; explicit flags override them): learn.config.PRESETS",
+                          compare=False)
     # --- execution: changes no number (not compared; may change on --resume)
     backend: str = setting("serial", "where estimates and evaluations run: serial, processes "
                            "(local workers) or ray", choices=BACKENDS, compare=False)
@@ -216,8 +241,13 @@ class TrainConfig:
     # --- saved form ---------------------------------------------------------------------
 
     def to_json(self) -> dict[str, Any]:
-        """The nested form written to ``config.json``."""
-        return {"version": CONFIG_VERSION, **dataclasses.asdict(self)}
+        """The nested form written to ``config.json``; with a preset, also the preset's own
+        values (``preset_values``, flat names: what the flags started from)."""
+        out = {"version": CONFIG_VERSION, **dataclasses.asdict(self)}
+        if self.preset:
+            out["preset_values"] = {k: v for k, v in PRESETS[self.preset].flat().items()
+                                    if k not in ("preset", *EXECUTION_FIELDS)}
+        return out
 
     @classmethod
     def from_json(cls, data: dict[str, Any], source: str = "config.json") -> TrainConfig:
@@ -229,6 +259,7 @@ class TrainConfig:
             return cls.from_flat({**VERSION_0_1, **data}, source)
         data = dict(data)
         version = data.pop("version", CONFIG_VERSION)
+        data.pop("preset_values", None)  # a record of the preset; the fields are the run's
         if version != CONFIG_VERSION:
             raise ShapeformError(f"{source}: configuration version {version!r} is not "
                                  f"{CONFIG_VERSION}")
@@ -303,7 +334,8 @@ def flat_paths() -> dict[str, tuple[str, str]]:
     return {flat_name(f): (section, f.name) for section, f in leaf_fields()}
 
 
-EXECUTION_FIELDS = tuple(flat_name(f) for _, f in leaf_fields() if not f.compare)
+EXECUTION_FIELDS = tuple(flat_name(f) for _, f in leaf_fields()
+                         if not f.compare and f.name != "preset")
 """Where and on how many workers a run executes: recorded, never part of its results."""
 BUDGET_FIELDS = ("iterations", "time_limit", "target_steps")
 """Fields a resumed run may change (to extend its budget); the others are the run's."""
@@ -342,6 +374,11 @@ def check(c: TrainConfig) -> None:
     _choose("hql_ties", h.ties, HQL_TIES)
     _choose("schedule", g.schedule, SCHEDULES)
     _choose("select_by", e.select_by, SELECT_BY)
+    _choose("step_unit", g.step_unit, STEP_UNITS)
+    _choose("cg_rule", g.cg_rule, CG_RULES)
+    _choose("refresh", g.refresh, REFRESH)
+    if c.preset and c.preset not in PRESET_NAMES:
+        raise ShapeformError(f"unknown preset {c.preset!r} (use {'|'.join(PRESET_NAMES)})")
     if c.workers < 0:
         raise ShapeformError("workers must not be negative")
     if not 0.0 <= g.beta < 1.0:
@@ -393,3 +430,42 @@ def load_config(path: str) -> TrainConfig:
     except (OSError, json.JSONDecodeError) as exc:
         raise ShapeformError(f"{path}: cannot read the run configuration ({exc})") from None
     return TrainConfig.from_json(data, source=path)
+
+
+# --- named presets ----------------------------------------------------------------------
+
+PAPER_FIXED_T = 300_000
+"""The paper preset's fixed ``T``: the paper's "about 12,000,000 computations toward
+gradient estimates" over "about 40" updates per agent is about 300,000 steps an estimate."""
+PAPER = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
+         "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
+         "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60,
+         "step_reuse": False}
+"""The paper's Algorithm 1, by flat name: the per-agent schedule, one table per agent, a
+fixed ``T``, no floor under any action's probability, no goal-rate guard, an independent
+simulation per estimate, line searches free to halve and double (60 brackets), each
+starting from ``step0`` = 1 (the largest parameter change; ``step_reuse`` off: the reading
+that reproduces Fig. 2, ``benchmarks/fidelity``), none of version 0.2's learner changes and
+one chain an estimate."""
+
+
+def preset(name: str, **changes: Any) -> TrainConfig:
+    """The preset ``name`` as a ``TrainConfig`` (labelled with its name), with ``changes``
+    (flat names) over it: explicit settings win."""
+    if name not in PRESET_NAMES:
+        raise ShapeformError(f"unknown preset {name!r} (use {'|'.join(PRESET_NAMES)})")
+    return TrainConfig.from_flat({**PRESETS[name].flat(), **changes, "preset": name},
+                                 f"preset {name}")
+
+
+def _presets() -> dict[str, TrainConfig]:
+    values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN}
+    return {name: TrainConfig.from_flat({**flat, "preset": name}, f"preset {name}")
+            for name, flat in values.items()}
+
+
+PRESETS: dict[str, TrainConfig] = _presets()
+"""Named ``TrainConfig`` values: ``defaults`` (our learner), ``paper`` (Algorithm 1 as the
+paper ran it, ``PAPER``), ``v0.1`` (the learner of version 0.1, ``VERSION_0_1``) and
+``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``). Their task fields
+(shape, world, seed, budget) are the defaults': a run sets them."""

@@ -111,13 +111,19 @@ def gsearch(probe: Callable[[float], Probe], s0: float, s_min: float = 0.0,
     return SearchResult(step, minus, plus, probes, fired)
 
 
-def polak_ribiere(g: np.ndarray, h: np.ndarray,
-                  delta: np.ndarray) -> tuple[np.ndarray, float, bool]:
+def polak_ribiere(g: np.ndarray, h: np.ndarray, delta: np.ndarray,
+                  rule: str = "pr") -> tuple[np.ndarray, float, bool]:
     """CONJPOMDP's update: ``h' = delta + gamma h`` with the Polak-Ribiere
     ``gamma = (delta - g) . delta / (g . g)``, reset to ``h' = delta`` when
-    ``h' . delta < 0`` (so the next GSEARCH starts uphill). Returns ``(h', gamma, reset)``."""
+    ``h' . delta < 0`` (so the next GSEARCH starts uphill). Returns ``(h', gamma, reset)``.
+    ``rule`` ``pr+`` also resets when ``gamma < 0``; ``steepest`` always takes
+    ``h' = delta`` (reported as no reset)."""
+    if rule == "steepest":
+        return delta.copy(), 0.0, False
     gg = dot(g, g)
     gamma = dot(delta - g, delta) / gg if gg > 0 else 0.0
+    if rule == "pr+" and gamma < 0:
+        return delta.copy(), gamma, True
     h_new = delta + gamma * h
     if dot(h_new, delta) < 0:
         return delta.copy(), gamma, True

@@ -1,12 +1,14 @@
 """What makes our Table I: from the paper's Algorithm 1 to our defaults, one change at a time.
 
-Step 0 is the paper's MAGRADASCENT as the paper ran it (``PAPER_ALGORITHM``): the
-per-agent schedule, one table per agent, a fixed ``T`` for every estimate, no floor under
-any action's probability (``theta_range`` 0), no goal-rate guard in the line search, an
-independent simulation for each estimate (no CRN), line searches free to halve and
-double as far as they like, and none of version 0.2's learner changes
-(``learn.config.VERSION_0_1``). Each later step adds one of our changes (``STEPS``), in order,
-so the last step is the learner's defaults. Every configuration trains each row and seed
+Step 0 is the paper's MAGRADASCENT as the paper ran it (``PAPER_ALGORITHM``, the
+``paper`` preset ``learn.config.PAPER``): the per-agent schedule, one table per agent, a
+fixed ``T`` for every estimate, no floor under any action's probability (``theta_range``
+0), no goal-rate guard in the line search, an independent simulation for each estimate (no
+CRN), line searches free to halve and double as far as they like from a first step of 1
+at every search, and none of version 0.2's learner changes (``learn.config.VERSION_0_1``).
+Each later step adds one of our changes (``STEPS``), in order, so the last step is the
+learner's defaults. The joint schedule comes before the shared table: with a shared table
+the two schedules are one algorithm, so only there does the schedule's step test anything. Every configuration trains each row and seed
 for the same wall-clock time; the table gives the final steps to goal (mean over seeds)
 and each change's factor against the step before, so it says which changes carry the
 headline.
@@ -24,32 +26,29 @@ from typing import Any
 
 import numpy as np
 
-from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
+from shapeform.learn.config import PAPER, PAPER_FIXED_T, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
 from shapeform.studies.report import fmt, markdown_table, write_csv
 from shapeform.studies.table1 import ROWS
 
-PAPER_FIXED_T = 300_000
-"""The fixed ``T`` of step 0: the paper's "about 12,000,000 computations toward gradient
-estimates" over "about 40" updates per agent is about 300,000 steps an estimate."""
-PAPER_ALGORITHM = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
-                   "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
-                   "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60}
-"""Step 0, flat ``TrainConfig`` names (``VERSION_0_1``: none of the later learner's
-restarts, growing estimates or best-policy choice; one chain per estimate, which every step
-keeps: chains change how an estimate is cut up for the workers, not the algorithm)."""
+PAPER_ALGORITHM = PAPER
+"""Step 0, flat ``TrainConfig`` names: ``learn.config.PAPER``, the ``paper`` preset
+(``VERSION_0_1``: none of the later learner's restarts, growing estimates or best-policy
+choice; one chain per estimate, which every step keeps: chains change how an estimate is
+cut up for the workers, not the algorithm)."""
 _DEFAULTS = TrainConfig().flat()
 STEPS = (
     ("paper's Algorithm 1", {}),
-    ("+ shared table", {"shared_policy": True}),
     ("+ joint schedule", {"schedule": "joint"}),
+    ("+ shared table", {"shared_policy": True}),
     ("+ adaptive T", {"estimate_steps": 0}),
     ("+ theta_range", {"theta_range": _DEFAULTS["theta_range"]}),
     ("+ rate_guard", {"rate_guard": _DEFAULTS["rate_guard"]}),
     ("+ CRN", {"crn": True}),
-    ("+ step caps", {k: _DEFAULTS[k] for k in ("step_min", "step_max", "max_brackets")}),
+    ("+ step caps, first step reused", {k: _DEFAULTS[k] for k in (
+        "step_min", "step_max", "max_brackets", "step_reuse")}),
     ("+ growing first estimates", {k: _DEFAULTS[k] for k in ("goals_start",
                                                              "shrink_probes")}),
     ("+ restarts on a stall", {k: _DEFAULTS[k] for k in ("restart_patience",
