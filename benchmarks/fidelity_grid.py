@@ -1,7 +1,7 @@
 """Which reading of the paper's Algorithm 1 reproduces its Fig. 2 (issue 21).
 
-Every reading is the paper's algorithm as the ablation's first row ran it
-(``studies.ablation.PAPER_ALGORITHM``) with the open constants set one way: where GSEARCH's
+Every reading is the paper's algorithm with the open constants set one way (reading A is
+the ablation's first row as it ran before issue 21, reading F the ``paper`` preset): where GSEARCH's
 first step starts and what it measures, the sign test's eps, the step cap, ``T``, the CG
 rule and what the estimate after an agent's line search refreshes. Each reading trains
 line4 in 7x7 (30 iterations), ring8 in 5x5 (20) or square4 in 7x7 (10) for every seed;
@@ -27,10 +27,9 @@ from typing import Any
 import numpy as np
 
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import PAPER, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import make_executor
-from shapeform.studies.ablation import PAPER_ALGORITHM
 
 TASKS = {"line4": ("7x7", 30), "ring8": ("5x5", 20), "square4": ("7x7", 10)}
 """Task -> (world, iterations): Fig. 2's two curves and Fig. 5's training."""
@@ -51,12 +50,13 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
           {**_FREE, "step_unit": "raw", "step0": 0.01, "step_min": 1e-12, "step_max": 1e12}),
     "D": ("B, pure signs (eps 0)", {**_FREE, "sign_z": 0.0}),
     "E": ("B, step capped at 8 (largest change)", {**_FREE, "step_max": 8.0}),
-    "F": ("B, every agent's g, h refreshed after each search", {**_FREE, "refresh": "all"}),
+    "F": ("B, every agent's g, h refreshed after each search (= the paper preset)",
+          {**_FREE, "refresh": "all"}),
     "G": ("B, steepest ascent (no CG)", {**_FREE, "cg_rule": "steepest"}),
     "H": ("B, T = 100,000", {**_FREE, "estimate_steps": 100_000}),
     "I": ("B, T = 1,000,000", {**_FREE, "estimate_steps": 1_000_000}),
     "J": ("B, bracket cap 8", {**_FREE, "max_brackets": 8}),
-    "K": ("A, step capped at 8 (largest change)", {"step_max": 8.0}),
+    "K": ("A, step capped at 8 (largest change)", {"step_reuse": True, "step_max": 8.0}),
     "L": ("B, eps 2 s.e.", {**_FREE, "sign_z": 2.0}),
 }
 """Reading -> (what it sets, its flat changes to ``PAPER_ALGORITHM``)."""
@@ -65,9 +65,15 @@ COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_cens
            "line_search_probes", "final_mean", "final_median", "final_censored")
 
 
+BASE = {**PAPER, "step_reuse": False, "refresh": "own"}
+"""Reading B, from which the others differ: the paper preset (``learn.config.PAPER``) but
+for the reading of what an agent's estimate refreshes (the preset's ``refresh all`` is
+reading F)."""
+
+
 def config_of(reading: str, task: str, seed: int) -> TrainConfig:
     world, iterations = TASKS[task]
-    flat = {**PAPER_ALGORITHM, **READINGS[reading][1], **EVAL, "shape": task, "world": world,
+    flat = {**BASE, **READINGS[reading][1], **EVAL, "shape": task, "world": world,
             "seed": seed, "iterations": iterations}
     return TrainConfig.from_flat(flat, f"reading {reading}")
 
@@ -159,7 +165,8 @@ def plot(out: Path) -> None:
             seeds = sorted({r["seed"] for r in runs})
             curves = []
             for s in seeds:
-                c = sorted((r for r in runs if r["seed"] == s), key=lambda r: int(r["iteration"]))
+                c = sorted((r for r in runs if r["seed"] == s),
+                           key=lambda r: int(float(r["iteration"])))
                 curves.append([float(r["eval_steps_mean"]) for r in c])
             n = min(len(c) for c in curves)
             med = np.median([c[:n] for c in curves], axis=0)

@@ -74,22 +74,34 @@ def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
 
 
 def plot_learning_curves(curves: Sequence[tuple[str, float, list[dict[str, float]]]],
-                         out: str | Path) -> None:
+                         out: str | Path,
+                         dashed: Sequence[tuple[str, float, list[dict[str, float]]]] = (),
+                         readings: Sequence[tuple[str, Sequence[tuple[float, float]]]] = (),
+                         title: str = "") -> None:
     """The paper's Fig. 2 from iteration 0: per curve ``(label, untrained mean, history
     rows)``, the untrained group's steps to goal at iteration 0, then each iteration's
-    evaluation; log y axis, x linear to 1 and logarithmic beyond (symlog)."""
+    evaluation; log y axis, x linear to 1 and logarithmic beyond (symlog). ``dashed``:
+    more curves of the same form, drawn dashed (another learner); ``readings``: ``(label,
+    [(iteration, steps)])`` read off the paper's plot, drawn as black crosses joined by a
+    dotted line."""
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for label, before, rows in curves:
-        points = [(0.0, before)] + [(r["iteration"], r["eval_steps_mean"]) for r in rows
-                                    if math.isfinite(r.get("eval_steps_mean", math.nan))]
-        ax.plot([p[0] for p in points], [p[1] for p in points], "-", marker=".",
-                markersize=3, label=label)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    for style, group in (("-", curves), ("--", dashed)):
+        for label, before, rows in group:
+            points = [(0.0, before)] + [(r["iteration"], r["eval_steps_mean"]) for r in rows
+                                        if math.isfinite(r.get("eval_steps_mean", math.nan))]
+            ax.plot([p[0] for p in points], [p[1] for p in points], style, marker=".",
+                    markersize=3, label=label, lw=1.0 if style == "-" else 1.4)
+    for label, points in readings:
+        ax.plot([p[0] for p in points], [p[1] for p in points], "k:", marker="x",
+                markersize=7, lw=1.2, label=label)
+    if title:
+        ax.set_title(title, fontsize=9)
     ax.set_yscale("log")
     ax.set_xscale("symlog", linthresh=1)       # 0 shown; long runs learn in their first few
     ax.set_xlim(left=0)
     ax.set_xlabel("iteration (0: the untrained group; log scale from 1)")
     ax.set_ylabel("steps to goal (mean over random starts)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="x-small" if dashed or readings else "small")
     save_figure(fig, out)

@@ -16,7 +16,7 @@ from shapeform.cli.common import (
 )
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS
-from shapeform.learn.config import SCHEDULES, field_types
+from shapeform.learn.config import SCHEDULES, field_types, preset_changes
 from shapeform.studies import consistency, modelbased, obstacles, robust, table1
 
 
@@ -158,6 +158,10 @@ def add_study_arguments(parser: argparse.ArgumentParser, groups: int,
     parser.add_argument("--hql-steps", type=positive_int, default=5_000_000,
                         help="HQL training steps of a group trained here (5,000,000, the "
                              "paper's)")
+    parser.add_argument("--preset", choices=("paper", "v0.1"), default="paper",
+                        help="the gradient-ascent groups' learner: the paper's Algorithm 1 "
+                             "(paper, the default) or version 0.1's (v0.1: one table per "
+                             "agent, adaptive T, a floor under every probability)")
     add_executor_arguments(parser)
 
 
@@ -188,8 +192,9 @@ def add_obstacles(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_obstacles)
 
 
-def _budgets(args: argparse.Namespace) -> dict[str, dict[str, int]]:
-    return {"gpomdp": {"iterations": args.pg_iterations}, "hql": {"hql_steps": args.hql_steps}}
+def _budgets(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    return {"gpomdp": {**preset_changes(args.preset), "iterations": args.pg_iterations},
+            "hql": {"hql_steps": args.hql_steps}}
 
 
 def cmd_consistency(args: argparse.Namespace) -> int:

@@ -440,13 +440,15 @@ gradient estimates" over "about 40" updates per agent is about 300,000 steps an 
 PAPER = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
          "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
          "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60,
-         "step_reuse": False}
+         "step_reuse": False, "refresh": "all"}
 """The paper's Algorithm 1, by flat name: the per-agent schedule, one table per agent, a
 fixed ``T``, no floor under any action's probability, no goal-rate guard, an independent
 simulation per estimate, line searches free to halve and double (60 brackets), each
-starting from ``step0`` = 1 (the largest parameter change; ``step_reuse`` off: the reading
-that reproduces Fig. 2, ``benchmarks/fidelity``), none of version 0.2's learner changes and
-one chain an estimate."""
+starting from ``step0`` = 1 (the largest parameter change: ``step_reuse`` off), the
+estimate after each agent's line search serving every agent's next direction (``refresh``
+all: "one GPOMDP run estimates every agent's gradient"), none of version 0.2's learner
+changes and one chain an estimate. The two readings are the ones that reproduce Fig. 2
+(``benchmarks/fidelity``: reading F)."""
 
 
 def preset(name: str, **changes: Any) -> TrainConfig:
@@ -456,6 +458,13 @@ def preset(name: str, **changes: Any) -> TrainConfig:
         raise ShapeformError(f"unknown preset {name!r} (use {'|'.join(PRESET_NAMES)})")
     return TrainConfig.from_flat({**PRESETS[name].flat(), **changes, "preset": name},
                                  f"preset {name}")
+
+
+def preset_changes(name: str) -> dict[str, Any]:
+    """The flat fields in which preset ``name`` differs from the defaults, and its name:
+    what a study lays over the rest of a group's configuration."""
+    ours, theirs = TrainConfig().flat(), PRESETS[name].flat()
+    return {**{k: v for k, v in theirs.items() if v != ours[k]}, "preset": name}
 
 
 def _presets() -> dict[str, TrainConfig]:

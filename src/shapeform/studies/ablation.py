@@ -41,7 +41,7 @@ cut up for the workers, not the algorithm)."""
 _DEFAULTS = TrainConfig().flat()
 STEPS = (
     ("paper's Algorithm 1", {}),
-    ("+ joint schedule", {"schedule": "joint"}),
+    ("+ joint schedule", {"schedule": "joint", "refresh": _DEFAULTS["refresh"]}),
     ("+ shared table", {"shared_policy": True}),
     ("+ adaptive T", {"estimate_steps": 0}),
     ("+ theta_range", {"theta_range": _DEFAULTS["theta_range"]}),
@@ -113,6 +113,58 @@ def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
     return [AblationRun(index, shape, seed, s["steps_to_goal_mean"], s["steps_to_goal_sem"],
                         s["censored"], s["wall_seconds"], s["iterations"])
             for (index, shape, seed), s in zip(keys, summaries)]
+
+
+def _obstacle_job(job: tuple[str, int, int, int]) -> dict[str, Any]:
+    """One square4 ablation run's policy in every obstacle world: ``(folder, episodes,
+    max_steps, corner_episodes)`` -> mean steps and censored episodes per world."""
+    from shapeform.studies.groups import group_stats
+    from shapeform.studies.obstacles import MemberJob, run_member
+
+    folder, episodes, max_steps, corner_episodes = job
+    _, per_world, _ = run_member(MemberJob("gpomdp", 0, folder, None, {}, episodes, 0,
+                                           max_steps, corner_episodes))
+    return {w: group_stats(ep) for w, ep in per_world.items()}
+
+
+def score_obstacles(out: str | Path, runs: Sequence[AblationRun], episodes: int,
+                    max_steps: int, corner_episodes: int,
+                    executor: Executor | None = None) -> list[dict[str, Any]]:
+    """The square4 runs of the ablation scored on the obstacle study too: each policy in
+    the empty world and the five obstacle worlds of Fig. 6 (corner worlds at its preferred
+    corner), ``episodes`` starts each. One row per run and world."""
+    mine = [r for r in runs if r.shape == "square4"]
+    jobs = [(str(Path(out) / f"step{r.step}" / f"{r.shape}-seed{r.seed}"), episodes,
+             max_steps, corner_episodes) for r in mine]
+    executor = executor or SerialExecutor()
+    with executor:
+        results = executor.map(_obstacle_job, jobs)
+    return [{"step": r.step, "seed": r.seed, "world": w, "mean": st["mean"],
+             "censored": int(st["censored"]), "episodes": episodes}
+            for r, per_world in zip(mine, results) for w, st in per_world.items()]
+
+
+def obstacle_markdown(rows: Sequence[dict[str, Any]]) -> str:
+    """Per step: the mean over seeds of the mean over the five obstacle worlds, the empty
+    world's, and the share of obstacle-world episodes censored."""
+    head = ("step", "seeds", "empty world: mean", "obstacle worlds: mean of means",
+            "obstacle episodes censored")
+    lines = []
+    for index, (label, _) in enumerate(STEPS):
+        r = [x for x in rows if x["step"] == index]
+        if not r:
+            continue
+        obst = [x for x in r if x["world"] != "7x7"]
+        empty = [x["mean"] for x in r if x["world"] == "7x7"]
+        share = sum(x["censored"] for x in obst) / max(1, sum(x["episodes"] for x in obst))
+        lines.append((label, len(empty), fmt(float(np.mean(empty))),
+                      fmt(float(np.mean([x["mean"] for x in obst]))),
+                      f"{100 * share:.0f} %"))
+    return "\n".join([
+        ("The square4 runs of every step, scored on the obstacle study (Fig. 7's worlds, "
+         "corner worlds at each policy's preferred corner; censored episodes at the cap, so "
+         "a mean with censored episodes is a lower bound)."), "",
+        markdown_table(head, lines), ""])
 
 
 def summarise(runs: Sequence[AblationRun]) -> list[dict[str, Any]]:

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from shapeform.atomic import write_json_atomic, write_text_atomic
-from shapeform.corner import REGIONS, preferred_corner
+from shapeform.corner import REGIONS, WALLS, preferred_corner
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.learn import rundir
 from shapeform.parallel import Executor, SerialExecutor
@@ -120,6 +120,22 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
     return summary
 
 
+def group_cv_ci(samples: list[np.ndarray], rounds: int = 2000,
+                seed: int = 0) -> tuple[float, float]:
+    """95 % bootstrap interval of the coefficient of variation of the group means: resample
+    the groups, then the episodes within each (``report.bootstrap_ci``'s two levels)."""
+    if len(samples) < 2:
+        return (0.0, 0.0)
+    rng = np.random.default_rng(seed)
+    values = []
+    for _ in range(rounds):
+        picked = rng.integers(0, len(samples), len(samples))
+        means = np.array([rng.choice(samples[g], len(samples[g])).mean() for g in picked])
+        values.append(means.std(ddof=1) / means.mean() if means.mean() > 0 else 0.0)
+    lo, hi = np.percentile(values, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
 def summarise(results: dict[tuple[str, int], Episodes], seeds: dict, train_seconds: dict,
               groups: int, episodes: int, seed: int, max_steps: int) -> dict:
     per_group = []
@@ -130,6 +146,7 @@ def summarise(results: dict[tuple[str, int], Episodes], seeds: dict, train_secon
         per_group.append({"method": method, "group": g, "seed": seeds[(method, g)],
                           **group_stats(ep), "preferred_corner": corner,
                           "corner_basis": basis, "in_corner": in_corner / ep.n,
+                          "on_wall": sum(counts[w] for w in WALLS) / ep.n,
                           "train_seconds": train_seconds[(method, g)]})
     per_method = {}
     for method in METHODS:
@@ -149,6 +166,9 @@ def summarise(results: dict[tuple[str, int], Episodes], seeds: dict, train_secon
             "pooled_p90": float(np.percentile(pooled, 90)),
             "pooled_p90_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 90)),
             "pooled_p99": float(np.percentile(pooled, 99)),
+            "pooled_p99_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 99)),
+            "share_over_100_ci": bootstrap_ci(samples, lambda x: float(np.mean(x > 100))),
+            "group_mean_cv_ci": group_cv_ci(samples),
             "pooled_max": float(pooled.max()),
             "share_over_100": float(np.mean(pooled > 100)),
             "censored": int(sum(r["censored"] for r in rows)),

@@ -36,24 +36,29 @@ from pathlib import Path
 from typing import Any
 
 from shapeform.atomic import write_json_atomic
+from shapeform.decpomdp.model import shape_formation_model
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
-from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
-from shapeform.learn.run import ensure_trained
+from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig, preset_changes
+from shapeform.learn.run import ensure_trained, train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
-from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
+from shapeform.studies import ablation, consistency, factorial, modelbased, obstacles, table1
+from shapeform.studies.equal_info import blind_start_value
 from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.report import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
 from shapeform.studies.reproduce_report import LEVEL_WORDS, LEVELS, write_report
+from shapeform.world import load_shape, load_world
 
 PAPER_BEFORE = {"line2": "27", "square4": "9,290", "line4": "9,361", "plus5": "75,896",
                 "ring8": "129,504"}
 """Table I's "before training" column."""
 PAPER_TABLE2 = {"square4": {"0.5": "44", "0.9": "100"}, "line4": {"0.5": "37", "0.9": "82"}}
 TABLE2_BETA = 0.5
-TABLE1_COLUMNS = ("shape", "world", "seed", "beta", "policy", "before_mean", "after_mean",
+TABLE_PRESETS = ("defaults", "paper")
+"""Tables I and II are measured at our defaults and at the paper preset."""
+TABLE1_COLUMNS = ("shape", "world", "seed", "beta", "preset", "policy", "before_mean", "after_mean",
                   "after_sem", "after_ci_low", "after_ci_high", "censored", "episodes",
                   "max_steps", "train_seconds", "iterations", "paper_before", "paper_after",
                   "paper_table2", "paper_time", "limit", "exact_after", "above_limit")
@@ -84,11 +89,16 @@ class Budget:
     ablation_seeds: tuple[int, ...] = (0, 1, 2)
     ablation_shapes: tuple[str, ...] = ablation.ABLATION_SHAPES
     ablation_fixed_t: int = ablation.PAPER_FIXED_T
+    ablation_obstacle_episodes: int = 100
+    """Random starts per world when the ablation's square4 runs are scored on the obstacle
+    study."""
     ablation_changes: dict[str, Any] = field(default_factory=dict)
     """Flat fields of the ablation's runs (on top of ``train``): smaller evaluations (its
     untrained-like early groups make full evaluations the bulk of its time) and, for a
     short budget, a cap on T (``t_max``) under which one iteration of adaptive T at a
     barely trained ring8 fits the budget. Every step of the ablation gets the same."""
+    fig2_iterations: tuple[tuple[str, int], ...] = (("line4", 30), ("ring8", 20))
+    """Fig. 2 at the paper preset: the shapes and their iterations (the paper's)."""
     modelbased_horizons: tuple[int, ...] = tuple(range(1, 9))
     modelbased_seconds: float = 600.0
     line2_3x3_seconds: float = 60.0
@@ -103,13 +113,15 @@ BUDGETS = {
                     hql_steps=20_000, paper_iterations=1, corner_episodes=30,
                     figure_episodes=50, ablation_seconds=0.5, ablation_seeds=(0,),
                     ablation_shapes=("square4",), ablation_fixed_t=20_000,
+                    fig2_iterations=(("line4", 1), ("ring8", 1)),
+                    ablation_obstacle_episodes=5,
                     modelbased_horizons=(1, 2), modelbased_seconds=1.0,
                     line2_3x3_seconds=0.5),
     "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), train=dict(ONE_CHAIN),
                     before_episodes=300,
                     groups=5, obstacle_groups=3, study_episodes=100,
                     study_max_steps=1_000_000, hql_steps=5_000_000, corner_episodes=300,
-                    figure_episodes=500, ablation_seconds=10.0,
+                    figure_episodes=500, ablation_seconds=10.0, ablation_obstacle_episodes=30,
                     ablation_changes={"eval_episodes": 50, "eval_budget": 200_000,
                                       "final_eval_episodes": 300, "eval_max_steps": 200_000,
                                       "t_max": 2_000_000},
@@ -131,7 +143,7 @@ def _progress(log: Callable[[str], None], stages: list[str]) -> Callable[[str], 
 
 
 STAGES = ["Tables I and II", "Figs. 1-4 and the animation", "Figs. 5-7 at two levels",
-          "section V-C", "ablation", "claims and report"]
+          "level (b) taken apart", "section V-C", "ablation", "claims and report"]
 
 
 def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
@@ -156,12 +168,19 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
 
     execution = {"backend": backend, "workers": workers}
     results["table1"] = timed(STAGES[0], lambda: run_tables(out, b, execution, log))
+    results["fig2_paper"] = run_fig2_paper(out, b, execution, log, results["table1"])
     results["figures"] = timed(STAGES[1], lambda: draw_table_figures(
-        out, results["table1"], b.figure_episodes, b.train.get("eval_max_steps")))
+        out, [r for r in results["table1"] if r["preset"] == "defaults"],
+        b.figure_episodes, b.train.get("eval_max_steps"), results["fig2_paper"]))
     results["levels"] = timed(STAGES[2], lambda: run_levels(out, b, execution, log))
-    results["modelbased"] = timed(STAGES[3], lambda: run_modelbased(out, b, log))
-    results["ablation"] = timed(STAGES[4], lambda: run_ablation(out, b, execution, log))
-    stage(STAGES[5])
+    results["factorial"] = timed(STAGES[3], lambda: run_level_b_apart(
+        out, b, execution, log, results["levels"]))
+    results["modelbased"] = timed(STAGES[4], lambda: run_modelbased(out, b, log))
+    results["modelbased_equal"] = run_equal_information(b, {
+        "3x3": str(out / "runs" / "line2-3x3" / rundir.POLICY),
+        "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")})
+    results["ablation"] = timed(STAGES[5], lambda: run_ablation(out, b, execution, log))
+    stage(STAGES[6])
     results["seconds"]["total"] = time.perf_counter() - began
     results["config"] = {"out": str(out), "budget": asdict(b), **execution,
                          "commit": rundir_commit()}
@@ -196,12 +215,18 @@ def _json_safe(value: Any) -> Any:
 # --- Tables I and II --------------------------------------------------------------------
 
 def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any]]:
-    """Train Table I (beta 0.9, the default) and Table II's beta 0.5 rows; copy the
-    policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a run."""
-    settings = [(None, tuple(table1.ROWS)), (TABLE2_BETA, tuple(PAPER_TABLE2))]
+    """Train Table I (beta 0.9, the default) and Table II's beta 0.5 rows, each at our
+    defaults and at the paper preset (``learn.config.PRESETS["paper"]``, the same time);
+    copy the policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a
+    run. The exact limits are computed for our defaults' rows (one shared table)."""
+    settings = [(preset, beta, shapes) for preset in TABLE_PRESETS
+                for beta, shapes in ((None, tuple(table1.ROWS)),
+                                     (TABLE2_BETA, tuple(PAPER_TABLE2)))]
     rows, limits = [], {}
-    for beta, shapes in settings:
-        changes = dict(b.train) if beta is None else {**b.train, "beta": beta}
+    for preset, beta, shapes in settings:
+        changes = paper_changes(b) if preset == "paper" else dict(b.train)
+        if beta is not None:
+            changes["beta"] = beta
         with make_executor(**execution) as executor:
             results = table1.train_table1(out / "runs" / "table1", shapes, b.seeds, changes,
                                           b.time_scale, b.before_episodes, executor,
@@ -209,22 +234,53 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
         for r in results:
             config = rundir.read_config(r.folder)
             key = (r.shape, config.gpomdp.shared_policy)
-            if key not in limits:
+            if preset == "defaults" and key not in limits:
                 limits[key] = limit(r.shape, r.world, key[1], out / "limits")
-            rows.append(table_row(out, r, config, beta, limits[key]))
+            rows.append(table_row(out, r, config, beta, limits.get(key)
+                                  if preset == "defaults" else None, preset))
     write_csv(out / "table1.csv", TABLE1_COLUMNS, [[r[k] for k in TABLE1_COLUMNS]
                                                    for r in rows])
     return rows
 
 
+def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
+                   table: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Fig. 2 at the paper preset: line4 in 7x7 and ring8 in 5x5 for the paper's
+    iterations, every seed of the budget, one run per worker. Returns one dict a run:
+    shape, world, seed, folder, the untrained mean (``table``'s), every per-iteration
+    evaluation, and the final evaluation."""
+    jobs, keys = [], []
+    for shape, iterations in b.fig2_iterations:
+        for seed in b.seeds:
+            config = TrainConfig.from_flat(
+                {**paper_changes(b), "shape": shape, "world": table1.ROWS[shape].world,
+                 "seed": seed, "iterations": iterations}, "Fig. 2 at the paper preset")
+            jobs.append((config, str(out / "runs" / "fig2-paper" / f"{shape}-seed{seed}")))
+            keys.append((shape, seed))
+    with make_executor(**execution) as executor:
+        summaries = executor.map(train_job, jobs, on_result=lambda i, r: log(
+            f"Fig. 2, paper preset, {keys[i][0]} seed {keys[i][1]}: "
+            f"{r[0]['steps_to_goal_mean']:.1f} after {r[0]['iterations']} iterations"))
+    before = {r["shape"]: r["before_mean"] for r in table}
+    rows = []
+    for (shape, seed), (config, folder), (summary, _) in zip(keys, jobs, summaries):
+        curve = [r["eval_steps_mean"] for r in rundir.read_history(folder)]
+        rows.append({"shape": shape, "world": config.world, "seed": seed, "folder": folder,
+                     "before_mean": before[shape], "curve": curve,
+                     "final_mean": summary["steps_to_goal_mean"],
+                     "final_censored": summary["censored"]})
+    return rows
+
+
 def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float | None,
-              best: Limit | None = None) -> dict[str, Any]:
+              best: Limit | None = None, preset: str = "defaults") -> dict[str, Any]:
     """One trained group (``config``: its run's) as ``table1.csv`` lists it; its policy
     copied (compressed). With the row's limit ``best``: the limit, the policy's exact steps
     to goal and how far (a fraction) it is above the limit; else those three are empty."""
     s = r.summary
     beta_text = f"{config.gpomdp.beta:g}"
-    name = f"policies/{r.shape}-beta{beta_text}-seed{r.seed}.npz"
+    tag = "" if preset == "defaults" else f"-{preset}"
+    name = f"policies/{r.shape}-beta{beta_text}{tag}-seed{r.seed}.npz"
     policy = load_policy(Path(r.folder) / rundir.POLICY)
     save_policy(out / name, policy)
     exact = exact_value(r.shape, r.world, policy) if best is not None else None
@@ -232,6 +288,7 @@ def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float |
     row = table1.ROWS[r.shape]
     paper = PAPER_TABLE2[r.shape][beta_text] if beta is not None else row.paper_after
     return {"shape": r.shape, "world": r.world, "seed": r.seed, "beta": beta_text,
+            "preset": preset,
             "policy": name, "folder": r.folder, "before_mean": r.before["mean"],
             "before_censored": r.before["censored"], "after_mean": s["steps_to_goal_mean"],
             "after_sem": s["steps_to_goal_sem"],
@@ -250,11 +307,16 @@ def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float |
 
 # --- Figs. 5-7 at two training levels ---------------------------------------------------
 
+def paper_changes(b: Budget) -> dict[str, Any]:
+    """The paper preset's fields (``--preset paper``) over the budget's, with the budget's
+    fixed ``T`` (the paper's 300,000 but for the smoke budget)."""
+    return {**b.train, **preset_changes("paper"), "estimate_steps": b.ablation_fixed_t}
+
+
 def level_overrides(level: str, b: Budget, hql_seconds: float) -> dict[str, Any]:
     """The gradient-ascent groups' configuration changes at ``level``."""
     if level == "paper":
-        return {**b.train, **ablation.step_changes(0, b.ablation_fixed_t),
-                "iterations": b.paper_iterations}
+        return {**paper_changes(b), "iterations": b.paper_iterations}
     budget = table1.ROWS["square4"].time_limit * b.time_scale
     ours = {k: v for k, v in TrainConfig().flat().items() if k in VERSION_0_1}
     return {**b.train, **ours, "shared_policy": True, "schedule": "joint", "iterations": 0,
@@ -302,10 +364,27 @@ def run_levels(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
         levels[level] = {"consistency": fig5, "obstacles": fig7, "overrides": pg,
                          "hql_seconds": hql_seconds, "runs_dir": str(runs_dir),
                          "pg_seconds": _longest(runs_dir, "gpomdp", b.groups),
-                         "pg_simulated": _mean_simulated(runs_dir, "gpomdp", b.groups)}
+                         "pg_simulated": _mean_simulated(runs_dir, "gpomdp", b.groups),
+                         "hql_steps": _mean_simulated(runs_dir, "hql", b.groups)}
     levels["figures"] = draw_comparison_figures(out, levels, b.figure_episodes,
                                                 b.study_max_steps)
     return levels
+
+
+def run_level_b_apart(out: Path, b: Budget, execution: dict, log,
+                      levels: dict[str, Any]) -> dict[str, Any]:
+    """The factorial on the obstacle study (``studies.factorial``): the paper preset
+    trained as long as level (b), level (b) itself (its groups reused), and level (b) with
+    one change each, ``b.obstacle_groups`` groups each, the same seeds and starts."""
+    plateau = levels["plateau"]["overrides"]
+    paper = {**paper_changes(b), "iterations": 0, "time_limit": plateau["time_limit"]}
+    arm_list = factorial.arms(paper, plateau)
+    rows = factorial.run_factorial(
+        out / "studies" / "factorial", arm_list, b.obstacle_groups, b.study_episodes, 0,
+        b.study_max_steps, b.corner_episodes, out / "runs" / "factorial",
+        make_executor(**execution), log, reuse={"ours": Path(levels["plateau"]["runs_dir"])})
+    return {"rows": rows, "arms": [asdict(a) for a in arm_list],
+            "summary": factorial.arm_summary(rows)}
 
 
 def _mean_simulated(runs_dir: Path, method: str, groups: int) -> float:
@@ -338,6 +417,21 @@ def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
 
 
+def run_equal_information(b: Budget, policies: dict[str, str]) -> list[dict[str, Any]]:
+    """Section V-C at equal information (``studies.equal_info``): per world and horizon the
+    policy's exact value with its first action blind to the start state, and the model's
+    size (states, transitions)."""
+    out = []
+    for world, path in policies.items():
+        model = shape_formation_model(load_world(world), load_shape("line2"))
+        probs, _ = modelbased.policy_probabilities(path, model)
+        for h in b.modelbased_horizons:
+            out.append({"world": world, "horizon": h, "policy": path,
+                        "blind_value": blind_start_value(model, probs, h),
+                        "states": model.n_states, "transitions": len(model.trans[0])})
+    return out
+
+
 def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
     with make_executor(**execution) as executor:
         runs = ablation.run_ablation(out / "runs" / "ablation", b.ablation_shapes,
@@ -347,5 +441,12 @@ def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
     rows = ablation.summarise(runs)
     ablation.write_outputs(out / "studies" / "ablation", runs, rows,
                            out / "figures" / "ablation.png")
+    cap = {**b.train, **b.ablation_changes}.get("eval_max_steps", b.study_max_steps)
+    obstacle_rows = ablation.score_obstacles(
+        out / "runs" / "ablation", runs, b.ablation_obstacle_episodes, cap,
+        b.corner_episodes, make_executor(**execution))
+    write_csv(out / "studies" / "ablation" / "obstacles.csv", tuple(obstacle_rows[0]),
+              [tuple(r.values()) for r in obstacle_rows])
     return {"rows": rows, "seconds": b.ablation_seconds,
-            "changes": {**b.train, **b.ablation_changes}, "runs": [asdict(r) for r in runs]}
+            "changes": {**b.train, **b.ablation_changes}, "runs": [asdict(r) for r in runs],
+            "obstacles": obstacle_rows}

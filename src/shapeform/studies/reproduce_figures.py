@@ -45,9 +45,17 @@ def corner_share(world, counts) -> float:
     return inside / total if total else float("nan")
 
 
+PAPER_FIG2 = {"line4": ((0.0, 1e4), (30.0, 25.0)), "ring8": ((0.0, 1e5), (20.0, 5e3))}
+"""Fig. 2's ends as read off the paper's plot (../shared/paper/README.md): (iteration,
+steps to goal); the paper's curves fall steadily between them."""
+
+
 def draw_table_figures(out: Path, rows: list[dict[str, Any]], episodes: int,
-                       max_steps: int | None) -> dict[str, Any]:
-    """Figs. 1-4 and the animation; returns what the claims need (Fig. 3's corners)."""
+                       max_steps: int | None,
+                       paper_runs: list[dict[str, Any]] = ()) -> dict[str, Any]:
+    """Figs. 1-4 and the animation; returns what the claims need (Fig. 3's corners).
+    Fig. 2 also draws ``paper_runs`` (``reproduce.run_fig2_paper``: the paper preset's
+    curves, dashed) and the paper's own curves as read off its plot."""
     folder = out / "figures"
     folder.mkdir(parents=True, exist_ok=True)
     cap = max_steps or DEFAULT_MAX_STEPS
@@ -58,7 +66,13 @@ def draw_table_figures(out: Path, rows: list[dict[str, Any]], episodes: int,
         if r is not None:
             curves.append((f"{shape} {r['world']} (seed {r['seed']})", r["before_mean"],
                            rundir.read_history(r["folder"])))
-    plot_learning_curves(curves, folder / "fig2.png")
+    dashed = [(f"{r['shape']} {r['world']} paper preset (seed {r['seed']})", r["before_mean"],
+               rundir.read_history(r["folder"])) for r in paper_runs]
+    readings = [(f"{shape}: the paper's Fig. 2 (ends read off its plot)", points)
+                for shape, points in PAPER_FIG2.items()]
+    plot_learning_curves(curves, folder / "fig2.png", dashed, readings,
+                         "Fig. 2: our defaults (Table I runs, solid), the paper preset "
+                         "(dashed) and the paper's curves (read off its plot)")
     panels, fig3 = [], {}
     for shape in FIG3_SHAPES:
         r = _first(rows, shape)

@@ -18,8 +18,9 @@ TITLE = "Model-Free Policy Gradients for Multi-Agent Shape Formation: the reprod
 _MIME = {".png": "image/png", ".gif": "image/gif"}
 LEVELS = ("paper", "plateau")
 """The two training levels of gradient ascent in Figs. 5-7 (``studies.reproduce``)."""
-LEVEL_WORDS = {"paper": "(a) the paper's: Algorithm 1 as the paper ran it (per-agent "
-               "schedule, one table per agent, fixed T, no safeguards), 10 iterations",
+LEVEL_WORDS = {"paper": "(a) the paper's: Algorithm 1 as the paper ran it (`--preset "
+               "paper`: per-agent schedule, one table per agent, fixed T, no safeguards), "
+               "10 iterations",
                "plateau": "(b) trained to its plateau: our defaults, the Table I time of "
                "square4 and at least HQL's wall time"}
 
@@ -43,7 +44,36 @@ def _limit_cells(mine: list[dict[str, Any]]) -> tuple[str, str]:
             "; ".join(f"{100 * r['above_limit']:+.1f} %" for r in mine))
 
 
+PRESET_TITLES = {"defaults": "our defaults", "paper": "the paper preset (`--preset paper`)"}
+
+
 def table1_section(table: list[dict[str, Any]]) -> list[str]:
+    out: list[str] = []
+    presets = list(dict.fromkeys(r.get("preset", "defaults") for r in table))
+    for k, preset in enumerate(presets):
+        mine = [r for r in table if r.get("preset", "defaults") == preset]
+        out += _table1_part(mine, preset, intro=k == 0)
+    head2 = ("shape", *(f"{word}: {PRESET_TITLES[p]}" for p in presets
+                        for word in ("paper: beta 0.5 / 0.9", "ours: beta 0.5", "ours: beta 0.9")))
+    lines2 = []
+    for shape in ("square4", "line4"):
+        cells = [shape]
+        for preset in presets:
+            rows = {beta: [r for r in table if r["shape"] == shape and r["beta"] == beta
+                           and r.get("preset", "defaults") == preset] for beta in ("0.5", "0.9")}
+            paper = " / ".join(rows[b][0]["paper_table2"] if rows[b] else "-"
+                               for b in ("0.5", "0.9"))
+            cells += [paper, *("; ".join(_interval(r) for r in rows[b]) or "-"
+                               for b in ("0.5", "0.9"))]
+        lines2.append(cells)
+    return out + ["## Table II: the GPOMDP discount beta", "",
+                  ("Table II's claim is about how the paper's algorithm converges, so it is "
+                   "measured at the paper preset as well as at our defaults, each seed for "
+                   "Table I's training time."), "", markdown_table(head2, lines2), ""]
+
+
+def _table1_part(table: list[dict[str, Any]], preset: str, intro: bool) -> list[str]:
+    """Table I at one preset (``intro``: with the paragraph that explains the columns)."""
     head = ("shape", "world", "paper: before", "ours: before", "paper: after",
             "ours: after per seed, mean [95 % CI]", "limit (exact)",
             "ours above the limit, per seed", "paper: time", "ours: training time")
@@ -57,28 +87,20 @@ def table1_section(table: list[dict[str, Any]]) -> list[str]:
                       mine[0]["paper_after"], "; ".join(_interval(r) for r in mine),
                       *_limit_cells(mine), mine[0]["paper_time"],
                       " / ".join(f"{r['train_seconds']:,.0f} s" for r in mine)))
-    head2 = ("shape", "paper: beta 0.5", "ours: beta 0.5", "paper: beta 0.9", "ours: beta 0.9")
-    lines2 = []
-    for shape in ("square4", "line4"):
-        cells = [shape]
-        for beta in ("0.5", "0.9"):
-            mine = [r for r in table if r["shape"] == shape and r["beta"] == beta]
-            cells += [mine[0]["paper_table2"] if mine else "-",
-                      "; ".join(_interval(r) for r in mine) or "-"]
-        lines2.append(cells)
-    return ["## Table I: steps to goal before and after training", "",
-            ("Mean steps to goal over the final evaluation's random starts, with a 95 % "
-             "interval (mean +- 1.96 standard errors) per seed; \"before\" is the untrained "
-             "group. Censored episodes count at the step cap (the mean is then a lower "
-             "bound). The limit is the best memoryless policy's exact steps to goal "
-             "(`shapeform exact --optimize`, 20 restarts, the groups' kind of table), "
-             "where the task's chain fits in memory; a seed's distance above it is "
-             "its policy's exact value against it. Every group's policy is in `policies/` and listed in `table1.csv` "
-             "with its evaluation's step cap (`max_steps`): `shapeform eval --policy "
-             "DIR/POLICY --episodes 2000 --max-steps MAX_STEPS --seed 1` re-evaluates it "
-             "on new starts."),
-            "", markdown_table(head, lines), "",
-            "## Table II: the GPOMDP discount beta", "", markdown_table(head2, lines2), ""]
+    text = ("Mean steps to goal over the final evaluation's random starts, with a 95 % "
+            "interval (mean +- 1.96 standard errors) per seed; \"before\" is the untrained "
+            "group. Censored episodes count at the step cap (the mean is then a lower "
+            "bound). The limit is the best memoryless policy's exact steps to goal "
+            "(`shapeform exact --optimize`, 20 restarts, the groups' kind of table), "
+            "where the task's chain fits in memory; a seed's distance above it is "
+            "its policy's exact value against it. Every group's policy is in `policies/` "
+            "and listed in `table1.csv` with its evaluation's step cap (`max_steps`): "
+            "`shapeform eval --policy DIR/POLICY --episodes 2000 --max-steps MAX_STEPS "
+            "--seed 1` re-evaluates it on new starts.") if intro else (
+            "The same rows trained for the same time with `--preset paper` (no exact "
+            "limits: one table per agent).")
+    return [f"## Table I: steps to goal before and after training, {PRESET_TITLES[preset]}",
+            "", text, "", markdown_table(head, lines), ""]
 
 
 def embed(path: Path, depth: int) -> list[str]:

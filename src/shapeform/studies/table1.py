@@ -35,7 +35,7 @@ from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, steps_to_goal
 from shapeform.learn import rundir
-from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig, flat_paths
+from shapeform.learn.config import EXECUTION_FIELDS, PRESETS, TrainConfig, flat_paths
 from shapeform.learn.run import eval_seed, task_of, train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import uniform_policy
@@ -99,7 +99,12 @@ def setting_changes(schedule: str | None = None, tables: str | None = None,
 
 
 def setting_label(changes: dict[str, Any]) -> str:
-    """The folder name of a setting: ``defaults`` or ``name=value-name=value``."""
+    """The folder name of a setting: ``defaults`` or ``name=value-name=value`` (with a
+    ``preset``: ``preset=NAME`` and the fields that differ from the preset's)."""
+    if changes.get("preset"):
+        ours = PRESETS[changes["preset"]].flat()
+        changes = {"preset": changes["preset"],
+                   **{k: v for k, v in changes.items() if k != "preset" and v != ours[k]}}
     return "-".join(f"{k}={v}" for k, v in changes.items()) or "defaults"
 
 

@@ -1,0 +1,195 @@
+"""Level (b) taken apart: which of its changes make gradient ascent fail in the obstacle
+worlds (issue 21).
+
+Level (b) of the reproduction trains square4 groups with our defaults, which change many
+settings of the paper's Algorithm 1 at once. This study trains ``groups`` groups of each of
+a few configurations (``ARMS``) for level (b)'s time, with the same training seeds and the
+same evaluation starts, and reports for each group:
+
+- how deterministic it is: the smallest probability of its chosen (most probable) action
+  over the observations it visits, and the mean entropy of its action distribution over
+  those visits (``determinism``: visits counted by simulating its own episodes in the
+  empty world);
+- its deadlock rate in each world: the share of its evaluation episodes censored at the
+  step cap (``obstacles``' worlds, each group's corner worlds drawn at its preferred
+  corner), and its mean steps.
+
+Outputs in ``OUT``: ``factorial.csv`` (one row per arm, group and world) and
+``factorial.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shapeform.atomic import write_text_atomic
+from shapeform.learn import rundir
+from shapeform.parallel import Executor, SerialExecutor
+from shapeform.policy import Policy, load_policy
+from shapeform.studies.groups import group_seed, group_stats
+from shapeform.studies.obstacles import WORLDS, MemberJob, run_member
+from shapeform.studies.report import markdown_table, write_csv
+from shapeform.vector import VectorEnv
+
+VISIT_STEPS = 4_000
+"""Steps of each of ``VISIT_GROUPS`` simulated groups that count a policy's visits."""
+VISIT_GROUPS = 64
+
+
+def determinism(policy: Policy, seed: int = 0, steps: int = VISIT_STEPS,
+                groups: int = VISIT_GROUPS) -> dict[str, float]:
+    """Over the (agent, observation) pairs a policy visits in its own episodes in the
+    empty 7x7 world (``groups`` groups of ``steps`` steps each, fresh starts after every
+    goal, at most 1,000 steps an episode): the smallest probability of the chosen (most
+    probable) action, its visit-weighted mean, and the visit-weighted mean entropy (nats)
+    of the action distribution."""
+    probs = policy.probabilities()
+    rng = np.random.default_rng(seed)
+    env = VectorEnv(policy.shape_name, "7x7", num_envs=groups, seed=seed, max_cycles=1000)
+    obs, _ = env.reset(seed=seed)
+    n = probs.shape[0]
+    visits = np.zeros(probs.shape[:2], dtype=np.int64)
+    cum = np.cumsum(probs, axis=-1)
+    agents = np.arange(n)
+    for _ in range(steps):
+        np.add.at(visits, (np.broadcast_to(agents, obs.shape), obs), 1)
+        u = rng.random(obs.shape)[..., None]
+        actions = (u > cum[agents[None, :], obs]).sum(axis=-1)
+        obs, *_ = env.step(np.minimum(actions, probs.shape[-1] - 1))
+    seen = visits > 0
+    chosen = probs.max(axis=-1)
+    entropy = -np.sum(np.where(probs > 0, probs * np.log(np.maximum(probs, 1e-300)), 0.0),
+                      axis=-1)
+    w = visits[seen] / visits[seen].sum()
+    return {"min_chosen": float(chosen[seen].min()),
+            "mean_chosen": float(np.sum(w * chosen[seen])),
+            "mean_entropy": float(np.sum(w * entropy[seen])),
+            "visited_observations": int(seen.sum())}
+
+
+@dataclass(frozen=True)
+class Arm:
+    name: str
+    words: str
+    overrides: dict[str, Any]
+
+
+def arms(paper: dict[str, Any], ours: dict[str, Any]) -> list[Arm]:
+    """The factorial's configurations from the paper preset's and level (b)'s gradient
+    ascent overrides (both with level (b)'s time limit)."""
+    return [
+        Arm("paper-long", "the paper preset, trained as long as level (b)", paper),
+        Arm("ours", "level (b): our defaults (one shared table, joint schedule)", ours),
+        Arm("ours-independent", "our defaults with one table per agent",
+            {**ours, "shared_policy": False}),
+        Arm("ours-independent-per-agent", "our defaults, one table per agent, the per-agent "
+            "schedule", {**ours, "shared_policy": False, "schedule": "per-agent"}),
+        Arm("ours-no-floor", "our defaults with theta_range and polish_range off",
+            {**ours, "theta_range": 0.0, "polish_range": 0.0}),
+    ]
+
+
+def _member(job: tuple[MemberJob, int]) -> tuple[dict, dict, dict[str, float], list[str]]:
+    member, visit_seed = job
+    info, episodes, lines = run_member(member)
+    policy = load_policy(Path(member.source) / rundir.POLICY)
+    stats = {w: group_stats(ep) for w, ep in episodes.items()}
+    return info, stats, determinism(policy, visit_seed), lines
+
+
+def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, seed: int,
+                  max_steps: int, corner_episodes: int, runs_dir: Path,
+                  executor: Executor | None = None,
+                  log: Callable[[str], None] = print,
+                  reuse: dict[str, Path] | None = None) -> list[dict[str, Any]]:
+    """Train (or reuse) ``groups`` gradient-ascent groups per arm (seeds as the obstacle
+    study's: ``group_seed``), evaluate each in every world on the same starts, and measure
+    its determinism. ``reuse``: arm name -> a folder holding that arm's ``gpomdp-<g>``
+    runs already (level (b)'s). Returns one row per arm, group and world."""
+    jobs, keys = [], []
+    for arm in arm_list:
+        base = (reuse or {}).get(arm.name, runs_dir / arm.name)
+        for g in range(groups):
+            source = Path(base) / f"gpomdp-{g}"
+            jobs.append((MemberJob("gpomdp", g, str(source), group_seed(seed, "gpomdp", g),
+                                   arm.overrides, episodes, seed, max_steps,
+                                   corner_episodes), seed + g))
+            keys.append((arm, g))
+
+    def report(i: int, result) -> None:
+        log(f"factorial {keys[i][0].name} group {keys[i][1]}: " + "; ".join(result[3][:1]))
+
+    executor = executor or SerialExecutor()
+    with executor:
+        outcomes = executor.map(_member, jobs, on_result=report)
+    rows = []
+    for (arm, g), (info, stats, det, _) in zip(keys, outcomes):
+        summary = rundir.read_summary(Path(info["source"]))
+        for world in WORLDS:
+            s = stats[world]
+            rows.append({"arm": arm.name, "group": g, "world": world,
+                         "corner": info["corner"], "mean": s["mean"],
+                         "censored": int(s["censored"]), "episodes": episodes,
+                         "censored_share": s["censored"] / episodes,
+                         "min_chosen": det["min_chosen"], "mean_chosen": det["mean_chosen"],
+                         "mean_entropy": det["mean_entropy"],
+                         "train_seconds": summary["wall_seconds"],
+                         "iterations": summary["iterations"]})
+    out.mkdir(parents=True, exist_ok=True)
+    columns = tuple(rows[0]) if rows else ()
+    write_csv(out / "factorial.csv", columns, [[r[c] for c in columns] for r in rows])
+    write_text_atomic(out / "factorial.md", markdown(rows, arm_list, max_steps))
+    return rows
+
+
+def markdown(rows: list[dict[str, Any]], arm_list: list[Arm], max_steps: int) -> str:
+    """Per arm and group: determinism, training, and the share censored in each world."""
+    head = ("arm", "group", "training s (iterations)", "smallest P(chosen)",
+            "mean P(chosen)", "mean entropy (nats)",
+            *(f"{w}: censored" for w in WORLDS), "mean steps over worlds")
+    lines = []
+    for arm in arm_list:
+        for g in sorted({r["group"] for r in rows if r["arm"] == arm.name}):
+            mine = [r for r in rows if r["arm"] == arm.name and r["group"] == g]
+            by = {r["world"]: r for r in mine}
+            first = mine[0]
+            lines.append((arm.name, g, f"{first['train_seconds']:.0f} ({first['iterations']})",
+                          f"{first['min_chosen']:.4f}", f"{first['mean_chosen']:.3f}",
+                          f"{first['mean_entropy']:.3f}",
+                          *(f"{100 * by[w]['censored_share']:.0f} %" for w in WORLDS),
+                          f"{np.mean([by[w]['mean'] for w in WORLDS]):,.0f}"))
+    words = "\n".join(f"- `{a.name}`: {a.words}" for a in arm_list)
+    return "\n".join([
+        "# Level (b) taken apart", "",
+        ("Gradient-ascent groups of square4 in 7x7 per configuration (arm), the same "
+         "training seeds and the same evaluation starts; every group trained for level "
+         "(b)'s time. \"P(chosen)\" is the probability of the most probable action at an "
+         "observation the group visits in its own episodes (empty world); the entropy is "
+         "visit-weighted. \"censored\" is the share of the world's episodes that did not "
+         f"finish within {max_steps:,} steps (a deadlock or a near one)."), "",
+        words, "", markdown_table(head, lines), ""])
+
+
+def arm_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Per arm: the smallest P(chosen) and mean entropy over its groups, the share of
+    obstacle-world episodes censored and of empty-world ones."""
+    out = {}
+    for arm in dict.fromkeys(r["arm"] for r in rows):
+        mine = [r for r in rows if r["arm"] == arm]
+        obst = [r for r in mine if r["world"] != "7x7"]
+        empty = [r for r in mine if r["world"] == "7x7"]
+        out[arm] = {
+            "min_chosen": float(min(r["min_chosen"] for r in mine)),
+            "mean_entropy": float(np.mean([r["mean_entropy"] for r in mine])),
+            "obstacle_censored_share": (sum(r["censored"] for r in obst)
+                                        / max(1, sum(r["episodes"] for r in obst))),
+            "empty_censored_share": (sum(r["censored"] for r in empty)
+                                     / max(1, sum(r["episodes"] for r in empty))),
+            "obstacle_mean": float(np.mean([r["mean"] for r in obst])) if obst else math.nan}
+    return out
