@@ -64,8 +64,8 @@ def test_verdicts_come_from_the_numbers():
     assert claims.beta_claim(table, "cmd").verdict == claims.HOLDS
     assert claims.beta_claim([], "cmd").verdict == claims.UNMEASURED
     level = {c.id: c.verdict for c in claims.table_claims(table[:1], "cmd")}
-    assert level == {"T1-square4-learns": claims.HOLDS, "T1-square4-level": claims.HOLDS,
-                     "T2-beta": claims.UNMEASURED}
+    assert level == {"T1-square4-learns-ours": claims.HOLDS,
+                     "T1-square4-level-ours": claims.HOLDS, "T2-beta-ours": claims.UNMEASURED}
     assert claims.corner_claim("c", {"a": 0.95, "b": 0.6}, "x", "").verdict == claims.PARTLY
     assert claims.corner_claim("c", {"a": 0.95}, "x", "").verdict == claims.HOLDS
     assert claims.corner_claim("c", {"a": 0.2}, "x", "").verdict == claims.FAILS
@@ -90,13 +90,15 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
     out = tmp_path / "repro"
     assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "[1/6] Tables I and II" in printed and "[6/6] claims and report" in printed
+    assert "[1/7] Tables I and II" in printed and "[7/7] claims and report" in printed
     for name in OUTPUTS:
         assert (out / name).is_file(), name
     rows = _csv(out / "table1.csv")
     assert set(TABLE1_COLUMNS) <= set(rows[0])
     assert {r["shape"] for r in rows if r["beta"] == "0.9"} == set(ROWS)
     assert {r["shape"] for r in rows if r["beta"] == "0.5"} == {"square4", "line4"}
+    assert {r["preset"] for r in rows} == {"defaults", "paper"}       # Tables I-II at both
+    assert len({r["policy"] for r in rows}) == len(rows)
     for r in rows:          # the policies re-evaluate to the table's figures (same cap)
         policy = load_policy(out / r["policy"])
         assert (out / r["policy"]).stat().st_size < 300_000      # a shared table, once
@@ -104,7 +106,7 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
         error = math.hypot(stats.sem, float(r["after_sem"]))
         assert abs(stats.mean - float(r["after_mean"])) < 4.5 * error + 1e-9, r["policy"]
     for r in rows:          # the limit where the chain fits (line2 in 5x5), else empty
-        assert (r["limit"] != "") == (r["shape"] == "line2"), r["shape"]
+        assert (r["limit"] != "") == (r["shape"] == "line2" and r["preset"] == "defaults")
         if r["limit"]:
             limit, exact = float(r["limit"]), float(r["exact_after"])
             assert math.isclose(float(r["above_limit"]), exact / limit - 1)
@@ -113,8 +115,15 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
     verdicts = {r["verdict"] for r in _csv(out / "claims.csv")}
     assert verdicts <= {claims.HOLDS, claims.PARTLY, claims.FAILS, claims.UNMEASURED}
     ids = {r["id"] for r in _csv(out / "claims.csv")}
-    assert {"T2-beta", "F5-tails-paper", "F5-tails-plateau", "F7-adapts-paper",
-            "F3-corner-plateau", "VC-5x5-better"} <= ids
+    assert {"T2-beta-ours", "T2-beta-paper", "F5-tails-paper", "F5-tails-plateau",
+            "F7-adapts-paper", "F3-corner-plateau", "VC-5x5-better", "VC-model-size",
+            "VA-counts", "F2-slow-tail", "P32-robust-paper"} <= ids
+    factorial = _csv(out / "studies" / "factorial" / "factorial.csv")
+    assert {r["arm"] for r in factorial} >= {"paper-long", "ours", "ours-no-floor"}
+    assert all(0 < float(r["min_chosen"]) <= 1 for r in factorial)
+    assert (out / "studies" / "ablation" / "obstacles.csv").is_file()
+    paper = json.loads((out / "runs" / "fig2-paper" / "line4-seed0" / "config.json").read_text())
+    assert paper["preset"] == "paper"
     page = (out / "report.html").read_text(encoding="utf-8")
     assert not re.search(r'src="(?!data:)', page) and page.count("data:image/") >= 10
     assert json.loads((out / "config.json").read_text())["budget"]["name"] == "smoke"

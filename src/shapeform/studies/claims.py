@@ -73,7 +73,7 @@ def table_claims(table: list[dict[str, Any]], command: str) -> list[Claim]:
             paper = _num(mine[0]["paper_after"])
             factor = min(10.0, _num(mine[0]["paper_before"]) / paper)
             verdict = HOLDS if after * factor <= before else PARTLY if after < before else FAILS
-            censored = sum(r["censored"] for r in mine)
+            censored = sum(r.get("censored", 0) for r in mine)
             note = f", {censored} censored: a lower bound" if censored else ""
             out.append(Claim(
                 f"T1-{shape}-learns-{tag}", "V-A, Table I", f"training improves {shape} on "

@@ -87,10 +87,12 @@ def run_group(job: GroupJob) -> tuple[Episodes, float]:
 def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int = 0,
                     max_steps: int = DEFAULT_MAX_STEPS, pg_overrides: dict | None = None,
                     hql_overrides: dict | None = None, log=print,
-                    runs_dir: Path | None = None, executor: Executor | None = None) -> dict:
+                    runs_dir: Path | None = None, executor: Executor | None = None,
+                    label: str = "") -> dict:
     """Train, evaluate, and write the study's outputs into ``out`` (run folders into
     ``runs_dir``, default ``out/runs``); returns the summary. The groups run on
-    ``executor`` (default: one after another here)."""
+    ``executor`` (default: one after another here); ``label`` (the training level) heads
+    the figure's title."""
     check_out(out)
     began = time.perf_counter()
     runs_dir = out / "runs" if runs_dir is None else runs_dir
@@ -116,6 +118,7 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
     summary = summarise(results, seeds, train_seconds, groups, episodes, seed, max_steps)
     summary["wall_seconds"] = time.perf_counter() - began
     summary["backend"], summary["workers"] = executor.backend, executor.workers
+    summary["label"] = label
     write_outputs(out, results, seeds, summary)
     return summary
 
@@ -264,7 +267,8 @@ def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dic
     ax.legend(handles=[Patch(facecolor=COLOURS[m], alpha=0.5, label=LABELS[m])
                        for m in dict.fromkeys(m for m, _ in keys)], fontsize=8,
               loc="upper right")
-    title = (f"{summary['shape']} in {summary['world']}: {summary['episodes']} random "
+    level = f"{summary['label']}: " if summary.get("label") else ""
+    title = (f"{level}{summary['shape']} in {summary['world']}, {summary['episodes']} random "
              f"starts per group")
     if capped:
         title += f"\n(red x: censored at the cap, {summary['max_steps']:,} steps)"

@@ -40,6 +40,9 @@ from shapeform.vector import VectorEnv
 VISIT_STEPS = 4_000
 """Steps of each of ``VISIT_GROUPS`` simulated groups that count a policy's visits."""
 VISIT_GROUPS = 64
+MIN_VISITS = 20
+"""The smallest P(chosen) is taken over the observations visited at least this often (a
+row visited once or twice is still near its initial, uniform, value)."""
 
 
 def determinism(policy: Policy, seed: int = 0, steps: int = VISIT_STEPS,
@@ -47,8 +50,10 @@ def determinism(policy: Policy, seed: int = 0, steps: int = VISIT_STEPS,
     """Over the (agent, observation) pairs a policy visits in its own episodes in the
     empty 7x7 world (``groups`` groups of ``steps`` steps each, fresh starts after every
     goal, at most 1,000 steps an episode): the smallest probability of the chosen (most
-    probable) action, its visit-weighted mean, and the visit-weighted mean entropy (nats)
-    of the action distribution."""
+    probable) action over the observations visited at least ``MIN_VISITS`` times, its
+    visit-weighted mean, the visit-weighted mean of the least probable action's probability
+    (the floor: near 0, the agent is frozen in its choice) and the visit-weighted mean
+    entropy (nats) of the action distribution."""
     probs = policy.probabilities()
     rng = np.random.default_rng(seed)
     env = VectorEnv(policy.shape_name, "7x7", num_envs=groups, seed=seed, max_cycles=1000)
@@ -63,12 +68,16 @@ def determinism(policy: Policy, seed: int = 0, steps: int = VISIT_STEPS,
         actions = (u > cum[agents[None, :], obs]).sum(axis=-1)
         obs, *_ = env.step(np.minimum(actions, probs.shape[-1] - 1))
     seen = visits > 0
+    often = visits >= MIN_VISITS
+    if not often.any():
+        often = seen
     chosen = probs.max(axis=-1)
     entropy = -np.sum(np.where(probs > 0, probs * np.log(np.maximum(probs, 1e-300)), 0.0),
                       axis=-1)
     w = visits[seen] / visits[seen].sum()
-    return {"min_chosen": float(chosen[seen].min()),
+    return {"min_chosen": float(chosen[often].min()),
             "mean_chosen": float(np.sum(w * chosen[seen])),
+            "mean_floor": float(np.sum(w * probs.min(axis=-1)[seen])),
             "mean_entropy": float(np.sum(w * entropy[seen])),
             "visited_observations": int(seen.sum())}
 
@@ -138,6 +147,7 @@ def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, se
                          "censored": int(s["censored"]), "episodes": episodes,
                          "censored_share": s["censored"] / episodes,
                          "min_chosen": det["min_chosen"], "mean_chosen": det["mean_chosen"],
+                         "mean_floor": det["mean_floor"],
                          "mean_entropy": det["mean_entropy"],
                          "train_seconds": summary["wall_seconds"],
                          "iterations": summary["iterations"]})
@@ -151,7 +161,7 @@ def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, se
 def markdown(rows: list[dict[str, Any]], arm_list: list[Arm], max_steps: int) -> str:
     """Per arm and group: determinism, training, and the share censored in each world."""
     head = ("arm", "group", "training s (iterations)", "smallest P(chosen)",
-            "mean P(chosen)", "mean entropy (nats)",
+            "mean P(chosen)", "mean floor", "mean entropy (nats)",
             *(f"{w}: censored" for w in WORLDS), "mean steps over worlds")
     lines = []
     for arm in arm_list:
@@ -161,6 +171,7 @@ def markdown(rows: list[dict[str, Any]], arm_list: list[Arm], max_steps: int) ->
             first = mine[0]
             lines.append((arm.name, g, f"{first['train_seconds']:.0f} ({first['iterations']})",
                           f"{first['min_chosen']:.4f}", f"{first['mean_chosen']:.3f}",
+                          f"{first['mean_floor']:.2e}",
                           f"{first['mean_entropy']:.3f}",
                           *(f"{100 * by[w]['censored_share']:.0f} %" for w in WORLDS),
                           f"{np.mean([by[w]['mean'] for w in WORLDS]):,.0f}"))
@@ -170,8 +181,9 @@ def markdown(rows: list[dict[str, Any]], arm_list: list[Arm], max_steps: int) ->
         ("Gradient-ascent groups of square4 in 7x7 per configuration (arm), the same "
          "training seeds and the same evaluation starts; every group trained for level "
          "(b)'s time. \"P(chosen)\" is the probability of the most probable action at an "
-         "observation the group visits in its own episodes (empty world); the entropy is "
-         "visit-weighted. \"censored\" is the share of the world's episodes that did not "
+         "observation the group visits in its own episodes (empty world; the smallest over "
+         f"observations visited at least {MIN_VISITS} times); \"floor\" the probability of "
+         "the least probable action; the mean and the entropy are visit-weighted. \"censored\" is the share of the world's episodes that did not "
          f"finish within {max_steps:,} steps (a deadlock or a near one)."), "",
         words, "", markdown_table(head, lines), ""])
 
@@ -187,6 +199,8 @@ def arm_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
         out[arm] = {
             "min_chosen": float(min(r["min_chosen"] for r in mine)),
             "mean_entropy": float(np.mean([r["mean_entropy"] for r in mine])),
+            "mean_chosen": float(np.mean([r["mean_chosen"] for r in mine])),
+            "mean_floor": float(np.mean([r["mean_floor"] for r in mine])),
             "obstacle_censored_share": (sum(r["censored"] for r in obst)
                                         / max(1, sum(r["episodes"] for r in obst))),
             "empty_censored_share": (sum(r["censored"] for r in empty)

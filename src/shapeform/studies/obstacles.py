@@ -168,7 +168,7 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
                   max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
                   corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
                   log=print, runs_dir: Path | None = None,
-                  executor: Executor | None = None) -> dict:
+                  executor: Executor | None = None, label: str = "") -> dict:
     """Gather the groups, evaluate them in every world, write the outputs into ``out``
     (new run folders into ``runs_dir``, default ``out/runs``); returns the summary. The
     groups run on ``executor`` (default: one after another here)."""
@@ -191,6 +191,7 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
     summary = summarise(results, info, groups, episodes, seed, max_steps)
     summary["wall_seconds"] = time.perf_counter() - began
     summary["backend"], summary["workers"] = executor.backend, executor.workers
+    summary["label"] = label
     write_outputs(out, results, info, summary)
     return summary
 
@@ -293,8 +294,9 @@ def plot_fig7(path: Path, summary: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
-    fig, ax = plt.subplots(figsize=(10, 4.8))
+    fig, ax = plt.subplots(figsize=(12.5, 4.8))
     offsets = {"gpomdp": -0.25, "hql": 0.0, "random": 0.25}
     markers = {"gpomdp": "o", "hql": "s", "random": "D"}
     for x, world in enumerate(WORLDS):
@@ -303,14 +305,18 @@ def plot_fig7(path: Path, summary: dict) -> None:
             ax.fill_between([x + offsets[kind] - 0.1, x + offsets[kind] + 0.1],
                             lo / 1.15 if lo == hi else lo, hi * 1.15 if lo == hi else hi,
                             color=COLOURS[kind], alpha=0.15, linewidth=0)
+    stacked: dict[tuple[str, str], int] = {}
     for r in summary["per_group"]:
         x = WORLDS.index(r["world"]) + offsets[r["method"]] + 0.04 * (r["group"] - 1)
         colour = COLOURS[r["method"]]
         if r["censored"]:
             ax.plot(x, r["mean"], "^", markersize=9, markerfacecolor="none",
                     markeredgecolor=colour, markeredgewidth=1.5)
-            ax.annotate(f"{r['censored']} cens.", (x, r["mean"]), textcoords="offset points",
-                        xytext=(4, 6), fontsize=6, color=colour)
+            k = stacked.get((r["world"], r["method"]), 0)   # one label a line: no overlap
+            stacked[(r["world"], r["method"])] = k + 1
+            ax.annotate(f"g{r['group']}: {r['censored']} cens.", (x, r["mean"]),
+                        textcoords="offset points", xytext=(6, -10 - 8 * k), fontsize=6,
+                        color=colour)
         else:
             ax.plot(x, r["mean"], markers[r["method"]], color=colour, markersize=6,
                     alpha=0.85)
@@ -318,15 +324,19 @@ def plot_fig7(path: Path, summary: dict) -> None:
     ax.set_xticks(range(len(WORLDS)))
     ax.set_xticklabels([WORLD_LABELS[w] for w in WORLDS])
     ax.set_ylabel("mean steps to goal per group (log scale)")
-    ax.set_title(f"{summary['shape']}: {summary['groups']} trained groups per method and an "
-                 f"untrained group, {summary['episodes']} random starts each; shaded: the "
-                 "paper's Fig. 7", fontsize=9)
+    level = f"{summary['label']}: " if summary.get("label") else ""
+    ax.set_title(f"{level}{summary['shape']}, {summary['groups']} trained groups per method "
+                 f"and an untrained group, {summary['episodes']} random starts each",
+                 fontsize=9)
     handles = [Line2D([], [], marker=markers[k], color=COLOURS[k], linestyle="",
                       label=LABELS[k]) for k in KINDS]
     handles.append(Line2D([], [], marker="^", color="k", markerfacecolor="none",
                           linestyle="", label=f"censored at {summary['max_steps']:,} "
                                               "(mean is a lower bound)"))
-    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    handles.append(Patch(color="k", alpha=0.15, label="the paper's Fig. 7 (read off its "
+                                                       "plot)"))
+    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              borderaxespad=0)
     ax.grid(axis="y", which="both", alpha=0.3)
     save_figure(fig, path)
 

@@ -48,7 +48,7 @@ from shapeform.studies.equal_info import blind_start_value
 from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.report import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
-from shapeform.studies.reproduce_report import LEVEL_WORDS, LEVELS, write_report
+from shapeform.studies.reproduce_report import LEVEL_TITLES, LEVEL_WORDS, LEVELS, write_report
 from shapeform.world import load_shape, load_world
 
 PAPER_BEFORE = {"line2": "27", "square4": "9,290", "line4": "9,361", "plus5": "75,896",
@@ -97,8 +97,11 @@ class Budget:
     untrained-like early groups make full evaluations the bulk of its time) and, for a
     short budget, a cap on T (``t_max``) under which one iteration of adaptive T at a
     barely trained ring8 fits the budget. Every step of the ablation gets the same."""
-    fig2_iterations: tuple[tuple[str, int], ...] = (("line4", 30), ("ring8", 20))
-    """Fig. 2 at the paper preset: the shapes and their iterations (the paper's)."""
+    paper_rows: tuple[str, ...] = tuple(table1.ROWS)
+    """Table I's rows trained at the paper preset too (Table II's at both betas)."""
+    fig2_runs: tuple[tuple[str, int, tuple[int, ...]], ...] = (
+        ("line4", 30, (0, 1, 2, 3, 4)), ("ring8", 20, (0, 1, 2)))
+    """Fig. 2 at the paper preset: the shapes, their iterations (the paper's) and seeds."""
     modelbased_horizons: tuple[int, ...] = tuple(range(1, 9))
     modelbased_seconds: float = 600.0
     line2_3x3_seconds: float = 60.0
@@ -113,8 +116,8 @@ BUDGETS = {
                     hql_steps=20_000, paper_iterations=1, corner_episodes=30,
                     figure_episodes=50, ablation_seconds=0.5, ablation_seeds=(0,),
                     ablation_shapes=("square4",), ablation_fixed_t=20_000,
-                    fig2_iterations=(("line4", 1), ("ring8", 1)),
-                    ablation_obstacle_episodes=5,
+                    fig2_runs=(("line4", 1, (0,)), ("ring8", 1, (0,))),
+                    ablation_obstacle_episodes=5, paper_rows=("square4",),
                     modelbased_horizons=(1, 2), modelbased_seconds=1.0,
                     line2_3x3_seconds=0.5),
     "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), train=dict(ONE_CHAIN),
@@ -122,6 +125,8 @@ BUDGETS = {
                     groups=5, obstacle_groups=3, study_episodes=100,
                     study_max_steps=1_000_000, hql_steps=5_000_000, corner_episodes=300,
                     figure_episodes=500, ablation_seconds=10.0, ablation_obstacle_episodes=30,
+                    paper_rows=("line2", "square4", "line4"),
+                    fig2_runs=(("line4", 30, (0, 1, 2, 3, 4)), ("ring8", 20, (0,))),
                     ablation_changes={"eval_episodes": 50, "eval_budget": 200_000,
                                       "final_eval_episodes": 300, "eval_max_steps": 200_000,
                                       "t_max": 2_000_000},
@@ -220,7 +225,8 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
     copy the policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a
     run. The exact limits are computed for our defaults' rows (one shared table)."""
     settings = [(preset, beta, shapes) for preset in TABLE_PRESETS
-                for beta, shapes in ((None, tuple(table1.ROWS)),
+                for beta, shapes in ((None, tuple(table1.ROWS) if preset == "defaults"
+                                      else b.paper_rows),
                                      (TABLE2_BETA, tuple(PAPER_TABLE2)))]
     rows, limits = [], {}
     for preset, beta, shapes in settings:
@@ -246,12 +252,12 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
 def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
                    table: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Fig. 2 at the paper preset: line4 in 7x7 and ring8 in 5x5 for the paper's
-    iterations, every seed of the budget, one run per worker. Returns one dict a run:
+    iterations and the budget's seeds (``fig2_runs``), one run per worker. Returns one dict a run:
     shape, world, seed, folder, the untrained mean (``table``'s), every per-iteration
     evaluation, and the final evaluation."""
     jobs, keys = [], []
-    for shape, iterations in b.fig2_iterations:
-        for seed in b.seeds:
+    for shape, iterations, seeds in b.fig2_runs:
+        for seed in seeds:
             config = TrainConfig.from_flat(
                 {**paper_changes(b), "shape": shape, "world": table1.ROWS[shape].world,
                  "seed": seed, "iterations": iterations}, "Fig. 2 at the paper preset")
@@ -308,9 +314,11 @@ def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float |
 # --- Figs. 5-7 at two training levels ---------------------------------------------------
 
 def paper_changes(b: Budget) -> dict[str, Any]:
-    """The paper preset's fields (``--preset paper``) over the budget's, with the budget's
-    fixed ``T`` (the paper's 300,000 but for the smoke budget)."""
-    return {**b.train, **preset_changes("paper"), "estimate_steps": b.ablation_fixed_t}
+    """The paper preset's fields (``--preset paper``) under the budget's (the smoke
+    budget's smaller searches and evaluations; the quick and paper budgets set only one
+    chain, as the preset does), with the budget's fixed ``T`` (the paper's 300,000 but for
+    the smoke budget)."""
+    return {**preset_changes("paper"), **b.train, "estimate_steps": b.ablation_fixed_t}
 
 
 def level_overrides(level: str, b: Budget, hql_seconds: float) -> dict[str, Any]:
@@ -355,12 +363,12 @@ def run_levels(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
         fig5 = consistency.run_consistency(
             study / "consistency", b.groups, b.study_episodes, 0, b.study_max_steps,
             pg_overrides=pg, hql_overrides=hql, log=log, runs_dir=runs_dir,
-            executor=make_executor(**execution))
+            executor=make_executor(**execution), label=LEVEL_TITLES[level])
         hql_seconds = hql_wall_seconds(runs_dir, b.groups)
         fig7 = obstacles.run_obstacles(
             study / "obstacles", b.obstacle_groups, b.study_episodes, 0, b.study_max_steps,
             [runs_dir], b.corner_episodes, {"gpomdp": pg, "hql": hql}, log=log,
-            runs_dir=runs_dir, executor=make_executor(**execution))
+            runs_dir=runs_dir, executor=make_executor(**execution), label=LEVEL_TITLES[level])
         levels[level] = {"consistency": fig5, "obstacles": fig7, "overrides": pg,
                          "hql_seconds": hql_seconds, "runs_dir": str(runs_dir),
                          "pg_seconds": _longest(runs_dir, "gpomdp", b.groups),

@@ -121,7 +121,7 @@ def draw_comparison_figures(out: Path, levels: dict[str, Any], episodes: int,
             names[f"{fig}{suffix}"] = f"figures/{fig}{suffix}.png"
     level = "plateau" if "plateau" in levels else next(iter(levels))
     info = levels[level]["obstacles"]["groups_info"]
-    rows = []
+    rows, fig6 = [], []
     for method, label in (("gpomdp", "gradient ascent"), ("hql", "HQL")):
         group = next((g for g in info if g["method"] == method and g["group"] == 0), None)
         if group is None:
@@ -131,10 +131,15 @@ def draw_comparison_figures(out: Path, levels: dict[str, Any], episodes: int,
         for world in WORLDS[1:]:
             spec = world_spec(world, group["corner"])
             task = make_task(load_world(spec), load_shape("square4"))
-            counts, _ = figures.formation_counts(task, policy, episodes, FIGURE_SEED,
-                                                 max_steps)
-            panels.append((WORLD_LABELS[world], task.world, counts))
-        rows.append((f"{label} group 0 (corner {group['corner']})", panels))
+            counts, unfinished = figures.formation_counts(task, policy, episodes,
+                                                          FIGURE_SEED, max_steps)
+            panels.append((f"{WORLD_LABELS[world]}: {unfinished} of {episodes} unfinished",
+                           task.world, counts))
+            fig6.append({"method": method, "group": 0, "level": level, "world": world,
+                         "corner": group["corner"], "episodes": episodes,
+                         "unfinished": int(unfinished)})
+        rows.append((f"{label} group 0, level {level} (corner {group['corner']})", panels))
     figures.fig6_worlds(folder / "fig6.png", rows)
     names["fig6"] = "figures/fig6.png"
+    names["fig6_groups"] = fig6
     return names

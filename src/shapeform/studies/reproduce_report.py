@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 import re
 import shutil
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from shapeform.atomic import write_text_atomic
 from shapeform.studies import ablation, claims
@@ -23,6 +26,11 @@ LEVEL_WORDS = {"paper": "(a) the paper's: Algorithm 1 as the paper ran it (`--pr
                "10 iterations",
                "plateau": "(b) trained to its plateau: our defaults, the Table I time of "
                "square4 and at least HQL's wall time"}
+
+
+LEVEL_TITLES = {"paper": "level (a), GA at the paper preset, 10 iterations",
+                "plateau": "level (b), GA at our defaults to its plateau"}
+"""The training level in a figure's title."""
 
 
 def command_of(results: dict[str, Any]) -> str:
@@ -44,6 +52,8 @@ def _limit_cells(mine: list[dict[str, Any]]) -> tuple[str, str]:
             "; ".join(f"{100 * r['above_limit']:+.1f} %" for r in mine))
 
 
+PAPER_TABLE2 = {"square4": ("44", "100"), "line4": ("37", "82")}
+"""Table II's steps to goal at beta 0.5 and 0.9."""
 PRESET_TITLES = {"defaults": "our defaults", "paper": "the paper preset (`--preset paper`)"}
 
 
@@ -53,18 +63,17 @@ def table1_section(table: list[dict[str, Any]]) -> list[str]:
     for k, preset in enumerate(presets):
         mine = [r for r in table if r.get("preset", "defaults") == preset]
         out += _table1_part(mine, preset, intro=k == 0)
-    head2 = ("shape", *(f"{word}: {PRESET_TITLES[p]}" for p in presets
-                        for word in ("paper: beta 0.5 / 0.9", "ours: beta 0.5", "ours: beta 0.9")))
+    short = {"defaults": "our defaults", "paper": "paper preset"}
+    head2 = ("shape", "paper: beta 0.5 / 0.9", *(f"{short[p]}, beta {b}" for p in presets
+                                                  for b in ("0.5", "0.9")))
     lines2 = []
     for shape in ("square4", "line4"):
-        cells = [shape]
+        cells = [shape, " / ".join(PAPER_TABLE2[shape])]
         for preset in presets:
-            rows = {beta: [r for r in table if r["shape"] == shape and r["beta"] == beta
-                           and r.get("preset", "defaults") == preset] for beta in ("0.5", "0.9")}
-            paper = " / ".join(rows[b][0]["paper_table2"] if rows[b] else "-"
-                               for b in ("0.5", "0.9"))
-            cells += [paper, *("; ".join(_interval(r) for r in rows[b]) or "-"
-                               for b in ("0.5", "0.9"))]
+            for beta in ("0.5", "0.9"):
+                rows = [r for r in table if r["shape"] == shape and r["beta"] == beta
+                        and r.get("preset", "defaults") == preset]
+                cells.append("; ".join(_interval(r) for r in rows) or "-")
         lines2.append(cells)
     return out + ["## Table II: the GPOMDP discount beta", "",
                   ("Table II's claim is about how the paper's algorithm converges, so it is "
@@ -146,9 +155,93 @@ def levels_section(root: Path, results: dict[str, Any]) -> list[str]:
         for study in ("consistency", "obstacles"):
             out += [f"#### {study.capitalize()} (`studies/{level}/{study}/summary.md`)", ""]
             out += embed(root / "studies" / level / study / "summary.md", 3)
+    shown = figs.get("fig6_groups", [])
+    text = "; ".join(
+        f"{LABELS_SHORT[m]} group 0 of level {shown[0]['level']}: " + ", ".join(
+            f"{g['world']} {g['unfinished']} of {g['episodes']}" for g in shown
+            if g["method"] == m) for m in dict.fromkeys(g["method"] for g in shown))
     out += ["### Fig. 6: the obstacle worlds and the formations groups ended in most often",
-            "", f"![Fig. 6]({figs['fig6']})", ""]
+            "", (f"Each row is one group, its corner worlds drawn at its preferred corner; each "
+                 "panel counts where the group's episodes formed the square. Episodes that "
+                 f"never finished (censored at the cap): {text or '-'}."), "",
+            f"![Fig. 6]({figs['fig6']})", ""]
     return out
+
+
+LABELS_SHORT = {"gpomdp": "gradient ascent", "hql": "HQL"}
+
+
+def fig2_section(results: dict[str, Any]) -> list[str]:
+    """Fig. 2 at the paper preset: each run's per-iteration evaluations, the median of the
+    final ones, and whether any seed ran away (an evaluation after iteration 5 over 10x the
+    seed's best so far)."""
+    runs = results.get("fig2_paper", [])
+    out = ["## Fig. 2: learning curves from the untrained group on", "",
+           ("Solid: Table I's runs at our defaults (time-limited). Dashed: the paper preset "
+            "(`--preset paper`) for the paper's 30 (line4) and 20 (ring8) iterations. Black "
+            "crosses: the ends of the paper's own curves, read off its plot (about 1e4 to "
+            "25 for line4, 1e5 to 5e3 for ring8)."), "", "![Fig. 2](figures/fig2.png)", ""]
+    if not runs:
+        return out
+    head = ("shape", "seeds", "last per-iteration evaluation per seed",
+            "median of the last", "final evaluation (best policy) per seed",
+            "seeds that ran away after iteration 5", "paper (read off Fig. 2)")
+    lines = []
+    for shape in dict.fromkeys(r["shape"] for r in runs):
+        mine = [r for r in runs if r["shape"] == shape]
+        last = [r["curve"][-1] for r in mine]
+        away = 0
+        for r in mine:
+            best = math.inf
+            for i, v in enumerate(r["curve"], start=1):
+                away_here = i > 5 and v > 10 * best
+                best = min(best, v)
+                if away_here:
+                    away += 1
+                    break
+        lines.append((shape, len(mine), ", ".join(fmt(v) for v in last),
+                      fmt(float(np.median(last))),
+                      ", ".join(fmt(r["final_mean"]) + (f" ({r['final_censored']} censored)"
+                                                       if r["final_censored"] else "")
+                                for r in mine), away,
+                      {"line4": "about 25 after 30", "ring8": "about 5,000 after 20"}.get(
+                          shape, "-")))
+    return out + ["The paper preset's runs:", "", markdown_table(head, lines), ""]
+
+
+def factorial_section(root: Path, results: dict[str, Any]) -> list[str]:
+    """Level (b) taken apart: the factorial's table and what its numbers say."""
+    data = results.get("factorial")
+    if not data:
+        return []
+    summary = data["summary"]
+    order = sorted(summary, key=lambda a: summary[a]["obstacle_censored_share"])
+    head = ("arm", "smallest P(chosen) over its groups", "mean P(chosen)", "mean floor",
+            "mean entropy (nats)", "obstacle worlds: censored", "empty world: censored",
+            "obstacle worlds: mean of group means")
+    lines = [(a, f"{summary[a]['min_chosen']:.4f}", f"{summary[a]['mean_chosen']:.3f}",
+              f"{summary[a]['mean_floor']:.2e}", f"{summary[a]['mean_entropy']:.3f}",
+              f"{100 * summary[a]['obstacle_censored_share']:.1f} %",
+              f"{100 * summary[a]['empty_censored_share']:.1f} %",
+              fmt(summary[a]["obstacle_mean"])) for a in order]
+    ent = [summary[a]["mean_entropy"] for a in order]
+    cen = [summary[a]["obstacle_censored_share"] for a in order]
+    rho = _spearman(ent, cen)
+    least, most = order[0], order[-1]
+    text = (f"Ordered by the share of obstacle-world episodes censored, from {least} "
+            f"({100 * summary[least]['obstacle_censored_share']:.1f} %) to {most} "
+            f"({100 * summary[most]['obstacle_censored_share']:.1f} %). Across the arms, the "
+            f"rank correlation of mean entropy with that share is {rho:+.2f} (negative: the "
+            "more deterministic arms deadlock more).")
+    return (["## Level (b) taken apart", "", text, "", markdown_table(head, lines), ""]
+            + embed(root / "studies" / "factorial" / "factorial.md", 2))
+
+
+def _spearman(a: list[float], b: list[float]) -> float:
+    if len(a) < 3:
+        return math.nan
+    ra, rb = np.argsort(np.argsort(a)), np.argsort(np.argsort(b))
+    return float(np.corrcoef(ra, rb)[0, 1])
 
 
 def differences(items: list[claims.Claim], results: dict[str, Any]) -> list[str]:
@@ -162,8 +255,9 @@ def differences(items: list[claims.Claim], results: dict[str, Any]) -> list[str]
         why = ""
         for a, b in (("-paper", "-plateau"), ("-plateau", "-paper")):
             if c.id.endswith(a) and verdicts.get(c.id[: -len(a)] + b) == claims.HOLDS:
-                why = (" At the other training level it holds: the verdict depends on how "
-                       "long gradient ascent trained, not on the method.")
+                why = (" At the other training level it holds; the levels differ in the "
+                       "learner's settings as well as in training time (see 'Level (b) "
+                       "taken apart').")
         out.append(f"- **{c.id}** ({c.verdict}): {c.claim}. Paper: {c.paper}; ours: "
                    f"{c.ours}.{why}")
     rows = results["ablation"]["rows"]
@@ -194,8 +288,9 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
     lines += table1_section(results["table1"])
     lines += ["## Fig. 1: eight agents forming a square, and some agents' views", "",
               "![Fig. 1](figures/fig1.png)", "",
-              "## Fig. 2: learning curves from the untrained group on", "",
-              "![Fig. 2](figures/fig2.png)", "",
+              *fig2_section(results),
+              *(embed(out / "fidelity" / "README.md", 1)
+                if (out / "fidelity" / "README.md").is_file() else []),
               "## Fig. 3: where trained groups of 2, 4 and 5 agents form their shape", "",
               "![Fig. 3](figures/fig3.png)", ""]
     if ep:
@@ -207,6 +302,7 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
                   f"{ep['policy']} --seed {ep['seed']} --out episode.gif`):"), "",
                   "![episode](figures/episode.gif)", ""]
     lines += levels_section(out, results)
+    lines += factorial_section(out, results)
     lines += ["## Section V-C: model-based planners against a learned policy", "",
               "![V-C](figures/modelbased.png)", ""]
     lines += embed(out / "studies" / "modelbased" / "modelbased.md", 1)
@@ -217,6 +313,7 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
                   + " (this budget's smaller evaluations and cap on T)."), ""]
                 if abl.get("changes") else []),
               "![ablation](figures/ablation.png)", "",
+              *([ablation.obstacle_markdown(abl["obstacles"])] if abl.get("obstacles") else []),
               "## Time per stage", "",
               markdown_table(("stage", "seconds"),
                              [(k, f"{v:,.0f}") for k, v in t.items()]), ""]
