@@ -30,6 +30,8 @@ from shapeform.learn.config import PAPER, PAPER_FIXED_T, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.plots import save_figure
+from shapeform.studies.groups import group_stats
+from shapeform.studies.obstacles import MemberJob, run_member
 from shapeform.studies.report import fmt, markdown_table, write_csv
 from shapeform.studies.table1 import ROWS
 
@@ -118,9 +120,6 @@ def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
 def _obstacle_job(job: tuple[str, int, int, int]) -> dict[str, Any]:
     """One square4 ablation run's policy in every obstacle world: ``(folder, episodes,
     max_steps, corner_episodes)`` -> mean steps and censored episodes per world."""
-    from shapeform.studies.groups import group_stats
-    from shapeform.studies.obstacles import MemberJob, run_member
-
     folder, episodes, max_steps, corner_episodes = job
     _, per_world, _ = run_member(MemberJob("gpomdp", 0, folder, None, {}, episodes, 0,
                                            max_steps, corner_episodes))

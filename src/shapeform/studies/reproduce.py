@@ -185,6 +185,7 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
         "3x3": str(out / "runs" / "line2-3x3" / rundir.POLICY),
         "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")})
     results["ablation"] = timed(STAGES[5], lambda: run_ablation(out, b, execution, log))
+    results["policies"] = ship_policies(out, results)
     stage(STAGES[6])
     results["seconds"]["total"] = time.perf_counter() - began
     results["config"] = {"out": str(out), "budget": asdict(b), **execution,
@@ -195,6 +196,42 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
     log(f"wrote {', '.join(str(p) for p in written)} in "
         f"{time.perf_counter() - began:.0f} s")
     return results
+
+
+def ship_policies(out: Path, results: dict[str, Any]) -> list[dict[str, str]]:
+    """Copy every policy the report evaluates besides Table I's (already in
+    ``policies/``) into ``out/policies`` (compressed; a shared table stored once:
+    ``policy.save_policy``): the Fig. 5-7 groups of both levels, the factorial's groups, the
+    paper preset's Fig. 2 runs and the V-C 3x3 policy; list them all in
+    ``policies/index.csv`` (file, what it is, the run folder it came from)."""
+    items = [(r["policy"], (f"Table I/II {r['shape']} beta {r['beta']} {r['preset']} seed "
+              f"{r['seed']}"), r["folder"]) for r in results["table1"]]
+    for level in LEVELS:
+        runs_dir = Path(results["levels"][level]["runs_dir"])
+        for folder in sorted(runs_dir.glob("*-*")):
+            if rundir.is_finished(folder):
+                items.append((f"policies/{level}/{folder.name}.npz",
+                              f"Figs. 5-7 level {level} {folder.name}", str(folder)))
+    for arm in results.get("factorial", {}).get("arms", []):
+        for r in results["factorial"]["rows"]:
+            if r["arm"] == arm["name"] and r["world"] == "7x7":
+                folder = (Path(results["levels"]["plateau"]["runs_dir"]) if arm["name"] == "ours"
+                          else out / "runs" / "factorial" / arm["name"]) / f"gpomdp-{r['group']}"
+                items.append((f"policies/factorial/{arm['name']}-{r['group']}.npz",
+                              f"level (b) taken apart: {arm['name']} group {r['group']}",
+                              str(folder)))
+    for r in results.get("fig2_paper", []):
+        items.append((f"policies/fig2-paper/{r['shape']}-seed{r['seed']}.npz",
+                      f"Fig. 2 paper preset {r['shape']} seed {r['seed']}", r["folder"]))
+    items.append(("policies/line2-3x3-seed0.npz", "section V-C line2 3x3",
+                  str(out / "runs" / "line2-3x3")))
+    for name, _, folder in items:
+        (out / name).parent.mkdir(parents=True, exist_ok=True)
+        save_policy(out / name, load_policy(Path(folder) / rundir.POLICY))
+    write_csv(out / "policies" / "index.csv", ("file", "what", "run_folder"),
+              [(n, w, str(Path(f).relative_to(out)) if Path(f).is_relative_to(out) else f)
+               for n, w, f in items])
+    return [{"file": n, "what": w} for n, w, _ in items]
 
 
 def rundir_commit() -> str:

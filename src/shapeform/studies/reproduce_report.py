@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from shapeform.atomic import write_text_atomic
-from shapeform.studies import ablation, claims
+from shapeform.studies import ablation, claims, claims_text
 from shapeform.studies.report import fmt, markdown_table, write_csv
 
 TITLE = "Model-Free Policy Gradients for Multi-Agent Shape Formation: the reproduction"
@@ -381,7 +381,7 @@ def write_report(out: Path, results: dict[str, Any]) -> list[Path]:
     source = out / "studies" / "modelbased" / "modelbased.png"
     if source.is_file():
         shutil.copyfile(source, out / "figures" / "modelbased.png")
-    items = claims.claims(results, command_of(results))
+    items = claims_text.claims(results, command_of(results))
     write_csv(out / "claims.csv", claims.header(), claims.rows(items))
     text = report_markdown(out, results, items)
     write_text_atomic(out / "report.md", text)
