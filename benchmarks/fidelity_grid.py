@@ -58,6 +58,7 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "J": ("B, bracket cap 8", {**_FREE, "max_brackets": 8}),
     "K": ("A, step capped at 8 (largest change)", {"step_reuse": True, "step_max": 8.0}),
     "L": ("B, eps 2 s.e.", {**_FREE, "sign_z": 2.0}),
+    "M": ("F, eps 2 s.e.", {**_FREE, "refresh": "all", "sign_z": 2.0}),
 }
 """Reading -> (what it sets, its flat changes to ``PAPER_ALGORITHM``)."""
 COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_censored",

@@ -36,20 +36,25 @@ from pathlib import Path
 from typing import Any
 
 from shapeform.atomic import write_json_atomic
-from shapeform.decpomdp.model import shape_formation_model
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
-from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig, preset_changes
-from shapeform.learn.run import ensure_trained, train_job
+from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
+from shapeform.learn.run import ensure_trained
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
-from shapeform.studies import ablation, consistency, factorial, modelbased, obstacles, table1
-from shapeform.studies.equal_info import blind_start_value
+from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
 from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.report import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
+from shapeform.studies.reproduce_more import (
+    V_C_3X3_POLICY,
+    paper_changes,
+    run_equal_information,
+    run_fig2_paper,
+    run_level_b_apart,
+    ship_policies,
+)
 from shapeform.studies.reproduce_report import LEVEL_TITLES, LEVEL_WORDS, LEVELS, write_report
-from shapeform.world import load_shape, load_world
 
 PAPER_BEFORE = {"line2": "27", "square4": "9,290", "line4": "9,361", "plus5": "75,896",
                 "ring8": "129,504"}
@@ -182,7 +187,7 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
         out, b, execution, log, results["levels"]))
     results["modelbased"] = timed(STAGES[4], lambda: run_modelbased(out, b, log))
     results["modelbased_equal"] = run_equal_information(b, {
-        "3x3": str(out / "runs" / "line2-3x3" / rundir.POLICY),
+        "3x3": str(out / V_C_3X3_POLICY),
         "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")})
     results["ablation"] = timed(STAGES[5], lambda: run_ablation(out, b, execution, log))
     results["policies"] = ship_policies(out, results)
@@ -196,42 +201,6 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
     log(f"wrote {', '.join(str(p) for p in written)} in "
         f"{time.perf_counter() - began:.0f} s")
     return results
-
-
-def ship_policies(out: Path, results: dict[str, Any]) -> list[dict[str, str]]:
-    """Copy every policy the report evaluates besides Table I's (already in
-    ``policies/``) into ``out/policies`` (compressed; a shared table stored once:
-    ``policy.save_policy``): the Fig. 5-7 groups of both levels, the factorial's groups, the
-    paper preset's Fig. 2 runs and the V-C 3x3 policy; list them all in
-    ``policies/index.csv`` (file, what it is, the run folder it came from)."""
-    items = [(r["policy"], (f"Table I/II {r['shape']} beta {r['beta']} {r['preset']} seed "
-              f"{r['seed']}"), r["folder"]) for r in results["table1"]]
-    for level in LEVELS:
-        runs_dir = Path(results["levels"][level]["runs_dir"])
-        for folder in sorted(runs_dir.glob("*-*")):
-            if rundir.is_finished(folder):
-                items.append((f"policies/{level}/{folder.name}.npz",
-                              f"Figs. 5-7 level {level} {folder.name}", str(folder)))
-    for arm in results.get("factorial", {}).get("arms", []):
-        for r in results["factorial"]["rows"]:
-            if r["arm"] == arm["name"] and r["world"] == "7x7":
-                folder = (Path(results["levels"]["plateau"]["runs_dir"]) if arm["name"] == "ours"
-                          else out / "runs" / "factorial" / arm["name"]) / f"gpomdp-{r['group']}"
-                items.append((f"policies/factorial/{arm['name']}-{r['group']}.npz",
-                              f"level (b) taken apart: {arm['name']} group {r['group']}",
-                              str(folder)))
-    for r in results.get("fig2_paper", []):
-        items.append((f"policies/fig2-paper/{r['shape']}-seed{r['seed']}.npz",
-                      f"Fig. 2 paper preset {r['shape']} seed {r['seed']}", r["folder"]))
-    items.append(("policies/line2-3x3-seed0.npz", "section V-C line2 3x3",
-                  str(out / "runs" / "line2-3x3")))
-    for name, _, folder in items:
-        (out / name).parent.mkdir(parents=True, exist_ok=True)
-        save_policy(out / name, load_policy(Path(folder) / rundir.POLICY))
-    write_csv(out / "policies" / "index.csv", ("file", "what", "run_folder"),
-              [(n, w, str(Path(f).relative_to(out)) if Path(f).is_relative_to(out) else f)
-               for n, w, f in items])
-    return [{"file": n, "what": w} for n, w, _ in items]
 
 
 def rundir_commit() -> str:
@@ -286,35 +255,6 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
     return rows
 
 
-def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
-                   table: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Fig. 2 at the paper preset: line4 in 7x7 and ring8 in 5x5 for the paper's
-    iterations and the budget's seeds (``fig2_runs``), one run per worker. Returns one dict a run:
-    shape, world, seed, folder, the untrained mean (``table``'s), every per-iteration
-    evaluation, and the final evaluation."""
-    jobs, keys = [], []
-    for shape, iterations, seeds in b.fig2_runs:
-        for seed in seeds:
-            config = TrainConfig.from_flat(
-                {**paper_changes(b), "shape": shape, "world": table1.ROWS[shape].world,
-                 "seed": seed, "iterations": iterations}, "Fig. 2 at the paper preset")
-            jobs.append((config, str(out / "runs" / "fig2-paper" / f"{shape}-seed{seed}")))
-            keys.append((shape, seed))
-    with make_executor(**execution) as executor:
-        summaries = executor.map(train_job, jobs, on_result=lambda i, r: log(
-            f"Fig. 2, paper preset, {keys[i][0]} seed {keys[i][1]}: "
-            f"{r[0]['steps_to_goal_mean']:.1f} after {r[0]['iterations']} iterations"))
-    before = {r["shape"]: r["before_mean"] for r in table}
-    rows = []
-    for (shape, seed), (config, folder), (summary, _) in zip(keys, jobs, summaries):
-        curve = [r["eval_steps_mean"] for r in rundir.read_history(folder)]
-        rows.append({"shape": shape, "world": config.world, "seed": seed, "folder": folder,
-                     "before_mean": before[shape], "curve": curve,
-                     "final_mean": summary["steps_to_goal_mean"],
-                     "final_censored": summary["censored"]})
-    return rows
-
-
 def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float | None,
               best: Limit | None = None, preset: str = "defaults") -> dict[str, Any]:
     """One trained group (``config``: its run's) as ``table1.csv`` lists it; its policy
@@ -349,14 +289,6 @@ def table_row(out: Path, r: table1.RunResult, config: TrainConfig, beta: float |
 
 
 # --- Figs. 5-7 at two training levels ---------------------------------------------------
-
-def paper_changes(b: Budget) -> dict[str, Any]:
-    """The paper preset's fields (``--preset paper``) under the budget's (the smoke
-    budget's smaller searches and evaluations; the quick and paper budgets set only one
-    chain, as the preset does), with the budget's fixed ``T`` (the paper's 300,000 but for
-    the smoke budget)."""
-    return {**preset_changes("paper"), **b.train, "estimate_steps": b.ablation_fixed_t}
-
 
 def level_overrides(level: str, b: Budget, hql_seconds: float) -> dict[str, Any]:
     """The gradient-ascent groups' configuration changes at ``level``."""
@@ -416,22 +348,6 @@ def run_levels(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
     return levels
 
 
-def run_level_b_apart(out: Path, b: Budget, execution: dict, log,
-                      levels: dict[str, Any]) -> dict[str, Any]:
-    """The factorial on the obstacle study (``studies.factorial``): the paper preset
-    trained as long as level (b), level (b) itself (its groups reused), and level (b) with
-    one change each, ``b.obstacle_groups`` groups each, the same seeds and starts."""
-    plateau = levels["plateau"]["overrides"]
-    paper = {**paper_changes(b), "iterations": 0, "time_limit": plateau["time_limit"]}
-    arm_list = factorial.arms(paper, plateau)
-    rows = factorial.run_factorial(
-        out / "studies" / "factorial", arm_list, b.obstacle_groups, b.study_episodes, 0,
-        b.study_max_steps, b.corner_episodes, out / "runs" / "factorial",
-        make_executor(**execution), log, reuse={"ours": Path(levels["plateau"]["runs_dir"])})
-    return {"rows": rows, "arms": [asdict(a) for a in arm_list],
-            "summary": factorial.arm_summary(rows)}
-
-
 def _mean_simulated(runs_dir: Path, method: str, groups: int) -> float:
     """The mean simulated steps of training (all agents' estimates) of the groups."""
     steps = [rundir.read_summary(runs_dir / f"{method}-{g}")["simulated_steps"]
@@ -453,28 +369,15 @@ def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
                                     "time_limit": b.line2_3x3_seconds}, "line2 3x3")
     folder = out / "runs" / "line2-3x3"
     ensure_trained(config, folder)
-    policies = {"3x3": str(folder / rundir.POLICY),
-                "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")}
+    named = out / V_C_3X3_POLICY          # the study labels a policy by its file's name
+    named.parent.mkdir(parents=True, exist_ok=True)
+    save_policy(named, load_policy(folder / rundir.POLICY))
+    policies = {"3x3": str(named), "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")}
     study = modelbased.StudyConfig(out=str(out / "studies" / "modelbased"),
                                    time_limit=b.modelbased_seconds,
                                    horizons=b.modelbased_horizons, policies=policies)
     rows = modelbased.run_study(study, log=log)
     return [asdict(r) for r in rows]
-
-
-def run_equal_information(b: Budget, policies: dict[str, str]) -> list[dict[str, Any]]:
-    """Section V-C at equal information (``studies.equal_info``): per world and horizon the
-    policy's exact value with its first action blind to the start state, and the model's
-    size (states, transitions)."""
-    out = []
-    for world, path in policies.items():
-        model = shape_formation_model(load_world(world), load_shape("line2"))
-        probs, _ = modelbased.policy_probabilities(path, model)
-        for h in b.modelbased_horizons:
-            out.append({"world": world, "horizon": h, "policy": path,
-                        "blind_value": blind_start_value(model, probs, h),
-                        "states": model.n_states, "transitions": len(model.trans[0])})
-    return out
 
 
 def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
