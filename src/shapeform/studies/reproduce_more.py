@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from shapeform.decpomdp.model import shape_formation_model
 from shapeform.learn import rundir
@@ -20,8 +20,8 @@ from shapeform.studies.report import write_csv
 from shapeform.studies.reproduce_report import LEVELS
 from shapeform.world import load_shape, load_world
 
-if TYPE_CHECKING:
-    from shapeform.studies.reproduce import Budget
+Budget = Any
+"""``studies.reproduce.Budget`` (not imported: ``reproduce`` imports this module)."""
 
 V_C_3X3_POLICY = "policies/line2-3x3-seed0.npz"
 """Section V-C's line2 policy in 3x3 (trained by the reproduction; 5x5's is Table I's)."""
