@@ -54,9 +54,9 @@ def _estimate(est: GpomdpEstimator, theta: np.ndarray, steps: int, out: list) ->
 def _simulate(task, cum: np.ndarray, steps: int) -> None:
     """The bare continuing run, no recording: the simulator's own cost."""
     n = task.n_agents
-    kernels.continuing_run(
-        *task.kernel_args(), cum, False, n, steps, 0, *task.training_args(),
-        stream_state(1, 2), False, np.zeros((1, n), dtype=np.int32), np.zeros(1, dtype=np.int8))
+    kernels.continuing_run(task.kernel(), cum, False, steps, kernels.Training(0, 0, 0),
+                           stream_state(1, 2), np.zeros((0, n), dtype=np.int64),
+                           np.zeros(0, dtype=np.int8))
 
 
 def crn_effect(path: str, beta: float, steps: int, pairs: int) -> None:

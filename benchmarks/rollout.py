@@ -37,8 +37,8 @@ def kernel_rate(task, cum, uniform, steps, repeats=7):
     def once(n):
         state = np.array([1], dtype=np.uint64)
         start = time.perf_counter()
-        kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, n, 0,
-                               *task.training_args(), state, False, empty_cells, empty_rewards)
+        kernels.continuing_run(task.kernel(), cum, uniform, n, kernels.Training(0, 0, 0), state,
+                               empty_cells, empty_rewards)
         return time.perf_counter() - start
 
     once(1000)

@@ -57,9 +57,8 @@ def main(argv: list[str] | None = None) -> int:
         for slack in args.slack:
             start = time.perf_counter()
             goals = kernels.continuing_run(
-                *task.kernel_args(), cum, args.uniform, n, args.steps, 0,
-                *task.training_args(near, slack), stream_state(args.seed, 7, near, slack),
-                False, none_cells, none_rewards)
+                task.kernel(), cum, args.uniform, args.steps, kernels.Training(0, near, slack),
+                stream_state(args.seed, 7, near, slack), none_cells, none_rewards)
             rate = f"{args.steps / goals:,.1f}" if goals else f">= {args.steps:,}"
             print(f"near_goal {near:>2}  goal_slack {slack:>2}:  {goals:>9,} goals,  "
                   f"steps per goal {rate:>12}  ({time.perf_counter() - start:.1f} s)",

@@ -35,8 +35,8 @@ from shapeform.worldset import load_world_set
 def rollout(task, cum, uniform, steps):
     n = task.n_agents
     start = time.perf_counter()
-    goals = kernels.continuing_run(*task.kernel_args(), cum, uniform, n, steps, 0,
-                                   *task.training_args(), np.array([1], dtype=np.uint64), False,
+    goals = kernels.continuing_run(task.kernel(), cum, uniform, steps, kernels.Training(0, 0, 0),
+                                   np.array([1], dtype=np.uint64),
                                    np.zeros((0, n), dtype=np.int64), np.zeros(0, np.int8))
     return time.perf_counter() - start, goals
 
@@ -45,10 +45,10 @@ def estimate(task, cum, uniform, steps):
     n = task.n_agents
     counts = np.zeros((n, N_OBS * N_ACTIONS))
     start = time.perf_counter()
-    goals = gpomdp_counts(*task.kernel_args(), cum, n, steps, 0, *task.training_args(), 0.9,
-                          400, np.array([1], dtype=np.uint64), counts,
-                          np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
-                          np.zeros(1), *chain_buffers(task, 0.9, steps))
+    goals = gpomdp_counts(task.kernel(), cum, steps, kernels.Training(0, 0, 0), 0.9, 400,
+                          np.array([1], dtype=np.uint64), counts,
+                          (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1)),
+                          chain_buffers(task, 0.9, steps))
     return time.perf_counter() - start, goals
 
 

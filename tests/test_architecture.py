@@ -173,3 +173,23 @@ def test_internal_imports_are_at_module_level():
                     continue
                 if any(t.startswith("shapeform") for t in targets):
                     assert (name, node.name) in allowed, f"{name}.{node.name} imports {targets}"
+
+
+MAX_KERNEL_ARGUMENTS = 10
+
+
+def test_kernels_take_at_most_ten_arguments():
+    """Every numba function (``@njit``) takes the task as one value and groups the rest
+    (docs/architecture.md, "The task value"): at most 10 arguments."""
+    seen = 0
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            decorators = [d.func if isinstance(d, ast.Call) else d for d in node.decorator_list]
+            if not any(isinstance(d, ast.Name) and d.id == "njit" for d in decorators):
+                continue
+            seen += 1
+            count = len(node.args.args) + len(node.args.kwonlyargs)
+            assert count <= MAX_KERNEL_ARGUMENTS, f"{name}.{node.name} takes {count} arguments"
+    assert seen > 20

@@ -323,19 +323,18 @@ def test_trajectory_equals_the_kernels_for_the_same_actions(task, seed, actions)
     pos = np.array([task.to_flat(c) for c in cells_of(env)], dtype=np.int64)
     grid = task.grid0.copy()
     grid[pos] = 1
-    goal_args = (task.goal_offsets, task.goal_info, task.padded_width, task.world.width,
-                 task.world.height)
+    kernel_task = task.kernel()
     for step_actions in actions:
         if not env.agents:
             break
         assert [obs[a] for a in env.possible_agents] == [
             kernels.observe(grid, p, task.nbr) for p in pos]
-        start_goal = kernels.is_goal(grid, pos, *goal_args)
+        start_goal = kernels.goal_of(kernel_task, grid, pos)
         chosen = np.array(step_actions[: task.n_agents], dtype=np.int64)
         obs, rewards, terms, _, _ = env.step(joint(env, chosen.tolist()))
         kernels.apply_actions(grid, pos, chosen, task.moves)
         assert cells_of(env) == [task.to_cell(p) for p in pos]
-        goal = kernels.is_goal(grid, pos, *goal_args)
+        goal = kernels.goal_of(kernel_task, grid, pos)
         assert set(terms.values()) == {start_goal or goal}
         assert set(rewards.values()) == {float(goal and not start_goal)}
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from shapeform.kernels import gpomdp as kernel
+from shapeform.kernels.rules import Training
 from shapeform.learn.gpomdp import GpomdpEstimator, block_length, chain_buffers, chain_plan
 from shapeform.policy import cumulative, softmax
 from shapeform.reference import gpomdp as ref
@@ -33,9 +34,9 @@ def _counts(task, cum, n_steps, beta, block, state, dvec=None, dmean=None, batch
         dvec, dmean = np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS))
     sums = np.zeros(batches)
     goals = kernel.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, n_steps, 0, *task.training_args(), beta, block,
-        np.array([state], dtype=np.uint64), counts, dvec, dmean, sums,
-        *chain_buffers(task, beta, n_steps))
+        task.kernel(), cum, n_steps, Training(0, 0, 0), beta, block,
+        np.array([state], dtype=np.uint64), counts, (dvec, dmean, sums),
+        chain_buffers(task, beta, n_steps))
     return counts, goals, sums
 
 

@@ -103,12 +103,10 @@ def test_kernel_run_hand_computed(terminal):
         for n_steps in (1, 2):
             q = np.zeros((2, N_OBS, N_ACTIONS))
             goals = khql.hysteretic_q(
-                task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(),
-                task.bounds, task.nbr, task.moves, task.goal_offsets, task.goal_info,
-                task.padded_width, 2, 1, q, n_steps, 0, np.zeros(1, np.int64), 0.1, 0.01, 0.9,
-                0.0, terminal, False,
-                np.array([seed], dtype=np.uint64), np.zeros(2, np.int64),
-                np.zeros(2, np.int64))
+                task.kernel(), q, n_steps, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, terminal, False),
+                (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
+                 np.array([seed], dtype=np.uint64)),
+                (np.zeros(2, np.int64), np.zeros(2, np.int64)))
             assert goals == n_steps
             for i in range(2):
                 values = sorted(q[i][q[i] != 0].tolist())
@@ -126,10 +124,9 @@ def test_kernel_beta_h_on_optimistic_start():
     task = _two_cell_task()
     q = np.full((2, N_OBS, N_ACTIONS), 5.0)
     khql.hysteretic_q(
-        task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy(), task.bounds,
-        task.nbr, task.moves, task.goal_offsets, task.goal_info, task.padded_width, 2, 1, q, 1,
-        0, np.zeros(1, np.int64), 0.1, 0.01, 0.9, 0.0, True, False,
-        np.array([7], dtype=np.uint64), np.zeros(2, np.int64), np.zeros(2, np.int64))
+        task.kernel(), q, 1, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, True, False),
+        (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
+         np.array([7], dtype=np.uint64)), (np.zeros(2, np.int64), np.zeros(2, np.int64)))
     for i in range(2):
         assert np.sort(q[i].ravel())[0] == pytest.approx(4.96)
         assert np.count_nonzero(q[i] != 5.0) == 1
@@ -216,10 +213,9 @@ def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after):
     since = np.zeros(1, np.int64)
     for chunk in (700, 1300):           # two calls: the carried state continues the run
         g_k = khql.hysteretic_q(
-            grid, pos, free, task.bounds, task.nbr, task.moves, task.goal_offsets,
-            task.goal_info, task.padded_width, task.world.width, task.world.height, q_k, chunk,
-            reset_after, since, 0.1, 0.01, gamma, 0.1, terminal, lowest, state,
-            np.zeros(n, np.int64), np.zeros(n, np.int64))
+            task.kernel(free), q_k, chunk, reset_after,
+            khql.HqlParams(0.1, 0.01, gamma, 0.1, terminal, lowest), (grid, pos, since, state),
+            (np.zeros(n, np.int64), np.zeros(n, np.int64)))
         g_r, pos_r, free_r, s_r, since_r = rhql.hysteretic_q(
             task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest,
             reset_after, since_r)

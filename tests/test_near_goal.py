@@ -34,8 +34,7 @@ def state(seed: int) -> np.ndarray:
 def near_start(task, displaced, seed):
     grid = task.grid0.copy()
     pos = np.full(task.n_agents, -1, dtype=np.int64)
-    kernels.near_goal_start(grid, pos, task.free_idx.copy(), task.bounds, task.placements,
-                            task.pbounds, displaced, state(seed))
+    kernels.near_goal_start(grid, pos, task.kernel(), displaced, state(seed))
     return grid, pos
 
 
@@ -73,9 +72,9 @@ def test_continuing_run_near_goal_equals_twin(task, seed, displaced, reset_after
     cells = np.zeros((steps, task.n_agents), dtype=np.int64)
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
-    goals = kernels.continuing_run(*task.kernel_args(), cum, False, task.n_agents, steps,
-                                   reset_after, *task.training_args(displaced, slack), s, True,
-                                   cells, rewards)
+    goals = kernels.continuing_run(task.kernel(), cum, False, steps,
+                                   kernels.Training(reset_after, displaced, slack), s, cells,
+                                   rewards)
     t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, steps, seed,
                                                            reset_after, displaced, slack)
     assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
@@ -87,9 +86,9 @@ def test_gpomdp_counts_near_goal_equals_twin():
     cum = cumulative(np.tile([0.05, 0.05, 0.05, 0.05, 0.8], (1, N_OBS, 1)))  # mostly waits
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, 20_000, 0, *task.training_args(1), 0.8, 300,
-        state(5), counts, np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
-        np.zeros(1), *chain_buffers(task, 0.8, 20_000))
+        task.kernel(), cum, 20_000, kernels.Training(0, 1, 0), 0.8, 300, state(5), counts,
+        (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1)),
+        chain_buffers(task, 0.8, 20_000))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 20_000, 0.8, 5, 0, 1)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)

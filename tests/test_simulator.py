@@ -38,7 +38,7 @@ def test_random_stream_matches_its_twin():
 
 
 ANY_TASK = st.one_of(tasks(), world_sets())
-"""One world, or a world set (the kernels take both through ``Task.kernel_args``)."""
+"""One world, or a world set (the kernels take both through ``Task.kernel``)."""
 
 
 @PROPERTY
@@ -52,8 +52,8 @@ def test_continuing_run_kernel_equals_twin(task, seed, tables):
     cells = np.zeros((steps, task.n_agents), dtype=np.int64)
     rewards = np.zeros(steps, dtype=np.int8)
     s = state(seed)
-    goals = kernels.continuing_run(*task.kernel_args(), cum, uniform, task.n_agents, steps, 0,
-                                   *task.training_args(), s, True, cells, rewards)
+    goals = kernels.continuing_run(task.kernel(), cum, uniform, steps, kernels.Training(0, 0, 0),
+                                   s, cells, rewards)
     twin_cells, twin_rewards, twin_state = reference.continuing_run(task, cum, uniform, steps,
                                                                     seed)
     if not uniform:  # the uniform policy observes nothing: no codes to compare
@@ -71,15 +71,13 @@ def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
     out = np.zeros(5, dtype=np.int64)
     s = state(seed)
     finals = np.zeros((5, task.n_agents), dtype=np.int64)
-    kernels.steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, 5, 40, s, out,
-                          finals)
+    kernels.steps_to_goal(task.kernel(), cum, uniform, 5, 40, s, out, finals)
     twin, twin_finals, twin_state = reference.steps_to_goal(task, cum, uniform, 5, 40, seed)
     assert out.tolist() == twin and int(s[0]) == twin_state
     assert finals.tolist() == twin_finals
 
     frames = np.zeros((41, task.n_agents), dtype=np.int64)
-    steps = kernels.record_episode(*task.kernel_args(), cum, uniform, task.n_agents, 40,
-                                   state(seed), frames)
+    steps = kernels.record_episode(task.kernel(), cum, uniform, 40, state(seed), frames)
     twin_frames, _ = reference.record_episode(task, cum, uniform, 40, seed)
     assert [[task.to_cell(p) for p in f] for f in frames[: steps + 1]] == twin_frames
 
@@ -114,10 +112,9 @@ def test_moves_keep_agents_apart_on_free_cells(task, seed, actions):
 def test_goal_test_equals_brute_force(task, seed):
     grid, pos = placed(task, seed)
     cells = [task.to_cell(p) for p in pos]
-    args = (task.goal_offsets, task.goal_info, task.padded_width, task.world.width,
-            task.world.height)
-    assert kernels.is_goal(grid, pos, *args) == reference.is_goal(task.world, task.shape,
-                                                                  cells, task.symmetric)
+    kernel_task = task.kernel()
+    assert kernels.goal_of(kernel_task, grid, pos) == reference.is_goal(
+        task.world, task.shape, cells, task.symmetric)
     # Every placement of the shape is a goal, whatever the agents' order.
     from shapeform.world import placements
 
@@ -127,7 +124,7 @@ def test_goal_test_equals_brute_force(task, seed):
     grid = task.grid0.copy()
     pos = np.array([task.to_flat(c) for c in cells], dtype=np.int64)
     grid[pos] = 1
-    assert kernels.is_goal(grid, pos, *args)
+    assert kernels.goal_of(kernel_task, grid, pos)
     assert reference.is_goal(task.world, task.shape, cells, task.symmetric)
 
 

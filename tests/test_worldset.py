@@ -59,8 +59,7 @@ def world_of(task, cell):
 def test_an_episode_stays_in_its_world_on_free_cells(task, seed):
     cum = random_cum(np.random.default_rng(seed % 997), task.n_agents)
     frames = np.zeros((61, task.n_agents), dtype=np.int64)
-    steps = kernels.record_episode(*task.kernel_args(), cum, False, task.n_agents, 60,
-                                   state(seed), frames)
+    steps = kernels.record_episode(task.kernel(), cum, False, 60, state(seed), frames)
     homes = set()
     for t in range(steps + 1):
         cells = [task.to_cell(p) for p in frames[t]]
@@ -82,9 +81,7 @@ def test_goal_test_on_the_canvas_is_the_member_worlds(task, seed):
     w = world_of(task, cells[0])
     top = sum(task.worlds[k].height + 1 for k in range(w))
     local = [(r - top, c) for r, c in cells]
-    args = (task.goal_offsets, task.goal_info, task.padded_width, task.world.width,
-            task.world.height)
-    assert kernels.is_goal(grid, pos, *args) == reference.is_goal(
+    assert kernels.goal_of(task.kernel(), grid, pos) == reference.is_goal(
         task.worlds[w], task.shape, local, task.symmetric)
 
 
@@ -94,20 +91,18 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     cum = random_cum(np.random.default_rng(3), 1)
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 1500, 0, *task.training_args(), 0.5, 64, state(11), counts,
-        np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1),
-        *chain_buffers(task, 0.5, 1500))
+        task.kernel(), cum, 1500, kernels.Training(0, 0, 0), 0.5, 64, state(11), counts,
+        (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1)),
+        chain_buffers(task, 0.5, 1500))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 1500, 0.5, 11)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
     q_k, q_r = np.zeros((2, N_OBS, N_ACTIONS)), np.zeros((2, N_OBS, N_ACTIONS))
     grid, pos, free = task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy()
-    g_k = khql.hysteretic_q(grid, pos, free, task.bounds, task.nbr, task.moves,
-                            task.goal_offsets, task.goal_info, task.padded_width,
-                            task.world.width, task.world.height, q_k, 2000, 0,
-                            np.zeros(1, np.int64), 0.1, 0.01, 0.9,
-                            0.1, True, False, state(5), np.zeros(2, np.int64),
-                            np.zeros(2, np.int64))
+    g_k = khql.hysteretic_q(task.kernel(free), q_k, 2000, 0,
+                            khql.HqlParams(0.1, 0.01, 0.9, 0.1, True, False),
+                            (grid, pos, np.zeros(1, np.int64), state(5)),
+                            (np.zeros(2, np.int64), np.zeros(2, np.int64)))
     g_r, pos_r, free_r, _, _ = rhql.hysteretic_q(task, q_r, 2000, 0.1, 0.01, 0.9, 0.1, True, 5)
     assert g_k == g_r > 0 and list(pos) == pos_r and list(free) == free_r
     assert np.array_equal(q_k, q_r)
@@ -116,7 +111,7 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
 def test_one_world_set_is_the_world_draw_for_draw():
     world, shape = load_world("corner-block:br"), load_shape("square4")
     single, as_set = make_task(world, shape), make_world_set_task([world], shape)
-    for a, b in zip(single.kernel_args(), as_set.kernel_args()):
+    for a, b in zip(single.kernel(), as_set.kernel()):
         assert np.array_equal(np.asarray(a), np.asarray(b))
     assert single.bounds.tolist() == [0, world.n_free]
 
@@ -260,8 +255,8 @@ def test_reset_after_kernels_equal_their_twins(reset_after):
     cells = np.zeros((300, 2), dtype=np.int64)
     rewards = np.zeros(300, dtype=np.int8)
     s = state(4)
-    goals = kernels.continuing_run(*task.kernel_args(), cum, False, 2, 300, reset_after,
-                                   *task.training_args(), s, True, cells, rewards)
+    goals = kernels.continuing_run(task.kernel(), cum, False, 300,
+                                   kernels.Training(reset_after, 0, 0), s, cells, rewards)
     t_cells, t_rewards, t_state = reference.continuing_run(task, cum, False, 300, 4,
                                                            reset_after)
     assert cells.tolist() == t_cells and rewards.tolist() == t_rewards
@@ -275,9 +270,9 @@ def test_reset_after_kernels_equal_their_twins(reset_after):
     assert longest <= reset_after
     counts = np.zeros((2, N_OBS * N_ACTIONS))
     k_goals = kgpomdp.gpomdp_counts(
-        *task.kernel_args(), cum, 2, 300, reset_after, *task.training_args(), 0.7, 300,
-        state(4), counts, np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1),
-        *chain_buffers(task, 0.7, 300))
+        task.kernel(), cum, 300, kernels.Training(reset_after, 0, 0), 0.7, 300, state(4),
+        counts, (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1)),
+        chain_buffers(task, 0.7, 300))
     twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 300, 0.7, 4, reset_after)
     assert k_goals == twin_goals == goals
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)

@@ -101,8 +101,8 @@ def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: i
     for b, k in blocks(episodes):
         steps = np.zeros(k, dtype=np.int64)
         pos = np.zeros((k, task.n_agents), dtype=np.int64)
-        steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, k, max_steps,
-                      stream_state(seed, EVAL, b), steps, pos)
+        steps_to_goal(task.kernel(), cum, uniform, k, max_steps, stream_state(seed, EVAL, b),
+                      steps, pos)
         raws.append(steps)
         finals.append(pos)
     if not raws:

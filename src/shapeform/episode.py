@@ -19,6 +19,7 @@ import numpy as np
 
 from shapeform import kernels
 from shapeform.evaluate import policy_arrays
+from shapeform.kernels.rules import goal_of
 from shapeform.policy import Policy
 from shapeform.seeding import SHOW, stream_state
 from shapeform.task import Task
@@ -58,13 +59,13 @@ def record_episode(task: Task, policy: Policy | None, seed: int, max_steps: int,
     Q policy act greedily (``Policy.probabilities``)."""
     cum, uniform = policy_arrays(policy, greedy)
     out = np.zeros((max_steps + 1, task.n_agents), dtype=np.int64)
-    steps = int(kernels.record_episode(*task.kernel_args(), cum, uniform, task.n_agents,
-                                       max_steps, stream_state(seed, SHOW), out))
+    kernel_task = task.kernel()
+    steps = int(kernels.record_episode(kernel_task, cum, uniform, max_steps,
+                                       stream_state(seed, SHOW), out))
     positions = out[: steps + 1].copy()
     grid = task.grid0.copy()
     grid[positions[-1]] = 1
-    reached = bool(kernels.is_goal(grid, positions[-1], task.goal_offsets, task.goal_info,
-                                   task.padded_width, task.world.width, task.world.height))
+    reached = goal_of(kernel_task, grid, positions[-1])
     rows, cols = np.divmod(positions, task.padded_width)
     cells = np.stack([rows - 1, cols - 1], axis=-1)
     positions.setflags(write=False)

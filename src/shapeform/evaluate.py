@@ -55,8 +55,8 @@ def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: 
               max_steps: int, seed: int) -> np.ndarray:
     """Episodes of block ``block``: int64 steps, censored ones as ``-1 - max_steps``."""
     out = np.zeros(episodes, dtype=np.int64)
-    kernels.steps_to_goal(*task.kernel_args(), cum, uniform, task.n_agents, episodes,
-                          max_steps, stream_state(seed, EVAL, block), out,
+    kernels.steps_to_goal(task.kernel(), cum, uniform, episodes, max_steps,
+                          stream_state(seed, EVAL, block), out,
                           np.zeros((0, task.n_agents), dtype=np.int64))
     return out
 

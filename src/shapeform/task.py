@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from shapeform.errors import ShapeformError
-from shapeform.world import Shape, World, check_task
+from shapeform.kernels.rules import KernelTask
+from shapeform.world import Shape, World, check_task, placements
 
 N_OBS = 3**8
 """Number of observation codes (paper: 6561 for 8 neighbours of 3 states each)."""
@@ -89,28 +90,20 @@ class Task:
     def padded_width(self) -> int:
         return self.world.width + 2
 
-    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                                   np.ndarray, np.ndarray, int, int, int]:
-        """The task as the simulator kernels take it, in their order: ``(grid0, free_idx,
-        bounds, nbr, moves, goal_offsets, goal_info, padded_width, width, height)``, so that a
-        caller writes ``kernels.steps_to_goal(*task.kernel_args(), cum, ...)``.
+    def kernel(self, free_idx: np.ndarray | None = None) -> KernelTask:
+        """The task as the kernels take it: one ``kernels.rules.KernelTask`` value, so that a
+        caller writes ``kernels.steps_to_goal(task.kernel(), cum, ...)``.
 
-        ``free_idx`` is a fresh copy on every call: the kernels' random starts shuffle it
-        in place, and the task's own array must stay in row-major order. The kernels
-        copy ``grid0`` themselves.
+        ``free_idx`` is a fresh copy of the task's on every call (the kernels' random
+        starts shuffle it in place, and the task's own array must stay in row-major
+        order), unless the caller passes its own array to carry a run's shuffle across
+        calls (HQL's chunks). The kernels copy ``grid0`` themselves.
         """
-        return (self.grid0, self.free_idx.copy(), self.bounds, self.nbr, self.moves,
-                self.goal_offsets, self.goal_info, self.padded_width, self.world.width,
-                self.world.height)
-
-    def training_args(self, near_goal: int = 0,
-                      slack: int = 0) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """The training options of ``continuing_run`` and ``gpomdp_counts``:
-        ``(placements, pbounds, near_goal, slack)``. ``near_goal = 0`` is the contract's
-        uniformly random start, ``d > 0`` a goal placement with ``d`` agents displaced;
-        ``slack = 0`` the contract's goal, ``k > 0`` also all but ``k`` agents on one
-        placement (one world only)."""
-        return self.placements, self.pbounds, int(near_goal), int(slack)
+        return KernelTask(self.grid0, self.free_idx.copy() if free_idx is None else free_idx,
+                          self.bounds, self.nbr, self.moves, self.goal_offsets,
+                          self.goal_info, self.placements, self.pbounds,
+                          int(self.padded_width), int(self.world.width),
+                          int(self.world.height))
 
     def to_flat(self, cell: tuple[int, int]) -> int:
         """Padded flat index of the world cell ``(row, col)``."""
@@ -143,29 +136,20 @@ def make_task(world: World, shape: Shape, symmetric: bool = False) -> Task:
         goal_offsets[v] = [(r - ar) * wp + (c - ac) for r, c in cells]
         goal_info[v] = (ac, 1 + max(c for _, c in cells), 1 + max(r for r, _ in cells))
     bounds = np.array([0, len(free_idx)], dtype=np.int64)
-    placements = goal_placements(grid0, free_idx, goal_offsets, goal_info, world)
+    goal_cells = goal_placements(world, shape, symmetric)
     return Task(world, shape, symmetric, grid0, free_idx, nbr, moves, goal_offsets, goal_info,
-                bounds, placements, np.array([0, len(placements)], dtype=np.int64))
+                bounds, goal_cells, np.array([0, len(goal_cells)], dtype=np.int64))
 
 
-def goal_placements(grid0: np.ndarray, free_idx: np.ndarray, goal_offsets: np.ndarray,
-                    goal_info: np.ndarray, world: World) -> np.ndarray:
-    """int64[P, n]: the padded cells of every translate of every goal variant that lies
-    inside the world on free cells, ordered by anchor cell, then variant (so by world on a
-    canvas). The bounds test is ``is_goal``'s, for every anchor at once."""
+def goal_placements(world: World, shape: Shape, symmetric: bool) -> np.ndarray:
+    """int64[P, n]: the padded cells of every goal placement (``world.placements``: every
+    translate of every variant on free cells inside the world), ordered by anchor cell,
+    then variant (so by world on a canvas)."""
     wp = world.width + 2
-    rows, cols = np.divmod(free_idx, wp)
-    found, anchors = [], []
-    for v in range(goal_offsets.shape[0]):
-        c0 = cols - 1 - goal_info[v, 0]
-        inside = (c0 >= 0) & (c0 + goal_info[v, 1] <= world.width) \
-            & (rows - 1 + goal_info[v, 2] <= world.height)
-        cells = free_idx[inside, None] + goal_offsets[v]
-        keep = np.all(grid0[cells] == EMPTY, axis=1)
-        found.append(cells[keep])
-        anchors.append(free_idx[inside][keep])
-    order = np.argsort(np.concatenate(anchors), kind="stable")
-    return np.concatenate(found).astype(np.int64)[order]
+    cells = placements(world, shape, symmetric)
+    flat = np.array([[(r + 1) * wp + c + 1 for r, c in p] for p in cells],
+                    dtype=np.int64).reshape(-1, shape.n)
+    return flat[np.argsort(flat[:, 0], kind="stable")]
 
 
 def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool = False,

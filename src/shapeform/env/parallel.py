@@ -2,8 +2,9 @@
 
 A group of ``n`` anonymous agents on a grid must gather into a prescribed shape anywhere in
 the world (``../shared/spec/SEMANTICS.md``): the simulator contract, stepped by the numba
-kernels of ``shapeform.kernels.vector`` (``start_group``, ``step_group``), which the tests
-hold equal to the contract's plain-Python reading (``shapeform.reference``).
+kernels of ``shapeform.kernels.vector`` (``start_group``, ``step_group``: the goal test and
+the reward and termination of ``shapeform.kernels.rules``), which the tests hold equal to
+the contract's plain-Python reading (``shapeform.reference``).
 
 | | |
 |---|---|
@@ -66,13 +67,13 @@ from gymnasium.spaces import Discrete, Space
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from shapeform import reference
 from shapeform.env.actions import joint_action
 from shapeform.env.observation import VIEWS, check_observation, observation_space
 from shapeform.env.render import draw_frame, draw_image
 from shapeform.env.window import Window
 from shapeform.errors import ShapeformError
-from shapeform.kernels.vector import start_group, step_group
+from shapeform.kernels.rules import goal_of
+from shapeform.kernels.vector import GroupArrays, start_group, step_group
 from shapeform.seeding import stream_state
 from shapeform.task import N_ACTIONS, make_task
 from shapeform.world import Shape, World, load_shape, load_world, validate_world
@@ -127,15 +128,17 @@ class ShapeFormationEnv(ParallelEnv):
         self.agents: list[str] = []
         self.cycles = 0
         t = self.task
-        self._goal_args = (t.goal_offsets, t.goal_info, t.padded_width, t.world.width,
-                           t.world.height)
+        self._kernel_task = t.kernel()
+        self._task_tuple = tuple(self._kernel_task)  # kernels.vector: plain tuples
         # one group, laid out as the kernels' [groups, ...] arrays with a single row
-        self._grid = t.grid0.copy()[None, :]
-        self._free = t.free_idx.copy()[None, :]
-        self._pos = np.full((1, self.shape.n), -1, dtype=np.int64)
-        self._obs = np.zeros((1, self.shape.n), dtype=np.int64)
-        self._state: np.ndarray | None = None
-        self._start_goal = False
+        n = self.shape.n
+        self._group = GroupArrays(t.grid0.copy()[None, :], np.full((1, n), -1, dtype=np.int64),
+                                  t.free_idx.copy()[None, :], np.zeros(1, dtype=np.uint64),
+                                  np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.int64))
+        self._pos = self._group.pos
+        self._obs = np.zeros((1, n), dtype=np.int64)
+        self._group_tuple = tuple(self._group)
+        self._seeded = False
         self._window = Window(RENDER_FPS, "shapeform") if render_mode == "human" else None
 
     def observation_space(self, agent: str) -> Space:
@@ -151,8 +154,9 @@ class ShapeFormationEnv(ParallelEnv):
         return [self.task.to_cell(p) for p in self._pos[0]] if self._pos[0, 0] >= 0 else []
 
     def is_goal(self) -> bool:
-        """True if the agents now form the shape (``reference.is_goal``, the contract's)."""
-        return reference.is_goal(self.world, self.shape, self.positions, self.symmetric)
+        """True if the agents now form the shape (``kernels.rules.is_goal``)."""
+        return bool(self._pos[0, 0] >= 0) and goal_of(self._kernel_task, self._group.grids[0],
+                                                      self._pos[0])
 
     def _observations(self) -> dict[str, Any]:
         if self.observation == "code":
@@ -161,14 +165,14 @@ class ShapeFormationEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None,
               options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
-        if seed is not None or self._state is None:
-            self._state = seed_state(seed) if seed is not None else fresh_state()
-            self._grid[:] = self.task.grid0
-            self._free[:] = self.task.free_idx
-            self._pos[:] = -1
-        t = self.task
-        self._start_goal = bool(start_group(self._grid, self._pos, self._free, self._state, 0,
-                                            t.nbr, *self._goal_args, self._obs))
+        group = self._group
+        if seed is not None or not self._seeded:
+            group.states[:] = seed_state(seed) if seed is not None else fresh_state()
+            group.grids[:] = self.task.grid0
+            group.free[:] = self.task.free_idx
+            group.pos[:] = -1
+            self._seeded = True
+        start_group(self._task_tuple, self._group_tuple, 0, self._obs)
         self.agents = list(self.possible_agents)
         self.cycles = 0
         return self._observations(), {a: {} for a in self.agents}
@@ -177,12 +181,9 @@ class ShapeFormationEnv(ParallelEnv):
         if not self.agents and not actions:
             return {}, {}, {}, {}, {}
         joint = np.array([joint_action(actions, self.agents)], dtype=np.int64)
-        formed = step_group(self._grid, self._pos, joint, 0, self.task.nbr, self.task.moves,
-                            *self._goal_args, self._obs)
+        reward, done, truncated = step_group(self._task_tuple, self._group_tuple, joint, 0,
+                                             self.max_cycles, self._obs)
         self.cycles += 1
-        done = self._start_goal or formed
-        reward = 1.0 if formed and not self._start_goal else 0.0
-        truncated = not done and self.cycles >= self.max_cycles
         live = self.agents
         if done or truncated:
             self.agents = []

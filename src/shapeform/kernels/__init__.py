@@ -1,21 +1,29 @@
-"""The numba hot loops, all in this package; each has a plain-Python twin in
-``shapeform.reference`` that the tests hold it equal to.
+"""The numba hot loops, all in this package; the tests hold each to the contract's
+independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins").
 
-- ``simulator``: the random stream, observe, step, goal test, random starts, rollouts.
+- ``rules``: the task as one value (``KernelTask``), the goal test, the training run's
+  reward, an episode's reward and termination: the rules every kernel calls.
+- ``simulator``: the random stream, observe, step, random starts, rollouts.
 - ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
 - ``hql``: hysteretic Q-learning.
 - ``vector``: the environments' steps: one group (``ShapeFormationEnv``) or many in one
   call (``VectorEnv``), with the same-step autoreset.
 """
 
+from shapeform.kernels.rules import (
+    KernelTask,
+    Training,
+    episode_outcome,
+    goal_of,
+    is_goal,
+    near_shape,
+)
 from shapeform.kernels.simulator import (
     apply_actions,
     choose_actions,
     continuing_run,
     draw_world,
-    is_goal,
     near_goal_start,
-    near_shape,
     next_u64,
     observe,
     random_start,
@@ -24,12 +32,14 @@ from shapeform.kernels.simulator import (
     sample_action,
     steps_to_goal,
     training_start,
+    training_steps,
+    training_walk,
     uniform01,
 )
 
 __all__ = [
-    "apply_actions", "choose_actions", "continuing_run", "draw_world", "is_goal",
-    "near_goal_start", "near_shape", "next_u64", "observe", "random_start",
-    "random_start_in", "record_episode", "sample_action", "steps_to_goal", "training_start",
-    "uniform01",
+    "KernelTask", "Training", "apply_actions", "choose_actions", "continuing_run",
+    "draw_world", "episode_outcome", "goal_of", "is_goal", "near_goal_start", "near_shape", "next_u64",
+    "observe", "random_start", "random_start_in", "record_episode", "sample_action",
+    "steps_to_goal", "training_start", "training_steps", "training_walk", "uniform01",
 ]

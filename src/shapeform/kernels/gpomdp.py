@@ -30,24 +30,20 @@ inner sum per row.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-from shapeform.kernels.simulator import (
-    apply_actions,
-    choose_actions,
-    is_goal,
-    near_shape,
-    training_start,
-)
+from shapeform.kernels.simulator import training_steps, training_walk
 
 
 @njit(cache=True)
-def _fold_block(cells, rewards, m, f_next, beta, t0, n_steps, shared, counts, dvec, dmean,
-                n_dir, batch_sums):
+def _fold_block(cells, rewards, m, f_next, beta, t0, n_steps, counts, direction):
     """Backward pass over the first ``m`` recorded steps of a block; ``f_next`` is ``F`` at
-    the step after the block. Adds ``F(t)`` to ``counts[i, 5y+u]`` (and the direction terms
-    to ``batch_sums``)."""
+    the step after the block. Adds ``F(t)`` to ``counts[i, 5y+u]`` (and, with a direction
+    ``(dvec, dmean, batch_sums)`` of ``n_dir > 0`` tables, its terms to ``batch_sums``; one
+    table is shared by all agents)."""
+    dvec, dmean, batch_sums = direction
+    n_dir = dvec.shape[0]
+    shared = n_dir == 1
     n_agents = cells.shape[1]
     n_batches = batch_sums.shape[0]
     f = f_next
@@ -78,69 +74,47 @@ def _discounted_start(rewards, m, beta):
 
 
 @njit(cache=True)
-def gpomdp_counts(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                  height, cum, n_agents, n_steps, reset_after, placements, pbounds, near_goal,
-                  slack, beta, block, state, counts, dvec, dmean, batch_sums, cells_buf,
-                  rew_buf):
-    """Simulate the continuing training run of ``n_steps`` steps with policy ``cum`` (one
-    table per agent, or one shared table) and add ``F(t)`` to ``counts[i, 5*y_t + u_t]``
-    (float64[n_agents, N_OBS*5], zeroed by the caller). ``dvec``/``dmean``/``batch_sums``:
-    see the module docstring (pass ``dvec`` with 0 rows for no direction).
-    ``reset_after > 0``: a start still short of the goal after that many steps is given up
-    for a fresh random start, unrewarded; ``near_goal > 0``: every start is a near-goal
-    start with that many displaced agents; ``slack > 0``: the intermediate goal (all as
-    ``simulator.continuing_run``). ``cells_buf`` (int32[2, R, n_agents]) and ``rew_buf``
-    (int8[2, R]), ``R >= min(block, n_steps)``, are the two block buffers, any content:
-    the caller's, so that the chains of an estimate reuse them.
+def gpomdp_counts(task, cum, n_steps, training, beta, block, state, counts, direction,
+                  scratch):
+    """Simulate the continuing training run of ``n_steps`` steps on ``task`` (a
+    ``rules.KernelTask``) with policy ``cum`` (one table per agent, or one shared table)
+    and add ``F(t)`` to ``counts[i, 5*y_t + u_t]`` (float64[n_agents, N_OBS*5], zeroed by
+    the caller). ``training``: the run's options (a ``rules.Training``, as
+    ``simulator.continuing_run``). ``direction``: ``(dvec, dmean, batch_sums)``, see the
+    module docstring (``dvec`` with 0 rows for no direction). ``scratch``:
+    ``(cells_buf, rew_buf)``, int32[2, R, n_agents] and int8[2, R] with
+    ``R >= min(block, n_steps)``, the two block buffers, any content: the caller's, so
+    that the chains of an estimate reuse them.
     Returns the number of rewarded steps.
     """
-    shared = cum.shape[0] == 1
-    n_dir = dvec.shape[0]
-    grid = grid0.copy()
-    pos = np.full(n_agents, -1, dtype=np.int64)
-    obs = np.zeros(n_agents, dtype=np.int64)
-    actions = np.zeros(n_agents, dtype=np.int64)
+    cells_buf, rew_buf = scratch
+    walk = training_walk(task, task.goal_offsets.shape[1], training[1], state)
     cur_cells = cells_buf[0]    # every row is written before it is read
     cur_rew = rew_buf[0]
     prev_cells = cells_buf[1]
     prev_rew = rew_buf[1]
-    training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
-    since = 0
     goals = 0
+    since = 0
     done = 0
     prev_m = 0
     prev_t0 = 0
     while done < n_steps:
         m = min(block, n_steps - done)
-        for t in range(m):
-            choose_actions(grid, pos, nbr, cum, False, state, obs, actions)
-            apply_actions(grid, pos, actions, moves)
-            for i in range(n_agents):
-                cur_cells[t, i] = 5 * obs[i] + actions[i]
-            since += 1
-            if slack > 0:
-                reached = near_shape(grid, placements, slack)
-            else:
-                reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
-            cur_rew[t] = 1 if reached else 0
-            if reached:
-                goals += 1
-            if reached or since == reset_after:
-                training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal,
-                               state)
-                since = 0
+        rewarded, since = training_steps(task, walk, since, cum, False, training, state, m,
+                                         cur_cells, cur_rew)
+        goals += rewarded
         if prev_m > 0:
             f_next = _discounted_start(cur_rew, m, beta)
-            _fold_block(prev_cells, prev_rew, prev_m, f_next, beta, prev_t0, n_steps, shared,
-                        counts, dvec, dmean, n_dir, batch_sums)
+            _fold_block(prev_cells, prev_rew, prev_m, f_next, beta, prev_t0, n_steps, counts,
+                        direction)
         prev_cells, cur_cells = cur_cells, prev_cells
         prev_rew, cur_rew = cur_rew, prev_rew
         prev_m = m
         prev_t0 = done
         done += m
     if prev_m > 0:
-        _fold_block(prev_cells, prev_rew, prev_m, 0.0, beta, prev_t0, n_steps, shared,
-                    counts, dvec, dmean, n_dir, batch_sums)
+        _fold_block(prev_cells, prev_rew, prev_m, 0.0, beta, prev_t0, n_steps, counts,
+                    direction)
     return goals
 
 

@@ -31,16 +31,19 @@ lowest-numbered tied action instead: an unseen observation then always means "up
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.simulator import (
-    apply_actions,
-    is_goal,
-    observe,
-    random_start_in,
-    uniform01,
-)
+from shapeform.kernels.rules import is_goal
+from shapeform.kernels.simulator import apply_actions, observe, random_start_in, uniform01
+
+HqlParams = namedtuple("HqlParams", ["alpha", "beta_h", "gamma", "epsilon", "terminal",
+                                     "lowest_ties"])
+HqlParams.__doc__ = """HQL's constants: the learning rates ``alpha`` (delta >= 0) and
+``beta_h`` (delta < 0), the discount ``gamma``, the exploration ``epsilon`` (floats), and
+``terminal``, ``lowest_ties`` (bools, see ``hysteretic_q``)."""
 
 
 @njit(cache=True, inline="always")
@@ -94,22 +97,27 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 
 @njit(cache=True)
-def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                 height, q, n_steps, reset_after, since, alpha, beta_h, gamma, epsilon,
-                 terminal, lowest_ties, state, obs, actions):
-    """Take ``n_steps`` steps of the continuing HQL training run, updating ``q`` in place.
+def hysteretic_q(task, q, n_steps, reset_after, params, run, scratch):
+    """Take ``n_steps`` steps of the continuing HQL training run on ``task`` (a
+    ``rules.KernelTask``), updating ``q`` in place with ``params`` (an ``HqlParams``).
 
-    The run's state is carried in the arrays so that consecutive calls continue one run:
-    ``grid`` (padded, with the agents marked), ``pos`` (the agents' padded cells; if
-    ``pos[0] < 0`` the run first goes to a random start), ``free_idx`` (its order is the
-    random-start shuffle's state; ``bounds`` splits it into the worlds of a world set),
-    ``since`` (int64[1]: steps since the last start) and ``state`` (the SplitMix64 stream).
-    ``obs`` and ``actions`` are int64[n] scratch. ``reset_after > 0``: a start short of the
-    goal after that many steps is given up, unrewarded and not terminal (the step's update
-    bootstraps from where the agents are), for a fresh random start. ``lowest_ties``
-    breaks greedy ties by the lowest action number instead of at random (an experiment,
-    see ``learn/hql.py``). Returns the number of rewarded steps.
+    The run's state is carried in arrays so that consecutive calls continue one run:
+    ``run = (grid, pos, since, state)``: ``grid`` (padded, with the agents marked), ``pos``
+    (the agents' padded cells; if ``pos[0] < 0`` the run first goes to a random start),
+    ``since`` (int64[1]: steps since the last start) and ``state`` (the SplitMix64
+    stream); and ``task.free_idx`` (its order is the random-start shuffle's state: pass
+    the run's own array, ``Task.kernel(free_idx)``). ``scratch``: ``(obs, actions)``,
+    int64[n]. ``reset_after > 0``: a start short of the goal after that many steps is given
+    up, unrewarded and not terminal (the step's update bootstraps from where the agents
+    are), for a fresh random start. A step is rewarded, 1, iff it reaches the goal
+    (``rules.is_goal``). ``lowest_ties`` breaks greedy ties by the lowest action number
+    instead of at random (an experiment, see ``learn/hql.py``). Returns the number of
+    rewarded steps.
     """
+    grid, pos, since, state = run
+    obs, actions = scratch
+    alpha, beta_h, gamma, epsilon, terminal, lowest_ties = params
+    _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     n = pos.shape[0]
     if pos[0] < 0:
         random_start_in(grid, pos, free_idx, bounds, state)
@@ -122,16 +130,15 @@ def hysteretic_q(grid, pos, free_idx, bounds, nbr, moves, goal_offsets, goal_inf
         apply_actions(grid, pos, actions, moves)
         since[0] += 1
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
-        r = 0.0
+        reward = 1 if reached else 0
         if reached:
-            r = 1.0
             goals += 1
             random_start_in(grid, pos, free_idx, bounds, state)
             since[0] = 0
         for i in range(n):
             y_next = 0 if (reached and terminal) else observe(grid, pos[i], nbr)
-            hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma,
-                              reached and terminal)
+            hysteretic_update(q, i, obs[i], actions[i], float(reward), y_next, alpha, beta_h,
+                              gamma, reached and terminal)
         if not reached and since[0] == reset_after:
             random_start_in(grid, pos, free_idx, bounds, state)
             since[0] = 0

@@ -1,10 +1,12 @@
 """The simulator's hot loops, compiled with numba.
 
-Every kernel takes plain arrays (see ``shapeform.task.Task`` for their layout) and has a
-plain-Python twin in ``shapeform.reference`` that the tests hold it equal to, draw for
-draw. All randomness comes from one SplitMix64 stream whose 64-bit state lives in a
-``uint64[1]`` array that the kernel advances; the twin runs the same stream, so a seeded
-run gives the same trajectory in both, on any machine and any backend.
+Every top-level kernel takes the task as one value, a ``rules.KernelTask`` (see
+``shapeform.task.Task`` for its arrays' layout), and its goal and reward come from
+``rules``; the tests hold each kernel to the contract's independent reading in
+``shapeform.reference``, draw for draw. All randomness comes from one SplitMix64 stream
+whose 64-bit state lives in a ``uint64[1]`` array that the kernel advances; the reference
+runs the same stream, so a seeded run gives the same trajectory in both, on any machine
+and any backend.
 
 Random draws, in order, per call:
 - a random start: on a world set of ``K > 1`` worlds, first one draw ``w = floor(u K)``
@@ -23,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from shapeform.kernels.rules import is_goal, near_shape
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -56,7 +60,7 @@ def observe(grid, p, nbr):
     code = 0
     weight = 1
     for k in range(8):
-        code += grid[p + nbr[k]] * weight
+        code += np.int64(grid[p + nbr[k]]) * weight
         weight *= 3
     return code
 
@@ -68,29 +72,6 @@ def sample_action(cum, table, y, u):
     non-decreasing), since random actions make branches unpredictable."""
     return (np.int64(u >= cum[table, y, 0]) + np.int64(u >= cum[table, y, 1])
             + np.int64(u >= cum[table, y, 2]) + np.int64(u >= cum[table, y, 3]))
-
-
-@njit(cache=True)
-def is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
-    """True if the occupied cells equal some goal variant translated inside the grid.
-
-    The occupancy test comes first; the (rarely needed) bounds test then rules out
-    offsets that wrapped around a row of the flat grid."""
-    first = pos[0]
-    for i in range(1, pos.shape[0]):
-        first = min(first, pos[i])
-    for v in range(goal_offsets.shape[0]):
-        ok = True
-        for k in range(1, goal_offsets.shape[1]):
-            if grid[first + goal_offsets[v, k]] != 1:
-                ok = False
-                break
-        if ok:
-            r = first // wp - 1
-            c0 = first % wp - 1 - goal_info[v, 0]
-            if c0 >= 0 and c0 + goal_info[v, 1] <= width and r + goal_info[v, 2] <= height:
-                return True
-    return False
 
 
 @njit(cache=True)
@@ -132,13 +113,15 @@ def random_start_in(grid, pos, free_idx, bounds, state):
 
 
 @njit(cache=True)
-def near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, displaced, state):
+def near_goal_start(grid, pos, task, displaced, state):
     """A start near the goal (a training option): clear the agents, draw a world of the set
-    (as ``random_start_in``) and one of its goal placements (``placements[p]``, the
+    (as ``random_start_in``) and one of its goal placements (``task.placements[p]``, the
     padded cells of placement ``p``; world ``w``'s are ``pbounds[w]:pbounds[w+1]``), put
     the agents on it, then move ``displaced`` agents, chosen uniformly, to uniformly random
     empty free cells of that world, one after the other. With ``displaced >= n`` the
     start has the distribution of ``random_start_in``'s (not its draws)."""
+    free_idx, bounds, placements, pbounds = (task.free_idx, task.bounds, task.placements,
+                                             task.pbounds)
     n = pos.shape[0]
     for i in range(n):
         if pos[i] >= 0:
@@ -168,31 +151,13 @@ def near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, displaced,
 
 
 @njit(cache=True)
-def training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state):
+def training_start(grid, pos, task, near_goal, state):
     """A start of the training run: ``near_goal_start`` with ``near_goal`` displaced
     agents if ``near_goal > 0``, else ``random_start_in`` (the contract's run)."""
     if near_goal > 0:
-        near_goal_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
+        near_goal_start(grid, pos, task, near_goal, state)
     else:
-        random_start_in(grid, pos, free_idx, bounds, state)
-
-
-@njit(cache=True)
-def near_shape(grid, placements, slack):
-    """The intermediate goal (a training option): all but at most ``slack`` agents on the
-    cells of one goal placement (``placements``: ``Task.placements``, one world)."""
-    n = placements.shape[1]
-    for p in range(placements.shape[0]):
-        miss = 0
-        for i in range(n):
-            if grid[placements[p, i]] != 1:
-                miss += 1
-                if miss > slack:
-                    break
-        if miss <= slack:
-            return True
-    return False
-
+        random_start_in(grid, pos, task.free_idx, task.bounds, state)
 
 @njit(cache=True)
 def apply_actions(grid, pos, actions, moves):
@@ -228,10 +193,9 @@ def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
 
 
 @njit(cache=True)
-def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                  height, cum, uniform, n_agents, episodes, max_steps, state, steps_out,
-                  final_out):
-    """Run ``episodes`` episodes, each from a fresh random start.
+def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, final_out):
+    """Run ``episodes`` episodes on ``task`` (a ``rules.KernelTask``), each from a fresh
+    random start.
 
     ``steps_out[e]`` gets the number of steps until the configuration is a goal (0 if the
     start already is one); an episode still short of the goal after ``max_steps`` steps is
@@ -240,6 +204,8 @@ def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
     cells when episode ``e`` ended, at its goal or at the cap (the corner report).
     Returns the number of censored episodes.
     """
+    grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
+    n_agents = goal_offsets.shape[1]
     grid = grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
@@ -266,31 +232,37 @@ def steps_to_goal(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, 
 
 
 @njit(cache=True)
-def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                   height, cum, uniform, n_agents, n_steps, reset_after, placements, pbounds,
-                   near_goal, slack, state, record, rec_cells, rec_reward):
-    """The training run (SEMANTICS.md, "Starting states and resets"): start at a random
-    start and take ``n_steps`` steps; whenever a step reaches a goal, reward 1 and restart
-    at a fresh random start before the next observation. ``reset_after > 0`` (a training
-    option, off in the contract's run): a start still short of the goal after that many
-    steps is also given up for a fresh random start, unrewarded. ``near_goal > 0`` (a
-    training option too): every start is ``near_goal_start``'s, with ``near_goal``
-    displaced agents; ``slack > 0``: a start also ends, rewarded, when all but ``slack``
-    agents fill a goal placement (``near_shape``, chosen at the call so that ``is_goal``
-    stays inlined; ``placements`` ... ``slack``: ``Task.training_args``).
-
-    With ``record``: ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s observation code and
-    action at step ``t``) and ``rec_reward[t]`` the reward of the state reached by step
-    ``t``. Returns the number of rewarded steps.
-    """
-    grid = grid0.copy()
+def training_walk(task, n_agents, near_goal, state):
+    """A training run's state at its first start: ``(grid, pos, obs, actions)``, for
+    ``training_steps``."""
+    grid = task.grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
-    obs = np.zeros(n_agents, dtype=np.int64)
-    actions = np.zeros(n_agents, dtype=np.int64)
-    training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
-    since = 0
+    training_start(grid, pos, task, near_goal, state)
+    return grid, pos, np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64)
+
+
+@njit(cache=True)
+def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cells,
+                   rec_reward):
+    """The training run's rule, in its one place (SEMANTICS.md, "Starting states and
+    resets", and the training options of ``rules.Training``): ``m`` steps from ``walk``
+    (``training_walk``'s, carried on), ``since`` steps after its start; a step is rewarded, 1, iff it reaches the goal
+    (``rules.is_goal``), or with ``slack > 0`` all but ``slack`` agents fill a goal
+    placement (``rules.near_shape``); a rewarded step, or the ``reset_after``-th step of a
+    start (``reset_after > 0``), is followed by a fresh training start before the next
+    observation. If ``rec_cells`` has rows, ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s
+    observation code and action at step ``t``) and ``rec_reward[t]`` step ``t``'s reward.
+    Returns ``(rewarded steps, since)``, ``since`` as it stands after the ``m`` steps.
+
+    (The goal is chosen here, at the call, rather than through one function that holds the
+    choice: that call cost a quarter of the run's speed, measured.)"""
+    _, _, _, nbr, moves, goal_offsets, goal_info, placements, _, wp, width, height = task
+    grid, pos, obs, actions = walk
+    reset_after, near_goal, slack = training
+    n_agents = pos.shape[0]
+    record = rec_cells.shape[0] > 0
     goals = 0
-    for t in range(n_steps):
+    for t in range(m):
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         apply_actions(grid, pos, actions, moves)
         since += 1
@@ -305,16 +277,30 @@ def continuing_run(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info,
         if reached:
             goals += 1
         if reached or since == reset_after:
-            training_start(grid, pos, free_idx, bounds, placements, pbounds, near_goal, state)
+            training_start(grid, pos, task, near_goal, state)
             since = 0
-    return goals
+    return goals, since
 
 
 @njit(cache=True)
-def record_episode(grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, wp, width,
-                   height, cum, uniform, n_agents, max_steps, state, pos_out):
-    """One episode from a random start; ``pos_out[t]`` gets the positions after ``t``
-    steps. Returns the number of steps taken (the episode stops at a goal or the cap)."""
+def continuing_run(task, cum, uniform, n_steps, training, state, rec_cells, rec_reward):
+    """The training run on ``task`` (a ``rules.KernelTask``) with ``training``'s options (a
+    ``rules.Training``; all 0: the contract's run): a training start, then ``n_steps``
+    steps of ``training_steps`` (which see, for the rule and the recording). Returns the
+    number of rewarded steps.
+    """
+    walk = training_walk(task, task.goal_offsets.shape[1], training[1], state)
+    return training_steps(task, walk, 0, cum, uniform, training, state, n_steps, rec_cells,
+                          rec_reward)[0]
+
+
+@njit(cache=True)
+def record_episode(task, cum, uniform, max_steps, state, pos_out):
+    """One episode on ``task`` from a random start; ``pos_out[t]`` gets the positions after
+    ``t`` steps. Returns the number of steps taken (the episode stops at a goal or the
+    cap)."""
+    grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
+    n_agents = goal_offsets.shape[1]
     grid = grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)

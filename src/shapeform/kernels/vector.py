@@ -24,18 +24,35 @@ that is done or truncated is put at a fresh random start at once (its last obser
 saved in ``final_obs`` first).
 
 The per-group functions take the ``[G, ...]`` arrays and a group index ``g`` rather than
-row slices: a slice costs a reference-count pair per call, and slicing four rows a step
-halved the throughput. So ``move_group`` and ``goal_group`` are ``simulator``'s
-``apply_actions`` and ``is_goal`` written for row ``g`` (the twin and the tests hold them
-to the contract's ``step`` and ``is_goal``).
+row slices where they loop over agents (a slice costs a reference-count pair per call);
+the goal test is ``rules.is_goal`` on the group's rows and the outcome
+``rules.episode_outcome``, the rules every kernel shares.
+
+The groups' arrays travel as one ``GroupArrays`` value and a step's outputs as one
+``StepOut``; the task as a ``rules.KernelTask`` (``Task.kernel()``); from Python, as plain
+tuples of them (see the entry points).
 """
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
+from shapeform.kernels.rules import KernelTask, episode_outcome, is_goal
 from shapeform.kernels.simulator import random_start
+
+GroupArrays = namedtuple("GroupArrays", ["grids", "pos", "free", "states", "start_goal",
+                                         "cycles"])
+GroupArrays.__doc__ = """The ``G`` groups' state (see the module docstring): ``grids``
+int8[G, L], ``pos`` int64[G, n], ``free`` int64[G, m], ``states`` uint64[G],
+``start_goal`` bool[G], ``cycles`` int64[G]."""
+
+StepOut = namedtuple("StepOut", ["obs", "rewards", "terminated", "truncated", "final_obs"])
+StepOut.__doc__ = """What a step writes: ``obs`` int64[G, n], ``rewards`` float64[G],
+``terminated`` and ``truncated`` bool[G], ``final_obs`` int64[G, n] (the last observation
+of a group that ended, before its restart)."""
 
 
 @njit(cache=True)
@@ -59,90 +76,91 @@ def observe_group(grids, pos, g, nbr, obs):
         code = 0
         weight = 1
         for k in range(8):
-            code += grids[g, p + nbr[k]] * weight
+            code += np.int64(grids[g, p + nbr[k]]) * weight
             weight *= 3
         obs[g, i] = code
 
 
 @njit(cache=True)
-def goal_group(grids, pos, g, goal_offsets, goal_info, wp, width, height):
-    """True if group ``g``'s occupied cells equal a goal variant translated inside the grid
-    (the anchor test of ``shapeform.task``: occupancy first, then the bounds)."""
-    first = pos[g, 0]
-    for i in range(1, pos.shape[1]):
-        first = min(first, pos[g, i])
-    for v in range(goal_offsets.shape[0]):
-        ok = True
-        for k in range(1, goal_offsets.shape[1]):
-            if grids[g, first + goal_offsets[v, k]] != 1:
-                ok = False
-                break
-        if ok:
-            r = first // wp - 1
-            c0 = first % wp - 1 - goal_info[v, 0]
-            if c0 >= 0 and c0 + goal_info[v, 1] <= width and r + goal_info[v, 2] <= height:
-                return True
-    return False
+def group_start(task, groups, g, obs):
+    """A fresh random start for group ``g`` (of the ``GroupArrays`` value ``groups``) from
+    its stream ``states[g]``, observed into ``obs[g]``; ``start_goal[g]`` and
+    ``cycles[g]`` are set. Returns whether the start is already a goal."""
+    grids, pos = groups.grids, groups.pos
+    random_start(grids[g], pos[g], groups.free[g], groups.states[g:g + 1])
+    observe_group(grids, pos, g, task.nbr, obs)
+    formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
+                     task.width, task.height)
+    groups.start_goal[g] = formed
+    groups.cycles[g] = 0
+    return formed
+
+
+# The entry points below are called once per environment step, from Python. They take the
+# task, the groups and the outputs as plain tuples (``tuple(value)``) and name them inside:
+# numba's dispatcher types a namedtuple argument in Python, about 5 us a call (measured),
+# which would cost a single environment a third of its speed; a plain tuple takes its
+# fast path. In their loops they read the arrays out of the values once, before the
+# loop: an array read out of a tuple costs a reference-count pair each time.
+
+@njit(cache=True)
+def start_group(task, groups, g, obs):
+    """``group_start`` for group ``g`` (``task``: ``tuple(KernelTask)``, ``groups``:
+    ``tuple(GroupArrays)``)."""
+    return group_start(KernelTask(*task), GroupArrays(*groups), g, obs)
 
 
 @njit(cache=True)
-def start_group(grids, pos, free, states, g, nbr, goal_offsets, goal_info, wp, width, height,
-                obs):
-    """A fresh random start for group ``g`` from its stream ``states[g]``, observed into
-    ``obs[g]``. Returns whether the start is already a goal."""
-    random_start(grids[g], pos[g], free[g], states[g:g + 1])
-    observe_group(grids, pos, g, nbr, obs)
-    return goal_group(grids, pos, g, goal_offsets, goal_info, wp, width, height)
+def step_group(task, groups, actions, g, max_cycles, obs):
+    """One time step of group ``g`` without the restart (the single environment's): the
+    moves, every agent's new observation into ``obs[g]``, then the goal test. Returns
+    ``rules.episode_outcome``'s ``(reward, terminated, truncated)``."""
+    task, groups = KernelTask(*task), GroupArrays(*groups)
+    grids, pos, cycles = groups.grids, groups.pos, groups.cycles
+    move_group(grids, pos, actions, g, task.moves)
+    observe_group(grids, pos, g, task.nbr, obs)
+    formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
+                     task.width, task.height)
+    cycles[g] += 1
+    return episode_outcome(formed, groups.start_goal[g], cycles[g], max_cycles)
 
 
 @njit(cache=True)
-def step_group(grids, pos, actions, g, nbr, moves, goal_offsets, goal_info, wp, width, height,
-               obs):
-    """One time step of group ``g``: the moves, then every agent's new observation into
-    ``obs[g]``. Returns whether the agents now form the shape."""
-    move_group(grids, pos, actions, g, moves)
-    observe_group(grids, pos, g, nbr, obs)
-    return goal_group(grids, pos, g, goal_offsets, goal_info, wp, width, height)
-
-
-@njit(cache=True)
-def reset_groups(grids, pos, free, states, start_goal, cycles, nbr, goal_offsets, goal_info,
-                 wp, width, height, obs):
+def reset_groups(task, groups, obs):
     """A fresh random start for every group, each from its own stream; ``obs[g]`` gets
-    group ``g``'s observations."""
-    for g in range(grids.shape[0]):
-        start_goal[g] = start_group(grids, pos, free, states, g, nbr, goal_offsets, goal_info,
-                                    wp, width, height, obs)
-        cycles[g] = 0
+    group ``g``'s observations (the arguments as ``start_group``'s)."""
+    task, groups = KernelTask(*task), GroupArrays(*groups)
+    for g in range(groups.grids.shape[0]):
+        group_start(task, groups, g, obs)
 
 
 @njit(cache=True)
-def step_groups(grids, pos, free, states, start_goal, cycles, actions, max_cycles, nbr, moves,
-                goal_offsets, goal_info, wp, width, height, obs, rewards, terminated,
-                truncated, final_obs):
+def step_groups(task, groups, actions, max_cycles, out):
     """One step of every group (``actions``: int64[G, n], already checked), with the
-    same-step autoreset: a group that ends is restarted at once and ``obs[g]`` is its new
-    start, ``final_obs[g]`` its last observation (rows of groups that go on are left as
-    they were). Writes ``rewards`` float64[G], ``terminated``, ``truncated`` bool[G];
-    returns the number of groups that ended."""
+    same-step autoreset: each group's step is ``step_group``'s, and a group that ends is
+    restarted at once: ``out.obs[g]`` is its new start, ``out.final_obs[g]`` its last
+    observation (rows of groups that go on are left as they were); ``out``:
+    ``tuple(StepOut)``, the other arguments as ``step_group``'s. Returns the number of
+    groups that ended."""
+    named, groups = KernelTask(*task), GroupArrays(*groups)
+    grids, pos, start_goal, cycles = groups.grids, groups.pos, groups.start_goal, \
+        groups.cycles
+    obs, rewards, terminated, truncated, final_obs = out
+    _, _, _, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     ended = 0
     for g in range(grids.shape[0]):
-        # step_group's body: calling it, with its dozen arguments, cost 2.5x the step
+        # step_group's body (a call, with the arrays it needs, cost 2.5x the step)
         move_group(grids, pos, actions, g, moves)
         observe_group(grids, pos, g, nbr, obs)
-        formed = goal_group(grids, pos, g, goal_offsets, goal_info, wp, width, height)
+        formed = is_goal(grids[g], pos[g], goal_offsets, goal_info, wp, width, height)
         cycles[g] += 1
-        was_goal = start_goal[g]
-        done = was_goal or formed
-        rewards[g] = 1.0 if formed and not was_goal else 0.0
+        reward, done, cut = episode_outcome(formed, start_goal[g], cycles[g], max_cycles)
+        rewards[g] = reward
         terminated[g] = done
-        cut = (not done) and cycles[g] >= max_cycles
         truncated[g] = cut
         if done or cut:
             for i in range(pos.shape[1]):
                 final_obs[g, i] = obs[g, i]
-            start_goal[g] = start_group(grids, pos, free, states, g, nbr, goal_offsets,
-                                        goal_info, wp, width, height, obs)
-            cycles[g] = 0
+            group_start(named, groups, g, obs)
             ended += 1
     return ended

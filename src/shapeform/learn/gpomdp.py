@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shapeform.kernels import gpomdp as kernel
+from shapeform.kernels.rules import Training
 from shapeform.parallel import Executor, split
 from shapeform.policy import cumulative, softmax
 from shapeform.seeding import TRAIN, stream_state
@@ -85,10 +86,9 @@ def run_chain(task: Task, cum: np.ndarray, beta: float, seed: int, key: tuple[in
     counts, cells_buf, rew_buf = scratch
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
-        *task.kernel_args(), cum, task.n_agents, int(length), int(reset_after),
-        *task.training_args(near_goal, slack), float(beta),
-        block_length(beta), stream_state(seed, TRAIN, *key), counts, dvec, dmean, batch_sums,
-        cells_buf, rew_buf)
+        task.kernel(), cum, int(length), Training(int(reset_after), int(near_goal), int(slack)),
+        float(beta), block_length(beta), stream_state(seed, TRAIN, *key), counts,
+        (dvec, dmean, batch_sums), (cells_buf, rew_buf))
     flat = counts.ravel()
     cells = np.flatnonzero(flat)  # the counts are sparse: only these travel back
     values = flat[cells]

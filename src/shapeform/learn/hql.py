@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from shapeform.errors import ShapeformError
-from shapeform.kernels.hql import hysteretic_q
+from shapeform.kernels.hql import HqlParams, hysteretic_q
 from shapeform.learn.config import TrainConfig
 from shapeform.policy import Policy, task_metadata
 from shapeform.seeding import HQL, stream_state
@@ -73,13 +73,13 @@ class HQLLearner:
         n_steps = min(int(c.hql.chunk), int(c.hql.steps) - self.steps_done)
         if n_steps <= 0:
             return self._row(0, 0)
-        t = self.task
-        goals = hysteretic_q(
-            self.grid, self.pos, self.free_idx, t.bounds, t.nbr, t.moves, t.goal_offsets,
-            t.goal_info, t.padded_width, t.world.width, t.world.height, self.q, n_steps,
-            int(c.reset_after), self.since, float(c.hql.alpha), float(c.hql.beta),
-            float(c.hql.gamma), float(c.hql.epsilon), bool(c.hql.terminal),
-            c.hql.ties == "lowest", self.rng, self._obs, self._actions)
+        h = c.hql
+        params = HqlParams(float(h.alpha), float(h.beta), float(h.gamma), float(h.epsilon),
+                           bool(h.terminal), h.ties == "lowest")
+        goals = hysteretic_q(self.task.kernel(self.free_idx), self.q, n_steps,
+                             int(c.reset_after), params,
+                             (self.grid, self.pos, self.since, self.rng),
+                             (self._obs, self._actions))
         self.steps_done += n_steps
         self.goals += int(goals)
         return self._row(n_steps, int(goals))

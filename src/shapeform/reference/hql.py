@@ -1,18 +1,14 @@
-"""Plain-Python twin of ``shapeform.kernels.hql``: hysteretic Q-learning, written as
-ALGORITHMS.md section 5 states it, drawing the same SplitMix64 numbers in the same order.
+"""Plain-Python reading of ``shapeform.kernels.hql``: hysteretic Q-learning, written as
+ALGORITHMS.md section 5 states it, on the contract's cells (``reference.simulator``'s runs:
+its ``observe``, ``step`` and ``is_goal``), drawing the same SplitMix64 numbers in the same
+order.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from shapeform.reference.simulator import (
-    SplitMix64,
-    _apply,
-    _is_goal,
-    _observe,
-    _random_start,
-)
+from shapeform.reference.simulator import _Run, observe
 from shapeform.task import N_ACTIONS, Task
 
 
@@ -45,37 +41,32 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
                  pos: list[int] | None = None, free: list[int] | None = None,
                  lowest_ties: bool = False, reset_after: int = 0, since: int = 0
                  ) -> tuple[int, list[int], list[int], int, int]:
-    """Twin of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
-    ``(goals, pos, free, final state, since)``; pass ``pos``, ``free`` and ``since`` back
-    to continue."""
-    rng = SplitMix64(state)
-    grid = [int(x) for x in task.grid0]
-    free = [int(x) for x in task.free_idx] if free is None else list(free)
+    """The reading of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
+    ``(goals, pos, free, final state, since)`` (padded cells, as the kernel's arrays);
+    pass ``pos``, ``free`` and ``since`` back to continue."""
+    run = _Run(task, state, free)
     if pos is None:
-        pos = [-1] * task.n_agents
-        _random_start(task, grid, pos, free, rng)
+        run.random_start()
     else:
-        pos = list(pos)
-        for p in pos:
-            grid[p] = 1
+        run.cells = [task.to_cell(int(p)) for p in pos]
     goals = 0
     for _ in range(n_steps):
-        obs = [_observe(task, grid, p) for p in pos]
-        actions = [epsilon_greedy(q[i, obs[i]], epsilon, rng.uniform01(), lowest_ties)
-                   for i in range(len(pos))]
-        _apply(task, grid, pos, actions)
+        obs = observe(task.world, run.cells)
+        actions = [epsilon_greedy(q[i, obs[i]], epsilon, run.rng.uniform01(), lowest_ties)
+                   for i in range(len(obs))]
+        run.step(actions)
         since += 1
-        reached = _is_goal(task, grid, pos)
+        reached = run.formed()
         r = 1.0 if reached else 0.0
         if reached:
             goals += 1
-            _random_start(task, grid, pos, free, rng)
+            run.random_start()
             since = 0
-        for i in range(len(pos)):
-            end = reached and terminal
-            y_next = 0 if end else _observe(task, grid, pos[i])
-            hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h, gamma, end)
+        end = reached and terminal
+        after = [0] * len(obs) if end else observe(task.world, run.cells)
+        for i in range(len(obs)):
+            hysteretic_update(q, i, obs[i], actions[i], r, after[i], alpha, beta_h, gamma, end)
         if not reached and since == reset_after:
-            _random_start(task, grid, pos, free, rng)
+            run.random_start()
             since = 0
-    return goals, pos, free, rng.state, since
+    return goals, run.flats(), [task.to_flat(c) for c in run.free], run.rng.state, since

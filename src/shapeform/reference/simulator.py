@@ -2,12 +2,16 @@
 
 Two layers:
 
-- The *contract* functions (``observe``, ``step``, ``is_goal``, ``random_start``) work on a
-  ``World``, a ``Shape`` and positions as ``(row, col)`` tuples, exactly as
-  ``../shared/spec/SEMANTICS.md`` states them. The Dec-POMDP model is generated from them.
-- The *twins* (``steps_to_goal``, ``continuing_run``, ``record_episode``) repeat the
-  kernels of ``shapeform.kernels`` on the same ``Task`` arrays, drawing the same SplitMix64
-  numbers in the same order, so the tests can require identical results.
+- The *contract* functions (``observe``, ``step``, ``is_goal``) work on a ``World``, a
+  ``Shape`` and positions as ``(row, col)`` tuples, exactly as
+  ``../shared/spec/SEMANTICS.md`` states them. The Dec-POMDP model is generated from them,
+  and ``is_goal`` (brute force over translations) is the oracle of the kernels' anchor
+  test (``kernels.rules.is_goal``).
+- The *runs* (``steps_to_goal``, ``continuing_run``, ``record_episode``) are a second
+  derivation of the kernels' rollouts: they move agents on cells with the contract's
+  ``observe``, ``step`` and ``is_goal`` (not the kernels' padded arrays), and draw the same
+  SplitMix64 numbers in the same order (the starts as the documented partial shuffles of
+  the free-cell list), so the tests can require identical results.
 """
 
 from __future__ import annotations
@@ -93,195 +97,158 @@ def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bo
     return False
 
 
-# --- twins of the kernels --------------------------------------------------------------
+# --- the runs: a second derivation of the kernels' rollouts ---------------------------
 
-def _draw_world(task: Task, rng: SplitMix64) -> int:
-    """Twin of ``kernels.simulator.draw_world``: one draw on a set of several worlds."""
-    k = len(task.bounds) - 1
-    return int(rng.uniform01() * k) if k > 1 else 0
+class _Run:
+    """One run's state in the contract's terms: the agents' cells, the free-cell list (in
+    the order the random starts have shuffled it; row-major at first, world after world
+    on a world set) and the stream."""
 
+    def __init__(self, task: Task, state: int, free: Sequence[int] | None = None) -> None:
+        self.task = task
+        self.rng = SplitMix64(state)
+        flats = task.free_idx if free is None else free
+        self.free = [task.to_cell(int(p)) for p in flats]
+        self.cells: list[Cell] = []
+        self.variants = task.shape.variants(task.symmetric)
 
-def _random_start(task: Task, grid: list[int], pos: list[int], free: list[int],
-                  rng: SplitMix64) -> None:
-    """Clear the agents, pick the world (one draw, on a set of several), then a partial
-    Fisher-Yates shuffle of that world's free cells (``kernels.simulator.random_start_in``)."""
-    for p in pos:
-        if p >= 0:
-            grid[p] = EMPTY
-    w = _draw_world(task, rng)
-    lo, hi = int(task.bounds[w]), int(task.bounds[w + 1])
-    m = hi - lo
-    for i in range(len(pos)):
-        j = i + int(rng.uniform01() * (m - i))
-        free[lo + i], free[lo + j] = free[lo + j], free[lo + i]
-        pos[i] = free[lo + i]
-        grid[pos[i]] = AGENT
+    def draw_world(self) -> int:
+        """One draw ``floor(u K)`` on a set of ``K > 1`` worlds, else world 0, no draw."""
+        k = len(self.task.bounds) - 1
+        return int(self.rng.uniform01() * k) if k > 1 else 0
 
+    def random_start(self) -> None:
+        """The world, then the first ``n`` cells of a partial Fisher-Yates shuffle of its
+        free cells (SEMANTICS.md: distinct uniform cells, in random order)."""
+        w = self.draw_world()
+        lo, hi = int(self.task.bounds[w]), int(self.task.bounds[w + 1])
+        free, m = self.free, hi - lo
+        for i in range(self.task.n_agents):
+            j = i + int(self.rng.uniform01() * (m - i))
+            free[lo + i], free[lo + j] = free[lo + j], free[lo + i]
+        self.cells = free[lo:lo + self.task.n_agents]
 
-def _near_goal_start(task: Task, grid: list[int], pos: list[int], free: list[int],
-                     rng: SplitMix64, displaced: int) -> None:
-    """Twin of ``kernels.simulator.near_goal_start``: a goal placement of a random world,
-    then ``displaced`` random agents moved, one by one, to random empty free cells."""
-    for p in pos:
-        if p >= 0:
-            grid[p] = EMPTY
-    w = _draw_world(task, rng)
-    lo, hi = int(task.pbounds[w]), int(task.pbounds[w + 1])
-    placement = task.placements[lo + int(rng.uniform01() * (hi - lo))]
-    n = len(pos)
-    pos[:] = [int(c) for c in placement]
-    for p in pos:
-        grid[p] = AGENT
-    d = min(displaced, n)
-    for i in range(d):
-        j = i + int(rng.uniform01() * (n - i))
-        pos[i], pos[j] = pos[j], pos[i]
-    for i in range(d):
-        grid[pos[i]] = EMPTY
-    f0, m = int(task.bounds[w]), int(task.bounds[w + 1] - task.bounds[w])
-    for i in range(d):
-        cell = free[f0 + int(rng.uniform01() * m)]
-        while grid[cell] != EMPTY:
-            cell = free[f0 + int(rng.uniform01() * m)]
-        pos[i] = cell
-        grid[cell] = AGENT
+    def near_goal_start(self, displaced: int) -> None:
+        """A goal placement of a random world, then ``displaced`` agents, chosen by a partial
+        shuffle, moved one by one to random free cells of that world no agent holds."""
+        task, rng = self.task, self.rng
+        w = self.draw_world()
+        lo, hi = int(task.pbounds[w]), int(task.pbounds[w + 1])
+        row = task.placements[lo + int(rng.uniform01() * (hi - lo))]
+        cells = [task.to_cell(int(p)) for p in row]
+        n, d = len(cells), min(displaced, len(cells))
+        for i in range(d):
+            j = i + int(rng.uniform01() * (n - i))
+            cells[i], cells[j] = cells[j], cells[i]
+        f0, m = int(task.bounds[w]), int(task.bounds[w + 1] - task.bounds[w])
+        for i in range(d):
+            held = set(cells[:i]) | set(cells[d:])
+            cell = self.free[f0 + int(rng.uniform01() * m)]
+            while cell in held:
+                cell = self.free[f0 + int(rng.uniform01() * m)]
+            cells[i] = cell
+        self.cells = cells
 
-
-def _training_start(task: Task, grid: list[int], pos: list[int], free: list[int],
-                    rng: SplitMix64, near_goal: int) -> None:
-    """Twin of ``kernels.simulator.training_start``."""
-    if near_goal > 0:
-        _near_goal_start(task, grid, pos, free, rng, near_goal)
-    else:
-        _random_start(task, grid, pos, free, rng)
-
-
-def _training_goal(task: Task, grid: list[int], pos: list[int], slack: int) -> bool:
-    """Twin of the kernels' goal test in the training run: ``is_goal``, or with
-    ``slack > 0`` ``near_shape``."""
-    if slack <= 0:
-        return _is_goal(task, grid, pos)
-    return any(sum(grid[int(c)] != AGENT for c in cells) <= slack for cells in task.placements)
-
-
-def _observe(task: Task, grid: list[int], p: int) -> int:
-    return sum(grid[p + int(task.nbr[k])] * 3**k for k in range(8))
-
-
-def _sample(row: np.ndarray, u: float) -> int:
-    a = 0
-    while a < 4 and u >= row[a]:
-        a += 1
-    return a
-
-
-def _choose(task: Task, grid: list[int], pos: list[int], cum: np.ndarray, uniform: bool,
-            rng: SplitMix64) -> tuple[list[int], list[int]]:
-    obs, actions = [0] * len(pos), []
-    for i, p in enumerate(pos):
-        u = rng.uniform01()
-        if uniform:
-            actions.append(_sample(cum[0, 0], u))
+    def training_start(self, near_goal: int) -> None:
+        if near_goal > 0:
+            self.near_goal_start(near_goal)
         else:
-            obs[i] = _observe(task, grid, p)
-            table = 0 if cum.shape[0] == 1 else i
-            actions.append(_sample(cum[table, obs[i]], u))
-    return obs, actions
+            self.random_start()
 
+    def formed(self) -> bool:
+        """The contract's goal test."""
+        return is_goal(self.task.world, self.task.shape, self.cells, self.task.symmetric)
 
-def _apply(task: Task, grid: list[int], pos: list[int], actions: list[int]) -> None:
-    for i, a in enumerate(actions):
-        if a == 4:
-            continue
-        q = pos[i] + int(task.moves[a])
-        if grid[q] == EMPTY:
-            grid[pos[i]] = EMPTY
-            grid[q] = AGENT
-            pos[i] = q
+    def rewarded(self, slack: int) -> bool:
+        """The training run's reward: the goal, or with ``slack > 0`` all but ``slack``
+        agents on the cells of one goal placement."""
+        if slack <= 0:
+            return self.formed()
+        held = set(self.cells)
+        return any(sum(self.task.to_cell(int(c)) not in held for c in row) <= slack
+                   for row in self.task.placements)
 
+    def choose(self, cum: np.ndarray, uniform: bool) -> tuple[list[int], list[int]]:
+        """Every agent's observation code (0 for the uniform policy, which reads none) and
+        action: one draw each, in agent order, through its table's cumulative row."""
+        codes = [0] * len(self.cells) if uniform else observe(self.task.world, self.cells)
+        actions = []
+        for i, y in enumerate(codes):
+            u = self.rng.uniform01()
+            row = cum[0, 0] if uniform else cum[0 if cum.shape[0] == 1 else i, y]
+            a = 0
+            while a < 4 and u >= row[a]:
+                a += 1
+            actions.append(a)
+        return codes, actions
 
-def _is_goal(task: Task, grid: list[int], pos: list[int]) -> bool:
-    """The kernel's anchor test (see ``shapeform.task``), in Python; the tests hold the
-    kernel's version equal to the brute-force ``is_goal``."""
-    first = min(pos)
-    r, c = task.to_cell(first)
-    for offsets, (ac, w, h) in zip(task.goal_offsets.tolist(), task.goal_info.tolist()):
-        if c - ac < 0 or c - ac + w > task.world.width or r + h > task.world.height:
-            continue
-        if all(grid[first + off] == AGENT for off in offsets):
-            return True
-    return False
+    def step(self, actions: Sequence[int]) -> None:
+        self.cells = step(self.task.world, self.cells, actions)
+
+    def flats(self) -> list[int]:
+        return [self.task.to_flat(c) for c in self.cells]
 
 
 def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max_steps: int,
                   state: int) -> tuple[list[int], list[list[int]], int]:
-    """Twin of ``kernels.steps_to_goal``: the per-episode counts (censored ones stored as
-    ``-1 - max_steps``), each episode's final padded cells, and the final random state."""
-    rng = SplitMix64(state)
-    grid = [int(x) for x in task.grid0]
-    free = [int(x) for x in task.free_idx]
-    pos = [-1] * task.n_agents
+    """The reading of ``kernels.steps_to_goal``: the per-episode counts (censored ones
+    stored as ``-1 - max_steps``), each episode's final padded cells, and the final random
+    state."""
+    run = _Run(task, state)
     out, finals = [], []
     for _ in range(episodes):
-        _random_start(task, grid, pos, free, rng)
+        run.random_start()
         t = 0
-        done = _is_goal(task, grid, pos)
+        done = run.formed()
         while not done and t < max_steps:
-            _, actions = _choose(task, grid, pos, cum, uniform, rng)
-            _apply(task, grid, pos, actions)
+            run.step(run.choose(cum, uniform)[1])
             t += 1
-            done = _is_goal(task, grid, pos)
+            done = run.formed()
         out.append(t if done else -1 - t)
-        finals.append(list(pos))
-    return out, finals, rng.state
+        finals.append(run.flats())
+    return out, finals, run.rng.state
 
 
 def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
                    state: int, reset_after: int = 0,
                    near_goal: int = 0,
                    slack: int = 0) -> tuple[list[list[int]], list[int], int]:
-    """Twin of ``kernels.continuing_run`` with recording: ``(cells, rewards, final state)``
-    where ``cells[t][i] = 5 y + u``; ``reset_after > 0`` gives up a start after that many
-    steps without the goal; ``near_goal > 0`` starts near the goal; ``slack > 0`` also
-    rewards the intermediate goal."""
-    rng = SplitMix64(state)
-    grid = [int(x) for x in task.grid0]
-    free = [int(x) for x in task.free_idx]
-    pos = [-1] * task.n_agents
-    _training_start(task, grid, pos, free, rng, near_goal)
+    """The reading of ``kernels.continuing_run`` with recording: ``(cells, rewards, final
+    state)`` where ``cells[t][i] = 5 y + u``; ``reset_after > 0`` gives up a start after
+    that many steps without the goal; ``near_goal > 0`` starts near the goal; ``slack > 0``
+    also rewards the intermediate goal."""
+    run = _Run(task, state)
+    run.training_start(near_goal)
     cells, rewards = [], []
     since = 0
     for _ in range(n_steps):
-        obs, actions = _choose(task, grid, pos, cum, uniform, rng)
-        _apply(task, grid, pos, actions)
+        obs, actions = run.choose(cum, uniform)
+        run.step(actions)
         since += 1
-        reached = _training_goal(task, grid, pos, slack)
+        reached = run.rewarded(slack)
         cells.append([5 * y + u for y, u in zip(obs, actions)])
         rewards.append(int(reached))
         if reached or since == reset_after:
-            _training_start(task, grid, pos, free, rng, near_goal)
+            run.training_start(near_goal)
             since = 0
-    return cells, rewards, rng.state
+    return cells, rewards, run.rng.state
 
 
 def record_episode(task: Task, cum: np.ndarray, uniform: bool, max_steps: int,
                    state: int, actions_out: list[list[int]] | None = None
                    ) -> tuple[list[list[Cell]], int]:
-    """Twin of ``kernels.record_episode``: the positions after each step, as cells.
+    """The reading of ``kernels.record_episode``: the positions after each step, as cells.
     ``actions_out``, if given, receives each step's actions in agent order (the kernel
     records positions only)."""
-    rng = SplitMix64(state)
-    grid = [int(x) for x in task.grid0]
-    free = [int(x) for x in task.free_idx]
-    pos = [-1] * task.n_agents
-    _random_start(task, grid, pos, free, rng)
-    frames = [[task.to_cell(p) for p in pos]]
+    run = _Run(task, state)
+    run.random_start()
+    frames = [list(run.cells)]
     t = 0
-    while t < max_steps and not _is_goal(task, grid, pos):
-        _, actions = _choose(task, grid, pos, cum, uniform, rng)
+    while t < max_steps and not run.formed():
+        actions = run.choose(cum, uniform)[1]
         if actions_out is not None:
             actions_out.append(list(actions))
-        _apply(task, grid, pos, actions)
+        run.step(actions)
         t += 1
-        frames.append([task.to_cell(p) for p in pos])
-    return frames, rng.state
+        frames.append(list(run.cells))
+    return frames, run.rng.state

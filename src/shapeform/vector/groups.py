@@ -46,7 +46,7 @@ from gymnasium.vector import AutoresetMode
 from shapeform.env.observation import VIEW_SIDE, VIEWS, check_observation, observation_space
 from shapeform.env.parallel import build_task, fresh_state, seed_state
 from shapeform.errors import ShapeformError
-from shapeform.kernels.vector import reset_groups, step_groups
+from shapeform.kernels.vector import GroupArrays, reset_groups, step_groups
 from shapeform.task import N_ACTIONS, N_OBS
 from shapeform.world import Shape, World
 
@@ -100,15 +100,15 @@ class VectorEnv:
         self.observation_space = self._batched_observation_space()
         self.action_space = MultiDiscrete(np.full((self.num_envs, self.n_agents), N_ACTIONS))
         t, g = self.task, self.num_envs
-        self._grids = np.tile(t.grid0, (g, 1))
-        self._free = np.tile(t.free_idx, (g, 1))
-        self._pos = np.full((g, self.n_agents), -1, dtype=np.int64)
-        self._states: np.ndarray | None = None
-        self._start_goal = np.zeros(g, dtype=np.bool_)
-        self._cycles = np.zeros(g, dtype=np.int64)
+        self._kernel_task = tuple(t.kernel())  # kernels.vector takes plain tuples
+        self._groups = GroupArrays(np.tile(t.grid0, (g, 1)),
+                                   np.full((g, self.n_agents), -1, dtype=np.int64),
+                                   np.tile(t.free_idx, (g, 1)), np.zeros(g, dtype=np.uint64),
+                                   np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64))
+        self._seeded = False
+        self._pos = self._groups.pos
+        self._group_tuple = tuple(self._groups)
         self._final = np.zeros((g, self.n_agents), dtype=np.int64)
-        self._goal_args = (t.goal_offsets, t.goal_info, t.padded_width, t.world.width,
-                           t.world.height)
 
     def _batched_observation_space(self) -> MultiDiscrete:
         if self.observation == "code":
@@ -122,29 +122,28 @@ class VectorEnv:
     def reset(self, seed: int | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
         """Every group at a fresh random start: ``(observations, {})``."""
-        if seed is None and self._states is None:
+        groups = self._groups
+        if seed is None and not self._seeded:
             seed = self.seed
         if seed is not None:
             seed_state(seed)  # a bad seed is refused before anything changes
-            self._states = np.array([seed_state(int(seed) + i)[0]
-                                     for i in range(self.num_envs)], dtype=np.uint64)
-        elif self._states is None:
-            self._states = np.array([fresh_state()[0] for _ in range(self.num_envs)],
-                                    dtype=np.uint64)
+            groups.states[:] = [seed_state(int(seed) + i)[0] for i in range(self.num_envs)]
+        elif not self._seeded:
+            groups.states[:] = [fresh_state()[0] for _ in range(self.num_envs)]
+        self._seeded = True
         if seed is not None:
-            self._grids[:] = self.task.grid0
-            self._free[:] = self.task.free_idx
-            self._pos[:] = -1
+            groups.grids[:] = self.task.grid0
+            groups.free[:] = self.task.free_idx
+            groups.pos[:] = -1
         codes = np.empty((self.num_envs, self.n_agents), dtype=np.int64)
-        reset_groups(self._grids, self._pos, self._free, self._states, self._start_goal,
-                     self._cycles, self.task.nbr, *self._goal_args, codes)
+        reset_groups(self._kernel_task, self._group_tuple, codes)
         return self._form(codes), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict]:
         """One step of every group: ``(observations, rewards, terminated, truncated,
         infos)``, the groups that ended already restarted (see the module docstring)."""
-        if self._states is None:
+        if not self._seeded:
             raise ShapeformError("step() before reset(): reset the vector environment first")
         joint = check_actions(actions, self.num_envs, self.n_agents)
         g = self.num_envs
@@ -152,11 +151,8 @@ class VectorEnv:
         rewards = np.empty(g, dtype=np.float64)
         terminated = np.empty(g, dtype=np.bool_)
         truncated = np.empty(g, dtype=np.bool_)
-        t = self.task
-        ended = step_groups(self._grids, self._pos, self._free, self._states, self._start_goal,
-                            self._cycles, joint, self.max_cycles, t.nbr, t.moves,
-                            *self._goal_args, codes, rewards, terminated, truncated,
-                            self._final)
+        out = (codes, rewards, terminated, truncated, self._final)  # a StepOut's fields
+        ended = step_groups(self._kernel_task, self._group_tuple, joint, self.max_cycles, out)
         infos = self._final_infos(terminated | truncated) if ended else {}
         return self._form(codes), rewards, terminated, truncated, infos
 

@@ -1,0 +1,97 @@
+"""The simulation's rules, in one place for every kernel: the task value, the goal test,
+the training run's goal, and the episode's reward and termination.
+
+``KernelTask`` is a compiled task (``shapeform.task.Task.kernel()``) as one value: a
+namedtuple of its arrays and sizes, which numba passes to a kernel as one argument (a
+struct: reading a field costs what reading an argument does). ``Training`` holds the
+training run's options. Every kernel that needs the goal calls ``is_goal`` (or, for the
+training run's intermediate goal, ``near_shape``); every episode step of the environments
+ends with ``episode_outcome``, and every training run steps through
+``simulator.training_steps``, the training reward's one place. A new goal or episode
+reward is written here, a new training reward there (their independent oracle:
+``shapeform.reference``).
+"""
+
+from __future__ import annotations
+
+from collections import namedtuple
+
+from numba import njit
+
+KernelTask = namedtuple("KernelTask", [
+    "grid0", "free_idx", "bounds", "nbr", "moves", "goal_offsets", "goal_info",
+    "placements", "pbounds", "wp", "width", "height"])
+KernelTask.__doc__ = """A compiled task (``shapeform.task.Task`` gives the arrays' layout):
+``grid0`` int8[L], ``free_idx`` int64[m] (shuffled in place by the random starts: each
+value from ``Task.kernel()`` holds a fresh copy), ``bounds`` int64[K+1], ``nbr`` int64[8],
+``moves`` int64[5], ``goal_offsets`` int64[V, n], ``goal_info`` int64[V, 3],
+``placements`` int64[P, n], ``pbounds`` int64[K+1]; ``wp`` the padded width, ``width``
+and ``height`` the world's (all int). The number of agents is ``goal_offsets.shape[1]``."""
+
+Training = namedtuple("Training", ["reset_after", "near_goal", "slack"])
+Training.__doc__ = """The training run's options (ints; all 0 is the contract's run):
+``reset_after > 0`` gives up a start still short of the goal after that many steps;
+``near_goal > 0`` starts with that many agents displaced from a goal placement;
+``slack > 0`` also rewards all but ``slack`` agents on one goal placement."""
+
+
+@njit(cache=True)
+def is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
+    """True if the occupied cells equal some goal variant translated inside the grid: the
+    anchor test of ``shapeform.task`` (the agent first in row-major order on the variant's
+    first cell, every cell occupied, the placement inside the grid). The task's goal
+    comes as its arrays (``KernelTask``'s fields of those names; ``goal_of`` takes the
+    value), since reading an array out of a namedtuple costs a reference count in numba,
+    which the hot loops pay once per call, not once per step.
+
+    The occupancy test comes first; the (rarely needed) bounds test then rules out
+    offsets that wrapped around a row of the flat grid."""
+    first = pos[0]
+    for i in range(1, pos.shape[0]):
+        first = min(first, pos[i])
+    for v in range(goal_offsets.shape[0]):
+        ok = True
+        for k in range(1, goal_offsets.shape[1]):
+            if grid[first + goal_offsets[v, k]] != 1:
+                ok = False
+                break
+        if ok:
+            r = first // wp - 1
+            c0 = first % wp - 1 - goal_info[v, 0]
+            if c0 >= 0 and c0 + goal_info[v, 1] <= width and r + goal_info[v, 2] <= height:
+                return True
+    return False
+
+
+def goal_of(task, grid, pos):
+    """``is_goal`` for a ``KernelTask`` (from Python: one recorded state at a time)."""
+    return bool(is_goal(grid, pos, task.goal_offsets, task.goal_info, task.wp, task.width,
+                        task.height))
+
+
+@njit(cache=True)
+def near_shape(grid, placements, slack):
+    """The intermediate goal (a training option): all but at most ``slack`` agents on the
+    cells of one goal placement (``placements``: ``KernelTask.placements``; one world)."""
+    n = placements.shape[1]
+    for p in range(placements.shape[0]):
+        miss = 0
+        for i in range(n):
+            if grid[placements[p, i]] != 1:
+                miss += 1
+                if miss > slack:
+                    break
+        if miss <= slack:
+            return True
+    return False
+
+
+@njit(cache=True)
+def episode_outcome(formed, start_goal, cycles, max_cycles):
+    """``(reward, terminated, truncated)`` of an episode's step (the environments'
+    contract): terminated iff the shape is formed or the start already was a goal; reward
+    1.0 iff formed from a start that was not; truncated iff not terminated and
+    ``cycles >= max_cycles``."""
+    done = start_goal or formed
+    reward = 1.0 if formed and not start_goal else 0.0
+    return reward, done, (not done) and cycles >= max_cycles

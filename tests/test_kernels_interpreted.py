@@ -1,0 +1,108 @@
+"""Every top-level kernel, compiled, gives what its own source gives run as plain Python
+(``NUMBA_DISABLE_JIT=1``, in a subprocess), on seeded runs: the check that numba's typed
+arithmetic (the uint64 stream, the int8 grid, the float draws) means what the code says.
+
+This is the twin of the kernels that are not a second derivation (``kernels.vector``'s
+per-group loops, the GPOMDP block folding, the start draws): the code itself, interpreted.
+The independent readings of the contract are in ``shapeform.reference`` (see
+docs/architecture.md, "Twins").
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.integration
+
+
+def fingerprints() -> dict:
+    """Seeded results of every top-level kernel, as JSON-ready lists."""
+    from shapeform import kernels
+    from shapeform.kernels import gpomdp, hql, vector
+    from shapeform.learn.gpomdp import chain_buffers
+    from shapeform.policy import cumulative, softmax
+    from shapeform.task import N_ACTIONS, N_OBS, make_task, make_world_set_task
+    from shapeform.world import load_shape, load_world
+
+    out: dict = {}
+    rng = np.random.default_rng(5)
+    one = make_task(load_world("4x4"), load_shape("line2"), symmetric=True)
+    sets = make_world_set_task([load_world("4x4"), load_world("3x3")], load_shape("line2"))
+    for name, task in (("one", one), ("set", sets)):
+        n = task.n_agents
+        cum = cumulative(softmax(rng.normal(0, 2, size=(n, N_OBS, N_ACTIONS))))
+        steps, finals = np.zeros(6, np.int64), np.zeros((6, n), np.int64)
+        state = np.array([11], np.uint64)
+        kernels.steps_to_goal(task.kernel(), cum, False, 6, 50, state, steps, finals)
+        out[f"{name} steps_to_goal"] = [steps.tolist(), finals.tolist(), int(state[0])]
+        slack = 1 if name == "one" else 0
+        cells, rewards = np.zeros((150, n), np.int64), np.zeros(150, np.int8)
+        state = np.array([12], np.uint64)
+        goals = kernels.continuing_run(task.kernel(), cum, False, 150,
+                                       kernels.Training(9, 1, slack), state, cells, rewards)
+        out[f"{name} continuing_run"] = [int(goals), cells.tolist(), rewards.tolist(),
+                                         int(state[0])]
+        frames = np.zeros((41, n), np.int64)
+        t = kernels.record_episode(task.kernel(), cum, False, 40, np.array([13], np.uint64),
+                                   frames)
+        out[f"{name} record_episode"] = frames[: int(t) + 1].tolist()
+        counts = np.zeros((n, N_OBS * N_ACTIONS))
+        direction = rng.normal(size=(n, N_OBS, N_ACTIONS))
+        probs = softmax(rng.normal(size=(n, N_OBS, N_ACTIONS)))
+        sums = np.zeros(4)
+        goals = gpomdp.gpomdp_counts(
+            task.kernel(), cum, 300, kernels.Training(0, 0, 0), 0.8, 64,
+            np.array([14], np.uint64), counts,
+            (direction.reshape(n, -1), (probs * direction).sum(axis=-1), sums),
+            chain_buffers(task, 0.8, 300))
+        out[f"{name} gpomdp_counts"] = [int(goals), np.flatnonzero(counts).tolist(),
+                                        counts[counts != 0].tolist(), sums.tolist()]
+        q = np.zeros((n, N_OBS, N_ACTIONS))
+        grid, pos, free = task.grid0.copy(), np.full(n, -1, np.int64), task.free_idx.copy()
+        goals = hql.hysteretic_q(task.kernel(free), q, 300, 7,
+                                 hql.HqlParams(0.1, 0.01, 0.9, 0.2, False, False),
+                                 (grid, pos, np.zeros(1, np.int64), np.array([15], np.uint64)),
+                                 (np.zeros(n, np.int64), np.zeros(n, np.int64)))
+        out[f"{name} hysteretic_q"] = [int(goals), np.flatnonzero(q).tolist(),
+                                       q[q != 0].tolist(), pos.tolist(), free.tolist()]
+    task, g, n = one, 3, one.n_agents
+    groups = vector.GroupArrays(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
+                                np.tile(task.free_idx, (g, 1)),
+                                np.array([1, 2, 3], np.uint64), np.zeros(g, np.bool_),
+                                np.zeros(g, np.int64))
+    obs = np.zeros((g, n), np.int64)
+    vector.reset_groups(tuple(task.kernel()), tuple(groups), obs)
+    seen = [obs.tolist()]
+    for k in range(40):
+        actions = rng.integers(0, 5, size=(g, n))
+        step = vector.StepOut(obs, np.zeros(g), np.zeros(g, np.bool_), np.zeros(g, np.bool_),
+                              np.zeros((g, n), np.int64))
+        ended = vector.step_groups(tuple(task.kernel()), tuple(groups), actions, 6,
+                                   tuple(step))
+        seen.append([int(ended)] + [a.tolist() for a in step] + [groups.pos.tolist()])
+    out["vector step_groups"] = seen
+    return out
+
+
+def test_kernels_compiled_equal_their_source_interpreted():
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    run = subprocess.run([sys.executable, "-W", "ignore", __file__], env=env, check=True,
+                         capture_output=True, text=True)
+    interpreted = json.loads(run.stdout)
+    compiled = json.loads(json.dumps(fingerprints()))
+    assert interpreted.keys() == compiled.keys()
+    for key in compiled:
+        assert interpreted[key] == compiled[key], key
+
+
+if __name__ == "__main__":
+    print(json.dumps(fingerprints()))
