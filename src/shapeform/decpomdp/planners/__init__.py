@@ -16,6 +16,11 @@ One module a concept; imports run down this list:
 - :mod:`.diceps`: :func:`diceps`, direct cross-entropy policy search.
 - :mod:`.memoryless`: :func:`memoryless_value`, the exact value of a memoryless
   stochastic policy (what the learners learn).
+- :mod:`.bayesian_game`: two-agent collaborative Bayesian games and their solvers (exact
+  branch and bound, alternating maximisation, best-first ranking).
+- :mod:`.heuristics`: Q_MDP, Q_POMDP and Q_BG, the BG payoffs of GMAA*.
+- :mod:`.gmaa`: :func:`gmaa`, GMAA* and GMAA*-ICE.
+- :mod:`.policy_file`: a joint policy of observation histories as a JSON file.
 
 :func:`solve` runs a planner by name with its default settings.
 """
@@ -36,12 +41,18 @@ from shapeform.decpomdp.planners.forward import (
     all_histories,
     evaluate_policy,
 )
+from shapeform.decpomdp.planners.gmaa import BG_SOLVERS, GMAA_SOLVERS, gmaa
+from shapeform.decpomdp.planners.heuristics import HEURISTICS
 from shapeform.decpomdp.planners.jesp import IMPROVEMENT_TOL, jesp
 from shapeform.decpomdp.planners.memoryless import memoryless_value
 from shapeform.errors import ShapeformError
 
 __all__ = [
+    "ALL_SOLVERS",
+    "BG_SOLVERS",
     "BRUTE_BATCH",
+    "GMAA_SOLVERS",
+    "HEURISTICS",
     "IMPROVEMENT_TOL",
     "SOLVERS",
     "TABLE_LIMIT",
@@ -57,22 +68,33 @@ __all__ = [
     "brute_force",
     "diceps",
     "evaluate_policy",
+    "gmaa",
     "jesp",
     "memoryless_value",
     "solve",
 ]
 
 SOLVERS = ("brute", "jesp", "diceps")
-"""The planners :func:`solve` runs by name."""
+"""The planners of the first comparison (the study's default columns before GMAA*)."""
+ALL_SOLVERS = (*SOLVERS, *GMAA_SOLVERS)
+"""Every planner :func:`solve` runs by name."""
 
 
 def solve(model: DecPOMDP, solver: str, horizon: int, *, seed: int = 0,
-          time_limit: float | None = None, discount: float | None = None) -> PlanResult:
-    """Run planner ``solver`` (brute|jesp|diceps, default settings) on ``model``."""
+          time_limit: float | None = None, discount: float | None = None,
+          heuristic: str = "qbg", bg_solver: str = "exact", restarts: int = 10,
+          progress=None) -> PlanResult:
+    """Run planner ``solver`` (brute|jesp|diceps|gmaa|gmaa-ice) on ``model``; ``heuristic``,
+    ``bg_solver``, ``restarts`` and ``progress`` are GMAA*'s (:func:`gmaa`), the other
+    planners run with their default settings."""
+    if solver in GMAA_SOLVERS:
+        return gmaa(model, horizon, solver=solver, heuristic=heuristic, bg_solver=bg_solver,
+                    restarts=restarts, seed=seed, time_limit=time_limit, discount=discount,
+                    progress=progress)
     if solver == "brute":
         return brute_force(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
     if solver == "jesp":
         return jesp(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
     if solver == "diceps":
         return diceps(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
-    raise ShapeformError(f"unknown solver {solver!r} (use {'|'.join(SOLVERS)})")
+    raise ShapeformError(f"unknown solver {solver!r} (use {'|'.join(ALL_SOLVERS)})")

@@ -1,0 +1,426 @@
+"""GMAA* (Oliehoek, Spaan and Vlassis, JAIR 2008) and GMAA*-ICE (Spaan, Oliehoek and
+Amato, IJCAI 2011): heuristic search over partial joint policies, one stage at a time.
+
+A node is a *partial joint policy* ``phi^t`` (the actions of stages ``0 .. t-1``). Its
+stage-``t`` collaborative Bayesian game has, per agent, a type for each observation history
+that occurs under ``phi^t`` (the joint types, their probabilities and joint beliefs come
+from the forward pass); a joint type's payoff for joint action ``a`` is
+``P(theta) Q^t(b_theta, a)`` with ``Q`` a heuristic (:mod:`.heuristics`). A BG policy
+``beta`` extends ``phi^t`` to a child ``phi^{t+1}`` with
+``F(phi^{t+1}) = V^{0..t-1}(phi^t) + gamma^t V_BG(beta)``, an upper bound on the value of
+every completion when the heuristic is admissible. At the last stage the payoff is the
+immediate reward, so ``F`` is the exact value of a full policy: a lower bound on the optimum.
+
+Search: best first on ``F`` (ties: the deeper node). A last-stage node is solved at once (the
+best BG policy is its best completion), which may raise the lower bound; the search stops
+when no open node's ``F`` exceeds the lower bound: the best full policy is then optimal
+(*certified*, if the heuristic is admissible and the BG solver exact). The upper bound at
+any time is the largest ``F`` still open, so an unfinished run reports a certified gap.
+
+- ``solver="gmaa"``: a node's children are all BG policies above the lower bound, generated
+  at once (GMAA*); types are observation histories.
+- ``solver="gmaa-ice"``: *incremental expansion*: a popped node generates only its next-best
+  child and goes back in the open list with that child's ``F`` (an upper bound on the rest);
+  and *lossless clustering*: an agent's histories with the same distribution over (state,
+  the other agent's history) are one type (probabilistically equivalent; the optimal policy
+  can give them the same action), which keeps the BGs small.
+- ``bg_solver="am"``: every BG is solved by alternating maximisation with restarts, and a
+  node has one child, the AM solution (the paper's "GMAA with alternating maximization": one
+  forward sweep, k = 1); its value is a full policy's exact value, not certified.
+
+Before an exact search, one AM sweep gives the initial lower bound. Two agents only.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from shapeform.decpomdp.model import DecPOMDP
+from shapeform.decpomdp.planners.bayesian_game import (
+    EPS,
+    BayesianGame,
+    BGSolution,
+    ranked_policies,
+    solve_am,
+    solve_exact,
+)
+from shapeform.decpomdp.planners.forward import (
+    Clock,
+    Forward,
+    JointPolicy,
+    OutOfTime,
+    PlanResult,
+    merge_columns,
+)
+from shapeform.decpomdp.planners.heuristics import HEURISTICS, Heuristic
+from shapeform.errors import ShapeformError
+
+GMAA_SOLVERS = ("gmaa", "gmaa-ice")
+BG_SOLVERS = ("exact", "am")
+CLUSTER_DECIMALS = 10
+"""Conditional probabilities are compared rounded to this many decimals when clustering."""
+PROGRESS_SECONDS = 10.0
+
+
+@dataclass
+class Stage:
+    """The stage-``t`` distribution of a node: particles ``(state, type0, type1, prob)``
+    with types per agent ``0 .. n_types[i] - 1``; ``raw[i]`` / ``cluster[i]``: the sorted
+    codes ``parent_type * O_i + o`` of the histories that occur and the type of each."""
+
+    states: np.ndarray
+    types: np.ndarray
+    prob: np.ndarray
+    n_types: tuple[int, int]
+    raw: tuple[np.ndarray, np.ndarray]
+    cluster: tuple[np.ndarray, np.ndarray]
+
+
+@dataclass
+class Node:
+    """A partial joint policy ``phi^t``: the parent's stage and the BG policy taken there."""
+
+    t: int
+    parent: Node | None
+    beta: tuple[np.ndarray, np.ndarray] | None
+    v_past: float
+    f: float
+    stage: Stage | None = None
+    children: Iterator[BGSolution] | None = None
+    reward_game: BayesianGame | None = field(default=None, repr=False)
+    joint_type: np.ndarray | None = field(default=None, repr=False)
+    keys: tuple | None = field(default=None, repr=False)
+    """``(stage.raw, stage.cluster)``, kept after the stage is freed (to write the policy)."""
+    pending: int = 0
+    """Children generated but not yet materialised (they need this node's stage)."""
+    exhausted: bool = False
+
+
+def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: str = "qbg",
+         bg_solver: str = "exact", restarts: int = 10, seed: int = 0,
+         time_limit: float | None = None, discount: float | None = None,
+         progress: Callable[[dict], None] | None = None) -> PlanResult:
+    """Run GMAA* or GMAA*-ICE (module docstring). ``stats``: ``nodes_expanded``,
+    ``open``, ``lower_bound``, ``upper_bound``, ``gap``, ``certified`` (the value is the
+    optimum: exact BG solver, search finished), ``heuristic_beliefs`` and the settings.
+    ``progress`` (optional) gets the same counts every ``PROGRESS_SECONDS``."""
+    if solver not in GMAA_SOLVERS:
+        raise ShapeformError(f"unknown GMAA solver {solver!r} (use {'|'.join(GMAA_SOLVERS)})")
+    if heuristic not in HEURISTICS:
+        raise ShapeformError(f"unknown heuristic {heuristic!r} (use {'|'.join(HEURISTICS)})")
+    if bg_solver not in BG_SOLVERS:
+        raise ShapeformError(f"unknown BG solver {bg_solver!r} (use {'|'.join(BG_SOLVERS)})")
+    if restarts < 1:
+        raise ShapeformError(f"--restarts must be at least 1, got {restarts}")
+    if model.n_agents != 2:
+        raise ShapeformError(f"{model.name}: GMAA* here solves two-agent models, this one has "
+                             f"{model.n_agents} agents")
+    search = _Search(model, horizon, solver, heuristic, bg_solver, restarts, seed,
+                     Clock(time_limit), discount, progress)
+    return search.run()
+
+
+class _Search:
+    def __init__(self, model, horizon, solver, heuristic, bg_solver, restarts, seed, clock,
+                 discount, progress) -> None:
+        self.fw = Forward(model, horizon, discount)
+        self.h = horizon
+        self.solver, self.heuristic_name, self.bg_solver = solver, heuristic, bg_solver
+        self.restarts = restarts
+        self.rng = np.random.default_rng(seed)
+        self.clock = clock
+        self.progress = progress
+        self.cluster = solver == "gmaa-ice"
+        self.incremental = solver == "gmaa-ice"
+        self.heur = Heuristic(self.fw, heuristic, clock)
+        self.lower = -math.inf
+        self.best: Node | None = None
+        self.best_beta: tuple[np.ndarray, np.ndarray] | None = None
+        self.open: list = []
+        self.tie = itertools.count()
+        self.expanded = 0
+        self.bg_solved = 0
+        self.max_types = 0
+        self.last_report = time.perf_counter()
+        self.root_f = math.inf
+
+    # -- the search -------------------------------------------------------------------
+    def run(self) -> PlanResult:
+        finished = True
+        root = Node(0, None, None, 0.0, math.inf)
+        current: Node | None = None
+        try:
+            self._materialise(root)
+            self.root_f = root.f = self._root_bound(root)
+            if self.bg_solver == "exact":
+                self._sweep_am(root)
+            self._push(root)
+            while self.open:
+                neg_f, _, _, node = heapq.heappop(self.open)
+                current = node
+                if -neg_f <= self.lower + EPS:
+                    self.open.clear()
+                    break
+                self._expand(node)
+                current = None
+                self._report()
+        except OutOfTime:
+            finished = False
+        if self.bg_solver == "am":
+            upper = max(self.lower, self.root_f)
+        elif finished:
+            upper = self.lower
+        else:
+            upper = max(self.lower, min(self.root_f, self._upper(current)))
+        policy = self._policy() if self.best is not None else None
+        value = self.lower if policy is not None else -math.inf
+        gap = upper - value if policy is not None else math.inf
+        stats = {
+            **self._counts(),
+            "upper_bound": upper,
+            "gap": gap,
+            "relative_gap": gap / abs(value) if policy is not None and value != 0 else
+            (0.0 if gap <= EPS else math.inf),
+            "certified": finished and self.bg_solver == "exact",
+            "heuristic": self.heuristic_name,
+            "bg_solver": self.bg_solver,
+            "restarts": self.restarts,
+        }
+        return PlanResult(self.solver if self.bg_solver == "exact" else f"{self.solver}-am",
+                          self.h, value, policy, self.clock.elapsed(), finished, stats)
+
+    def _counts(self) -> dict:
+        return {"nodes_expanded": self.expanded, "open": len(self.open),
+                "lower_bound": self.lower, "bg_solved": self.bg_solved,
+                "max_types": self.max_types, "heuristic_beliefs": self.heur.beliefs_visited}
+
+    def _upper(self, current: Node | None) -> float:
+        tops = [-e[0] for e in self.open]
+        if current is not None:
+            tops.append(current.f)
+        return max([self.lower, *tops]) if tops else self.lower
+
+    def _report(self) -> None:
+        if self.progress is None:
+            return
+        now = time.perf_counter()
+        if now - self.last_report >= PROGRESS_SECONDS:
+            self.last_report = now
+            self.progress({**self._counts(), "upper_bound": self._upper(None),
+                           "seconds": self.clock.elapsed()})
+
+    def _push(self, node: Node) -> None:
+        heapq.heappush(self.open, (-node.f, -node.t, next(self.tie), node))
+
+    def _expand(self, node: Node) -> None:
+        """Pop-time work on ``node``: solve it if it is at the last stage, else generate its
+        next child (ICE) or all its children (GMAA*)."""
+        self.expanded += 1
+        if node.stage is None:
+            self._materialise(node)
+        t = node.t
+        scale = self.fw.gamma**t
+        if t == self.h - 1:
+            game = node.reward_game
+            if self.bg_solver == "exact":
+                sol = solve_exact(game, (self.lower - node.v_past) / scale, self.clock)
+            else:
+                sol = solve_am(game, self.rng, self.restarts, self.clock)
+            self.bg_solved += 1
+            if sol is not None:
+                self._offer(node, sol, node.v_past + scale * sol.value)
+            node.exhausted = True
+            self._release(node)
+            return
+        if node.children is None:
+            node.children = self._children(node)
+        while True:
+            sol = next(node.children, None)
+            if sol is None:
+                self._close(node)
+                return
+            child = Node(t + 1, node, (sol.beta0, sol.beta1),
+                         node.v_past + scale * node.reward_game.value(sol.beta0, sol.beta1),
+                         node.v_past + scale * sol.value)
+            if child.f <= self.lower + EPS:
+                self._close(node)
+                return
+            node.pending += 1
+            self._push(child)
+            if self.incremental:
+                node.f = child.f
+                self._push(node)
+                return
+
+    def _close(self, node: Node) -> None:
+        node.children = None
+        node.exhausted = True
+        self._release(node)
+
+    def _release(self, node: Node) -> None:
+        """Free a node's stage once it will generate no more children and every child has
+        been materialised."""
+        if node.exhausted and node.pending == 0:
+            node.stage = node.reward_game = node.joint_type = None
+
+    def _children(self, node: Node) -> Iterator[BGSolution]:
+        game = self._heuristic_game(node)
+        scale = self.fw.gamma**node.t
+        self.bg_solved += 1
+        if self.bg_solver == "am":
+            return iter([solve_am(game, self.rng, self.restarts, self.clock)])
+        return ranked_policies(game, lambda: (self.lower - node.v_past) / scale, self.clock)
+
+    def _offer(self, node: Node, sol: BGSolution, value: float) -> None:
+        if value > self.lower + EPS or self.best is None:
+            self.lower = max(self.lower, value)
+            self.best, self.best_beta = node, (sol.beta0, sol.beta1)
+
+    def _root_bound(self, root: Node) -> float:
+        if self.h == 1:
+            return float(root.reward_game.payoff.max(axis=(1, 2)).sum())
+        game = self._heuristic_game(root)
+        return float(game.payoff.max(axis=(1, 2)).sum())
+
+    def _sweep_am(self, root: Node) -> None:
+        """One forward sweep with AM-solved BGs: an initial lower bound."""
+        node = root
+        while True:
+            scale = self.fw.gamma**node.t
+            if node.t == self.h - 1:
+                sol = solve_am(node.reward_game, self.rng, self.restarts, self.clock)
+                self._offer(node, sol, node.v_past + scale * sol.value)
+                return
+            sol = solve_am(self._heuristic_game(node), self.rng, self.restarts, self.clock)
+            child = Node(node.t + 1, node, (sol.beta0, sol.beta1),
+                         node.v_past + scale * node.reward_game.value(sol.beta0, sol.beta1),
+                         math.inf)
+            node.pending += 1
+            self._materialise(child)
+            node = child
+
+    # -- stages, types and games ------------------------------------------------------
+    def _materialise(self, node: Node) -> None:
+        """The node's stage-``t`` particles and types (from its parent's), and its reward
+        game (payoff ``sum_s p(s, theta) R(s, a)``)."""
+        fw = self.fw
+        if node.parent is None:
+            states, prob = fw.start[0], fw.start[2]
+            types = np.zeros((states.size, 2), dtype=np.int64)
+            stage = Stage(states, types, prob, (1, 1),
+                          (np.zeros(1, np.int64), np.zeros(1, np.int64)),
+                          (np.zeros(1, np.int64), np.zeros(1, np.int64)))
+        else:
+            parent = node.parent
+            stage = self._next_stage(parent.stage, node.beta)
+            parent.pending -= 1
+            self._release(parent)
+        node.stage = stage
+        node.keys = (stage.raw, stage.cluster)
+        self.max_types = max(self.max_types, *stage.n_types)
+        a0, a1 = int(fw.n_act[0]), int(fw.n_act[1])
+        jt, jt_inv = np.unique(stage.types[:, 0] * stage.n_types[1] + stage.types[:, 1],
+                               return_inverse=True)
+        jt_inv = jt_inv.reshape(-1)
+        pay = np.zeros((jt.size, fw.model.n_joint_actions))
+        np.add.at(pay, jt_inv, stage.prob[:, None] * fw.reward[:, stage.states].T)
+        node.reward_game = BayesianGame(stage.n_types, jt // stage.n_types[1],
+                                        jt % stage.n_types[1], pay.reshape(-1, a0, a1))
+        node.joint_type = jt_inv
+
+    def _heuristic_game(self, node: Node) -> BayesianGame:
+        fw = self.fw
+        stage = node.stage
+        rg = node.reward_game
+        jt_inv = node.joint_type
+        mass = np.bincount(jt_inv, weights=stage.prob, minlength=rg.type0.size)
+        beliefs = np.zeros((rg.type0.size, fw.S))
+        np.add.at(beliefs, (jt_inv, stage.states), stage.prob)
+        beliefs /= mass[:, None]
+        q = self.heur.q(node.t, beliefs)
+        a0, a1 = int(fw.n_act[0]), int(fw.n_act[1])
+        return BayesianGame(rg.n_types, rg.type0, rg.type1,
+                            (mass[:, None] * q).reshape(-1, a0, a1))
+
+    def _next_stage(self, stage: Stage, beta: tuple[np.ndarray, np.ndarray]) -> Stage:
+        fw = self.fw
+        acts = np.stack([beta[0][stage.types[:, 0]], beta[1][stage.types[:, 1]]], axis=1)
+        ja = fw.joint(acts)
+        rep, idx = fw.successor_index(stage.states, ja)
+        ns = fw.succ.next_state[idx]
+        raw = stage.types[rep] * fw.n_obs + fw.succ.obs[idx]
+        prob = stage.prob[rep] * fw.succ.prob[idx]
+        ranges = [fw.S, int(raw[:, 0].max()) + 1, int(raw[:, 1].max()) + 1, 1]
+        ns, cols, _, prob = merge_columns([ns, raw[:, 0], raw[:, 1], np.zeros_like(ns)],
+                                          ranges, prob)
+        raw = np.stack(cols, axis=1)
+        keys, clusters, types = [], [], np.empty_like(raw)
+        for i in range(2):
+            uniq, inv = np.unique(raw[:, i], return_inverse=True)
+            inv = inv.reshape(-1)
+            if self.cluster:
+                cl = _cluster(inv, uniq.size, ns, raw[:, 1 - i], prob)
+            else:
+                cl = np.arange(uniq.size)
+            keys.append(uniq)
+            clusters.append(cl)
+            types[:, i] = cl[inv]
+        n_types = (int(clusters[0].max()) + 1, int(clusters[1].max()) + 1)
+        return Stage(ns, types, prob, n_types, (keys[0], keys[1]), (clusters[0], clusters[1]))
+
+    # -- the policy -------------------------------------------------------------------
+    def _policy(self) -> JointPolicy:
+        """The best full policy as tables over observation histories ``(t, code)``."""
+        chain: list[Node] = []
+        node = self.best
+        while node is not None:
+            chain.append(node)
+            node = node.parent
+        chain.reverse()
+        betas = [chain[k + 1].beta for k in range(len(chain) - 1)] + [self.best_beta]
+        # per agent: history code -> type, stage by stage
+        policy: JointPolicy = [{}, {}]
+        stages = [n.keys for n in chain]
+        for i in range(2):
+            o_i = int(self.fw.n_obs[i])
+            codes = np.zeros(1, dtype=np.int64)
+            types = np.zeros(1, dtype=np.int64)
+            for t in range(self.h):
+                acts = betas[t][i][types]
+                policy[i].update(zip(((t, int(c)) for c in codes), acts.tolist()))
+                if t == self.h - 1:
+                    break
+                raw_keys, cl = stages[t + 1][0][i], stages[t + 1][1][i]
+                raw = (types[:, None] * o_i + np.arange(o_i)).reshape(-1)
+                nc = (codes[:, None] * o_i + np.arange(o_i)).reshape(-1)
+                pos = np.searchsorted(raw_keys, raw)
+                pos = np.minimum(pos, raw_keys.size - 1)
+                ok = raw_keys[pos] == raw
+                codes, types = nc[ok], cl[pos[ok]]
+        return policy
+
+
+def _cluster(inv: np.ndarray, n: int, states: np.ndarray, other: np.ndarray,
+             prob: np.ndarray) -> np.ndarray:
+    """Lossless clustering of one agent's ``n`` histories (particle ``k`` has history
+    ``inv[k]``): histories with equal distributions over ``(state, other's history)`` get
+    one type. Returns the type of each history, numbered in order of first occurrence."""
+    mass = np.bincount(inv, weights=prob, minlength=n)
+    cond = np.round(prob / mass[inv], CLUSTER_DECIMALS)
+    order = np.lexsort((other, states, inv))
+    inv_s, st_s, ot_s, c_s = inv[order], states[order], other[order], cond[order]
+    bounds = np.searchsorted(inv_s, np.arange(n + 1))
+    seen: dict[bytes, int] = {}
+    out = np.empty(n, dtype=np.int64)
+    for h in range(n):
+        lo, hi = bounds[h], bounds[h + 1]
+        key = st_s[lo:hi].tobytes() + ot_s[lo:hi].tobytes() + c_s[lo:hi].tobytes()
+        out[h] = seen.setdefault(key, len(seen))
+    return out

@@ -1,0 +1,300 @@
+"""GMAA* and GMAA*-ICE (planners/gmaa.py), their Bayesian-game solvers and heuristics:
+against brute force on random small Dec-POMDPs, against optimal-values.txt on the shared
+benchmarks, and on the shape-formation model."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from shapeform.cli import main
+from shapeform.decpomdp.dpomdp_file import read_dpomdp, write_dpomdp
+from shapeform.decpomdp.model import DecPOMDP, coo_sorted, dectiger, shape_formation_model
+from shapeform.decpomdp.planners import brute_force, evaluate_policy, gmaa
+from shapeform.decpomdp.planners.bayesian_game import (
+    BayesianGame,
+    ranked_policies,
+    solve_am,
+    solve_exact,
+)
+from shapeform.decpomdp.planners.forward import Forward
+from shapeform.decpomdp.planners.heuristics import Heuristic
+from shapeform.errors import ShapeformError
+from shapeform.world import load_shape, load_world
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "decpomdp"
+needs_shared = pytest.mark.skipif(
+    not SHARED.is_dir(), reason=f"the shared benchmark files are not at {SHARED}"
+)
+
+
+def optimal_value(problem: str, discount: str, horizon: int) -> float:
+    """The row of optimal-values.txt (discount compared as written in the file)."""
+    for line in (SHARED / "optimal-values.txt").read_text().splitlines()[1:]:
+        name, d, h, v = line.split()
+        if name == problem and d == discount and int(h) == horizon:
+            return float(v)
+    raise KeyError((problem, discount, horizon))
+
+
+# -- random models ----------------------------------------------------------------------
+
+
+def random_model(seed: int, n_states: int, n_act: tuple[int, int],
+                 n_obs: tuple[int, int], sparse: bool) -> DecPOMDP:
+    """A random two-agent Dec-POMDP; ``sparse``: some T and O entries are zero (so some
+    histories never occur and clustering has work to do)."""
+    rng = np.random.default_rng(seed)
+    JA, JO = n_act[0] * n_act[1], n_obs[0] * n_obs[1]
+
+    def dist(shape):
+        x = rng.random(shape)
+        if sparse:
+            x *= rng.random(shape) < 0.5
+            x[..., 0] += 1e-3 * (x.sum(axis=-1) == 0)
+        return x / x.sum(axis=-1, keepdims=True)
+
+    T, O = dist((JA, n_states, n_states)), dist((JA, n_states, JO))
+    reward = rng.integers(-5, 6, size=(JA, n_states)).astype(float)
+    ti, tj, tk = np.nonzero(T)
+    oi, oj, ok = np.nonzero(O)
+    start = dist((n_states,))
+    return DecPOMDP(
+        agents=("0", "1"), states=tuple(f"s{k}" for k in range(n_states)),
+        actions=tuple(tuple(f"a{k}" for k in range(n)) for n in n_act),
+        observations=tuple(tuple(f"o{k}" for k in range(n)) for n in n_obs),
+        discount=float(rng.choice([1.0, 0.9])), start=start,
+        trans=coo_sorted(ti, tj, tk, T[ti, tj, tk]), obs=coo_sorted(oi, oj, ok, O[oi, oj, ok]),
+        reward=reward, name=f"random{seed}")
+
+
+@st.composite
+def small_problems(draw):
+    h = draw(st.integers(1, 3))
+    n_states = draw(st.integers(2, 3))
+    max_obs = 2 if h == 3 else 3
+    n_act = (draw(st.integers(2, 3)), draw(st.integers(2, 3)))
+    n_obs = (draw(st.integers(2, max_obs)), draw(st.integers(2, max_obs)))
+    model = random_model(draw(st.integers(0, 2**31)), n_states, n_act, n_obs,
+                         draw(st.booleans()))
+    return model, h
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_problems(), st.sampled_from(["qmdp", "qpomdp", "qbg"]),
+       st.sampled_from(["gmaa", "gmaa-ice"]))
+def test_gmaa_exact_equals_brute_force_and_am_never_exceeds_it(problem, heuristic, solver):
+    model, h = problem
+    optimum = brute_force(model, h).value
+    exact = gmaa(model, h, solver=solver, heuristic=heuristic)
+    assert exact.finished and exact.stats["certified"]
+    assert exact.value == pytest.approx(optimum, abs=1e-9)
+    assert evaluate_policy(model, exact.policy, h) == pytest.approx(exact.value, abs=1e-9)
+    am = gmaa(model, h, solver=solver, heuristic=heuristic, bg_solver="am", restarts=2)
+    assert not am.stats["certified"]
+    assert am.value <= optimum + 1e-9
+    assert evaluate_policy(model, am.policy, h) == pytest.approx(am.value, abs=1e-9)
+
+
+@settings(max_examples=20, deadline=None)
+@given(small_problems())
+def test_heuristics_are_ordered_upper_bounds(problem):
+    model, h = problem
+    optimum = brute_force(model, h).value
+    fw = Forward(model, h, None)
+    roots = {kind: Heuristic(fw, kind).q(0, model.start[None])[0].max()
+             for kind in ("qmdp", "qpomdp", "qbg")}
+    assert roots["qmdp"] >= roots["qpomdp"] - 1e-9
+    assert roots["qpomdp"] >= roots["qbg"] - 1e-9
+    assert roots["qbg"] >= optimum - 1e-9
+
+
+# -- Bayesian games -------------------------------------------------------------------
+
+
+def random_game(seed: int) -> BayesianGame:
+    rng = np.random.default_rng(seed)
+    n0, n1 = rng.integers(1, 4), rng.integers(1, 4)
+    a0, a1 = rng.integers(1, 4), rng.integers(1, 4)
+    pairs = [(x, y) for x in range(n0) for y in range(n1) if rng.random() < 0.7] or [(0, 0)]
+    t0, t1 = (np.array(v, dtype=np.int64) for v in zip(*pairs))
+    payoff = rng.normal(size=(len(pairs), a0, a1))
+    return BayesianGame((int(n0), int(n1)), t0, t1, payoff)
+
+
+def all_values(game: BayesianGame) -> list[float]:
+    a0, a1 = game.n_actions
+    out = []
+    for b0 in itertools.product(range(a0), repeat=game.n_types[0]):
+        for b1 in itertools.product(range(a1), repeat=game.n_types[1]):
+            out.append(game.value(np.array(b0), np.array(b1)))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_bg_solvers_against_enumeration(seed):
+    game = random_game(seed)
+    values = sorted(all_values(game), reverse=True)
+    exact = solve_exact(game)
+    assert exact.value == pytest.approx(values[0], abs=1e-12)
+    assert game.value(exact.beta0, exact.beta1) == pytest.approx(exact.value, abs=1e-12)
+    assert solve_exact(game, lower=values[0] + 1e-6) is None
+    am = solve_am(game, np.random.default_rng(seed), restarts=3)
+    assert am.value <= values[0] + 1e-12
+    assert game.value(am.beta0, am.beta1) == pytest.approx(am.value, abs=1e-12)
+    ranked = list(ranked_policies(game, lambda: -math.inf))
+    assert [r.value for r in ranked] == pytest.approx(values, abs=1e-9)
+    assert all(game.value(r.beta0, r.beta1) == pytest.approx(r.value, abs=1e-9)
+               for r in ranked)
+    cut = values[len(values) // 2]
+    above = list(ranked_policies(game, lambda: cut))
+    assert len(above) == sum(v > cut + 1e-12 for v in values)
+
+
+# -- DecTiger and the shared benchmarks -------------------------------------------------
+
+
+@pytest.mark.parametrize("solver", ["gmaa", "gmaa-ice"])
+@pytest.mark.parametrize("heuristic", ["qmdp", "qpomdp", "qbg"])
+def test_dectiger_h4(solver, heuristic):
+    result = gmaa(dectiger(), 4, solver=solver, heuristic=heuristic)
+    assert result.stats["certified"] and result.stats["gap"] == 0
+    assert result.value == pytest.approx(4.802755156249994, abs=1e-6)
+
+
+def test_clustering_keeps_the_value_and_shrinks_the_games():
+    plain = gmaa(dectiger(), 5, solver="gmaa", heuristic="qbg")
+    ice = gmaa(dectiger(), 5, solver="gmaa-ice", heuristic="qbg")
+    assert ice.value == pytest.approx(plain.value, abs=1e-9)
+    assert ice.stats["max_types"] < plain.stats["max_types"]
+
+
+def test_time_limit_reports_a_certified_gap():
+    result = gmaa(dectiger(), 5, solver="gmaa", heuristic="qmdp", time_limit=0.2)
+    assert not result.finished and not result.stats["certified"]
+    st_ = result.stats
+    assert st_["upper_bound"] >= 7.026450983203114 - 1e-9 >= result.value - 1e-9
+    assert st_["gap"] == pytest.approx(st_["upper_bound"] - result.value)
+
+
+def test_bad_settings_are_user_errors():
+    for kwargs in ({"solver": "gmaa*"}, {"heuristic": "qx"}, {"bg_solver": "x"},
+                   {"restarts": 0}):
+        with pytest.raises(ShapeformError):
+            gmaa(dectiger(), 2, **kwargs)
+
+
+SMALL_TARGETS = [("dectiger", "1", h) for h in (2, 3, 5)] + \
+    [("recycling", "0.9", h) for h in (2, 3, 4, 5)] + [("GridSmall", "1", h) for h in (2, 3)]
+
+
+@needs_shared
+@pytest.mark.parametrize("problem,discount,horizon", SMALL_TARGETS)
+def test_published_optima(problem, discount, horizon):
+    model = read_dpomdp(SHARED / f"{problem}.dpomdp")
+    result = gmaa(model, horizon, solver="gmaa-ice", heuristic="qbg", discount=float(discount))
+    assert result.stats["certified"]
+    assert result.value == pytest.approx(optimal_value(problem, discount, horizon), abs=1e-6)
+
+
+LONG_TARGETS = [("DecTiger", "dectiger", "1", 6),
+                ("recycling", "recycling", "0.8999999761581421", 10),
+                ("GridSmall", "GridSmall", "1", 4), ("GridSmall", "GridSmall", "1", 5),
+                ("Grid3x3corners", "Grid3x3corners", "1", 2),
+                ("Grid3x3corners", "Grid3x3corners", "1", 3),
+                ("Grid3x3corners", "Grid3x3corners", "1", 4)]
+
+
+@pytest.mark.slow
+@needs_shared
+@pytest.mark.parametrize("problem,file,discount,horizon", LONG_TARGETS)
+def test_published_optima_long(problem, file, discount, horizon):
+    model = read_dpomdp(SHARED / f"{file}.dpomdp")
+    result = gmaa(model, horizon, solver="gmaa-ice", heuristic="qbg", discount=float(discount),
+                  time_limit=600)
+    assert result.stats["certified"]
+    assert result.value == pytest.approx(optimal_value(problem, discount, horizon), abs=1e-6)
+
+
+# -- shape formation --------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def line2_3x3():
+    return shape_formation_model(load_world("3x3"), load_shape("line2"))
+
+
+def test_gmaa_am_passes_one_on_line2_3x3_h2(line2_3x3):
+    result = gmaa(line2_3x3, 2, solver="gmaa", heuristic="qmdp", bg_solver="am")
+    assert result.value > 1
+    assert evaluate_policy(line2_3x3, result.policy, 2) == pytest.approx(result.value)
+
+
+def test_line2_3x3_h2_certified_optimum_beats_the_approximations(line2_3x3):
+    from shapeform.decpomdp.planners import jesp
+
+    exact = gmaa(line2_3x3, 2, solver="gmaa-ice", heuristic="qpomdp")
+    assert exact.stats["certified"]
+    assert exact.value == pytest.approx(29 / 24)
+    for approx in (jesp(line2_3x3, 2, restarts=2, time_limit=3),
+                   gmaa(line2_3x3, 2, solver="gmaa", bg_solver="am")):
+        assert approx.value <= exact.value + 1e-9
+
+
+# -- the command line -------------------------------------------------------------------
+
+
+@pytest.fixture
+def tiger_file(tmp_path):
+    path = tmp_path / "tiger.dpomdp"
+    write_dpomdp(dectiger(), path)
+    return path
+
+
+def test_cli_solve_writes_a_policy_that_value_evaluates(tiger_file, tmp_path, capsys):
+    out = tmp_path / "policy.json"
+    assert main(["dpomdp", "solve", str(tiger_file), "--solver", "gmaa-ice", "--heuristic",
+                 "qbg", "--horizon", "4", "--json", "--policy-out", str(out)]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["value"] == pytest.approx(4.802755156249994)
+    assert data["stats"]["certified"] and data["stats"]["upper_bound"] == data["value"]
+    assert {"nodes_expanded", "open", "lower_bound", "gap"} <= set(data["stats"])
+    assert main(["dpomdp", "value", str(tiger_file), "--policy", str(out), "--horizon", "4",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["value"] == pytest.approx(4.802755156249994)
+
+
+def test_cli_am_text(tiger_file, capsys):
+    assert main(["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--bg-solver", "am",
+                 "--heuristic", "qmdp", "--restarts", "3", "--horizon", "3"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("gmaa-am h=3: value") and "not certified" in out
+
+
+def test_cli_bad_input_exits_2(tiger_file, tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "shapeform-history-policy", "agents": 3}')
+    cases = [
+        ["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "2",
+         "--restarts", "0"],
+        ["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "2",
+         "--heuristic", "qx"],
+        ["dpomdp", "value", str(tiger_file), "--policy", str(bad), "--horizon", "2"],
+        ["dpomdp", "value", str(tiger_file), "--policy", str(tmp_path / "none.json"),
+         "--horizon", "2"],
+    ]
+    for argv in cases:
+        try:
+            code = main(argv)
+        except SystemExit as exc:
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err.strip()
+        assert err and "\n" not in err
