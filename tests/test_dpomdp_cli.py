@@ -103,7 +103,8 @@ def test_study_modelbased_smoke(tmp_path, capsys):
         assert (out / name).is_file()
     rows = list(csv.DictReader((out / "modelbased.csv").open()))
     assert {r["world"] for r in rows} == {"3x3", "5x5"}
-    assert {r["method"] for r in rows} == {"brute", "jesp", "diceps", "policy"}
+    assert {r["method"] for r in rows} == {"brute", "jesp", "diceps", "gmaa-am", "gmaa-ice",
+                                           "policy"}
     brute_h1 = [r for r in rows if r["method"] == "brute" and r["horizon"] == "1"]
     assert all(r["status"] == "finished" for r in brute_h1)
     assert "uniform random policy" in (out / "modelbased.md").read_text()

@@ -265,25 +265,38 @@ def modelbased_claims(rows: list[dict[str, Any]], command: str) -> list[Claim]:
                   and r["method"] in methods and math.isfinite(r["value"])]
         return max(values, default=math.nan)
 
+    def fmt(value: float) -> str:
+        return f"{value:.3f}" if math.isfinite(value) else "-"
+
     out = []
-    h2 = best("3x3", 2, ("jesp", "diceps"))
+    # The paper's approximate solvers, under their names; JESP is reported as an extra.
+    am, ce, jesp = (best("3x3", 2, (m,)) for m in ("gmaa-am", "diceps", "jesp"))
+    h2 = max((v for v in (am, ce) if math.isfinite(v)), default=math.nan)
     out.append(Claim("VC-3x3-approx", "V-C", "approximate planners find value above 1 on "
                      "line2 3x3 at h = 2", "GMAA-AM and DICEPS above 1",
-                     f"best of JESP, DICEPS {h2:.3f}" if math.isfinite(h2) else "-",
-                     UNMEASURED if math.isnan(h2) else HOLDS if h2 > 1 else FAILS,
-                     "holds: the best approximate value > 1", command))
+                     f"GMAA-AM {fmt(am)}, DICEPS {fmt(ce)} (JESP {fmt(jesp)})"
+                     if math.isfinite(h2) else "-",
+                     UNMEASURED if math.isnan(h2) else
+                     HOLDS if min(v for v in (am, ce) if math.isfinite(v)) > 1 else
+                     PARTLY if h2 > 1 else FAILS,
+                     "holds: GMAA-AM and DICEPS each > 1; partly: one of them", command))
     brute = [r for r in rows if r["world"] == "5x5" and r["method"] == "brute"]
     unfinished = [r["horizon"] for r in brute if r["status"] != "finished"]
+    certified = [r["horizon"] for r in rows if r["world"] == "5x5"
+                 and r["method"] == "gmaa-ice" and r["status"] == "finished"]
+    measured = (f"brute force unfinished from h = {min(unfinished)}" if unfinished
+                else "brute force finished every horizon run")
+    if certified:
+        measured += f"; GMAA*-ICE certified the optimum at h = {max(certified)}"
+        measured += " and below" if max(certified) > min(certified) else ""
     out.append(Claim("VC-5x5-exact", "V-C", "exact planning fails on line2 5x5",
-                     "no exact solver can process it",
-                     f"brute force unfinished from h = {min(unfinished)}" if unfinished
-                     else "brute force finished every horizon run",
+                     "no exact solver can process it", measured,
                      UNMEASURED if not brute else HOLDS if unfinished else FAILS,
                      "holds: brute force does not finish some horizon in its budget", command))
     horizons = sorted({r["horizon"] for r in rows if r["world"] == "5x5"})
     if horizons:
         h = horizons[-1]
-        planners = best("5x5", h, ("brute", "jesp", "diceps"))
+        planners = best("5x5", h, ("brute", "jesp", "diceps", "gmaa-am", "gmaa-ice"))
         policy = best("5x5", h, ("policy",))
         verdict = HOLDS if policy >= planners or math.isnan(planners) else (
             PARTLY if policy >= 0.9 * planners else FAILS)

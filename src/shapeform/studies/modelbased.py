@@ -1,14 +1,18 @@
 """The model-based comparison (paper section V-C; issue 5): ``shapeform study modelbased``.
 
-For ``line2`` in 3x3 and in 5x5 and each horizon, every planner (brute force, JESP, DICEPS,
-default settings) runs on the explicit model with a wall-time budget; the table reports the
-best value it found, its wall time, and whether it finished. Beside them: the exact value,
-on the same model and horizon, of a policy-gradient group's memoryless policy (a policy
-file per world), or of the uniform random policy when no file is given.
+For ``line2`` in 3x3 and in 5x5 and each horizon, every planner runs on the explicit model
+with a wall-time budget: brute force, JESP, DICEPS (default settings), the paper's GMAA with
+alternating maximisation (``gmaa-am``: GMAA with Q_MDP payoffs, each stage's Bayesian game
+solved by AM with 10 restarts) and GMAA*-ICE (``gmaa-ice``: Q_BG payoffs, exact Bayesian
+games; a finished run is a certified optimum, an unfinished one reports its certified upper
+bound). The table reports the best value each found, its wall time, and whether it
+finished. Beside them: the exact value, on the same model and horizon, of a policy-gradient
+group's memoryless policy (a policy file per world), or of the uniform random policy when no
+file is given.
 
-Brute force is not run again at a longer horizon once it has failed to finish (it only gets
-slower); the approximate planners run at every horizon and report the best policy found in
-the budget. Outputs in ``--out``: ``modelbased.csv``, ``modelbased.md``, ``modelbased.png``
+The exact solvers (brute force, GMAA*-ICE) are not run again at a longer horizon once they
+have failed to finish (they only get slower); the approximate planners run at every horizon
+and report the best policy found in the budget. Outputs in ``--out``: ``modelbased.csv``, ``modelbased.md``, ``modelbased.png``
 and ``config.json`` (the study's configuration, ``StudyConfig``).
 """
 
@@ -26,13 +30,23 @@ import numpy as np
 
 from shapeform.atomic import write_text_atomic
 from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
-from shapeform.decpomdp.planners import SOLVERS, memoryless_value, solve
+from shapeform.decpomdp.planners import memoryless_value, solve
 from shapeform.errors import ShapeformError
 from shapeform.plots import save_figure
 from shapeform.policy import load_policy
 from shapeform.world import load_shape, load_world
 
 WORLDS = ("3x3", "5x5")
+SOLVERS = ("brute", "jesp", "diceps", "gmaa-am", "gmaa-ice")
+"""The study's planners; ``gmaa-am`` and ``gmaa-ice`` are :data:`GMAA_SETTINGS`."""
+GMAA_SETTINGS = {
+    "gmaa-am": {"solver": "gmaa", "heuristic": "qmdp", "bg_solver": "am", "restarts": 10},
+    "gmaa-ice": {"solver": "gmaa-ice", "heuristic": "qbg", "bg_solver": "exact"},
+}
+EXACT = ("brute", "gmaa-ice")
+"""Planners not run again at a longer horizon once they have failed to finish."""
+NAMES = {"brute": "brute force", "jesp": "JESP", "diceps": "DICEPS",
+         "gmaa-am": "GMAA-AM", "gmaa-ice": "GMAA*-ICE"}
 SHAPE = "line2"
 STUDY_CONFIG = "config.json"
 """The study's own configuration (a ``StudyConfig``; not a training run's)."""
@@ -63,6 +77,8 @@ class Row:
     seconds: float
     status: str
     """'finished', 'did not finish', 'not run' or 'exact' (a policy's value)."""
+    upper: float = math.nan
+    """GMAA*-ICE: its certified upper bound on the optimum (the value, once finished)."""
 
 
 def parse_horizons(text: str) -> tuple[int, ...]:
@@ -115,11 +131,17 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
                 if solver in gave_up:
                     rows.append(Row(world_name, h, solver, math.nan, 0.0, "not run"))
                     continue
-                result = solve(model, solver, h, seed=config.seed, time_limit=config.time_limit)
+                settings = GMAA_SETTINGS.get(solver, {"solver": solver})
+                options = {k: v for k, v in settings.items() if k != "solver"}
+                result = solve(model, settings["solver"], h, seed=config.seed,
+                               time_limit=config.time_limit, **options)
                 status = "finished" if result.finished else "did not finish"
-                if not result.finished and solver == "brute":
+                if not result.finished and solver in EXACT:
                     gave_up.add(solver)
-                rows.append(Row(world_name, h, solver, result.value, result.seconds, status))
+                upper = result.stats.get("upper_bound", math.nan) if solver == "gmaa-ice" \
+                    else math.nan
+                rows.append(Row(world_name, h, solver, result.value, result.seconds, status,
+                                upper))
                 log(f"{SHAPE} {world_name} h={h} {solver}: {result.value:.6g} "
                     f"({result.seconds:.1f} s, {status})")
             log(f"{SHAPE} {world_name} h={h} {label}: {value:.6g}")
@@ -133,11 +155,13 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
 def format_csv(rows: list[Row]) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["shape", "world", "horizon", "method", "value", "seconds", "status"])
+    writer.writerow(["shape", "world", "horizon", "method", "value", "seconds", "status",
+                     "upper_bound"])
     for r in rows:
         value = "" if math.isnan(r.value) or math.isinf(r.value) else f"{r.value:.10g}"
+        upper = "" if math.isnan(r.upper) or math.isinf(r.upper) else f"{r.upper:.10g}"
         writer.writerow([SHAPE, r.world, r.horizon, r.method, value, f"{r.seconds:.3f}",
-                         r.status])
+                         r.status, upper])
     return buf.getvalue()
 
 
@@ -146,7 +170,8 @@ def _cell(r: Row) -> str:
         return "not run (did not finish a shorter horizon)"
     value = "-" if math.isinf(r.value) else f"{r.value:.4f}"
     if r.status == "did not finish":
-        return f"{value}, did not finish ({r.seconds:.0f} s)"
+        bound = f", optimum <= {r.upper:.4f}" if math.isfinite(r.upper) else ""
+        return f"{value}, did not finish ({r.seconds:.0f} s{bound})"
     return f"**{value}** ({r.seconds:.1f} s)"
 
 
@@ -156,14 +181,18 @@ def format_markdown(rows: list[Row], config: StudyConfig, labels: dict[str, str]
         "",
         (f"Budget per planner run: {config.time_limit:g} s; seed {config.seed}. A value is the "
         "expected number of rewarded steps (steps ending in the shape) within the horizon, "
-        "from a uniform random start. **Bold**: the planner finished (for brute force: the "
-        "optimum); otherwise the best value found within the budget."),
+        "from a uniform random start. **Bold**: the planner finished (for brute force and "
+        "GMAA*-ICE: the certified optimum); otherwise the best value found within the budget "
+        "(GMAA*-ICE also gives its certified upper bound on the optimum). GMAA-AM is the "
+        "paper's \"GMAA with Alternating Maximization\" (Q_MDP payoffs, AM with 10 restarts "
+        "at each stage); GMAA*-ICE uses Q_BG payoffs and exact Bayesian games."),
         "",
     ]
     for world in WORLDS:
         label = labels.get(world, "policy")
         lines += [f"## {SHAPE} in {world}", "",
-                  "| h | " + " | ".join(config.solvers) + f" | {label} |",
+                  "| h | " + " | ".join(NAMES.get(s, s) for s in config.solvers)
+                  + f" | {label} |",
                   "|---|" + "---|" * (len(config.solvers) + 1)]
         for h in config.horizons:
             cells = {r.method: r for r in rows if r.world == world and r.horizon == h}
@@ -197,7 +226,8 @@ def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
                 continue
             hs = [r.horizon for r in pts]
             vs = [r.value for r in pts]
-            name = labels.get(world, "policy") if method == "policy" else method
+            name = labels.get(world, "policy") if method == "policy" else \
+                NAMES.get(method, method)
             line, = ax.plot(hs, vs, "-", label=name)
             done = [r.status in ("finished", "exact") for r in pts]
             ax.scatter([h for h, d in zip(hs, done) if d], [v for v, d in zip(vs, done) if d],

@@ -28,7 +28,9 @@ any time is the largest ``F`` still open, so an unfinished run reports a certifi
   node has one child, the AM solution (the paper's "GMAA with alternating maximization": one
   forward sweep, k = 1); its value is a full policy's exact value, not certified.
 
-Before an exact search, one AM sweep gives the initial lower bound. Two agents only.
+Before an exact search, one forward sweep of AM on Q_MDP payoffs gives the initial lower
+bound (and a policy even if time runs out while the heuristic is computed); the Q_MDP bound
+caps the upper bound. Two agents only.
 """
 
 from __future__ import annotations
@@ -140,6 +142,7 @@ class _Search:
         self.cluster = solver == "gmaa-ice"
         self.incremental = solver == "gmaa-ice"
         self.heur = Heuristic(self.fw, heuristic, clock)
+        self.qmdp = self.heur if heuristic == "qmdp" else Heuristic(self.fw, "qmdp", clock)
         self.lower = -math.inf
         self.best: Node | None = None
         self.best_beta: tuple[np.ndarray, np.ndarray] | None = None
@@ -158,9 +161,12 @@ class _Search:
         current: Node | None = None
         try:
             self._materialise(root)
-            self.root_f = root.f = self._root_bound(root)
+            # Q_MDP first: its bound and an AM sweep on it are cheap, so a run stopped while
+            # the chosen heuristic is computed still has a policy and a certified gap.
+            self.root_f = root.f = self._root_bound(root, self.qmdp)
             if self.bg_solver == "exact":
                 self._sweep_am(root)
+            self.root_f = root.f = min(self.root_f, self._root_bound(root, self.heur))
             self._push(root)
             while self.open:
                 neg_f, _, _, node = heapq.heappop(self.open)
@@ -283,14 +289,15 @@ class _Search:
             self.lower = max(self.lower, value)
             self.best, self.best_beta = node, (sol.beta0, sol.beta1)
 
-    def _root_bound(self, root: Node) -> float:
+    def _root_bound(self, root: Node, heur: Heuristic) -> float:
+        """``max_a Q^0(b0, a)`` of ``heur``: an upper bound on the optimum."""
         if self.h == 1:
             return float(root.reward_game.payoff.max(axis=(1, 2)).sum())
-        game = self._heuristic_game(root)
+        game = self._heuristic_game(root, heur)
         return float(game.payoff.max(axis=(1, 2)).sum())
 
     def _sweep_am(self, root: Node) -> None:
-        """One forward sweep with AM-solved BGs: an initial lower bound."""
+        """One forward sweep with AM-solved BGs on Q_MDP payoffs: an initial lower bound."""
         node = root
         while True:
             scale = self.fw.gamma**node.t
@@ -298,7 +305,8 @@ class _Search:
                 sol = solve_am(node.reward_game, self.rng, self.restarts, self.clock)
                 self._offer(node, sol, node.v_past + scale * sol.value)
                 return
-            sol = solve_am(self._heuristic_game(node), self.rng, self.restarts, self.clock)
+            sol = solve_am(self._heuristic_game(node, self.qmdp), self.rng, self.restarts,
+                           self.clock)
             child = Node(node.t + 1, node, (sol.beta0, sol.beta1),
                          node.v_past + scale * node.reward_game.value(sol.beta0, sol.beta1),
                          math.inf)
@@ -335,7 +343,10 @@ class _Search:
                                         jt % stage.n_types[1], pay.reshape(-1, a0, a1))
         node.joint_type = jt_inv
 
-    def _heuristic_game(self, node: Node) -> BayesianGame:
+    def _heuristic_game(self, node: Node, heur: Heuristic | None = None) -> BayesianGame:
+        """The node's BG with payoffs ``P(theta) Q^t(b_theta, a)`` of ``heur`` (default: the
+        search's heuristic)."""
+        heur = heur or self.heur
         fw = self.fw
         stage = node.stage
         rg = node.reward_game
@@ -344,7 +355,7 @@ class _Search:
         beliefs = np.zeros((rg.type0.size, fw.S))
         np.add.at(beliefs, (jt_inv, stage.states), stage.prob)
         beliefs /= mass[:, None]
-        q = self.heur.q(node.t, beliefs)
+        q = heur.q(node.t, beliefs)
         a0, a1 = int(fw.n_act[0]), int(fw.n_act[1])
         return BayesianGame(rg.n_types, rg.type0, rg.type1,
                             (mass[:, None] * q).reshape(-1, a0, a1))
