@@ -206,7 +206,7 @@ def test_bad_inputs_are_user_errors(tiger):
     with pytest.raises(ShapeformError, match="horizon"):
         brute_force(tiger, 0)
     with pytest.raises(ShapeformError, match="unknown solver"):
-        solve(tiger, "gmaa", 2)
+        solve(tiger, "maa-star", 2)
     with pytest.raises(ShapeformError, match="observation rows"):
         memoryless_value(tiger, np.full((2, 5, 3), 1 / 3), 2)
 

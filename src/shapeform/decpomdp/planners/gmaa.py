@@ -28,9 +28,9 @@ any time is the largest ``F`` still open, so an unfinished run reports a certifi
   node has one child, the AM solution (the paper's "GMAA with alternating maximization": one
   forward sweep, k = 1); its value is a full policy's exact value, not certified.
 
-Before an exact search, one forward sweep of AM on Q_MDP payoffs gives the initial lower
-bound (and a policy even if time runs out while the heuristic is computed); the Q_MDP bound
-caps the upper bound. Two agents only.
+Before an exact search, forward sweeps of AM give the initial lower bound: one on Q_MDP
+payoffs (cheap: a policy even if time runs out while the heuristic is computed), one on the
+search's heuristic; the Q_MDP bound caps the upper bound. Two agents only.
 """
 
 from __future__ import annotations
@@ -165,8 +165,10 @@ class _Search:
             # the chosen heuristic is computed still has a policy and a certified gap.
             self.root_f = root.f = self._root_bound(root, self.qmdp)
             if self.bg_solver == "exact":
-                self._sweep_am(root)
+                self._sweep_am(root, self.qmdp)
             self.root_f = root.f = min(self.root_f, self._root_bound(root, self.heur))
+            if self.bg_solver == "exact" and self.heur is not self.qmdp:
+                self._sweep_am(root, self.heur)
             self._push(root)
             while self.open:
                 neg_f, _, _, node = heapq.heappop(self.open)
@@ -296,8 +298,8 @@ class _Search:
         game = self._heuristic_game(root, heur)
         return float(game.payoff.max(axis=(1, 2)).sum())
 
-    def _sweep_am(self, root: Node) -> None:
-        """One forward sweep with AM-solved BGs on Q_MDP payoffs: an initial lower bound."""
+    def _sweep_am(self, root: Node, heur: Heuristic) -> None:
+        """One forward sweep with AM-solved BGs on ``heur``'s payoffs: a lower bound."""
         node = root
         while True:
             scale = self.fw.gamma**node.t
@@ -305,7 +307,7 @@ class _Search:
                 sol = solve_am(node.reward_game, self.rng, self.restarts, self.clock)
                 self._offer(node, sol, node.v_past + scale * sol.value)
                 return
-            sol = solve_am(self._heuristic_game(node, self.qmdp), self.rng, self.restarts,
+            sol = solve_am(self._heuristic_game(node, heur), self.rng, self.restarts,
                            self.clock)
             child = Node(node.t + 1, node, (sol.beta0, sol.beta1),
                          node.v_past + scale * node.reward_game.value(sol.beta0, sol.beta1),
