@@ -203,11 +203,17 @@ def vc_claims(rows: list[dict[str, Any]], equal: list[dict[str, Any]],
     brute3 = [r for r in rows if r["world"] == "3x3" and r["method"] == "brute"]
     if brute3:
         unfinished = [r["horizon"] for r in brute3 if r["status"] != "finished"]
+        # new exact optima: GMAA*-ICE's certified horizons (where the paper's solvers failed)
+        ice = [r for r in rows if r["world"] == "3x3" and r["method"] == "gmaa-ice"
+               and r["status"] == "finished"]
+        certified = "; GMAA*-ICE certified optima " + ", ".join(
+            f"h = {r['horizon']}: {r['value']:.4f} ({r['seconds']:.1f} s)" for r in ice) \
+            if ice else ""
         out.append(Claim("VC-3x3-exact", "V-C", "exact solvers fail on line2 3x3",
                          "no solution after several hours",
                          (f"brute force unfinished from h = {min(unfinished)}" if unfinished
                           else "brute force finished every horizon run (h = "
-                          f"{', '.join(str(r['horizon']) for r in brute3)})"),
+                          f"{', '.join(str(r['horizon']) for r in brute3)})") + certified,
                          HOLDS if unfinished else FAILS,
                          "holds: brute force does not finish some horizon in its budget "
                          "(ours is seconds, not hours)", command))
