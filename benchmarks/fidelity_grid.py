@@ -1,7 +1,7 @@
 """Which reading of the paper's Algorithm 1 reproduces its Fig. 2 (issue 21).
 
 Every reading is the paper's algorithm with the open constants set one way (reading A is
-the ablation's first row as it ran before issue 21, reading F the ``paper`` preset): where GSEARCH's
+the ablation's first row as it ran before issue 21, reading M the ``paper`` preset): where GSEARCH's
 first step starts and what it measures, the sign test's eps, the step cap, ``T``, the CG
 rule and what the estimate after an agent's line search refreshes. Each reading trains
 line4 in 7x7 (30 iterations), ring8 in 5x5 (20) or square4 in 7x7 (10) for every seed;
@@ -50,15 +50,14 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
           {**_FREE, "step_unit": "raw", "step0": 0.01, "step_min": 1e-12, "step_max": 1e12}),
     "D": ("B, pure signs (eps 0)", {**_FREE, "sign_z": 0.0}),
     "E": ("B, step capped at 8 (largest change)", {**_FREE, "step_max": 8.0}),
-    "F": ("B, every agent's g, h refreshed after each search (= the paper preset)",
-          {**_FREE, "refresh": "all"}),
+    "F": ("B, every agent's g, h refreshed after each search", {**_FREE, "refresh": "all"}),
     "G": ("B, steepest ascent (no CG)", {**_FREE, "cg_rule": "steepest"}),
     "H": ("B, T = 100,000", {**_FREE, "estimate_steps": 100_000}),
     "I": ("B, T = 1,000,000", {**_FREE, "estimate_steps": 1_000_000}),
     "J": ("B, bracket cap 8", {**_FREE, "max_brackets": 8}),
     "K": ("A, step capped at 8 (largest change)", {"step_reuse": True, "step_max": 8.0}),
     "L": ("B, eps 2 s.e.", {**_FREE, "sign_z": 2.0}),
-    "M": ("F, eps 2 s.e.", {**_FREE, "refresh": "all", "sign_z": 2.0}),
+    "M": ("F, eps 2 s.e. (= the paper preset)", {**_FREE, "refresh": "all", "sign_z": 2.0}),
 }
 """Reading -> (what it sets, its flat changes to ``PAPER_ALGORITHM``)."""
 COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_censored",
@@ -66,10 +65,10 @@ COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_cens
            "line_search_probes", "final_mean", "final_median", "final_censored")
 
 
-BASE = {**PAPER, "step_reuse": False, "refresh": "own"}
+BASE = {**PAPER, "step_reuse": False, "refresh": "own", "sign_z": 1.0}
 """Reading B, from which the others differ: the paper preset (``learn.config.PAPER``) but
-for the reading of what an agent's estimate refreshes (the preset's ``refresh all`` is
-reading F)."""
+for what an agent's estimate refreshes and the sign test's eps (the preset's ``refresh
+all`` and eps of 2 standard errors are reading M)."""
 
 
 def config_of(reading: str, task: str, seed: int) -> TrainConfig:

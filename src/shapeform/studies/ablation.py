@@ -49,8 +49,8 @@ STEPS = (
     ("+ theta_range", {"theta_range": _DEFAULTS["theta_range"]}),
     ("+ rate_guard", {"rate_guard": _DEFAULTS["rate_guard"]}),
     ("+ CRN", {"crn": True}),
-    ("+ step caps, first step reused", {k: _DEFAULTS[k] for k in (
-        "step_min", "step_max", "max_brackets", "step_reuse")}),
+    ("+ step caps, first step reused, eps 1 s.e.", {k: _DEFAULTS[k] for k in (
+        "step_min", "step_max", "max_brackets", "step_reuse", "sign_z")}),
     ("+ growing first estimates", {k: _DEFAULTS[k] for k in ("goals_start",
                                                              "shrink_probes")}),
     ("+ restarts on a stall", {k: _DEFAULTS[k] for k in ("restart_patience",
