@@ -171,6 +171,7 @@ def plot(out: Path) -> None:
             n = min(len(c) for c in curves)
             med = np.median([c[:n] for c in curves], axis=0)
             line, = ax.plot(range(1, n + 1), med, "-", lw=1.4,
+                            color=f"C{list(READINGS).index(reading) % 10}",
                             label=f"{reading} ({len(seeds)} seeds)")
             for c in curves:
                 ax.plot(range(1, len(c) + 1), c, "-", lw=0.5, alpha=0.3,
