@@ -279,7 +279,9 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
               f"`{c['commit'] or 'unknown'}`, backend {c['backend']}; made by `"
               f"{command_of(results)}` (this invocation: {t['total']:,.0f} s, reusing any "
               "finished run folders). Every number below is measured by that command; the "
-              "verdicts are computed from them (`claims.csv`)."), "",
+              "verdicts are computed from them (`claims.csv`). The paper's figures for its "
+              "Figs. 2, 5 and 7 are *read off its plots* (the text does not carry them), so "
+              "they are approximate; its tables' figures are quoted."), "",
              "## Claims", "",
              markdown_table(("claim", "section", "paper", "ours", "verdict"),
                             [(x.claim, x.section, x.paper, x.ours, f"**{x.verdict}**")
