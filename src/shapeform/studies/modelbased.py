@@ -214,6 +214,7 @@ def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, axes = plt.subplots(1, len(WORLDS), figsize=(11, 4.2))
     for ax, world in zip(np.atleast_1d(axes), WORLDS):
@@ -237,6 +238,7 @@ def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
                        facecolors="none", edgecolors=line.get_color(), zorder=3)
         ax.set_title(f"{SHAPE} in {world}")
         ax.set_xlabel("horizon h")
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         ax.set_ylabel("value (expected rewarded steps)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
