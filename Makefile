@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN = $(VENV)/bin
 STAMP = $(VENV)/.installed-stamp
 
-.PHONY: demo test test-slow bench lint clean
+.PHONY: demo test check test-slow bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -15,14 +15,19 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/shapeform demo
 
+# CI: every tier but slow, hypothesis derandomised (tests/conftest.py's tiers and profiles)
 test: $(STAMP)
-	$(BIN)/pytest
+	HYPOTHESIS_PROFILE=ci $(BIN)/pytest
+
+# the edit-test loop: the unit tier only
+check: $(STAMP)
+	HYPOTHESIS_PROFILE=dev $(BIN)/pytest -m unit -q
 
 test-slow: $(STAMP)
 	$(BIN)/pytest -m slow
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/rollout.py
+	$(BIN)/python -m benchmarks rollout
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -1,8 +1,8 @@
 """Good at every wall time: best-so-far steps to goal against training time for both
 learners (gradient ascent with the defaults, HQL with the paper's settings), several seeds.
 
-    python benchmarks/anytime.py                                  # square4, ring8; 3 seeds; 300 s
-    python benchmarks/anytime.py --tasks ring8 --seconds 60 --plot docs/anytime.png
+    python -m benchmarks anytime                                  # square4, ring8; 3 seeds; 300 s
+    python -m benchmarks anytime --tasks ring8 --seconds 60 --plot docs/anytime.png
 
 Each run trains for ``--seconds`` of training time (``time_limit``; HQL is given steps
 enough never to run out first) into ``--out/<task>-<method>-seed<seed>`` (a finished run is
@@ -20,8 +20,7 @@ import json
 import math
 from pathlib import Path
 
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained

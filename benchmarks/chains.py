@@ -1,7 +1,7 @@
 """The default chains: what cutting an estimate into chains costs on one core, and what
 it gains on two workers.
 
-    python benchmarks/chains.py [--repeat 5]
+    python -m benchmarks chains [--repeat 5]
 
 For line2 in 5x5, square4 in 7x7 and the 16-agent square in 6x6, at a softmax policy
 theta ~ N(0, 1) (one shared table) and with a direction (as in a line search), one GPOMDP
@@ -22,8 +22,8 @@ import argparse
 import time
 
 import numpy as np
-from machine import describe
 
+from benchmarks.machine import describe
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan
 from shapeform.parallel import ProcessExecutor
@@ -46,6 +46,8 @@ def best_time(estimator: GpomdpEstimator, theta: np.ndarray, steps: int,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--steps", type=int, nargs="+", default=[100_000, 2_000_000],
+                        help="estimate lengths T to time")
     args = parser.parse_args(argv)
     print(describe(), flush=True)
     g = TrainConfig().gpomdp
@@ -61,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
             two = GpomdpEstimator(task, 0.9, 0, shared=True, chains=g.chains,
                                   chain_min=g.chain_min, executor=pool)
             for warm in (one, cut, two):
-                warm.estimate(theta, 200_000, (99,))
-            for steps in (100_000, 2_000_000):
+                warm.estimate(theta, min(200_000, max(args.steps)), (99,))
+            for steps in args.steps:
                 t_one, _ = best_time(one, theta, steps, args.repeat)
                 t_cut, g_cut = best_time(cut, theta, steps, args.repeat)
                 t_two, g_two = best_time(two, theta, steps, args.repeat)

@@ -1,6 +1,6 @@
 """What a world set holds: sizes, obstacles, and how close it comes to the held-out worlds.
 
-    python benchmarks/distribution.py [--worlds SPEC] [--show 3]
+    python -m benchmarks distribution [--worlds SPEC] [--show 3]
 
 For the set (default: the robust study's training set, square4): the count of worlds per
 size, the share with no obstacle, the blocked fraction, and for every Fig. 6 world (in each
@@ -14,8 +14,8 @@ import argparse
 from collections import Counter
 
 import numpy as np
-from machine import describe
 
+from benchmarks.machine import describe
 from shapeform.studies.robust import HELD_OUT, TRAINING
 from shapeform.world import load_shape
 from shapeform.worldset import (

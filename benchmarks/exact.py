@@ -1,8 +1,8 @@
 """Ground truth for small tasks: chain sizes, the uniform policy's exact steps to goal beside
 a Monte-Carlo estimate, and the best memoryless policies (``shapeform exact``'s library).
 
-    python benchmarks/exact.py                 # the table of docs/exact.md
-    python benchmarks/exact.py --restarts 5    # quicker optimisation
+    python -m benchmarks exact                 # the table of docs/exact.md
+    python -m benchmarks exact --restarts 5    # quicker optimisation
 
 Prints the machine, then per task: placements x joint actions, the exact uniform value
 (and the time to build the chain and solve), a Monte-Carlo estimate (``--episodes``
@@ -17,9 +17,9 @@ import argparse
 import time
 
 import numpy as np
-from machine import describe
 from threadpoolctl import threadpool_limits
 
+from benchmarks.machine import describe
 from shapeform.evaluate import steps_to_goal
 from shapeform.exact import MAX_SIZE, build_chain, chain_size, exact_steps, optimize
 from shapeform.task import make_task
@@ -65,10 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--restarts", type=int, default=20)
     parser.add_argument("--episodes", type=int, default=20_000)
+    parser.add_argument("--tasks", type=int, default=len(TASKS),
+                        help="the first this many tasks only")
     args = parser.parse_args(argv)
     print(describe(), flush=True)
     with threadpool_limits(limits=1):
-        for shape, world, per_agent in TASKS:
+        for shape, world, per_agent in TASKS[: args.tasks]:
             row(shape, world, per_agent, args)
     return 0
 

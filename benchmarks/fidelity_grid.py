@@ -8,9 +8,9 @@ line4 in 7x7 (30 iterations), ring8 in 5x5 (20) or square4 in 7x7 (10) for every
 the per-iteration evaluations are written to ``OUT/grid.csv`` (one row per reading, task,
 seed and iteration) and drawn against the values read off the paper's Fig. 2.
 
-    python benchmarks/fidelity_grid.py --task line4 --readings A,B,C --seeds 0,1,2 \
+    python -m benchmarks fidelity_grid --task line4 --readings A,B,C --seeds 0,1,2 \
         --out benchmarks/fidelity --workers 2
-    python benchmarks/fidelity_grid.py --plot benchmarks/fidelity
+    python -m benchmarks fidelity_grid --plot benchmarks/fidelity
 
 Run folders: ``OUT/runs/<task>/<reading>-seed<seed>`` (reused, resumed).
 """

@@ -2,8 +2,8 @@
 (``shapeform exact --optimize``) can be computed here, several seeds, the learner's defaults
 within a time limit, each result evaluated independently on fresh starts.
 
-    python benchmarks/gap.py                         # all tasks, seeds 0-4
-    python benchmarks/gap.py --tasks line2:5x5 --seeds 0 1 2 3 4 --seconds 30
+    python -m benchmarks gap                         # all tasks, seeds 0-4
+    python -m benchmarks gap --tasks line2:5x5 --seeds 0 1 2 3 4 --seconds 30
 
 Prints the machine, one line per run (after training: mean of ``--episodes`` new starts,
 and the trained policy's exact value), and per task the limit (best memoryless policy,
@@ -17,9 +17,9 @@ import argparse
 import json
 from pathlib import Path
 
-from machine import describe
 from threadpoolctl import threadpool_limits
 
+from benchmarks.machine import describe
 from shapeform.evaluate import steps_to_goal
 from shapeform.exact import build_chain, exact_steps
 from shapeform.exact.optimize import descend_from

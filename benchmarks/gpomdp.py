@@ -1,7 +1,7 @@
 """Cost of one all-agents GPOMDP estimate per agent-step: ring8 (8 agents, up to 6,561
 observation rows each) against line2 (2 agents, 49 rows), and against the bare simulator.
 
-    python benchmarks/gpomdp.py [--steps 2000000] [--repeat 3]
+    python -m benchmarks gpomdp [--steps 2000000] [--repeat 3]
 
 The estimate's work per step is O(n) whatever the size of the table (one count per agent
 and visit, ``shapeform.kernels.gpomdp``), so its cost per agent-step should be about the
@@ -22,14 +22,10 @@ import argparse
 import sys
 import time
 from functools import partial
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform import kernels
 from shapeform.learn.gpomdp import GpomdpEstimator
 from shapeform.policy import cumulative, softmax

@@ -1,6 +1,6 @@
 """The 16-agent square's policies against issue 13's targets, and a curriculum's stages.
 
-    python benchmarks/large_groups.py docs/large-groups/square16-6x6.npz \\
+    python -m benchmarks large_groups docs/large-groups/square16-6x6.npz \\
         docs/large-groups/square16-8x8.npz [--curriculum DIR] [--episodes 1000]
 
 For each policy file: the mean steps to the goal (the exact 4x4 square) from
@@ -19,8 +19,7 @@ import argparse
 import csv
 from pathlib import Path
 
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform.evaluate import steps_to_goal
 from shapeform.policy import load_policy
 from shapeform.task import make_task

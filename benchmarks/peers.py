@@ -5,7 +5,7 @@ Random actions, the same grid sizes and agent counts: square4 (4 agents) in 7x7 
 gymnasium 0.28.1), as a subprocess of this script with that venv's python, in the same
 run, so every figure is taken on the same machine at the same time.
 
-    make peers-venv && python benchmarks/peers.py [--seconds 2] [--repeats 3]
+    make peers-venv && python -m benchmarks peers [--seconds 2] [--repeats 3]
 
 POGEMA is configured as close to our task as it goes: an empty grid (``density=0``), the
 3x3 view (``obs_radius=1``), 1,000 steps an episode (our ``max_cycles``) and its
@@ -140,36 +140,43 @@ def ours_vector(shape: str, world: str, groups: int, seconds: float, repeats: in
     return timed(step, lambda: env.reset(), seconds, repeats) * groups
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=2.0, help="length of one timed run")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs; the best counts")
     parser.add_argument("--pogema", action="store_true", help=argparse.SUPPRESS)
-    args = parser.parse_args()
+    parser.add_argument("--no-pogema", action="store_true",
+                        help="time ours only (POGEMA's columns read 0)")
+    parser.add_argument("--groups", default="1,64,4096",
+                        help="VectorEnv group counts to time")
+    args = parser.parse_args(argv)
     if args.pogema:
         print(json.dumps({shape: pogema_rates(size, n, args.seconds, args.repeats)
                           for shape, _, size, n in CASES}))
         return
-    sys.path.insert(0, str(HERE))
-    from machine import describe
+    from benchmarks.machine import describe
 
     print(describe())
-    pogema = run_pogema(args.seconds, args.repeats)
+    none = {"native": 0.0, "pettingzoo": 0.0, "default": 0.0}
+    pogema = ({shape: none for shape, *_ in CASES} if args.no_pogema
+              else run_pogema(args.seconds, args.repeats))
     print(f"{'case':<13}{'environment':<34}{'env-steps/s':>14}{'agent-steps/s':>16}"
           f"{'x POGEMA':>10}")
     for shape, world, _, n in CASES:
         peer = pogema[shape]
-        best = max(peer["native"], peer["pettingzoo"])
+        best = max(peer["native"], peer["pettingzoo"]) or float("nan")
         rows = [("POGEMA 1.4 native (matched)", peer["native"]),
                 ("POGEMA 1.4 PettingZoo (matched)", peer["pettingzoo"]),
                 ("POGEMA 1.4 native (its defaults)", peer["default"]),
                 ("ours ParallelEnv (PettingZoo)", ours_parallel(shape, world, args.seconds,
                                                                 args.repeats))]
-        for groups in (1, 64, 4096):
+        groups_list = [int(g) for g in args.groups.split(",")]
+        for groups in groups_list:
             rows.append((f"ours VectorEnv, {groups} groups",
                          ours_vector(shape, world, groups, args.seconds, args.repeats)))
-        rows.append(("ours SharedPolicyVectorEnv, 4096",
-                     ours_vector(shape, world, 4096, args.seconds, args.repeats, shared=True)))
+        most = max(groups_list)
+        rows.append((f"ours SharedPolicyVectorEnv, {most}",
+                     ours_vector(shape, world, most, args.seconds, args.repeats, shared=True)))
         for label, rate in rows:
             print(f"{shape + ' ' + world:<13}{label:<34}{rate:>14,.0f}{rate * n:>16,.0f}"
                   f"{rate / best:>10.1f}")

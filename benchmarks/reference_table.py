@@ -4,7 +4,7 @@ Each of the five named cases is evaluated with as many episodes as the reference
 (20,000 for line2, 2,000 for the 4-agent shapes, 400 for the others) and compared within
 three combined standard errors. Exit status 1 if any case is outside.
 
-    python benchmarks/reference_table.py [--seed 2026] [--scale 1.0]
+    python -m benchmarks reference_table [--seed 2026] [--scale 1.0]
 """
 
 from __future__ import annotations
@@ -12,14 +12,10 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform.evaluate import steps_to_goal
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
@@ -33,11 +29,11 @@ REFERENCE = [  # shape, world, episodes, mean, standard error, paper (SEMANTICS.
 ]
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--scale", type=float, default=1.0, help="multiply episode counts")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(describe())
     print(f"{'shape':<9}{'world':<6}{'episodes':>9}{'ours':>20}{'reference':>20}"
           f"{'z':>7}{'paper':>9}{'seconds':>9}")

@@ -2,7 +2,7 @@
 world at every corner, and 20 held-out random worlds (6x6 to 9x9, not in the training set),
 beside the untrained group in each.
 
-    python benchmarks/robust.py docs/robust/square4-robust.npz --episodes 1000
+    python -m benchmarks robust docs/robust/square4-robust.npz --episodes 1000
 
 Prints the machine, one line per world (the policy's mean, the untrained group's, their
 ratio) and the verdict on each target of issue 14: empty 7x7 <= 15; every Fig. 6 world
@@ -14,8 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform.policy import load_policy
 from shapeform.studies.robust import (
     HELD_OUT,

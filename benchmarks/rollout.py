@@ -5,7 +5,7 @@ policy and for a random softmax table, on ring8 in 5x5 and square4 in 7x7, and t
 loop in plain Python (``reference.continuing_run``) in the same run, so the ratio is
 measured on the same machine at the same time.
 
-    python benchmarks/rollout.py [--steps 1500000] [--python-steps 20000]
+    python -m benchmarks rollout [--steps 1500000] [--python-steps 20000]
 
 The kernel figure is the best of 7 runs: on a shared machine the least disturbed one.
 """
@@ -13,16 +13,11 @@ The kernel figure is the best of 7 runs: on a shared machine the least disturbed
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform import kernels, reference
 from shapeform.policy import UNIFORM_CUM, cumulative, softmax
 from shapeform.task import make_task
@@ -52,12 +47,12 @@ def python_rate(task, cum, uniform, steps):
     return steps * task.n_agents / (time.perf_counter() - start)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=1_500_000, help="group steps per run")
     parser.add_argument("--python-steps", type=int, default=20_000,
                         help="group steps for the plain-Python loop")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(describe())
     print(f"{'case':<16}{'policy':<10}{'kernel agent-steps/s':>22}"
           f"{'python agent-steps/s':>22}{'ratio':>8}")

@@ -7,7 +7,7 @@ step, the largest parameter, and for every agent's line search each probe as
 ``s:p/eps`` (``s`` the multiple of the direction, ``p = grad . d``, ``eps`` the sign test's
 threshold), the step chosen and the caps that fired.
 
-    python benchmarks/runaway.py --reading A --seed 1 --iterations 12
+    python -m benchmarks runaway --reading A --seed 1 --iterations 12
 """
 
 from __future__ import annotations
@@ -17,13 +17,11 @@ import sys
 
 import numpy as np
 
+from benchmarks.fidelity_grid import READINGS, config_of
 from shapeform.learn import ascent
 from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.gsearch import SearchResult
 from shapeform.learn.run import task_of
-
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
-from fidelity_grid import READINGS, config_of
 
 
 def main(argv: list[str] | None = None) -> int:

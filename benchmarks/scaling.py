@@ -1,7 +1,7 @@
 """Scale-out: gradient estimation on 1 and 2 workers, and the cost of a training iteration
 for groups of 2 to 64 agents.
 
-    python benchmarks/scaling.py [--steps 4000000] [--chains 2] [--repeat 3]
+    python -m benchmarks scaling [--steps 4000000] [--chains 2] [--repeat 3]
                                  [--iter-steps 100000] [--iterations 3]
                                  [--sizes 2,4,8,16,32,64] [--plot docs/scaling.png]
 
@@ -38,10 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from machine import describe
-
+from benchmarks.machine import describe
 from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan, run_chains
@@ -102,7 +99,7 @@ def workers_benchmark(steps: int, chains: int, repeat: int) -> float:
         # where the time goes: each worker's wall and CPU seconds for its half
         cum = cumulative(softmax(theta))
         empty = (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)))
-        pieces = [(task, cum, 0.9, 1, part, *empty)
+        pieces = [(task, cum, 0.9, 1, part, *empty, (0, 0, 0))  # no training option
                   for part in split(chain_plan((8,), steps, chains), 2)]
         here = [timed_chains(p) for p in pieces]
         there = pool.map(timed_chains, pieces)
@@ -194,7 +191,7 @@ def plot(rows: list[dict], path: str, iter_steps: int) -> None:
     plt.close(fig)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4_000_000)
     parser.add_argument("--chains", type=int, default=2)
@@ -207,7 +204,7 @@ def main() -> int:
                         help="groups with one shared table (default: one table per agent)")
     parser.add_argument("--skip-workers", action="store_true")
     parser.add_argument("--skip-groups", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(describe())
     if not args.skip_workers:
         workers_benchmark(args.steps, args.chains, args.repeat)

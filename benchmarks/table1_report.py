@@ -3,7 +3,7 @@ wrote: per row of Table I and per setting, the steps to goal after training of e
 their mean and worst, the longest training time, and how soon each seed's per-iteration
 evaluation first reached the row's stretch target (``shapeform.studies.table1``).
 
-    python benchmarks/table1_report.py runs/grid runs/table1-full
+    python -m benchmarks table1_report runs/grid runs/table1-full
 
 The same as ``shapeform study table1 --report ROOT...``. Prints markdown.
 """
@@ -12,7 +12,13 @@ from __future__ import annotations
 
 import sys
 
-from shapeform.cli import main
+from shapeform.cli import main as cli_main
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    return cli_main(["study", "table1", "--report", *argv])
+
 
 if __name__ == "__main__":
-    sys.exit(main(["study", "table1", "--report", *sys.argv[1:]]))
+    sys.exit(main())

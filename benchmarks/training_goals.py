@@ -1,7 +1,7 @@
 """How often a policy's training run is rewarded, under each training option: the
 frequency of goals that decides whether a GPOMDP estimate sees any reward at all.
 
-    python benchmarks/training_goals.py POLICY --world 6x6 [--shape S] [--steps 2000000]
+    python -m benchmarks training_goals POLICY --world 6x6 [--shape S] [--steps 2000000]
         [--near 0 1 2 4] [--slack 0 1 2 3 4] [--uniform]
 
 The continuing training run (``kernels.continuing_run``, the run an estimate simulates)
@@ -20,8 +20,8 @@ import argparse
 import time
 
 import numpy as np
-from machine import describe
 
+from benchmarks.machine import describe
 from shapeform import kernels
 from shapeform.policy import UNIFORM_CUM, cumulative, load_policy, softmax
 from shapeform.seeding import stream_state

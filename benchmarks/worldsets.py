@@ -9,7 +9,7 @@ empty 7x7 world: the same dynamics as the one world, so that column isolates wha
 costs (the world draw, the larger canvas) even when every few steps are a new start.
 Repeats alternate between the tasks; each figure is the best of ``--repeats``.
 
-    python benchmarks/worldsets.py [--steps 2000000] [--repeats 7]
+    python -m benchmarks worldsets [--steps 2000000] [--repeats 7]
 
 The target (issue 14): the rate on a set within 1.5x of one fixed world's.
 """
@@ -20,8 +20,8 @@ import argparse
 import time
 
 import numpy as np
-from machine import describe
 
+from benchmarks.machine import describe
 from shapeform import kernels
 from shapeform.kernels.gpomdp import gpomdp_counts
 from shapeform.learn.gpomdp import chain_buffers

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
-from hypothesis import assume
+import pytest
+from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
 from shapeform.errors import ShapeformError
@@ -15,6 +17,76 @@ from shapeform.task import Task, make_task, make_world_set_task
 from shapeform.world import Shape, World, _normalise, validate_world
 
 SHARED = Path(__file__).resolve().parents[2] / "shared"
+
+# --- hypothesis: one profile for CI, one for development --------------------------------
+settings.register_profile("ci", derandomize=True, database=None, deadline=None,
+                          print_blob=True, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("dev", deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+"""``make test`` (CI) runs ``HYPOTHESIS_PROFILE=ci``: the same examples every run, no
+example database; ``dev`` (the default, ``make check``) draws new examples each run and
+remembers failures in ``.hypothesis/``. A test's own ``@settings`` (its example count)
+applies on top of either."""
+
+# --- tiers -------------------------------------------------------------------------------
+TIERS = ("unit", "integration", "slow", "ray")
+"""Every test has one (``pytest_collection_modifyitems`` refuses a test without):
+``unit`` (one module, in-process, fast: ``make check``), ``integration`` (several modules,
+the command line, subprocesses, training runs), ``slow`` (long; ``make test-slow``), ``ray``
+(starts a local Ray instance). ``make test`` (CI) runs all but ``slow``."""
+
+INTEGRATION_MODULES = {
+    "test_benchmarks", "test_cli", "test_curriculum", "test_dpomdp_cli", "test_figures",
+    "test_kernels_interpreted", "test_parallel", "test_ray_cluster", "test_reproduce",
+    "test_studies", "test_sweep", "test_table1", "test_tools", "test_train",
+    "test_bad_input",
+}
+UNIT_MODULES = {
+    "test_architecture", "test_corner", "test_dpomdp_file", "test_dpomdp_model", "test_env",
+    "test_episode", "test_evaluate", "test_exact", "test_gpomdp", "test_gsearch", "test_hql",
+    "test_near_goal", "test_planners", "test_policy", "test_simulator", "test_vector",
+    "test_world", "test_worldset",
+}
+INTEGRATION_TESTS = {
+    # in a unit module, but a training run, a solver run to convergence or a big chain
+    "test_planners.py::test_diceps_defaults_reach_the_dectiger_optimum",
+    "test_exact.py::test_optimised_policy_is_better_and_matches_simulation",
+    "test_exact.py::test_optimised_shared_table_serves_every_agent",
+    "test_exact.py::test_gmres_agrees_with_lu",
+    "test_hql.py::test_learner_protocol_and_convergence",
+    "test_worldset.py::test_held_out_random_worlds_are_not_in_the_training_set",
+}
+
+
+def tier_of(item: pytest.Item) -> str | None:
+    """The tier a test gets from its module (or its own entry above); None: unknown."""
+    module = item.path.stem
+    if f"{item.path.name}::{item.originalname}" in INTEGRATION_TESTS:
+        return "integration"
+    if "cli" in item.originalname or "command" in item.originalname:
+        return "integration"  # runs shapeform's command line
+    if module in INTEGRATION_MODULES:
+        return "integration"
+    if module in UNIT_MODULES:
+        return "unit"
+    return None
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Give every test its tier (before ``-m`` selects), and refuse a test without one."""
+    missing = []
+    for item in items:
+        own = {m.name for m in item.iter_markers()} & set(TIERS)
+        tier = tier_of(item)
+        if tier is not None and not own & {"slow", "ray"}:
+            item.add_marker(tier)
+        elif not own:
+            missing.append(item.nodeid)
+    if missing:
+        raise pytest.UsageError(
+            f"{len(missing)} test(s) without a tier ({', '.join(TIERS)}), e.g. {missing[0]}:"
+            " add the module to tests/conftest.py's UNIT_MODULES or INTEGRATION_MODULES")
 
 TIMING_COLUMNS = {"wall_seconds"}
 """history.csv columns that measure time (they differ between any two runs)."""

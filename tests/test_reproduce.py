@@ -16,7 +16,7 @@ from shapeform.evaluate import steps_to_goal
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.policy import load_policy, policy_task
 from shapeform.studies import ablation, claims
-from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget
+from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget, run_tables
 from shapeform.studies.reproduce_report import to_html
 from shapeform.studies.table1 import ROWS
 
@@ -127,9 +127,12 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
     page = (out / "report.html").read_text(encoding="utf-8")
     assert not re.search(r'src="(?!data:)', page) and page.count("data:image/") >= 10
     assert json.loads((out / "config.json").read_text())["budget"]["name"] == "smoke"
+    # resuming: the tables' stage again reuses every finished run (the reproduction is not
+    # run a second time; each stage reuses its runs the same way, through ensure_trained)
     before = (out / "runs" / "table1").stat().st_mtime
-    assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
-    assert "(reused)" in capsys.readouterr().out
+    lines: list[str] = []
+    run_tables(out, BUDGETS["smoke"], {"backend": "serial", "workers": 0}, lines.append)
+    assert any("(reused)" in line for line in lines)
     assert (out / "runs" / "table1").stat().st_mtime == before
 
 

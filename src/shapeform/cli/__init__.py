@@ -8,7 +8,9 @@ One module per command family, each with an ``add_commands(subparsers)``:
 - ``exact``: ``exact`` (ground truth for small tasks);
 - ``dpomdp``: ``dpomdp export|solve|value``;
 - ``study``: ``study table1|consistency|obstacles|modelbased`` (the paper's experiments);
-- ``reproduce``: ``reproduce`` (all of them, one report).
+- ``reproduce``: ``reproduce`` (all of them, one report);
+- ``tools``: ``reevaluate``, ``current-policy``, ``replay-curriculum`` (a finished
+  reproduction, run or curriculum, read back).
 
 Every command that can fail on the user's input raises ``ShapeformError``; ``main`` prints
 its one line on stderr and returns 2.
@@ -20,7 +22,7 @@ import sys
 from collections.abc import Sequence
 
 from shapeform import __version__
-from shapeform.cli import corner, dpomdp, exact, reproduce, simulate, study, train
+from shapeform.cli import corner, dpomdp, exact, reproduce, simulate, study, tools, train
 from shapeform.cli.common import Parser
 from shapeform.errors import ShapeformError
 
@@ -37,6 +39,7 @@ def build_parser() -> Parser:
     dpomdp.add_commands(sub)
     study.add_commands(sub)
     reproduce.add_commands(sub)
+    tools.add_commands(sub)
     return parser
 
 

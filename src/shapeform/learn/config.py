@@ -26,6 +26,10 @@ from shapeform.parallel.executors import BACKENDS
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
+METHOD_ALIASES = {"magradascent": "gpomdp"}
+"""Other names a method is given by (``--method magradascent``: the learner's name, where
+``gpomdp`` names its estimator); a configuration stores the method's name in ``METHODS``,
+so run folders read the same whichever was given."""
 HQL_TIES = ("random", "lowest")
 SELECT_BY = ("eval", "train")
 PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain")
@@ -212,8 +216,9 @@ class TrainConfig:
                             "comma list): left out of a random set, refused in a listed one")
     symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "
                               "goals")
-    method: str = setting("gpomdp", "learner: gpomdp (the paper's MAGRADASCENT) or hql "
-                          "(hysteretic Q-learning)", choices=METHODS)
+    method: str = setting("gpomdp", "learner: magradascent (the paper's MAGRADASCENT with "
+                          "its GPOMDP estimates; stored as its old name, gpomdp) or hql "
+                          "(hysteretic Q-learning)", choices=METHODS + tuple(METHOD_ALIASES))
     seed: int = setting(0, "the run's one seed; every random stream is derived from it")
     # --- budget: the run stops at the first that is reached; 0 means no limit
     iterations: int = setting(0, "stop after this many iterations (0: no limit)")
@@ -236,6 +241,8 @@ class TrainConfig:
                            "or all of Ray's)", compare=False)
 
     def __post_init__(self) -> None:
+        if self.method in METHOD_ALIASES:  # the one name a configuration stores
+            object.__setattr__(self, "method", METHOD_ALIASES[self.method])
         check(self)
 
     # --- saved form ---------------------------------------------------------------------

@@ -1,0 +1,84 @@
+"""Run one benchmark: ``python -m benchmarks NAME [ARGS...] [--quick]``.
+
+``python -m benchmarks --list`` lists them with their first docstring line;
+``python -m benchmarks NAME --help`` gives a benchmark's own flags. ``--quick`` runs it on
+a tiny budget (``QUICK``'s arguments, before the ones given; ``{tmp}`` is a fresh
+temporary folder): the figures mean nothing, but every code path runs, which is what
+``tests/test_benchmarks.py`` does for every benchmark so that none rots.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+QUICK: dict[str, list[str]] = {
+    "anytime": ["--tasks", "square4", "--seeds", "0", "--seconds", "0.5", "--at", "0.5",
+                "--out", "{tmp}/anytime"],
+    "chains": ["--repeat", "1", "--steps", "20000"],
+    "distribution": ["--show", "0"],
+    "exact": ["--restarts", "1", "--episodes", "200", "--tasks", "1"],
+    "gap": ["--tasks", "line2:3x3", "--seeds", "0", "--seconds", "0.5", "--episodes", "50",
+            "--out", "{tmp}/gap"],
+    "fidelity_grid": ["--task", "square4", "--readings", "A", "--seeds", "0", "--workers", "1",
+                      "--out", "{tmp}/fidelity"],
+    "gpomdp": ["--steps", "20000", "--repeat", "1"],
+    "large_groups": ["docs/large-groups/square16-6x6.npz", "--episodes", "3",
+                     "--max-steps", "2000"],
+    "peers": ["--seconds", "0.05", "--repeats", "1", "--no-pogema", "--groups", "1,64"],
+    "reference_table": ["--scale", "0.0001"],
+    "runaway": ["--iterations", "1"],
+    "robust": ["docs/robust/square4-robust.npz", "--episodes", "2", "--max-steps", "300"],
+    "rollout": ["--steps", "2000", "--python-steps", "50"],
+    "scaling": ["--steps", "20000", "--repeat", "1", "--iter-steps", "2000",
+                "--iterations", "1", "--sizes", "2,4"],
+    "table1": ["--rows", "line2", "--time-scale", "0.01", "--before-episodes", "20",
+               "--out", "{tmp}/table1"],
+    "table1_report": ["runs/table1"],  # table1's default --out: run table1 first
+    "training_goals": ["docs/square4-policy.npz", "--world", "6x6", "--steps", "2000"],
+    "worldsets": ["--steps", "2000", "--repeats", "1"],
+}
+"""Each benchmark's tiny budget (every benchmark has one: ``tests/test_benchmarks.py``)."""
+
+
+def names() -> list[str]:
+    """Every benchmark: the modules here but this runner and ``machine``."""
+    return sorted(p.stem for p in HERE.glob("*.py")
+                  if p.stem not in ("__init__", "__main__", "machine"))
+
+
+def summary(name: str) -> str:
+    """A benchmark's first docstring line, read without importing it."""
+    doc = ast.get_docstring(ast.parse((HERE / f"{name}.py").read_text(encoding="utf-8")))
+    return (doc or "").strip().splitlines()[0] if doc else ""
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("--list", "-l", "-h", "--help"):
+        if argv and argv[0] in ("-h", "--help"):
+            print(__doc__)
+        for name in names():
+            print(f"{name:<16} {summary(name)}")
+        return 0
+    name, rest = argv[0], argv[1:]
+    if name not in names():
+        print(f"benchmarks: no benchmark {name!r} (python -m benchmarks --list)",
+              file=sys.stderr)
+        return 2
+    module = importlib.import_module(f"benchmarks.{name}")
+    if "--quick" not in rest:
+        return int(module.main(rest) or 0)
+    rest.remove("--quick")
+    with tempfile.TemporaryDirectory(prefix=f"bench-{name}-") as tmp:
+        quick = [a.replace("{tmp}", tmp) for a in QUICK[name]]
+        return int(module.main(quick + rest) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Every benchmark runs, on its tiny budget (``python -m benchmarks NAME --quick``), so
+that none rots; and the runner lists them all."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from benchmarks.__main__ import QUICK, main, names
+
+pytestmark = pytest.mark.integration
+ROOT = Path(__file__).resolve().parents[1]
+
+TABLE1 = ("table1", "table1_report")
+"""Run together, in the slow tier: table1's report computes the exact limit of line2 in
+5x5 (about a minute here), and table1_report reads the runs table1 wrote."""
+SLOW = {"fidelity_grid": "ten training iterations of square4 even on its quick budget",
+        "runaway": "one iteration of the paper's reading on line4 in 7x7"}
+
+
+def test_every_benchmark_has_a_quick_budget_and_is_listed(capsys):
+    assert sorted(QUICK) == names()
+    assert main(["--list"]) == 0
+    listed = [line.split()[0] for line in capsys.readouterr().out.splitlines()]
+    assert listed == names()
+
+
+def test_an_unknown_benchmark_is_refused(capsys):
+    assert main(["no-such-benchmark"]) == 2
+    assert "no benchmark" in capsys.readouterr().err
+
+
+def run_quick(name: str, *more: str) -> int | None:
+    try:
+        return main([name, "--quick", *more])
+    except SystemExit as exc:  # a benchmark that ends by sys.exit
+        return exc.code
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+    for n in names() if n not in TABLE1])
+def test_benchmark_runs_on_its_quick_budget(name, monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)  # the quick budgets name files under docs/
+    code = run_quick(name)
+    out = capsys.readouterr().out
+    assert code in (0, 1, None), out  # 1: a target missed on a tiny budget, not a crash
+    assert out.strip()
+
+
+@pytest.mark.slow
+def test_table1_benchmarks_run_on_their_quick_budget(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(ROOT)
+    assert run_quick("table1", "--out", str(tmp_path)) in (0, None)
+    assert main(["table1_report", str(tmp_path)]) in (0, None)
+    assert "| line2 5x5" in capsys.readouterr().out
