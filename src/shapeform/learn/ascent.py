@@ -193,19 +193,20 @@ class MaGradAscent:
         self.iteration += 1
         if not self.started:
             self._start()
-        groups = ([[i] for i in range(self.tables)] if c.schedule == "per-agent"
+        # the schedule's blocks: the tables one line search moves together
+        blocks = ([[i] for i in range(self.tables)] if c.schedule == "per-agent"
                   else [list(range(self.tables))])
         counts = {"probes": 0, "resets": 0, "cap_bracket": 0, "cap_s_min": 0, "cap_s_max": 0,
                   "backtracks": 0, "stays": 0}
         lengths, t_used, steps_s = [], [], []
-        for k, group in enumerate(groups, start=1):
+        for k, block in enumerate(blocks, start=1):
             n_steps = self._t()
             t_used.append(n_steps)
-            result, est = self._line_search(k, group, n_steps, counts)
-            lengths.append(result.step * float(np.abs(self.h[group]).max(initial=0.0)))
+            result, est = self._line_search(k, block, n_steps, counts)
+            lengths.append(result.step * float(np.abs(self.h[block]).max(initial=0.0)))
             steps_s.append(result.step)
-            # refresh own: this search's group only; all: every table, one at a time
-            for j in ([group] if c.refresh == "own" else [[j] for j in range(self.tables)]):
+            # refresh own: this search's block only; all: every table, one at a time
+            for j in ([block] if c.refresh == "own" else [[j] for j in range(self.tables)]):
                 delta = est.grad[j]
                 h_new, _, reset = polak_ribiere(self.g[j], self.h[j], delta, c.cg_rule)
                 counts["resets"] += int(reset)
@@ -307,13 +308,14 @@ class MaGradAscent:
         self.restarts += 1
         self.polishing = False
 
-    def _line_search(self, k: int, group: list[int], n_steps: int,
+    def _line_search(self, k: int, block: list[int], n_steps: int,
                      counts: dict[str, int]) -> tuple[SearchResult, Estimate]:
-        """GSEARCH along ``h`` restricted to the tables of ``group``, then the estimate at
+        """GSEARCH along ``h`` restricted to the tables of ``block`` (a block of the
+        schedule: one agent's table, or all of them), then the estimate at
         the chosen point (backtracking to the last live point if it saw no goal)."""
         c = self.config.gpomdp
         direction = np.zeros_like(self.theta)
-        direction[group] = self.h[group]
+        direction[block] = self.h[block]
         scale = float(np.abs(direction).max(initial=0.0))
         theta0 = self.theta
         at = self._point
@@ -337,7 +339,7 @@ class MaGradAscent:
             return Probe(s, est.p, c.sign_z * est.p_se + c.sign_eps, ok)
 
         unit = scale if c.step_unit == "largest" else 1.0
-        length = float(self.step_len[group[0]]) if c.step_reuse else float(c.step0)
+        length = float(self.step_len[block[0]]) if c.step_reuse else float(c.step0)
         result = gsearch(probe, length / unit, c.step_min / unit, c.step_max / unit,
                          c.max_brackets)
         counts["probes"] += len(result.probes)
@@ -361,7 +363,7 @@ class MaGradAscent:
         else:
             counts["stays"] += 1
             new_len = max(length / 4, c.step_min)
-        self.step_len[group] = new_len
+        self.step_len[block] = new_len
         return result, est
 
     def _point(self, theta0: np.ndarray, s: float, direction: np.ndarray) -> np.ndarray:
