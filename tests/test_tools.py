@@ -65,3 +65,19 @@ def test_method_magradascent_is_gpomdp_by_its_learners_name():
     named = TrainConfig.from_flat({"method": "magradascent", "shape": "square4"})
     assert named == TrainConfig.from_flat({"method": "gpomdp", "shape": "square4"})
     assert named.to_json()["method"] == "gpomdp"  # run folders read the same
+
+
+def test_eval_of_a_policy_for_another_shape_compiles_one_task(monkeypatch, capsys):
+    """``eval --policy FILE --shape S``: the policy's world is read from the file, not
+    compiled to a task first (issue 22, point 5)."""
+    from shapeform import policy as policy_module
+    from shapeform.cli import common
+
+    compiled = []
+    for module in (common, policy_module):
+        real = module.make_task
+        monkeypatch.setattr(module, "make_task",
+                            lambda *a, real=real, **k: compiled.append(1) or real(*a, **k))
+    assert main(["eval", "--policy", str(ROOT / "docs" / "square4-policy.npz"), "--shape",
+                 "square4", "--episodes", "20", "--json"]) == 0
+    assert len(compiled) == 1 and '"episodes": 20' in capsys.readouterr().out

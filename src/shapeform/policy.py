@@ -27,7 +27,7 @@ import numpy as np
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
-from shapeform.world import load_world, parse_shape, parse_world
+from shapeform.world import World, load_world, parse_shape, parse_world
 
 FORMAT = "shapeform-policy"
 VERSION = 2
@@ -177,17 +177,19 @@ def check_policy_fits(policy: Policy, task: Task, source: str) -> None:
             f"needs {task.n_agents}")
 
 
+def policy_world(policy: Policy, source: str = "policy") -> World:
+    """The world a policy file records (not compiled to a task)."""
+    if not policy.world_ascii:
+        raise ShapeformError(f"{source}: the policy file records no world (give --world)")
+    return parse_world(policy.world_ascii, source=policy.world_name or source)
+
+
 def policy_task(policy: Policy, world_spec: str | None = None, source: str = "policy") -> Task:
     """The task a policy plays: its own shape, in ``world_spec`` or else its own world."""
     if not policy.shape_ascii:
         raise ShapeformError(f"{source}: the policy file records no shape")
     shape = parse_shape(policy.shape_ascii, source=policy.shape_name or source)
-    if world_spec is None:
-        if not policy.world_ascii:
-            raise ShapeformError(f"{source}: the policy file records no world (give --world)")
-        world = parse_world(policy.world_ascii, source=policy.world_name or source)
-    else:
-        world = load_world(world_spec)
+    world = policy_world(policy, source) if world_spec is None else load_world(world_spec)
     task = make_task(world, shape, policy.symmetric)
     check_policy_fits(policy, task, source)
     return task

@@ -9,7 +9,7 @@ import sys
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal
 from shapeform.parallel import BACKENDS, Executor, make_executor
-from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task
+from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task, policy_world
 from shapeform.task import Task, make_task
 from shapeform.world import load_shape, load_world
 
@@ -82,7 +82,7 @@ def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
         task = policy_task(policy, args.world, source=args.policy)
     else:
         world = (load_world(args.world) if args.world is not None
-                 else policy_task(policy, None, source=args.policy).world)
+                 else policy_world(policy, args.policy))  # compiled once, below
         task = make_task(world, load_shape(args.shape), args.symmetric)
         check_policy_fits(policy, task, args.policy)
     args.shape, args.world = task.shape.name, task.world.name
