@@ -31,10 +31,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from shapeform.errors import ShapeformError
-from shapeform.evaluate import blocks, policy_arrays
-from shapeform.kernels.simulator import steps_to_goal
+from shapeform.evaluate import episode_steps
 from shapeform.policy import Policy
-from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task
 from shapeform.world import CORNERS, World
 
@@ -95,22 +93,13 @@ def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: i
                        max_steps: int = CORNER_MAX_STEPS, greedy: bool = False
                        ) -> tuple[np.ndarray, np.ndarray]:
     """``(raw steps, final cells)``: raw steps as ``evaluate.episode_steps`` (censored
-    ``-1 - max_steps``), final cells int64[episodes, n, 2] as (row, col)."""
-    cum, uniform = policy_arrays(policy, greedy)
-    raws, finals = [], []
-    for b, k in blocks(episodes):
-        steps = np.zeros(k, dtype=np.int64)
-        pos = np.zeros((k, task.n_agents), dtype=np.int64)
-        steps_to_goal(task.kernel(), cum, uniform, k, max_steps, stream_state(seed, EVAL, b),
-                      steps, pos)
-        raws.append(steps)
-        finals.append(pos)
-    if not raws:
-        return np.zeros(0, dtype=np.int64), np.zeros((0, task.n_agents, 2), dtype=np.int64)
-    pos = np.concatenate(finals)
+    ``-1 - max_steps``; the same episodes, through its block loop), final cells
+    int64[episodes, n, 2] as (row, col)."""
+    rows = episode_steps(task, policy, episodes, seed, max_steps, greedy, finals=True)
+    pos = rows[:, 1:]
     wp = task.padded_width
     cells = np.stack([pos // wp - 1, pos % wp - 1], axis=-1)
-    return np.concatenate(raws), cells
+    return rows[:, 0].copy(), cells
 
 
 def regions_of(task: Task, raw: np.ndarray, cells: np.ndarray) -> list[str]:

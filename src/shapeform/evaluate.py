@@ -52,13 +52,15 @@ def policy_arrays(policy: Policy | None, greedy: bool = False) -> tuple[np.ndarr
 
 
 def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: int,
-              max_steps: int, seed: int) -> np.ndarray:
-    """Episodes of block ``block``: int64 steps, censored ones as ``-1 - max_steps``."""
+              max_steps: int, seed: int, finals: bool = False) -> np.ndarray:
+    """Episodes of block ``block``: int64 steps, censored ones as ``-1 - max_steps``; with
+    ``finals``, int64[episodes, 1 + n]: each episode's steps, then the agents' padded
+    cells where it ended (the corner report)."""
     out = np.zeros(episodes, dtype=np.int64)
+    pos = np.zeros((episodes if finals else 0, task.n_agents), dtype=np.int64)
     kernels.steps_to_goal(task.kernel(), cum, uniform, episodes, max_steps,
-                          stream_state(seed, EVAL, block), out,
-                          np.zeros((0, task.n_agents), dtype=np.int64))
-    return out
+                          stream_state(seed, EVAL, block), out, pos)
+    return np.concatenate([out[:, None], pos], axis=1) if finals else out
 
 
 def blocks(episodes: int) -> list[tuple[int, int]]:
@@ -69,16 +71,17 @@ def blocks(episodes: int) -> list[tuple[int, int]]:
 
 def run_blocks(piece: tuple) -> list[np.ndarray]:
     """``run_block`` for each ``(block, episodes)`` of a piece of an evaluation (the unit
-    of work an executor maps: ``(task, cum, uniform, blocks, max_steps, seed)``)."""
-    task, cum, uniform, todo, max_steps, seed = piece
-    return [run_block(task, cum, uniform, b, k, max_steps, seed) for b, k in todo]
+    of work an executor maps: ``(task, cum, uniform, blocks, max_steps, seed, finals)``)."""
+    task, cum, uniform, todo, max_steps, seed, finals = piece
+    return [run_block(task, cum, uniform, b, k, max_steps, seed, finals) for b, k in todo]
 
 
 def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
                   max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
                   on_block: Callable[[int], None] | None = None,
-                  executor: Executor | None = None) -> np.ndarray:
-    """Raw per-episode results (see ``run_block``), deterministic for ``seed``.
+                  executor: Executor | None = None, finals: bool = False) -> np.ndarray:
+    """Raw per-episode results (see ``run_block``; with ``finals``, each row also holds
+    the episode's final cells), deterministic for ``seed``.
 
     ``on_block(k)`` is called after each block (with an ``executor``: each piece of
     blocks, two pieces per worker) with the number of episodes it ran.
@@ -91,15 +94,17 @@ def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
             if on_block is not None:
                 on_block(sum(len(r) for r in result))
 
-        results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed)
+        results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed, finals)
                                             for p in pieces], on_result=done)
         return np.concatenate([r for rs in results for r in rs])
     parts = []
     for b, k in blocks(episodes):
-        parts.append(run_block(task, cum, uniform, b, k, max_steps, seed))
+        parts.append(run_block(task, cum, uniform, b, k, max_steps, seed, finals))
         if on_block is not None:
             on_block(k)
-    return np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+    if not parts:
+        return np.zeros((0, 1 + task.n_agents) if finals else 0, dtype=np.int64)
+    return np.concatenate(parts)
 
 
 def summarise(raw: np.ndarray, max_steps: int, seconds: float) -> StepsToGoal:
