@@ -1,8 +1,8 @@
 """GMAA*-ICE's targets (issue 27): certified optima on the shared benchmarks and on line2.
 
-    python benchmarks/gmaa.py                     # everything (tens of minutes)
-    python benchmarks/gmaa.py --only benchmarks   # the shared .dpomdp files only
-    python benchmarks/gmaa.py --only line2        # line2 in 3x3 and 5x5 only
+    python -m benchmarks gmaa                     # everything (tens of minutes)
+    python -m benchmarks gmaa --only benchmarks   # the shared .dpomdp files only
+    python -m benchmarks gmaa --only line2        # line2 in 3x3 and 5x5 only
 
 Prints the machine, then one line per run: problem, discount, horizon, solver settings,
 value, certified upper bound, whether the optimum is certified, the value in
@@ -21,9 +21,9 @@ import sys
 import time
 from pathlib import Path
 
-from machine import describe
 from threadpoolctl import threadpool_limits
 
+from benchmarks.machine import describe
 from shapeform.decpomdp.dpomdp_file import read_dpomdp
 from shapeform.decpomdp.model import shape_formation_model
 from shapeform.decpomdp.planners import evaluate_policy, solve
@@ -96,13 +96,13 @@ def run_line2(args: argparse.Namespace) -> None:
                   f"{gap:.3g} ({gap / r.value:.2%} of the value)", flush=True)
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=("benchmarks", "line2"), default=None)
     parser.add_argument("--heuristic", default="qbg", choices=("qmdp", "qpomdp", "qbg"))
     parser.add_argument("--time-limit", type=float, default=600.0)
     parser.add_argument("--approx-time-limit", type=float, default=60.0)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     print(describe())
     print(f"{' '.join(sys.argv)}")
     start = time.perf_counter()
