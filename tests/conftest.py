@@ -22,11 +22,18 @@ SHARED = Path(__file__).resolve().parents[2] / "shared"
 settings.register_profile("ci", derandomize=True, database=None, deadline=None,
                           print_blob=True, suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("dev", deadline=None)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "dev")
+settings.load_profile(PROFILE)
 """``make test`` (CI) runs ``HYPOTHESIS_PROFILE=ci``: the same examples every run, no
 example database; ``dev`` (the default, ``make check``) draws new examples each run and
-remembers failures in ``.hypothesis/``. A test's own ``@settings`` (its example count)
-applies on top of either."""
+remembers failures in ``.hypothesis/``. A test's own ``@settings`` applies on top of
+either; its example count is ``examples(n)``."""
+
+
+def examples(n: int) -> int:
+    """A property test's example count: ``n`` in CI, a third of it (at least 10) in
+    development, where new examples every run make up for fewer each time."""
+    return n if PROFILE == "ci" else max(10, n // 3)
 
 # --- tiers -------------------------------------------------------------------------------
 TIERS = ("unit", "integration", "slow", "ray")
@@ -56,6 +63,7 @@ INTEGRATION_TESTS = {
     "test_exact.py::test_gmres_agrees_with_lu",
     "test_hql.py::test_learner_protocol_and_convergence",
     "test_worldset.py::test_held_out_random_worlds_are_not_in_the_training_set",
+    "test_vector.py::test_the_training_example_runs",  # a subprocess
 }
 
 

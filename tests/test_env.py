@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pettingzoo
 import pytest
-from conftest import tasks
+from conftest import examples, tasks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import (
@@ -32,7 +32,7 @@ from shapeform.errors import ShapeformError
 from shapeform.task import MOVES, NEIGHBOURS, Task
 from shapeform.world import parse_shape, placements
 
-PROPERTY = settings(max_examples=100, deadline=None)
+PROPERTY = settings(max_examples=examples(100), deadline=None)
 WAIT = 4
 
 

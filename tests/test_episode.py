@@ -5,7 +5,7 @@ moves, and ``reached`` agrees with the goal set enumerated by ``world.placements
 from __future__ import annotations
 
 import numpy as np
-from conftest import tasks
+from conftest import examples, tasks
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -16,7 +16,7 @@ from shapeform.seeding import SHOW, stream_state
 from shapeform.task import MOVES, N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import load_shape, load_world, placements
 
-PROPERTY = settings(max_examples=100, deadline=None)
+PROPERTY = settings(max_examples=examples(100), deadline=None)
 
 
 def random_policy(task: Task, seed: int) -> Policy:

@@ -8,7 +8,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import random_cum, tasks, world_sets
+from conftest import examples, random_cum, tasks, world_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,7 +23,7 @@ from shapeform.reference import gpomdp as rgpomdp
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world
 
-PROPERTY = settings(max_examples=150, deadline=None)
+PROPERTY = settings(max_examples=examples(150), deadline=None)
 ANY_TASK = st.one_of(tasks(), world_sets())
 
 

@@ -4,7 +4,7 @@ held by property tests over many random worlds, shapes and group sizes."""
 from __future__ import annotations
 
 import numpy as np
-from conftest import random_cum, tasks, world_sets
+from conftest import examples, random_cum, tasks, world_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,7 +14,7 @@ from shapeform.reference import SplitMix64
 from shapeform.task import MOVES, make_task
 from shapeform.world import load_shape, load_world
 
-PROPERTY = settings(max_examples=150, deadline=None)
+PROPERTY = settings(max_examples=examples(150), deadline=None)
 
 
 def state(seed: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import random_cum, run_numbers, world_sets
+from conftest import examples, random_cum, run_numbers, world_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -32,7 +32,7 @@ from shapeform.worldset import (
     symmetries,
 )
 
-PROPERTY = settings(max_examples=80, deadline=None)
+PROPERTY = settings(max_examples=examples(80), deadline=None)
 SQUARE4 = load_shape("square4")
 
 
