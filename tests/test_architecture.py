@@ -110,7 +110,7 @@ def test_imports_run_down_the_layers(package):
 
 def test_only_the_command_line_imports_the_command_line():
     for name, targets in GRAPH.items():
-        if not name.startswith("shapeform.cli"):
+        if not name.startswith("shapeform.cli") and name != "shapeform.__main__":
             assert not any(t.startswith("shapeform.cli") for t in targets), name
 
 

@@ -318,7 +318,5 @@ def test_train_cli_hql_ties_flag(tmp_path, capsys):
             q[name] = checkpoint["learner_q"]
     assert not np.array_equal(q["random"], q["lowest"])
     capsys.readouterr()
-    with pytest.raises(SystemExit) as error:
-        main(common + ["--out", str(tmp_path / "bad"), "--hql-ties", "highest"])
-    assert error.value.code == 2
+    assert main(common + ["--out", str(tmp_path / "bad"), "--hql-ties", "highest"]) == 2
     assert "hql-ties" in capsys.readouterr().err

@@ -9,8 +9,6 @@ import math
 import re
 from dataclasses import fields
 
-import pytest
-
 from shapeform.cli import main
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
@@ -137,5 +135,4 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
 
 
 def test_an_unknown_budget_is_refused(tmp_path, capsys):
-    with pytest.raises(SystemExit):
-        main(["reproduce", "--budget", "huge", "--out", str(tmp_path)])
+    assert main(["reproduce", "--budget", "huge", "--out", str(tmp_path)]) == 2

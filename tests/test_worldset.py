@@ -171,7 +171,7 @@ def test_held_out_random_worlds_are_not_in_the_training_set():
 
 @pytest.mark.parametrize("spec, message", [
     ("random:size=9-5", "size"), ("random:count=0", "count"), ("random:colour=3", "KEY"),
-    ("random:size=a", "integer"), ("random:size=2-2,count=5", "usable worlds"),
+    ("random:size=a", "whole number"), ("random:size=2-2,count=5", "usable worlds"),
 ])
 def test_bad_random_specs_are_refused(spec, message):
     with pytest.raises(ShapeformError, match=message):

@@ -26,12 +26,13 @@ and episode count, the step counts are exactly those of ``shapeform evaluate``. 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from shapeform.errors import ShapeformError
-from shapeform.evaluate import episode_steps
+from shapeform.evaluate import episode_steps, iter_episode_steps
 from shapeform.policy import Policy
 from shapeform.task import Task
 from shapeform.world import CORNERS, World
@@ -95,11 +96,15 @@ def formation_episodes(task: Task, policy: Policy | None, episodes: int, seed: i
     """``(raw steps, final cells)``: raw steps as ``evaluate.episode_steps`` (censored
     ``-1 - max_steps``; the same episodes, through its block loop), final cells
     int64[episodes, n, 2] as (row, col)."""
-    rows = episode_steps(task, policy, episodes, seed, max_steps, greedy, finals=True)
+    return _cells(task, episode_steps(task, policy, episodes, seed, max_steps, greedy,
+                                      finals=True))
+
+
+def _cells(task: Task, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(raw steps, final cells as (row, col))`` of ``run_block``'s rows with finals."""
     pos = rows[:, 1:]
     wp = task.padded_width
-    cells = np.stack([pos // wp - 1, pos % wp - 1], axis=-1)
-    return rows[:, 0].copy(), cells
+    return rows[:, 0].copy(), np.stack([pos // wp - 1, pos % wp - 1], axis=-1)
 
 
 def regions_of(task: Task, raw: np.ndarray, cells: np.ndarray) -> list[str]:
@@ -122,16 +127,19 @@ def preferred_corner(counts: dict[str, int]) -> tuple[str, str]:
 
 def corner_report(task: Task, policy: Policy | None, episodes: int = DEFAULT_EPISODES,
                   seed: int = 0, max_steps: int = CORNER_MAX_STEPS,
-                  greedy: bool = False) -> CornerReport:
-    """Run ``episodes`` random starts of ``policy`` in ``task`` and count where they end."""
+                  greedy: bool = False,
+                  on_block: Callable[[int], None] | None = None) -> CornerReport:
+    """Run ``episodes`` random starts of ``policy`` in ``task`` and count where they end,
+    block by block in constant memory (``on_block(k)`` after each block of ``k``)."""
     if episodes < 1:
         raise ShapeformError(f"--episodes must be at least 1 (got {episodes})")
     if max_steps < 1:
         raise ShapeformError(f"--max-steps must be at least 1 (got {max_steps})")
-    raw, cells = formation_episodes(task, policy, episodes, seed, max_steps, greedy)
     counts = {region: 0 for region in REGIONS}
-    for region in regions_of(task, raw, cells):
-        counts[region] += 1
+    for rows in iter_episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block,
+                                   finals=True):
+        for region in regions_of(task, *_cells(task, rows)):
+            counts[region] += 1
     preferred, basis = preferred_corner(counts)
     return CornerReport(counts=counts, episodes=episodes, preferred=preferred, basis=basis,
                         world=task.world.name, seed=seed, greedy=greedy, max_steps=max_steps)

@@ -1,4 +1,6 @@
-"""The project's own exception type for errors a user can fix."""
+"""The project's own exception type for errors a user can fix, and its warnings."""
+
+import sys
 
 
 class ShapeformError(ValueError):
@@ -10,3 +12,13 @@ class ShapeformError(ValueError):
     A subclass of ``ValueError``, so that code written for any Gymnasium or PettingZoo
     environment, which expects bad arguments to raise ``ValueError``, still catches it.
     """
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C's ``KeyboardInterrupt`` would be: the command line
+    stops a run the same way for both (after its last finished iteration, resumable)."""
+
+
+def warn(message: str) -> None:
+    """Say something the user should know, in one line on stderr, and carry on."""
+    print(f"shapeform: warning: {message}", file=sys.stderr, flush=True)

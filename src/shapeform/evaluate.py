@@ -5,17 +5,26 @@ episodes; block ``b`` draws from the stream ``(EVAL, b)`` of ``s`` (``shapeform.
 so its numbers do not depend on how the blocks are run (in one loop, with a progress bar,
 or on several workers). An episode that reaches the step cap is *censored*: it counts
 with the cap as its value (so the mean is then a lower bound) and is reported.
+
+Evaluations stream: results are produced a round of blocks at a time and folded into the
+statistics, so any episode count runs in constant memory and Ctrl-C stops it between
+blocks. Up to ``EXACT_EPISODES`` the raw results are kept and the statistics are exact;
+beyond, the mean, std, max and censored count stay exact (running sums) while the median
+and p90 come from a histogram with unit bins below ``2**16`` steps and bins of relative
+width ``2**(1/1024) - 1`` (0.07 %) above.
 """
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from shapeform import kernels
+from shapeform.limits import check_memory
 from shapeform.parallel import Executor, split
 from shapeform.policy import UNIFORM_CUM, Policy
 from shapeform.seeding import EVAL, stream_state
@@ -23,6 +32,10 @@ from shapeform.task import Task
 
 EVAL_BLOCK = 250
 DEFAULT_MAX_STEPS = 10_000_000
+EXACT_EPISODES = 1_000_000
+"""Up to this many episodes the raw results are kept (8 MB) and every statistic is exact."""
+ROUND_BLOCKS = EXACT_EPISODES // EVAL_BLOCK
+"""Blocks handed to an executor at once (one round): what bounds an evaluation's memory."""
 
 
 @dataclass(frozen=True)
@@ -63,10 +76,12 @@ def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: 
     return np.concatenate([out[:, None], pos], axis=1) if finals else out
 
 
-def blocks(episodes: int) -> list[tuple[int, int]]:
-    """``(block index, episodes in it)`` for an evaluation of ``episodes`` episodes."""
-    return [(b, min(EVAL_BLOCK, episodes - b * EVAL_BLOCK))
-            for b in range((episodes + EVAL_BLOCK - 1) // EVAL_BLOCK)]
+def blocks(episodes: int, first: int = 0, stop: int | None = None) -> list[tuple[int, int]]:
+    """``(block index, episodes in it)`` for an evaluation of ``episodes`` episodes (blocks
+    ``first`` to ``stop``, default all)."""
+    n_blocks = (episodes + EVAL_BLOCK - 1) // EVAL_BLOCK
+    stop = n_blocks if stop is None else min(stop, n_blocks)
+    return [(b, min(EVAL_BLOCK, episodes - b * EVAL_BLOCK)) for b in range(first, stop)]
 
 
 def run_blocks(piece: tuple) -> list[np.ndarray]:
@@ -76,34 +91,52 @@ def run_blocks(piece: tuple) -> list[np.ndarray]:
     return [run_block(task, cum, uniform, b, k, max_steps, seed, finals) for b, k in todo]
 
 
+def iter_episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
+                       max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
+                       on_block: Callable[[int], None] | None = None,
+                       executor: Executor | None = None,
+                       finals: bool = False) -> Iterator[np.ndarray]:
+    """Raw per-episode results (see ``run_block``) block by block, in order; at most
+    ``ROUND_BLOCKS`` blocks are in flight or held at once.
+
+    ``on_block(k)`` is called after each block (with an ``executor``: each piece of
+    blocks, two pieces per worker and round) with the number of episodes it ran.
+    """
+    cum, uniform = policy_arrays(policy, greedy)
+    n_blocks = (episodes + EVAL_BLOCK - 1) // EVAL_BLOCK
+    if executor is not None and executor.workers > 1 and episodes > EVAL_BLOCK:
+        def done(i: int, result: list[np.ndarray]) -> None:
+            if on_block is not None:
+                on_block(sum(len(r) for r in result))
+
+        for first in range(0, n_blocks, ROUND_BLOCKS):
+            pieces = split(blocks(episodes, first, first + ROUND_BLOCKS),
+                           2 * executor.workers)
+            results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed,
+                                                 finals) for p in pieces], on_result=done)
+            for rs in results:
+                yield from rs
+        return
+    for b in range(n_blocks):
+        k = min(EVAL_BLOCK, episodes - b * EVAL_BLOCK)
+        yield run_block(task, cum, uniform, b, k, max_steps, seed, finals)
+        if on_block is not None:
+            on_block(k)
+
+
 def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
                   max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
                   on_block: Callable[[int], None] | None = None,
                   executor: Executor | None = None, finals: bool = False) -> np.ndarray:
     """Raw per-episode results (see ``run_block``; with ``finals``, each row also holds
-    the episode's final cells), deterministic for ``seed``.
-
-    ``on_block(k)`` is called after each block (with an ``executor``: each piece of
-    blocks, two pieces per worker) with the number of episodes it ran.
-    """
-    cum, uniform = policy_arrays(policy, greedy)
-    if executor is not None and executor.workers > 1 and episodes > EVAL_BLOCK:
-        pieces = split(blocks(episodes), 2 * executor.workers)
-
-        def done(i: int, result: list[np.ndarray]) -> None:
-            if on_block is not None:
-                on_block(sum(len(r) for r in result))
-
-        results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed, finals)
-                                            for p in pieces], on_result=done)
-        return np.concatenate([r for rs in results for r in rs])
-    parts = []
-    for b, k in blocks(episodes):
-        parts.append(run_block(task, cum, uniform, b, k, max_steps, seed, finals))
-        if on_block is not None:
-            on_block(k)
+    the episode's final cells), deterministic for ``seed``, all kept: refused (one line
+    with the size) if they would not fit in memory."""
+    width = 1 + task.n_agents if finals else 1
+    check_memory(8.0 * episodes * width, f"the raw results of {episodes:,} episodes")
+    parts = list(iter_episode_steps(task, policy, episodes, seed, max_steps, greedy,
+                                    on_block, executor, finals))
     if not parts:
-        return np.zeros((0, 1 + task.n_agents) if finals else 0, dtype=np.int64)
+        return np.zeros((0, width) if finals else 0, dtype=np.int64)
     return np.concatenate(parts)
 
 
@@ -125,7 +158,75 @@ def steps_to_goal(task: Task, policy: Policy | None, episodes: int, seed: int,
                   on_block: Callable[[int], None] | None = None,
                   executor: Executor | None = None) -> StepsToGoal:
     """Evaluate ``policy`` (None: uniform random) on ``episodes`` random starts (with an
-    ``executor``, its blocks on the executor's workers: the same numbers)."""
+    ``executor``, its blocks on the executor's workers: the same numbers), in constant
+    memory (see the module docstring)."""
     start = time.perf_counter()
-    raw = episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block, executor)
-    return summarise(raw, max_steps, time.perf_counter() - start)
+    stream = iter_episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block,
+                                executor)
+    if episodes <= EXACT_EPISODES:
+        parts = list(stream)
+        raw = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
+        return summarise(raw, max_steps, time.perf_counter() - start)
+    running = RunningSteps()
+    for raw in stream:
+        running.add(raw)
+    return running.summary(max_steps, time.perf_counter() - start)
+
+
+EXACT_BINS = 2**16
+LOG_BINS_PER_OCTAVE = 1024
+
+
+class RunningSteps:
+    """Statistics of raw results folded in block by block, in constant memory: exact
+    count, mean, std (Chan's pairwise update), max and censored count; median and p90 from
+    a histogram (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.n = 0
+        self.mean = 0.0
+        self.m2 = 0.0
+        self.max = 0
+        self.censored = 0
+        self.counts = np.zeros(EXACT_BINS + 64 * LOG_BINS_PER_OCTAVE, dtype=np.int64)
+
+    def add(self, raw: np.ndarray) -> None:
+        if raw.size == 0:
+            return
+        censored = raw < 0
+        steps = np.where(censored, -1 - raw, raw)
+        values = steps.astype(np.float64)
+        k, mean = values.size, float(values.mean())
+        m2 = float(((values - mean) ** 2).sum())
+        delta, total = mean - self.mean, self.n + k
+        self.mean += delta * k / total
+        self.m2 += m2 + delta * delta * self.n * k / total
+        self.n = total
+        self.max = max(self.max, int(steps.max()))
+        self.censored += int(censored.sum())
+        np.add.at(self.counts, _bin(steps), 1)
+
+    def quantile(self, q: float) -> float:
+        """The value below which a share ``q`` of the results lie (a bin's lower edge)."""
+        rank = q * (self.n - 1)
+        index = int(np.searchsorted(np.cumsum(self.counts), math.floor(rank) + 1))
+        if index < EXACT_BINS:
+            return float(index)
+        return float(2.0 ** (16 + (index - EXACT_BINS) / LOG_BINS_PER_OCTAVE))
+
+    def summary(self, max_steps: int, seconds: float) -> StepsToGoal:
+        std = math.sqrt(self.m2 / (self.n - 1)) if self.n > 1 else 0.0
+        return StepsToGoal(mean=self.mean, median=self.quantile(0.5), std=std,
+                           sem=std / math.sqrt(self.n) if self.n > 1 else 0.0,
+                           p90=self.quantile(0.9), max=self.max, episodes=self.n,
+                           censored=self.censored, max_steps=max_steps, seconds=seconds)
+
+
+def _bin(steps: np.ndarray) -> np.ndarray:
+    """The histogram bin of each step count (unit bins, then logarithmic ones)."""
+    out = steps.astype(np.int64).copy()
+    big = steps >= EXACT_BINS
+    if big.any():
+        octaves = np.log2(steps[big].astype(np.float64)) - 16
+        out[big] = EXACT_BINS + np.floor(octaves * LOG_BINS_PER_OCTAVE).astype(np.int64)
+    return out

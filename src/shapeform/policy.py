@@ -18,12 +18,12 @@ uncompressed) still load; in memory ``Policy.theta`` is always agents x 6561 x 5
 
 from __future__ import annotations
 
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from shapeform import schema
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
@@ -117,50 +117,64 @@ def save_policy(path: str | Path, policy: Policy) -> None:
     write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
 
+MAX_AGENTS = 64
+"""The most agents a policy file may hold tables for (64 x 6561 x 5 floats: 16 MiB)."""
+MAX_ART = 1_100_000
+"""The most characters of a policy file's shape or world art (a 1000 x 1000 world)."""
+
+
 def load_policy(path: str | Path) -> Policy:
-    """Read a policy file; refuse, in one line naming the file, anything that is not ours."""
+    """Read a policy file; refuse, in one line naming the file and the field, anything
+    that is not ours (the schema: ``format``, ``version``, ``kind`` and the names are text,
+    ``agents`` a count in ``1..MAX_AGENTS`` checked before the table is expanded, ``theta``
+    finite floats agents x 6561 x 5, ``epsilon`` in [0, 1], ``symmetric`` and ``shared``
+    booleans)."""
     path = Path(path)
     if not path.is_file():
         raise ShapeformError(f"{path}: no such policy file")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            fields = {key: data[key] for key in data.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ShapeformError(f"{path}: not a shapeform policy file ({exc})") from None
-    if str(fields.get("format", "")) != FORMAT:
+        fields = schema.read_npz(path, "policy file")
+    except ShapeformError as exc:
+        raise ShapeformError(str(exc).replace("not a readable policy file",
+                                              "not a shapeform policy file")) from None
+    source = str(path)
+    if "format" not in fields or str(fields["format"]) != FORMAT:
         raise ShapeformError(f"{path}: not a shapeform policy file (no '{FORMAT}' marker)")
-    if int(fields.get("version", -1)) not in READABLE_VERSIONS:
+    version = fields.get("version")
+    if version is None or np.asarray(version).dtype.kind not in "iu" \
+            or np.asarray(version).shape != () or int(version) not in READABLE_VERSIONS:
         raise ShapeformError(
-            f"{path}: policy format version {fields.get('version')} is not supported "
+            f"{path}: policy format version {version} is not supported "
             f"(this shapeform reads versions {READABLE_VERSIONS[0]}-{READABLE_VERSIONS[-1]})")
+    names = {key: schema.text(fields.get(key, np.array("")), source, key,
+                              max_len=MAX_ART if key.endswith("_ascii") else 1024)
+             for key in ("method", "shape_name", "shape_ascii", "world_name", "world_ascii")}
+    kind = schema.text(fields.get("kind", np.array("")), source, "kind", choices=KINDS)
+    epsilon = schema.real(fields.get("epsilon", np.array(0.0)), source, "epsilon", 0.0, 1.0)
+    symmetric = schema.flag(fields.get("symmetric", np.array(False)), source, "symmetric")
     theta = _table(path, fields)
-    if not np.all(np.isfinite(theta)):
-        raise ShapeformError(f"{path}: policy table holds non-finite values")
-    kind = str(fields.get("kind", ""))
-    if kind not in KINDS:
-        raise ShapeformError(f"{path}: unknown policy kind {kind!r}")
-    return Policy(
-        theta=theta.astype(np.float64), method=str(fields.get("method", "")), kind=kind,
-        shape_name=str(fields.get("shape_name", "")),
-        shape_ascii=str(fields.get("shape_ascii", "")),
-        world_name=str(fields.get("world_name", "")),
-        world_ascii=str(fields.get("world_ascii", "")),
-        epsilon=float(fields.get("epsilon", 0.0)), symmetric=bool(fields.get("symmetric")),
-    )
+    return Policy(theta=theta.astype(np.float64), kind=kind, epsilon=epsilon,
+                  symmetric=symmetric, **names)
 
 
 def _table(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
-    """The file's tables, agents x 6561 x 5 (a shared table repeated for the agents)."""
-    theta = np.asarray(fields.get("theta"))
-    if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) or theta.dtype.kind != "f":
+    """The file's tables, agents x 6561 x 5 (a shared table repeated for the agents), of
+    finite floats; the agent count is checked before the table is repeated."""
+    source = str(path)
+    theta = schema.array(fields, "theta", source, "f")
+    if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) \
+            or not 1 <= theta.shape[0] <= MAX_AGENTS:
         raise ShapeformError(
-            f"{path}: policy table has shape {theta.shape}, expected agents x {N_OBS} x "
-            f"{N_ACTIONS} floats")
-    if "shared" in fields and bool(fields["shared"]):
-        agents = int(fields.get("agents", 0))
-        if theta.shape[0] != 1 or agents < 1:
-            raise ShapeformError(f"{path}: a shared table needs one table and agents >= 1, "
-                                 f"got {theta.shape[0]} tables for {agents} agents")
+            f"{path}: theta: policy table has shape {theta.shape}, expected agents x "
+            f"{N_OBS} x {N_ACTIONS} floats (1 to {MAX_AGENTS} agents)")
+    if not np.all(np.isfinite(theta)):
+        raise ShapeformError(f"{path}: theta: policy table holds non-finite values")
+    if "shared" in fields and schema.flag(fields["shared"], source, "shared"):
+        agents = schema.whole(fields.get("agents", np.array(0)), source, "agents", lo=1,
+                              hi=MAX_AGENTS)
+        if theta.shape[0] != 1:
+            raise ShapeformError(f"{path}: theta: a shared table needs one table, got "
+                                 f"{theta.shape[0]} tables for {agents} agents")
         theta = np.repeat(theta, agents, axis=0)
     return theta
 

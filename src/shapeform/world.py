@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from shapeform.errors import ShapeformError
+from shapeform.schema import read_text
 
 SHAPES: dict[str, str] = {
     "line2": "oo",
@@ -54,7 +55,17 @@ OBSTACLE_WORLDS: dict[str, str] = {
 CORNER_WORLDS = ("corner-block", "near-corner-block")
 CORNERS = ("tl", "tr", "bl", "br")
 
-_EMPTY_WORLD = re.compile(r"^(\d+)x(\d+)$")
+_EMPTY_WORLD = re.compile(r"^([0-9]{1,9})x([0-9]{1,9})$")
+
+MAX_SIDE = 1000
+"""The most rows, and the most columns, of a world."""
+MAX_CELLS = 1_000_000
+"""The most cells of a world (a 1000 x 1000 grid)."""
+MAX_AGENTS = 256
+"""The most cells of a shape, so the most agents of a group (their tables, 6561 x 5 floats
+each, take 67 MB at this size)."""
+MAX_ART_BYTES = 4 * 2**20
+"""The largest world or shape file read (4 MiB: a 1000 x 1000 world and its comments)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +177,7 @@ def parse_world(text: str, source: str = "world") -> World:
     if not lines:
         raise ShapeformError(f"{source}: the world is empty (no rows of '.' and '#')")
     width = len(lines[0])
+    _check_grid(source, width, len(lines))
     for number, line in enumerate(lines, start=1):
         if len(line) != width:
             raise ShapeformError(
@@ -178,6 +190,13 @@ def parse_world(text: str, source: str = "world") -> World:
             )
     blocked = np.array([[ch == "#" for ch in line] for line in lines], dtype=bool)
     return validate_world(World(blocked=blocked, name=source))
+
+
+def _check_grid(source: str, width: int, height: int) -> None:
+    """Refuse a grid over ``MAX_SIDE`` a side or ``MAX_CELLS`` cells, before building it."""
+    if width > MAX_SIDE or height > MAX_SIDE or width * height > MAX_CELLS:
+        raise ShapeformError(f"{source}: the grid is too large ({width}x{height}; at most "
+                             f"{MAX_SIDE} a side and {MAX_CELLS:,} cells)")
 
 
 def validate_world(world: World) -> World:
@@ -211,10 +230,14 @@ def parse_shape(text: str, source: str = "shape") -> Shape:
     if not lines:
         raise ShapeformError(f"{source}: the shape is empty (no rows of 'o' and '.')")
     cells = []
+    _check_grid(source, max(len(line) for line in lines), len(lines))
     for r, line in enumerate(lines):
         for c, ch in enumerate(line):
             if ch in "o#":
                 cells.append((r, c))
+                if len(cells) > MAX_AGENTS:
+                    raise ShapeformError(f"{source}: the shape has more than {MAX_AGENTS} "
+                                         "cells (agents)")
             elif ch != ".":
                 raise ShapeformError(
                     f"{source}: unknown character {ch!r} in row {r + 1} (use 'o' and '.')"
@@ -241,8 +264,7 @@ def builtin_world(spec: str) -> World | None:
         width, height = int(match.group(1)), int(match.group(2))
         if width < 1 or height < 1 or width * height < 2:
             raise ShapeformError(f"{spec}: the grid is smaller than 2x1")
-        if width * height > 1_000_000:
-            raise ShapeformError(f"{spec}: the grid is too large (at most 1,000,000 cells)")
+        _check_grid(spec, width, height)
         return World(blocked=np.zeros((height, width), dtype=bool), name=spec)
     name, _, corner = spec.partition(":")
     if name not in OBSTACLE_WORLDS:
@@ -257,19 +279,25 @@ def builtin_world(spec: str) -> World | None:
 
 
 def _read_text(spec: str, kind: str) -> str:
+    if len(spec) > 4096 or "\x00" in spec:
+        raise ShapeformError(f"{spec[:40]!r}...: not a built-in {kind} and not a file name")
     path = Path(spec)
-    if not path.is_file():
+    try:
+        exists = path.is_file()
+    except OSError:  # a name too long for the file system
+        exists = False
+    if not exists:
         raise ShapeformError(
             f"{spec}: not a built-in {kind} and no such file (see 'shapeform {kind}s')"
         )
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ShapeformError(f"{spec}: cannot read the {kind} file ({exc})") from None
+    return read_text(path, f"{kind} file", MAX_ART_BYTES)
 
 
 def load_world(spec: str) -> World:
     """A world from a built-in name, ``WxH`` (W columns by H rows) or a path to ASCII art."""
+    if not isinstance(spec, str):
+        raise ShapeformError(f"world {spec!r}: must be a World, a built-in name, WxH or a "
+                             "file name")
     world = builtin_world(spec)
     if world is not None:
         return world
@@ -278,6 +306,9 @@ def load_world(spec: str) -> World:
 
 def load_shape(spec: str) -> Shape:
     """A shape from a built-in name or a path to ASCII art."""
+    if not isinstance(spec, str):
+        raise ShapeformError(f"shape {spec!r}: must be a Shape, a built-in name or a file "
+                             "name")
     if spec in SHAPES:
         return parse_shape(SHAPES[spec], source=spec)
     return parse_shape(_read_text(spec, "shape"), source=spec)

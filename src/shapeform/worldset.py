@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from shapeform import schema
 from shapeform.errors import ShapeformError
 from shapeform.world import (
     OBSTACLE_WORLDS,
@@ -45,6 +46,13 @@ from shapeform.world import (
 RANDOM_PREFIX = "random"
 MAX_WORLDS = 20_000
 """The most worlds a set may hold (they share one canvas in the kernels)."""
+MAX_SPEC = 10_000
+"""The longest spec read (characters)."""
+MAX_SET_CELLS = 20_000_000
+"""The most cells all the worlds of a listed set may hold together (their grids)."""
+RANDOM_LIMITS = {"count": (1, MAX_WORLDS), "seed": (0, 2**63 - 1), "blocks": (0, 1000),
+                 "block": (1, 100), "walls": (0, 100), "size": (2, 100), "gaps": (0, 100)}
+"""Each generator parameter's least and most value."""
 MAX_TRIES = 1000
 """Draws allowed per accepted world before the generator gives up (a spec that is too
 dense or too small)."""
@@ -74,24 +82,24 @@ class RandomWorlds:
 
 def parse_random(spec: str) -> RandomWorlds:
     """``random:KEY=VALUE,...`` (any subset of the keys of ``RandomWorlds``)."""
+    _check_spec(spec)
     _, _, body = spec.partition(":")
     known = {f.name: f for f in fields(RandomWorlds)}
     values: dict[str, object] = {}
     for item in filter(None, (x.strip() for x in body.split(","))):
         key, eq, text = item.partition("=")
         if not eq or key not in known:
-            raise ShapeformError(f"{spec}: expected KEY=VALUE with KEY one of "
-                                 f"{', '.join(known)}, got {item!r}")
-        try:
-            if isinstance(getattr(RandomWorlds, key), tuple):
-                lo, _, hi = text.partition("-")
-                values[key] = (int(lo), int(hi or lo))
-            else:
-                values[key] = int(text)
-        except ValueError:
-            raise ShapeformError(f"{spec}: {key} must be an integer"
-                                 + (" or a range LO-HI" if key in ("size", "gaps") else "")
-                                 ) from None
+            raise ShapeformError(f"{spec[:60]}: expected KEY=VALUE with KEY one of "
+                                 f"{', '.join(known)}, got {item[:40]!r}")
+        if key in values:
+            raise ShapeformError(f"{spec[:60]}: {key} is given twice")
+        lo_limit, hi_limit = RANDOM_LIMITS[key]
+        if isinstance(getattr(RandomWorlds, key), tuple):
+            lo, _, hi = text.partition("-")
+            values[key] = (schema.whole(lo, spec[:60], key, lo_limit, hi_limit),
+                           schema.whole(hi or lo, spec[:60], key, lo_limit, hi_limit))
+        else:
+            values[key] = schema.whole(text, spec[:60], key, lo_limit, hi_limit)
     params = RandomWorlds(**values)
     lo, hi = params.size
     if not 2 <= lo <= hi <= 100:
@@ -180,18 +188,42 @@ def generate(params: RandomWorlds, shape: Shape, exclude: Iterable[World] = (),
     return worlds
 
 
+def _check_spec(spec: str) -> None:
+    if not isinstance(spec, str):
+        raise ShapeformError(f"world set {spec!r}: must be a string")
+    if len(spec) > MAX_SPEC:
+        raise ShapeformError(f"{spec[:40]}...: the world set spec is {len(spec):,} "
+                             f"characters long, more than the {MAX_SPEC:,} allowed")
+
+
 def load_listed(spec: str) -> list[World]:
-    """The worlds of a folder (its ``*.txt``, sorted) or of a comma-separated list."""
+    """The worlds of a folder (its ``*.txt``, sorted) or of a comma-separated list, at
+    most ``MAX_WORLDS`` of them and ``MAX_SET_CELLS`` cells in all."""
+    _check_spec(spec)
     path = Path(spec)
-    if path.is_dir():
+    try:
+        folder = path.is_dir()
+    except OSError:  # a name too long for the file system: a list
+        folder = False
+    if folder:
         files = sorted(path.glob("*.txt"))
         if not files:
             raise ShapeformError(f"{spec}: the folder holds no *.txt world file")
-        return [load_world(str(f)) for f in files]
-    items = [x.strip() for x in spec.split(",") if x.strip()]
+        items = [str(f) for f in files]
+    else:
+        items = [x.strip() for x in spec.split(",") if x.strip()]
     if not items:
         raise ShapeformError(f"{spec!r}: names no world")
-    return [load_world(x) for x in items]
+    if len(items) > MAX_WORLDS:
+        raise ShapeformError(f"{spec[:60]}: {len(items):,} worlds, at most {MAX_WORLDS:,}")
+    worlds, cells = [], 0
+    for item in items:
+        worlds.append(load_world(item))
+        cells += worlds[-1].height * worlds[-1].width
+        if cells > MAX_SET_CELLS:
+            raise ShapeformError(f"{spec[:60]}: the worlds hold more than "
+                                 f"{MAX_SET_CELLS:,} cells together")
+    return worlds
 
 
 def load_world_set(spec: str, shape: Shape, held_out: str = "",
@@ -199,6 +231,7 @@ def load_world_set(spec: str, shape: Shape, held_out: str = "",
     """The worlds ``spec`` names, for ``shape``. For ``training``, the held-out worlds
     (Fig. 6's and ``held_out``'s) are left out of a random set and refused in a listed
     one; an evaluation set keeps whatever it names."""
+    _check_spec(spec)
     held = held_out_set(held_out) if training else set()
     if spec == RANDOM_PREFIX or spec.startswith(RANDOM_PREFIX + ":"):
         return generate(parse_random(spec), shape, held, spec)

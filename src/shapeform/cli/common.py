@@ -6,8 +6,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from shapeform import schema
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal
+from shapeform.limits import MAX_COUNT
 from shapeform.parallel import BACKENDS, Executor, make_executor
 from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task, policy_world
 from shapeform.task import Task, make_task
@@ -15,32 +17,55 @@ from shapeform.world import load_shape, load_world
 
 
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit status 2."""
+    """An argument parser whose errors are one line on stderr and exit status 2, and whose
+    ``type=int`` and ``type=float`` are the schema's checks (ASCII digits, at most int64;
+    finite numbers), so that no flag of any command takes ``1e999``, ``nan`` or ``²``."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.register("type", int, whole_number)
+        self.register("type", float, finite_number)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def positive_int(text: str) -> int:
-    """A whole number of at least 1."""
+def _argument(check, text: str, **limits):
     try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be at least 1")
-    return value
+        return check(text, "argument", "", **limits)
+    except ShapeformError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("argument: ")) from None
+
+
+def whole_number(text: str) -> int:
+    """A whole number in ``0..2**63-1`` (a seed, a count)."""
+    return _argument(schema.whole, text)
+
+
+def finite_number(text: str) -> float:
+    """A finite number."""
+    return _argument(schema.real, text)
+
+
+def positive_int(text: str) -> int:
+    """A whole number in ``1..MAX_COUNT`` (10**12)."""
+    return _argument(schema.whole, text, lo=1, hi=MAX_COUNT)
 
 
 def positive_float(text: str) -> float:
-    """A number greater than 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    """A finite number greater than 0."""
+    value = _argument(schema.real, text)
     if not value > 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be greater than 0")
     return value
+
+
+def bounded_int(lo: int, hi: int):
+    """The argument type of a whole number in ``lo..hi``."""
+    def parse(text: str) -> int:
+        return _argument(schema.whole, text, lo=lo, hi=hi)
+    parse.__name__ = f"whole number in {lo}..{hi}"
+    return parse
 
 
 # --- the task and the policy ------------------------------------------------------------

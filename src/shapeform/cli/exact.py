@@ -19,9 +19,16 @@ from pathlib import Path
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from shapeform.cli.common import add_task_arguments, positive_float, positive_int, task_and_policy
+from shapeform.cli.common import (
+    add_task_arguments,
+    bounded_int,
+    positive_float,
+    positive_int,
+    task_and_policy,
+)
 from shapeform.errors import ShapeformError
 from shapeform.exact import MAX_SIZE, build_chain, exact_steps, optimize
+from shapeform.limits import MAX_RESTARTS
 from shapeform.policy import save_policy
 
 
@@ -87,7 +94,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--optimize", action="store_true",
                    help="find the best memoryless policy (needs --out)")
     p.add_argument("--out", default=None, help="with --optimize: the policy file to write")
-    p.add_argument("--restarts", type=positive_int, default=20,
+    p.add_argument("--restarts", type=bounded_int(1, MAX_RESTARTS), default=20,
                    help="with --optimize: random starting tables (default 20; --seed seeds "
                         "them)")
     p.add_argument("--shared-policy", action=argparse.BooleanOptionalAction, default=True,

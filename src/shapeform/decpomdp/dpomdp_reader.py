@@ -34,8 +34,11 @@ from pathlib import Path
 
 import numpy as np
 
+from shapeform.decpomdp import dpomdp_limits as limits
 from shapeform.decpomdp.model import PROB_TOL, DecPOMDP, coo_sorted
 from shapeform.errors import ShapeformError
+from shapeform.schema import read_text
+from shapeform.task import N_OBS
 
 
 class DpomdpError(ShapeformError):
@@ -47,7 +50,8 @@ _KEYWORD = re.compile(
     r"observations|T|O|R)\s*:(.*)$"
 )
 _HEADER = ("agents", "discount", "values", "states", "start", "actions", "observations")
-_CODE_NAME = re.compile(r"^y(\d+)$")
+_CODE_NAME = re.compile(r"^y([0-9]{1,4})$")
+
 
 
 @dataclass
@@ -69,12 +73,20 @@ class _Rows:
 
     Later writes override earlier ones, entry by entry or row by row."""
 
-    def __init__(self, n_cols: int) -> None:
+    def __init__(self, n_cols: int, fail=None, kind: str = "") -> None:
         self.n_cols = n_cols
         self.rows: dict[int, dict[int, float] | np.ndarray] = {}
         self.line: dict[int, int] = {}
+        self.stored = 0
+        self._fail, self._kind = fail, kind
+
+    def reserve(self, count: int, line: int) -> None:
+        self.stored += count
+        if self.stored > limits.MAX_ENTRIES and self._fail is not None:
+            self._fail(line, limits.entries_problem(self._kind, self.stored))
 
     def set_entries(self, keys: list[int], cols: list[int], p: float, line: int) -> None:
+        self.reserve(len(keys) * len(cols), line)
         for k in keys:
             row = self.rows.get(k)
             if row is None:
@@ -87,6 +99,7 @@ class _Rows:
             self.line[k] = line
 
     def set_row(self, key: int, row: dict[int, float] | np.ndarray, line: int) -> None:
+        self.reserve(len(row), line)
         self.rows[key] = row.copy()
         self.line[key] = line
 
@@ -137,11 +150,11 @@ class _Reader:
     def names(self, sec: _Section, tokens: list[str], what: str) -> tuple[str, ...]:
         if not tokens:
             self.fail(sec.line, f"'{sec.keyword}:' declares no {what}")
+        problem = limits.count_problem(sec.keyword, tokens, what)
+        if problem:
+            self.fail(sec.line, problem)
         if len(tokens) == 1 and tokens[0].isdigit():
-            count = int(tokens[0])
-            if count < 1:
-                self.fail(sec.line, f"'{sec.keyword}:' declares {count} {what}")
-            return tuple(str(i) for i in range(count))
+            return tuple(str(i) for i in range(int(tokens[0])))
         if len(set(tokens)) != len(tokens):
             dup = next(t for t in tokens if tokens.count(t) > 1)
             self.fail(sec.line, f"'{sec.keyword}:' names {dup!r} twice")
@@ -162,8 +175,10 @@ class _Reader:
         S = len(self.states)
         start = self.start(header.get("start"))
 
-        self.T = _Rows(S)
-        self.O = _Rows(self.n_jo)
+        if self.n_ja * S > limits.MAX_ENTRIES:
+            self.fail(header["states"].line, limits.entries_problem("R", S * self.n_ja))
+        self.T = _Rows(S, self.fail, "T")
+        self.O = _Rows(self.n_jo, self.fail, "O")
         self.R2 = np.zeros((self.n_ja, S))
         self.R_over: dict[int, dict[tuple[int, int], float]] = {}
         for sec in body:
@@ -238,8 +253,11 @@ class _Reader:
         self.observations = self.per_agent(header["observations"], n, "observations")
         self.action_index = [{a: k for k, a in enumerate(acts)} for acts in self.actions]
         self.obs_index = [{o: k for k, o in enumerate(obs)} for obs in self.observations]
-        self.n_ja = int(np.prod([len(a) for a in self.actions]))
-        self.n_jo = int(np.prod([len(o) for o in self.observations]))
+        self.n_ja = math.prod(len(a) for a in self.actions)
+        self.n_jo = math.prod(len(o) for o in self.observations)
+        for kind, count in (("actions", self.n_ja), ("observations", self.n_jo)):
+            if count > limits.MAX_JOINT:
+                self.fail(header[kind].line, limits.joint_problem(kind, count))
         return agents, sign
 
     def per_agent(self, sec: _Section, n: int, what: str) -> tuple[tuple[str, ...], ...]:
@@ -266,7 +284,7 @@ class _Reader:
             return chosen / chosen.sum()
         if tokens == ["uniform"]:
             return np.full(S, 1.0 / S)
-        if len(tokens) == 1 and (tokens[0] in self.state_index or tokens[0].isdigit()):
+        if len(tokens) == 1 and (tokens[0] in self.state_index or limits.is_index(tokens[0])):
             b0 = np.zeros(S)
             b0[self.state(tokens[0], sec.line, wildcard=False)] = 1.0
             return b0
@@ -284,7 +302,7 @@ class _Reader:
             return list(range(len(self.states)))
         if token in self.state_index:
             return [self.state_index[token]]
-        if token.isdigit() and int(token) < len(self.states):
+        if limits.is_index(token) and int(token) < len(self.states):
             return [int(token)]
         self.fail(line, f"unknown state {token!r}")
         return []
@@ -300,7 +318,7 @@ class _Reader:
             t = tokens[0]
             if t == "*":
                 return list(range(total))
-            if t.isdigit() and int(t) < total:
+            if limits.is_index(t) and int(t) < total:
                 return [int(t)]
             self.fail(line, f"{t!r} is not a joint {kind} (give one {kind} per agent, "
                       f"a joint index below {total} or '*')")
@@ -313,7 +331,7 @@ class _Reader:
                 comp = list(range(size))
             elif t in index[i]:
                 comp = [index[i][t]]
-            elif t.isdigit() and int(t) < size:
+            elif limits.is_index(t) and int(t) < size:
                 comp = [int(t)]
             else:
                 self.fail(line, f"unknown {kind} {t!r} for agent {i}")
@@ -462,7 +480,7 @@ class _Reader:
         codes = []
         for names in self.observations:
             matches = [_CODE_NAME.match(o) for o in names]
-            if not all(matches):
+            if not all(m and int(m.group(1)) < N_OBS for m in matches):  # simulator codes
                 return None
             codes.append(np.array([int(m.group(1)) for m in matches if m], dtype=np.int64))
         return tuple(codes)
@@ -476,7 +494,7 @@ def parse_dpomdp(text: str, source: str = "<text>") -> DecPOMDP:
 def read_dpomdp(path: str | os.PathLike[str]) -> DecPOMDP:
     """Read a ``.dpomdp`` file; raise :class:`DpomdpError` (file:line: problem) if invalid."""
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DpomdpError(f"{path}: cannot read the file ({exc})") from None
+        text = read_text(path, ".dpomdp file", limits.MAX_FILE_BYTES)
+    except ShapeformError as exc:
+        raise DpomdpError(str(exc)) from None
     return parse_dpomdp(text, str(path))

@@ -21,6 +21,7 @@ Two constructors build models from their definitions rather than from files:
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -336,6 +337,11 @@ def state_name(positions: tuple[tuple[int, int], ...]) -> str:
     return "_".join(f"r{r}c{c}" for r, c in positions)
 
 
+MAX_MODEL_PAIRS = 4_000_000
+"""The most (state, joint action) pairs ``shape_formation_model`` builds: a few hundred MB
+and about a minute of stepping in Python."""
+
+
 def shape_formation_model(world, shape, *, symmetric: bool = False) -> DecPOMDP:
     """The explicit Dec-POMDP of ``shape`` formed in ``world`` (ALGORITHMS.md section 6).
 
@@ -348,10 +354,16 @@ def shape_formation_model(world, shape, *, symmetric: bool = False) -> DecPOMDP:
     Reward ``R(s, ja) = 1`` if the reached state is a goal (``reference.is_goal``), else 0.
     No reset; start uniform over all states; discount 1.
     """
-    free = world.free_cells()
     n = shape.n
-    if n > len(free):
+    if n > world.n_free:
         raise ShapeformError(f"{shape.name}: {n} agents do not fit in {world.name}")
+    states = math.perm(world.n_free, n)
+    if states * 5**n > MAX_MODEL_PAIRS:
+        raise ShapeformError(
+            f"{shape.name} in {world.name}: the explicit model has {states:,} states x "
+            f"{5**n:,} joint actions = {states * 5**n:,} pairs, more than the "
+            f"{MAX_MODEL_PAIRS:,} it builds (each is stepped in Python)")
+    free = world.free_cells()
     configs = list(itertools.permutations(free, n))
     index = {c: k for k, c in enumerate(configs)}
     S = len(configs)

@@ -36,9 +36,13 @@ from scipy.sparse.linalg import splu
 
 from shapeform.errors import ShapeformError
 from shapeform.exact.linear import LU_MAX_STATES
+from shapeform.limits import check_memory
 from shapeform.task import AGENT, BLOCKED, N_ACTIONS, Task
 from shapeform.world import placements as goal_placements
 
+BYTES_PER_PAIR = 64
+"""Memory of a chain per (placement, joint action) pair besides the agents' cells: its
+successor, slot and CSR entries and their temporaries (an upper estimate)."""
 MAX_SIZE = 2_000_000
 """Largest ``states x joint actions`` built by default (a few hundred MB at most)."""
 
@@ -129,6 +133,9 @@ def check_size(task: Task, max_size: int = MAX_SIZE) -> ChainSize:
             f"{task.shape.name} in {task.world.name}: the exact chain has {size.states:,} "
             f"placements x {size.joint_actions:,} joint actions = {size.size:,}, over the "
             f"limit of {max_size:,}")
+    check_memory(size.size * (8 * task.n_agents + BYTES_PER_PAIR),
+                 f"{task.shape.name} in {task.world.name}: the exact chain ({size.states:,} "
+                 f"placements x {size.joint_actions:,} joint actions)")
     return size
 
 

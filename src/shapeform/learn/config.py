@@ -16,12 +16,13 @@ converted on read (``TrainConfig.from_json``), so old run folders still load and
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 from typing import Any
 
+from shapeform import schema
 from shapeform.errors import ShapeformError
+from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
 
 SCHEDULES = ("per-agent", "joint")
@@ -356,14 +357,17 @@ def field_types() -> dict[str, type]:
 
 
 def _coerce(key: str, value: Any) -> Any:
+    """``value`` as field ``key``'s type (``shapeform.schema``: a bool is no number, a
+    float no whole number, nan and inf no float; counts at most ``MAX_COUNT``)."""
     kind = field_types()[key]
     if kind is bool:
-        if not isinstance(value, bool):
-            raise ValueError(f"{key} must be true or false")
-        return value
-    if kind is str and not isinstance(value, str):
-        raise ValueError(f"{key} must be a string")
-    return kind(value)
+        return schema.flag(value, "", key)
+    if kind is str:
+        return schema.text(value, "", key)
+    if kind is int:
+        return schema.whole(value, "", key, lo=None,
+                            hi=schema.INT64_MAX if key == "seed" else MAX_COUNT)
+    return schema.real(value, "", key, hi=float(MAX_COUNT))
 
 
 # --- validation -------------------------------------------------------------------------
@@ -431,12 +435,7 @@ def check_hql(h: HqlConfig, init_policy: str) -> None:
 
 def load_config(path: str) -> TrainConfig:
     """The configuration in a ``config.json`` (either layout), or one clear error."""
-    try:
-        with open(path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ShapeformError(f"{path}: cannot read the run configuration ({exc})") from None
-    return TrainConfig.from_json(data, source=path)
+    return TrainConfig.from_json(schema.read_json(path, "run configuration"), source=path)
 
 
 # --- named presets ----------------------------------------------------------------------

@@ -60,6 +60,7 @@ from shapeform.learn.settings_file import check_fields, read_toml
 from shapeform.parallel import Executor
 
 CURRICULUM = "curriculum.json"
+MAX_STAGES = 1000
 STAGES = "stages.csv"
 STAGE_COLUMNS = ("steps_to_goal_mean", "steps_to_goal_sem", "censored", "iterations",
                  "simulated_steps", "wall_seconds", "final_eval_seconds")
@@ -102,10 +103,14 @@ class Curriculum:
 def load_curriculum(path: str | Path) -> Curriculum:
     """The curriculum described by a TOML file (one clear error if it is not one)."""
     path = Path(path)
-    data = read_toml(path, "curriculum", ("config", "stage"), "[config], [[stage]]")
+    data = read_toml(path, "curriculum", ("config", "stage"), "[config], [[stage]]",
+                     arrays=("stage",))
     stages = data.get("stage", [])
-    if not isinstance(stages, list) or not stages:
+    if not stages:
         raise ShapeformError(f"{path}: no stages (add [[stage]] tables)")
+    if len(stages) > MAX_STAGES:
+        raise ShapeformError(f"{path}: {len(stages):,} stages, more than the {MAX_STAGES:,} "
+                             "allowed")
     fixed = dict(data.get("config", {}))
     check_fields(path, "[config]", fixed)
     parsed, names = [], set()
@@ -146,7 +151,7 @@ def check_folder(curriculum: Curriculum, out: Path, configs: list[TrainConfig]) 
             raise ShapeformError(f"{out}: holds another curriculum ({CURRICULUM} differs); "
                                  "use a new --out")
         return
-    if out.is_dir() and any(out.iterdir()):
+    if out.is_dir() and any(p.name != rundir.LOCK for p in out.iterdir()):
         raise ShapeformError(f"{out}: not empty and holds no curriculum; use a new --out")
     out.mkdir(parents=True, exist_ok=True)
     form = {"source": curriculum.source,
@@ -177,6 +182,12 @@ def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor |
     an unfinished one resumed); returns the stages' summaries."""
     out = Path(out)
     configs = curriculum.configs(out)
+    with rundir.FolderLock(out, "curriculum"):
+        return _run_curriculum(curriculum, out, configs, executor, progress, log)
+
+
+def _run_curriculum(curriculum: Curriculum, out: Path, configs: list[TrainConfig],
+                    executor: Executor | None, progress: bool, log) -> list[dict[str, Any]]:
     check_folder(curriculum, out, configs)
     folders = curriculum.folders()
     summaries: list[dict[str, Any]] = []

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from shapeform.errors import ShapeformError
+from shapeform.errors import ShapeformError, warn
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
 from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
@@ -85,17 +85,24 @@ class Run:
         self.best_iteration = 0
         self.best: Policy | None = None
         self.last_mean = math.inf
+        self.lock: rundir.FolderLock | None = None
 
     # --- folder ---------------------------------------------------------------------
 
     @classmethod
     def create(cls, config: TrainConfig, out: str | Path, progress: bool = True,
                executor: Executor | None = None) -> Run:
-        """A new run; refused if ``out`` already holds one (nothing is overwritten)."""
+        """A new run; refused if ``out`` already holds one (nothing is overwritten) or
+        another process writes it. The folder's lock is held until ``close``."""
         rundir.check_new(out)
         run = cls(config, out, progress, executor)
-        run.out.mkdir(parents=True, exist_ok=True)
-        rundir.write_config(run.out, config)
+        try:
+            run.lock = rundir.FolderLock(run.out).acquire()
+            rundir.check_new(out)  # again, now that no other writer can start one
+            rundir.write_config(run.out, config)
+        except BaseException:
+            run.close()
+            raise
         return run
 
     @classmethod
@@ -103,10 +110,22 @@ class Run:
                progress: bool = True, executor: Executor | None = None) -> Run:
         """Continue the run in ``out`` from its last checkpoint. ``changes`` (flat names)
         may change the budget and execution fields; any other given value must be the
-        run's own."""
+        run's own. The folder's lock is held until ``close``; a damaged checkpoint falls
+        back to the previous one (``resume_point``), and a history that does not reach the
+        checkpoint is refused."""
         out = Path(out)
         if not rundir.is_run(out):
             raise ShapeformError(f"{out}: no run to resume (no {rundir.CONFIG})")
+        lock = rundir.FolderLock(out).acquire()
+        try:
+            return cls._resume(out, changes, progress, executor, lock)
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def _resume(cls, out: Path, changes: dict[str, Any] | None, progress: bool,
+                executor: Executor | None, lock: rundir.FolderLock) -> Run:
         config = rundir.read_config(out)
         saved = config.flat()
         mutable = BUDGET_FIELDS + EXECUTION_FIELDS
@@ -120,25 +139,44 @@ class Run:
         if budget:
             config = config.replace(**budget)
             rundir.write_config(out, config)
+        arrays = resume_point(out)
         run = cls(config, out, progress, executor)
-        arrays = rundir.read_checkpoint(out)
-        if arrays is not None:
-            run._load_checkpoint(arrays)
+        run.lock = lock
+        try:
+            if arrays is not None:
+                run._load_checkpoint(arrays)
+            else:
+                rundir.check_history(out, rundir.read_history(out), 0)
+        except BaseException:
+            run.lock = None  # released by resume
+            run.close()
+            raise
         return run
 
     def _load_checkpoint(self, arrays: dict[str, np.ndarray]) -> None:
+        """Restore the run and the learner from checked ``arrays``; a learner state that
+        does not load is a damaged checkpoint."""
+        path = self.out / rundir.CHECKPOINT
+        try:
+            self.learner.load_state_arrays(
+                {k[len("learner_"):]: v for k, v in arrays.items() if k.startswith("learner_")})
+        except ShapeformError as exc:
+            raise rundir.DamagedCheckpoint(f"{path}: {exc}") from None
+        except (KeyError, ValueError, TypeError, IndexError, OverflowError) as exc:
+            raise rundir.DamagedCheckpoint(
+                f"{path}: the learner's state does not load ({type(exc).__name__}: "
+                f"{str(exc)[:80]})") from None
         self.iteration = int(arrays["run_iteration"])
         self.elapsed = float(arrays["run_elapsed"])
         self.best_mean = float(arrays["run_best_mean"])
         self.best_score = float(arrays.get("run_best_score", self.best_mean))
         self.best_iteration = int(arrays["run_best_iteration"])
         self.last_mean = float(arrays["run_last_mean"])
-        self.learner.load_state_arrays(
-            {k[len("learner_"):]: v for k, v in arrays.items() if k.startswith("learner_")})
         if (self.out / rundir.POLICY).is_file():
             self.best = load_policy(self.out / rundir.POLICY)
-        self.history = [row for row in rundir.read_history(self.out)
-                        if row["iteration"] <= self.iteration]
+        rows = rundir.read_history(self.out)
+        rundir.check_history(self.out, rows, self.iteration)
+        self.history = [row for row in rows if row["iteration"] <= self.iteration]
 
     def _record(self, row: dict[str, float]) -> None:
         """Append ``row`` to history.csv (rewriting the file when its columns change or it
@@ -246,9 +284,14 @@ class Run:
             self.close()
 
     def close(self) -> None:
-        """Stop the executor's workers if this run started them."""
-        if self._own_executor:
-            self.executor.close()
+        """Stop the executor's workers if this run started them; release the folder."""
+        try:
+            if self._own_executor:
+                self.executor.close()
+        finally:
+            if self.lock is not None:
+                self.lock.release()
+                self.lock = None
 
     def finish(self) -> dict[str, Any]:
         """Evaluate the best policy on the final starts; write and return the summary."""
@@ -275,6 +318,37 @@ class Run:
             summary.update(worlds=c.worlds, training_worlds=self.training_task.n_worlds)
         rundir.write_summary(self.out, summary)
         return summary
+
+
+def resume_point(out: Path) -> dict[str, np.ndarray] | None:
+    """The checkpoint a resumed run starts from: ``checkpoint.npz``, or if it is damaged
+    (or missing while the previous one is there: a kill between the two renames)
+    ``checkpoint.prev.npz``, with a warning; refused in one line if neither is good."""
+    path, previous = out / rundir.CHECKPOINT, out / rundir.PREVIOUS_CHECKPOINT
+    try:
+        arrays = rundir.read_checkpoint(out)
+        if arrays is not None or not previous.is_file():
+            return arrays
+        problem = f"{path} is missing"
+    except rundir.DamagedCheckpoint as exc:
+        problem = f"{path.name} is damaged ({str(exc).removeprefix(str(path) + ': ')})"
+    good = rundir.checkpoint_iteration(previous)
+    if good is None:
+        rows = [r for r in _history_or_empty(out) if math.isfinite(r["iteration"])]
+        last = int(rows[-1]["iteration"]) if rows else 0
+        raise ShapeformError(f"{out}: {problem}; the last good iteration is {last} (in "
+                             f"{rundir.HISTORY}), but no good checkpoint holds it: start "
+                             "again in a new --out")
+    warn(f"{out}: {problem}; the last good iteration is {good} "
+         f"({rundir.PREVIOUS_CHECKPOINT}): resuming from it")
+    return rundir.read_checkpoint_file(previous)
+
+
+def _history_or_empty(out: Path) -> list[dict[str, float]]:
+    try:
+        return rundir.read_history(out)
+    except ShapeformError:
+        return []
 
 
 def _progress(config: TrainConfig, done: int, enabled: bool):

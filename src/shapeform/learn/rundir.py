@@ -9,7 +9,9 @@ A run folder holds:
   ``wall_seconds`` (training time so far), the per-iteration evaluation
   (``eval_steps_mean``, ``eval_episodes``, ``eval_censored``) and ``best_steps_mean``;
 - ``policy.npz``: the best policy seen, by its per-iteration evaluation (not the last);
-- ``checkpoint.npz``: the learner's state and the run's, after every iteration;
+- ``checkpoint.npz``: the learner's state and the run's, after every iteration, and
+  ``checkpoint.prev.npz``, the one before it (a damaged checkpoint falls back to it);
+- ``.lock``: held (``fcntl.flock``) by the one process writing the folder, with its PID;
 - ``events.log``: safeguards that fired (line-search caps, backtracks);
 - ``summary.json``: written at the end, with the best policy's evaluation on
   ``final_eval_episodes`` random starts (``steps_to_goal_mean`` ...), ``wall_seconds``,
@@ -17,7 +19,9 @@ A run folder holds:
 
 Every file is written atomically (write, then rename) except ``history.csv``, which grows
 by one appended and synced line per iteration, written before the checkpoint: a reader
-drops a last line cut short by a kill. Nothing here executes code on load (no pickle).
+drops a last line cut short by a kill. Nothing here executes code on load (no pickle), and
+every file read is checked (``shapeform.schema``): a checkpoint's run fields by key, dtype
+and range, the history's header and rows; a damaged file is refused in one line naming it.
 
 A folder is in one of three states for a given configuration (``state``): ``"new"`` (no
 run), ``"unfinished"`` (a run of that configuration without a summary) or ``"finished"``;
@@ -27,22 +31,31 @@ a run of another configuration there is refused.
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
-import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from shapeform import schema
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig, load_config
+from shapeform.limits import MAX_COUNT
 
 CONFIG, HISTORY, POLICY, CHECKPOINT, SUMMARY, EVENTS = (
     "config.json", "history.csv", "policy.npz", "checkpoint.npz", "summary.json", "events.log")
-RUN_FILES = (CONFIG, HISTORY, POLICY, CHECKPOINT, SUMMARY)
+if TYPE_CHECKING:
+    from typing_extensions import Self
+
+PREVIOUS_CHECKPOINT = "checkpoint.prev.npz"
+MAX_HISTORY_BYTES = 256 * 2**20
+"""The largest ``history.csv`` read (256 MiB: about half a million iterations)."""
+RUN_FILES = (CONFIG, HISTORY, POLICY, CHECKPOINT, PREVIOUS_CHECKPOINT, SUMMARY)
+LOCK = ".lock"
 State = Literal["new", "unfinished", "finished"]
 
 
@@ -98,6 +111,55 @@ def find_finished(paths: list[str | Path] | tuple[str | Path, ...]) -> list[Path
     return sorted(f for f in folders if is_finished(f))
 
 
+# --- one writer per folder -------------------------------------------------------------
+
+class FolderLock:
+    """The one writer of a folder (a run's, a sweep's, a curriculum's): an exclusive
+    ``fcntl.flock`` on ``folder/.lock``, which holds the writer's PID.
+
+    The operating system releases the lock when its holder exits however it exits, so a
+    lock left by a dead process is simply taken over; a live holder is named in the
+    refusal. Released by ``release`` (or when the object is collected)."""
+
+    def __init__(self, folder: str | Path, what: str = "run") -> None:
+        self.folder = Path(folder)
+        self.what = what
+        self._handle: Any = None
+
+    def acquire(self) -> FolderLock:
+        if self._handle is not None:
+            return self
+        self.folder.mkdir(parents=True, exist_ok=True)
+        handle = open(self.folder / LOCK, "a+", encoding="utf-8")  # noqa: SIM115 -- held
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read(32).strip() or "unknown"
+            handle.close()
+            raise ShapeformError(
+                f"{self.folder}: in use by process {holder} (another shapeform writing this "
+                f"{self.what}); wait for it to finish or stop it") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        self._handle = handle
+        return self
+
+    def release(self) -> None:
+        if self._handle is not None:
+            self._handle.close()  # closing the file releases the flock
+            self._handle = None
+
+    def __enter__(self) -> Self:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
 # --- config and summary -----------------------------------------------------------------
 
 def read_config(folder: str | Path) -> TrainConfig:
@@ -110,10 +172,10 @@ def write_config(folder: str | Path, config: TrainConfig) -> None:
 
 def read_summary(folder: str | Path) -> dict[str, Any]:
     path = Path(folder) / SUMMARY
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ShapeformError(f"{path}: unreadable summary ({exc})") from None
+    summary = schema.read_json(path, "summary", constants=True)
+    if not isinstance(summary, dict):
+        raise ShapeformError(f"{path}: the summary is not a JSON object")
+    return summary
 
 
 def write_summary(folder: str | Path, summary: dict[str, Any]) -> None:
@@ -127,20 +189,77 @@ def append_events(folder: str | Path, lines: list[str]) -> None:
 
 # --- checkpoint -------------------------------------------------------------------------
 
+class DamagedCheckpoint(ShapeformError):
+    """A checkpoint that cannot be read or fails its schema."""
+
+
+RUN_SCALARS = {"run_iteration": "iu", "run_elapsed": "f", "run_best_mean": "f",
+               "run_best_iteration": "iu", "run_last_mean": "f"}
+"""The run's fields of a checkpoint and their dtype kinds (``run_best_score`` is optional:
+older checkpoints lack it)."""
+
+
+def check_checkpoint(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``arrays`` if the run's fields are there with their dtypes, 0-d, in range (counts
+    ``0..MAX_COUNT``, elapsed seconds finite and >= 0; means may be inf or nan, the value
+    before any evaluation); the learner checks its own."""
+    source = str(path)
+    for key, kinds in {**RUN_SCALARS, **({"run_best_score": "f"} if "run_best_score"
+                                          in arrays else {})}.items():
+        value = schema.array(arrays, key, source, kinds, ndim=0)
+        if kinds == "iu":
+            schema.whole(value, source, key, lo=0, hi=MAX_COUNT)
+    schema.real(arrays["run_elapsed"], source, "run_elapsed", lo=0.0)
+    if int(arrays["run_best_iteration"]) > int(arrays["run_iteration"]):
+        raise schema.fail(source, "run_best_iteration", "is past run_iteration")
+    for key, value in arrays.items():
+        if value.dtype.kind not in "fiub":
+            raise schema.fail(source, key, f"has dtype {value.dtype}, expected numbers")
+    return arrays
+
+
+def read_checkpoint_file(path: Path) -> dict[str, np.ndarray]:
+    """The checked arrays of the checkpoint file ``path``; ``DamagedCheckpoint`` if it
+    cannot be read or fails ``check_checkpoint``."""
+    try:
+        return check_checkpoint(path, schema.read_npz(path, "checkpoint"))
+    except ShapeformError as exc:
+        raise DamagedCheckpoint(str(exc)) from None
+
+
 def read_checkpoint(folder: str | Path) -> dict[str, np.ndarray] | None:
-    """The checkpoint's arrays (None if there is none)."""
+    """The checkpoint's arrays (None if there is none); ``DamagedCheckpoint`` if it is
+    damaged (``checkpoint_iteration`` tells how far a previous one goes)."""
     path = Path(folder) / CHECKPOINT
+    if not path.exists():
+        return None
+    return read_checkpoint_file(path)
+
+
+def checkpoint_iteration(path: Path) -> int | None:
+    """The iteration of the checkpoint file ``path`` if it is good, else None."""
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {key: data[key] for key in data.files}
-    except (OSError, ValueError, EOFError) as exc:
-        raise ShapeformError(f"{path}: unreadable checkpoint ({exc})") from None
+        return int(read_checkpoint_file(path)["run_iteration"])
+    except DamagedCheckpoint:
+        return None
 
 
 def write_checkpoint(folder: str | Path, arrays: dict[str, np.ndarray]) -> None:
-    write_atomic(Path(folder) / CHECKPOINT, lambda handle: np.savez(handle, **arrays))
+    """Write the checkpoint atomically, the one before it kept as ``checkpoint.prev.npz``
+    (renamed; between the two renames only the previous one exists, and ``--resume``
+    takes it)."""
+    folder = Path(folder)
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    data = buffer.getvalue()
+    target = folder / CHECKPOINT
+    staged = folder / ".checkpoint.next.npz"
+    write_atomic(staged, lambda handle: handle.write(data))
+    if target.is_file():
+        os.replace(target, folder / PREVIOUS_CHECKPOINT)
+    os.replace(staged, target)
 
 
 # --- history.csv ------------------------------------------------------------------------
@@ -168,21 +287,51 @@ def append_history(folder: str | Path, columns: list[str], row: dict[str, float]
 
 def read_history(folder: str | Path) -> list[dict[str, float]]:
     """The rows of a run's ``history.csv`` (empty if there is none); a last line cut
-    short by a kill is dropped."""
+    short by a kill is dropped. Refused in one line: a file over ``MAX_HISTORY_BYTES``, not
+    UTF-8, without an ``iteration`` column, or a row (but the last) that is not complete."""
     path = Path(folder) / HISTORY
-    if not path.is_file():
+    if not path.exists():
+        return []
+    lines = schema.read_text(path, "history", MAX_HISTORY_BYTES).splitlines()
+    if not lines:
         return []
     try:
-        with open(path, encoding="utf-8", newline="") as handle:
-            raw = list(csv.DictReader(handle))
-    except OSError as exc:
+        raw = list(csv.reader(lines))
+    except csv.Error as exc:
         raise ShapeformError(f"{path}: unreadable history ({exc})") from None
+    header = raw[0]
+    if "iteration" not in header or len(set(header)) != len(header):
+        raise ShapeformError(f"{path}: the history has no 'iteration' column (or repeats a "
+                             "column): the header line is damaged")
     rows = []
-    for n, row in enumerate(raw):
+    for n, values in enumerate(raw[1:]):
         try:
-            rows.append({k: float(v) if v != "" else math.nan for k, v in row.items()})
-        except (TypeError, ValueError):
-            if n == len(raw) - 1:
+            if len(values) != len(header):
+                raise ValueError
+            rows.append({k: _cell(v) for k, v in zip(header, values)})
+        except ValueError:
+            if n == len(raw) - 2:
                 break
-            raise ShapeformError(f"{path}: unreadable history (line {n + 2})") from None
+            raise ShapeformError(f"{path}: line {n + 2}: damaged (it should hold "
+                                 f"{len(header)} numbers)") from None
     return rows
+
+
+def _cell(text: str) -> float:
+    if text == "":
+        return math.nan
+    if not text.isascii() or len(text) > 64:
+        raise ValueError(text)
+    return float(text)
+
+
+def check_history(folder: str | Path, rows: list[dict[str, float]], iteration: int) -> None:
+    """Refuse a history that does not hold iterations 1..``iteration`` in order (one cut
+    short or edited): a resumed run would carry on from a record it does not have."""
+    have = [row["iteration"] for row in rows if row["iteration"] <= iteration]
+    if have != [float(k) for k in range(1, iteration + 1)]:
+        last = int(have[-1]) if have and math.isfinite(have[-1]) else 0
+        raise ShapeformError(
+            f"{Path(folder) / HISTORY}: holds {len(have)} rows up to iteration {last}, but "
+            f"the checkpoint is at iteration {iteration}: the history is truncated or "
+            "damaged; restore it or start again in a new --out")

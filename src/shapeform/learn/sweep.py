@@ -31,6 +31,7 @@ from __future__ import annotations
 import csv
 import io
 import itertools
+import math
 import re
 import time
 from dataclasses import dataclass
@@ -47,6 +48,8 @@ from shapeform.parallel import Executor
 from shapeform.world import PAPER_WORLDS
 
 RESULTS = "results.csv"
+MAX_RUNS = 100_000
+"""The most runs a sweep may name (the product of its [grid]'s list lengths)."""
 SUMMARY_COLUMNS = ("steps_to_goal_mean", "steps_to_goal_sem", "steps_to_goal_median",
                    "steps_to_goal_p90", "censored", "final_eval_episodes", "iterations",
                    "simulated_steps", "wall_seconds", "best_iteration", "converged")
@@ -98,6 +101,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise ShapeformError(f"{path}: {both} in both [grid] and [config]")
     if any(not values for values in grid.values()):
         raise ShapeformError(f"{path}: a [grid] field has no values")
+    count = math.prod(len(values) for values in grid.values())
+    if count > MAX_RUNS:
+        raise ShapeformError(f"{path}: the [grid] names {count:,} runs, more than the "
+                             f"{MAX_RUNS:,} allowed")
     sweep = Sweep(grid, fixed, str(path))
     sweep.runs()  # every combination must be a valid configuration
     return sweep
@@ -160,7 +167,12 @@ def run_sweep(sweep: Sweep, out: str | Path, executor: Executor,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ShapeformError(f"{out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    with rundir.FolderLock(out, "sweep"):
+        return _run_sweep(sweep, out, executor, log)
+
+
+def _run_sweep(sweep: Sweep, out: Path, executor: Executor,
+               log=print) -> dict[str, dict[str, Any]]:
     runs = sweep.runs()
     summaries: dict[str, dict[str, Any]] = {}
     todo = []

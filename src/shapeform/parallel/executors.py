@@ -25,9 +25,11 @@ import multiprocessing
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
-from shapeform.errors import ShapeformError
+from shapeform.errors import ShapeformError, warn
+from shapeform.parallel.lifeline import bind_to_parent
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -95,9 +97,12 @@ class SerialExecutor(_Closing):
 
 
 
-def _warm_up() -> None:
-    """Worker initializer: import the kernels once (compiled or loaded from numba's cache
-    on their first call in this worker, then reused for every item it runs)."""
+def _warm_up(parent: int) -> None:
+    """Worker initializer: tie the worker to the pool's ``parent`` process
+    (``lifeline.bind_to_parent``: it ignores Ctrl-C and exits when the parent dies), then
+    import the kernels once (compiled or loaded from numba's cache on their first call in
+    this worker, then reused for every item it runs)."""
+    bind_to_parent(parent)
     import shapeform.kernels  # noqa: F401
 
 
@@ -107,46 +112,82 @@ def _context() -> multiprocessing.context.BaseContext:
 
 
 class ProcessExecutor(_Closing):
-    """A pool of ``workers`` local processes (default one per core), started on first use.
+    """A pool of ``workers`` local processes (default, and at most, one per core), started
+    on first use. A worker killed under it (``BrokenProcessPool``) costs a fresh pool, on
+    which the items not yet finished run again (the same numbers: each item carries its
+    seeds), up to ``RETRIES`` times; Ctrl-C, SIGTERM or any error stops the workers at once.
 
     Never ``fork``: the parent may hold threads (numba, tqdm) that a forked child would
     inherit in an unknown state.
     """
 
     backend = "processes"
+    RETRIES = 2
 
     def __init__(self, workers: int = 0) -> None:
-        self.workers = int(workers) if workers and workers > 0 else default_workers()
+        cores = default_workers()
+        if workers and workers > cores:
+            warn(f"--workers {workers:,} is more than the {cores} cores this process may "
+                 f"use; using {cores}")
+        self.workers = min(int(workers), cores) if workers and workers > 0 else cores
         self._pool: ProcessPoolExecutor | None = None
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                             initializer=_warm_up)
+                                             initializer=_warm_up, initargs=(os.getpid(),))
         return self._pool
 
     def map(self, fn: Callable[[T], R], items: Iterable[T],
             on_result: OnResult | None = None) -> list[R]:
         items = list(items)
-        if not items:
-            return []
-        pool = self._get_pool()
-        futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
         out: list[Any] = [None] * len(items)
-        pending = set(futures)
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in sorted(done, key=futures.__getitem__):
-                    i = futures[future]
-                    out[i] = future.result()
-                    if on_result is not None:
-                        on_result(i, out[i])
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+        todo = list(range(len(items)))
+        for attempt in range(self.RETRIES + 1):
+            try:
+                self._run(fn, items, todo, out, on_result)
+                return out
+            except BrokenProcessPool:
+                self._kill()  # a worker died (killed, out of memory): a fresh pool
+                if attempt == self.RETRIES:
+                    raise ShapeformError(
+                        f"a worker process died {self.RETRIES + 1} times (killed, or out of "
+                        "memory); stopped") from None
+                warn("a worker process died; running its work again on fresh workers "
+                     "(the same numbers)")
+            except BaseException:
+                self._kill()
+                raise
         return out
+
+    def _run(self, fn: Callable[[T], R], items: list[T], todo: list[int], out: list[Any],
+             on_result: OnResult | None) -> None:
+        """Run ``items[i]`` for each ``i`` in ``todo`` (removed from it as each finishes)."""
+        if not todo:
+            return
+        pool = self._get_pool()
+        futures = {pool.submit(fn, items[i]): i for i in todo}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=futures.__getitem__):
+                i = futures[future]
+                out[i] = future.result()
+                todo.remove(i)
+                if on_result is not None:
+                    on_result(i, out[i])
+
+    def _kill(self) -> None:
+        """Stop the pool's workers now (not after their current item) and drop it."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for process in list(getattr(pool, "_processes", {}).values()):
+            try:
+                process.kill()
+            except (OSError, AttributeError):
+                pass
+        pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
         if self._pool is not None:
@@ -187,7 +228,7 @@ class RayExecutor(_Closing):
             address = address or os.environ.get("RAY_ADDRESS") or None
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address is None and workers and workers > 0:
-                kwargs["num_cpus"] = int(workers)
+                kwargs["num_cpus"] = min(int(workers), default_workers())
             try:
                 # "local": a new instance, never a cluster this node happens to know of
                 ray.init(address=address or "local", **kwargs)
@@ -196,6 +237,8 @@ class RayExecutor(_Closing):
                 raise ShapeformError(f"cannot start or join Ray at {where} ({exc})") from None
             self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
+        if workers and workers > cpus:
+            warn(f"--workers {workers:,} is more than Ray's {cpus} CPUs; using {cpus}")
         self.workers = min(int(workers), cpus) if workers and workers > 0 else cpus
 
     def map(self, fn: Callable[[T], R], items: Iterable[T],

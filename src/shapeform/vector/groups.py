@@ -47,6 +47,7 @@ from shapeform.env.observation import VIEW_SIDE, VIEWS, check_observation, obser
 from shapeform.env.parallel import build_task, fresh_state, seed_state
 from shapeform.errors import ShapeformError
 from shapeform.kernels.vector import GroupArrays, reset_groups, step_groups
+from shapeform.limits import check_memory
 from shapeform.task import N_ACTIONS, N_OBS
 from shapeform.world import Shape, World
 
@@ -90,6 +91,10 @@ class VectorEnv:
             raise ShapeformError(f"num_envs {num_envs!r}: must be a whole number >= 1")
         self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
         self.observation = check_observation(observation)
+        per_group = 8 * (2 * self.task.grid0.size + 12 * self.task.n_agents + 4)
+        check_memory(float(num_envs) * per_group,
+                     f"num_envs {num_envs:,} groups of {self.task.shape.name} in "
+                     f"{self.task.world.name}")
         self.num_envs, self.n_agents = int(num_envs), self.task.n_agents
         if seed is not None:
             seed_state(seed)  # refuses a bad seed now rather than at the first reset
