@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN = $(VENV)/bin
 STAMP = $(VENV)/.installed-stamp
 
-.PHONY: demo test check test-slow bench lint clean
+.PHONY: demo test check test-slow fuzz bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,12 @@ check: $(STAMP)
 
 test-slow: $(STAMP)
 	$(BIN)/pytest -m slow
+
+# the bad-input suite at nightly size: every property at FUZZ_EXAMPLES generated cases,
+# plus the subprocess cases (signals, huge evaluations, concurrency); prints the count
+FUZZ_EXAMPLES ?= 400
+fuzz: $(STAMP)
+	SHAPEFORM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -m 'fuzz or not slow' tests/test_bad_input.py
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks rollout

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +161,10 @@ def random_cum(rng: np.random.Generator, tables: int) -> np.ndarray:
     from shapeform.policy import cumulative, softmax
 
     return cumulative(softmax(rng.normal(0, 2, size=(tables, 3**8, 5))))
+
+
+def pytest_terminal_summary(terminalreporter) -> None:
+    """The bad-input suite's case count (``make fuzz`` records it)."""
+    module = sys.modules.get("test_bad_input")
+    if module is not None and module.CASES["count"]:
+        terminalreporter.write_line(f"bad-input cases run: {module.CASES['count']:,}")

@@ -69,10 +69,9 @@ def _check_format(out: Path, kind: Kind, flag: str, suffixes: tuple[str, ...] | 
         if suffix.lstrip(".") not in formats:
             raise ShapeformError(f"{flag} {out}: {suffix or 'no suffix'} is not a figure "
                                  f"format (use .{', .'.join(formats)})")
-    elif kind == "animation":
-        if suffix not in ANIMATION_SUFFIXES:
-            raise ShapeformError(f"{flag} {out}: writes an animation, "
-                                 f"{' or '.join(ANIMATION_SUFFIXES)}")
+    elif kind == "animation" and suffix not in ANIMATION_SUFFIXES:
+        raise ShapeformError(f"{flag} {out}: writes an animation, "
+                             f"{' or '.join(ANIMATION_SUFFIXES)}")
     if suffixes is not None and suffix not in suffixes:
         raise ShapeformError(f"{flag} {out}: the file must end in {' or '.join(suffixes)}")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from shapeform import schema
 from shapeform.errors import ShapeformError
@@ -25,6 +26,7 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self.register("type", int, whole_number)
         self.register("type", float, finite_number)
+        self.register("type", Path, path_argument)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
@@ -45,6 +47,13 @@ def whole_number(text: str) -> int:
 def finite_number(text: str) -> float:
     """A finite number."""
     return _argument(schema.real, text)
+
+
+def path_argument(text: str) -> Path:
+    """A path, not empty (``Path('')`` would be the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("empty; give a path")
+    return Path(text)
 
 
 def positive_int(text: str) -> int:
@@ -133,10 +142,12 @@ def executor_from_args(args: argparse.Namespace) -> Executor:
 # --- output -----------------------------------------------------------------------------
 
 def progress_bar(total: int, desc: str, unit: str = "ep"):
-    """A progress bar on stderr that appears only once a run has taken over a second."""
+    """A progress bar on stderr that appears only once a run has taken over a second, and
+    only on a terminal (a log or a pipe gets no redraws)."""
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, delay=1.0, file=sys.stderr, leave=False)
+    return tqdm(total=total, desc=desc, unit=unit, delay=1.0, file=sys.stderr, leave=False,
+                disable=not sys.stderr.isatty())
 
 
 def format_stats(stats: StepsToGoal) -> str:
