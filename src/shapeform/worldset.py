@@ -50,12 +50,16 @@ MAX_SPEC = 10_000
 """The longest spec read (characters)."""
 MAX_SET_CELLS = 20_000_000
 """The most cells all the worlds of a listed set may hold together (their grids)."""
-RANDOM_LIMITS = {"count": (1, MAX_WORLDS), "seed": (0, 2**63 - 1), "blocks": (0, 1000),
-                 "block": (1, 100), "walls": (0, 100), "size": (2, 100), "gaps": (0, 100)}
+RANDOM_LIMITS = {"count": (1, MAX_WORLDS), "seed": (0, 2**63 - 1), "blocks": (0, 20),
+                 "block": (1, 100), "walls": (0, 20), "size": (2, 100), "gaps": (0, 100)}
 """Each generator parameter's least and most value."""
 MAX_TRIES = 1000
 """Draws allowed per accepted world before the generator gives up (a spec that is too
-dense or too small)."""
+dense or too small); past ``10 * MAX_TRIES`` draws it also gives up if fewer than one in
+20 was usable, and after ``MAX_DRAWS`` draws in all."""
+MAX_DRAWS = 200_000
+"""The most draws of one set (a draw takes at most about 0.5 ms at the largest
+parameters)."""
 
 
 @dataclass(frozen=True)
@@ -173,7 +177,8 @@ def generate(params: RandomWorlds, shape: Shape, exclude: Iterable[World] = (),
     tries = 0
     while len(worlds) < params.count:
         tries += 1
-        if tries > MAX_TRIES * params.count:
+        if tries > min(MAX_TRIES * params.count, MAX_DRAWS) or (
+                tries > 10 * MAX_TRIES and 20 * len(worlds) < tries):
             raise ShapeformError(f"{name or params.spec()}: the generator found only "
                                  f"{len(worlds)} usable worlds in {tries - 1:,} draws")
         world = World(_draw(params, rng), f"{RANDOM_PREFIX}-{len(worlds)}")

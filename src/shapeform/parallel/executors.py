@@ -142,7 +142,7 @@ class ProcessExecutor(_Closing):
             on_result: OnResult | None = None) -> list[R]:
         items = list(items)
         out: list[Any] = [None] * len(items)
-        todo = list(range(len(items)))
+        todo = set(range(len(items)))
         for attempt in range(self.RETRIES + 1):
             try:
                 self._run(fn, items, todo, out, on_result)
@@ -160,13 +160,13 @@ class ProcessExecutor(_Closing):
                 raise
         return out
 
-    def _run(self, fn: Callable[[T], R], items: list[T], todo: list[int], out: list[Any],
+    def _run(self, fn: Callable[[T], R], items: list[T], todo: set[int], out: list[Any],
              on_result: OnResult | None) -> None:
         """Run ``items[i]`` for each ``i`` in ``todo`` (removed from it as each finishes)."""
         if not todo:
             return
         pool = self._get_pool()
-        futures = {pool.submit(fn, items[i]): i for i in todo}
+        futures = {pool.submit(fn, items[i]): i for i in sorted(todo)}
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
