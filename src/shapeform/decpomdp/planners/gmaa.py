@@ -130,8 +130,11 @@ def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: 
 
 
 class _Search:
-    def __init__(self, model, horizon, solver, heuristic, bg_solver, restarts, seed, clock,
-                 discount, progress) -> None:
+    """One run of :func:`gmaa`: the open list, the bounds and the best full policy."""
+
+    def __init__(self, model: DecPOMDP, horizon: int, solver: str, heuristic: str,
+                 bg_solver: str, restarts: int, seed: int, clock: Clock,
+                 discount: float | None, progress: Callable[[dict], None] | None) -> None:
         self.fw = Forward(model, horizon, discount)
         self.h = horizon
         self.solver, self.heuristic_name, self.bg_solver = solver, heuristic, bg_solver
