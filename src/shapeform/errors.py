@@ -11,7 +11,12 @@ class ShapeformError(ValueError):
 
     A subclass of ``ValueError``, so that code written for any Gymnasium or PettingZoo
     environment, which expects bad arguments to raise ``ValueError``, still catches it.
+    The message is kept to one line: line breaks in it (from a user's text) are escaped.
     """
+
+    def __init__(self, message: object = "") -> None:
+        text = str(message)
+        super().__init__(text.replace("\r", "\\r").replace("\n", "\\n"))
 
 
 class Terminated(KeyboardInterrupt):

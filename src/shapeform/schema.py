@@ -21,6 +21,7 @@ import json
 import math
 import os
 import re
+import tokenize
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -223,7 +224,8 @@ def read_npz(path: str | os.PathLike[str], what: str,
     except ShapeformError:
         raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error,
-            NotImplementedError, RuntimeError, UnicodeDecodeError) as exc:
+            NotImplementedError, RuntimeError, SyntaxError, tokenize.TokenError) as exc:
+        # SyntaxError, TokenError: numpy parses a damaged .npy header as a Python literal
         raise ShapeformError(f"{path}: not a readable {what} ({_reason(exc)})") from None
 
 
