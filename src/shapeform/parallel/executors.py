@@ -182,6 +182,9 @@ class ProcessExecutor(_Closing):
         pool, self._pool = self._pool, None
         if pool is None:
             return
+        queue = getattr(pool, "_call_queue", None)
+        if queue is not None:  # its feeder may be blocked on a full pipe no one will read
+            queue.cancel_join_thread()
         for process in list(getattr(pool, "_processes", {}).values()):
             try:
                 process.kill()
