@@ -185,11 +185,17 @@ class ProcessExecutor(_Closing):
         queue = getattr(pool, "_call_queue", None)
         if queue is not None:  # its feeder may be blocked on a full pipe no one will read
             queue.cancel_join_thread()
-        for process in list(getattr(pool, "_processes", {}).values()):
+        processes = list(getattr(pool, "_processes", {}).values())
+        for process in processes:
             try:
                 process.kill()
-            except (OSError, AttributeError):
+                process.join(5)
+            except (OSError, AttributeError, ValueError):
                 pass
+        results = getattr(pool, "_result_queue", None)
+        writer = getattr(results, "_writer", None)
+        if writer is not None:  # a worker killed mid-result leaves the pool's reader
+            writer.close()      # waiting for the rest: with no writer left it reads EOF
         pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
