@@ -28,7 +28,7 @@ test-slow: $(STAMP)
 
 # the bad-input suite at nightly size: every property at FUZZ_EXAMPLES generated cases,
 # plus the subprocess cases (signals, huge evaluations, concurrency); prints the count
-FUZZ_EXAMPLES ?= 400
+FUZZ_EXAMPLES ?= 450
 fuzz: $(STAMP)
 	SHAPEFORM_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) $(BIN)/pytest -m 'fuzz or not slow' tests/test_bad_input.py
 

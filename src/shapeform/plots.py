@@ -35,22 +35,14 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path, x: str = "
     """Steps to goal (the per-iteration evaluation) against ``x`` (a key of ``X_AXES``:
     the iteration or the training time), one line per run; ``log_x`` for a log x axis
     (long runs, whose learning happens in their first few percent)."""
+    histories = [(Path(run), rundir.read_history(run)) for run in runs]  # before a figure
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for run in runs:
-        run = Path(run)
-        rows = rundir.read_history(run)
-        if not rows:
-            raise ShapeformError(
-                f"{run}: no {rundir.HISTORY} (not a run folder, or no iteration yet)")
-        column, _ = X_AXES[x]
-        points = [(r[column], r["eval_steps_mean"]) for r in rows
-                  if math.isfinite(r.get("eval_steps_mean", math.nan))]
-        label = run.name
-        if rundir.is_run(run):
-            config = rundir.read_config(run)
-            label = f"{config.shape} {config.world} ({run.name})"
-        ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
+    try:
+        _draw_curves(ax, histories, x)
+    except BaseException:
+        plt.close(fig)
+        raise
     ax.set_yscale("log")
     if log_x:
         ax.set_xscale("log")
@@ -59,6 +51,21 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path, x: str = "
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize="small")
     save_figure(fig, out)
+
+
+def _draw_curves(ax, histories: list[tuple[Path, list[dict[str, float]]]], x: str) -> None:
+    for run, rows in histories:
+        if not rows:
+            raise ShapeformError(
+                f"{run}: no {rundir.HISTORY} (not a run folder, or no iteration yet)")
+        column, _ = X_AXES[x]
+        points = [(r.get(column, math.nan), r["eval_steps_mean"]) for r in rows
+                  if math.isfinite(r.get("eval_steps_mean", math.nan))]
+        label = run.name
+        if rundir.is_run(run):
+            config = rundir.read_config(run)
+            label = f"{config.shape} {config.world} ({run.name})"
+        ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
