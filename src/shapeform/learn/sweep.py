@@ -75,7 +75,7 @@ class Sweep:
             if "shape" not in data:
                 raise ShapeformError(f"{self.source}: no shape (in [grid] or [config])")
             if "world" not in data:
-                if data["shape"] not in PAPER_WORLDS:
+                if not isinstance(data["shape"], str) or data["shape"] not in PAPER_WORLDS:
                     raise ShapeformError(f"{self.source}: shape {data['shape']!r} needs a world")
                 data["world"] = PAPER_WORLDS[data["shape"]]
             data.update(backend="serial", workers=0)  # parallel across runs, not inside
