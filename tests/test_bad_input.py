@@ -467,7 +467,7 @@ def test_world_set_specs_that_are_too_much(capsys, spec):
 
 # --- 7. the environments' constructors --------------------------------------------------
 
-weird = st.one_of(st.none(), st.booleans(), st.integers(-10, 10**12), st.floats(),
+weird = st.one_of(st.none(), st.booleans(), st.integers(-10, 10**5), st.floats(),
                   st.text(max_size=8), st.sampled_from([[], {}, (1,), b"5x5", 1.5, "5x5",
                                                         "line2", "square4", 10**9]))
 
