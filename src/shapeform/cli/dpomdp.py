@@ -148,13 +148,8 @@ def cmd_value(args: argparse.Namespace) -> int:
         if args.discount is not None and not 0 <= args.discount <= 1:
             raise ShapeformError(f"--discount {args.discount}: must be in [0, 1]")
         joint = read_history_policy(args.policy, model, args.horizon)
-        value = evaluate_policy(model, joint, args.horizon, discount=args.discount)
-        if args.json:
-            print(json.dumps({"value": value, "horizon": args.horizon, "file": args.file,
-                              "policy": args.policy}))
-        else:
-            print(f"exact value over h={args.horizon}: {value:.10g}")
-        return 0
+        return _print_value(args, evaluate_policy(model, joint, args.horizon,
+                                                  discount=args.discount))
     policy = load_policy(args.policy)
     if policy.n_agents != model.n_agents:
         raise ShapeformError(f"{args.policy}: policy has {policy.n_agents} agents, the model "
@@ -162,7 +157,11 @@ def cmd_value(args: argparse.Namespace) -> int:
     if model.observation_codes is None:
         raise ShapeformError(f"{args.file}: observations are not simulator codes (yN); "
                              "export the model with 'shapeform dpomdp export'")
-    value = memoryless_value(model, policy.probabilities(), args.horizon)
+    return _print_value(args, memoryless_value(model, policy.probabilities(), args.horizon))
+
+
+def _print_value(args: argparse.Namespace, value: float) -> int:
+    """Print ``dpomdp value``'s result, as JSON with ``--json``; the command's exit status."""
     if args.json:
         print(json.dumps({"value": value, "horizon": args.horizon, "file": args.file,
                           "policy": args.policy}))

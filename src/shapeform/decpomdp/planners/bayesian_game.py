@@ -182,19 +182,7 @@ def _solve_connected(game: BayesianGame, lower: float = -math.inf,
         if sol is None:
             return None
         return BGSolution(sol.value, sol.beta1, sol.beta0)
-    payoff = game.payoff
-    umax = payoff.max(axis=1)                                   # (J, a1): a0 free
-    base = np.zeros((n1, a1))
-    np.add.at(base, game.type1, umax)
-    # delta[c0, a, c1, :]: what assigning action a to agent-0 type c0 adds to M[c1, :].
-    order = _type_order(game.type0, payoff, n0)
-    deltas = []
-    for c0 in order:
-        js = np.flatnonzero(game.type0 == c0)
-        d = np.zeros((a0, n1, a1))
-        for a in range(a0):
-            np.add.at(d[a], game.type1[js], payoff[js, a, :] - umax[js])
-        deltas.append(d)
+    base, order, deltas = _agent0_deltas(game)
     best_value = lower
     best_assign: np.ndarray | None = None
     if n0 > 2:
@@ -233,6 +221,31 @@ def _solve_connected(game: BayesianGame, lower: float = -math.inf,
     beta0[order] = best_assign
     value, beta1 = game.best_response1(beta0)
     return BGSolution(value, beta0, beta1)
+
+
+def _agent0_deltas(game: BayesianGame) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The bound's start and increments for assigning agent 0's types one at a time.
+
+    Returns ``(base, order, deltas)``: ``base[c1, a1]`` sums, over the joint types of agent-1
+    type c1, the payoff maximised over agent 0's action (every agent-0 type free);
+    ``order`` is the order agent 0's types are assigned in; ``deltas[k][a, c1, :]`` is what
+    assigning action a to type ``order[k]`` adds to ``base[c1, :]``.
+    """
+    n0, n1 = game.n_types
+    a0, a1 = game.n_actions
+    payoff = game.payoff
+    umax = payoff.max(axis=1)                                   # (J, a1): a0 free
+    base = np.zeros((n1, a1))
+    np.add.at(base, game.type1, umax)
+    order = _type_order(game.type0, payoff, n0)
+    deltas = []
+    for c0 in order:
+        js = np.flatnonzero(game.type0 == c0)
+        d = np.zeros((a0, n1, a1))
+        for a in range(a0):
+            np.add.at(d[a], game.type1[js], payoff[js, a, :] - umax[js])
+        deltas.append(d)
+    return base, order, deltas
 
 
 def _type_order(types: np.ndarray, payoff: np.ndarray, n: int) -> np.ndarray:
@@ -312,18 +325,7 @@ def _ranked_connected(game: BayesianGame, threshold: Callable[[], float],
     """
     n0, n1 = game.n_types
     a0, a1 = game.n_actions
-    payoff = game.payoff
-    umax = payoff.max(axis=1)
-    base = np.zeros((n1, a1))
-    np.add.at(base, game.type1, umax)
-    order = _type_order(game.type0, payoff, n0)
-    deltas = []
-    for c0 in order:
-        js = np.flatnonzero(game.type0 == c0)
-        d = np.zeros((a0, n1, a1))
-        for a in range(a0):
-            np.add.at(d[a], game.type1[js], payoff[js, a, :] - umax[js])
-        deltas.append(d)
+    base, order, deltas = _agent0_deltas(game)
     counter = itertools.count()
     # entry: (-bound, -depth, -count, beta0 tuple, beta1 tuple, M)
     heap: list = [(-float(base.max(axis=1).sum()), 0, 0, (), (), base)]
