@@ -121,23 +121,23 @@ def ours_parallel(shape: str, world: str, seconds: float, repeats: int) -> float
     return timed(step, env.reset, seconds, repeats)
 
 
-def ours_vector(shape: str, world: str, groups: int, seconds: float, repeats: int,
+def ours_vector(shape: str, world: str, instances: int, seconds: float, repeats: int,
                 shared: bool = False) -> float:
-    """Group steps per second of a VectorEnv (or its Gymnasium face) of ``groups``."""
+    """Instance steps per second of a VectorEnv (or its Gymnasium face) of ``instances``."""
     from shapeform.vector import SharedPolicyVectorEnv, VectorEnv
 
-    env = (SharedPolicyVectorEnv(shape, world, groups, seed=0) if shared
-           else VectorEnv(shape, world, groups, seed=0))
+    env = (SharedPolicyVectorEnv(shape, world, instances, seed=0) if shared
+           else VectorEnv(shape, world, instances, seed=0))
     n = env.n_agents
     rng = np.random.default_rng(0)
-    pool = [rng.integers(0, 5, size=(groups * n,) if shared else (groups, n))
-            for _ in range(min(POOL, max(8, 2**22 // (groups * n))))]
+    pool = [rng.integers(0, 5, size=(instances * n,) if shared else (instances, n))
+            for _ in range(min(POOL, max(8, 2**22 // (instances * n))))]
 
     def step(t):
         env.step(pool[t % len(pool)])
-        return False  # groups restart by themselves
+        return False  # instances restart by themselves
 
-    return timed(step, lambda: env.reset(), seconds, repeats) * groups
+    return timed(step, lambda: env.reset(), seconds, repeats) * instances
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -147,8 +147,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--pogema", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--no-pogema", action="store_true",
                         help="time ours only (POGEMA's columns read 0)")
-    parser.add_argument("--groups", default="1,64,4096",
-                        help="VectorEnv group counts to time")
+    parser.add_argument("--instances", default="1,64,4096",
+                        help="VectorEnv instance counts to time")
     args = parser.parse_args(argv)
     if args.pogema:
         print(json.dumps({shape: pogema_rates(size, n, args.seconds, args.repeats)
@@ -170,11 +170,11 @@ def main(argv: list[str] | None = None) -> None:
                 ("POGEMA 1.4 native (its defaults)", peer["default"]),
                 ("ours ParallelEnv (PettingZoo)", ours_parallel(shape, world, args.seconds,
                                                                 args.repeats))]
-        groups_list = [int(g) for g in args.groups.split(",")]
-        for groups in groups_list:
-            rows.append((f"ours VectorEnv, {groups} groups",
-                         ours_vector(shape, world, groups, args.seconds, args.repeats)))
-        most = max(groups_list)
+        instances_list = [int(g) for g in args.instances.split(",")]
+        for instances in instances_list:
+            rows.append((f"ours VectorEnv, {instances} instances",
+                         ours_vector(shape, world, instances, args.seconds, args.repeats)))
+        most = max(instances_list)
         rows.append((f"ours SharedPolicyVectorEnv, {most}",
                      ours_vector(shape, world, most, args.seconds, args.repeats, shared=True)))
         for label, rate in rows:

@@ -1,6 +1,6 @@
 """Independent tabular Q-learners trained through the vector API (numpy only).
 
-Agent ``i`` of every group uses one table ``Q[i, code, action]``: the groups are independent
+Agent ``i`` of every instance uses one table ``Q[i, code, action]``: the instances are independent
 copies of the task, so agent ``i``'s experience in all of them feeds one learner; agents
 never share tables (as in the paper). Epsilon-greedy actions and one-step hysteretic
 Q-learning (Matignon et al. 2007: a larger rate for good surprises than for bad ones, which
@@ -9,7 +9,8 @@ a step; a truncated episode bootstraps
 from its final observation, which the same-step autoreset hands over in
 ``infos["final_obs"]``.
 
-    python examples/tabular_vector.py [--shape line2] [--world 5x5] [--groups 1024] [--steps 3000]
+    python examples/tabular_vector.py [--shape line2] [--world 5x5] [--instances 1024] \
+        [--steps 3000]
 
 Prints the mean steps per goal of the uniform random policy, of the epsilon-greedy policy
 as it learns, and of the best tables found, epsilon-greedy and greedy (a deterministic
@@ -30,7 +31,7 @@ Policy = Callable[[np.ndarray], np.ndarray]
 
 
 def steps_per_goal(envs: VectorEnv, policy: Policy, steps: int = 300) -> float:
-    """Group steps per goal reached in ``steps`` steps of every group, from fresh starts."""
+    """Instance steps per goal reached in ``steps`` steps of every instance, from fresh starts."""
     obs, _ = envs.reset()
     goals = 0
     for _ in range(steps):
@@ -52,7 +53,7 @@ def epsilon_greedy(q: np.ndarray, epsilon: float, rng: np.random.Generator) -> P
 
 def q_update(q: np.ndarray, obs, actions, rewards, after, terminated, alpha, beta,
              gamma) -> None:
-    """One hysteretic Q-learning step for every agent of every group (``after``: the
+    """One hysteretic Q-learning step for every agent of every instance (``after``: the
     observations the actions led to): rate ``alpha`` up, ``beta`` down."""
     n = q.shape[0]
     agent = np.broadcast_to(np.arange(n)[None, :], obs.shape)
@@ -68,7 +69,7 @@ def q_update(q: np.ndarray, obs, actions, rewards, after, terminated, alpha, bet
 
 def train(envs: VectorEnv, steps: int, alpha: float, beta: float, gamma: float,
           epsilon: float, rng: np.random.Generator) -> np.ndarray:
-    """The tables after ``steps`` steps of every group; the best of those scored every
+    """The tables after ``steps`` steps of every instance; the best of those scored every
     tenth of the way (independent learners drift in and out of good joint policies)."""
     q = rng.random((envs.n_agents, N_OBS, N_ACTIONS)) * 1e-3  # random ties
     policy = epsilon_greedy(q, epsilon, rng)
@@ -78,7 +79,7 @@ def train(envs: VectorEnv, steps: int, alpha: float, beta: float, gamma: float,
         actions = policy(obs)
         nxt, rewards, terminated, _, infos = envs.step(actions)
         after = nxt.copy()
-        if infos:  # the groups that ended: learn from where they ended, not the new start
+        if infos:  # the instances that ended: learn from where they ended, not the new start
             ended = np.flatnonzero(infos["_final_obs"])
             after[ended] = np.stack(infos["final_obs"][ended])
         q_update(q, obs, actions, rewards, after, terminated, alpha, beta, gamma)
@@ -96,13 +97,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shape", default="line2")
     parser.add_argument("--world", default="5x5")
-    parser.add_argument("--groups", type=int, default=1024, help="groups stepped together")
-    parser.add_argument("--steps", type=int, default=3000, help="training steps of each group")
+    parser.add_argument("--instances", type=int, default=1024, help="instances stepped together")
+    parser.add_argument("--steps", type=int, default=3000, help="training steps of each instance")
     args = parser.parse_args()
     rng = np.random.default_rng(0)
-    envs = VectorEnv(args.shape, args.world, args.groups, seed=0, max_cycles=200)
+    envs = VectorEnv(args.shape, args.world, args.instances, seed=0, max_cycles=200)
     uniform = steps_per_goal(envs, lambda obs: rng.integers(0, N_ACTIONS, obs.shape))
-    print(f"{args.shape} in {args.world}, {args.groups} groups; uniform random policy "
+    print(f"{args.shape} in {args.world}, {args.instances} instances; uniform random policy "
           f"{uniform:.1f} steps per goal")
     q = train(envs, args.steps, alpha=0.05, beta=0.005, gamma=0.9, epsilon=0.1, rng=rng)
     for epsilon in (0.1, 0.0):

@@ -521,7 +521,7 @@ def test_sizes_beyond_the_machine_are_refused_with_the_size(tmp_path, capsys, ar
     assert re.search(r"[0-9]", err)
 
 
-def test_vector_env_of_a_billion_groups_is_refused():
+def test_vector_env_of_a_billion_instances_is_refused():
     with pytest.raises(ShapeformError, match="GiB"):
         VectorEnv("square4", "7x7", num_envs=10**9)
 

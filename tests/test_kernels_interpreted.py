@@ -3,7 +3,7 @@
 arithmetic (the uint64 stream, the int8 grid, the float draws) means what the code says.
 
 This is the twin of the kernels that are not a second derivation (``kernels.vector``'s
-per-group loops, the GPOMDP block folding, the start draws): the code itself, interpreted.
+per-instance loops, the GPOMDP block folding, the start draws): the code itself, interpreted.
 The independent readings of the contract are in ``shapeform.reference`` (see
 docs/architecture.md, "Twins").
 """
@@ -73,21 +73,21 @@ def fingerprints() -> dict:
         out[f"{name} hysteretic_q"] = [int(goals), np.flatnonzero(q).tolist(),
                                        q[q != 0].tolist(), pos.tolist(), free.tolist()]
     task, g, n = one, 3, one.n_agents
-    groups = vector.GroupArrays(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
+    instances = vector.InstanceArrays(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
                                 np.tile(task.free_idx, (g, 1)),
                                 np.array([1, 2, 3], np.uint64), np.zeros(g, np.bool_),
                                 np.zeros(g, np.int64))
     obs = np.zeros((g, n), np.int64)
-    vector.reset_groups(tuple(task.kernel()), tuple(groups), obs)
+    vector.reset_instances(tuple(task.kernel()), tuple(instances), obs)
     seen = [obs.tolist()]
     for k in range(40):
         actions = rng.integers(0, 5, size=(g, n))
         step = vector.StepOut(obs, np.zeros(g), np.zeros(g, np.bool_), np.zeros(g, np.bool_),
                               np.zeros((g, n), np.int64))
-        ended = vector.step_groups(tuple(task.kernel()), tuple(groups), actions, 6,
+        ended = vector.step_instances(tuple(task.kernel()), tuple(instances), actions, 6,
                                    tuple(step))
-        seen.append([int(ended)] + [a.tolist() for a in step] + [groups.pos.tolist()])
-    out["vector step_groups"] = seen
+        seen.append([int(ended)] + [a.tolist() for a in step] + [instances.pos.tolist()])
+    out["vector step_instances"] = seen
     return out
 
 

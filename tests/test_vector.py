@@ -1,7 +1,7 @@
-"""The vector environments, through their public API: each group is, bit for bit, a
+"""The vector environments, through their public API: each instance is, bit for bit, a
 ``ShapeFormationEnv`` seeded ``seed + i``; the kernel equals its plain-Python twin
 (``reference.vector``) on seeded runs; bad actions are refused and change nothing; the
-Gymnasium face flattens the agents of all groups."""
+Gymnasium face flattens the agents of all instances."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def single_run(shape, world, seed: int, actions: np.ndarray, max_cycles: int,
 
 
 def vector_run(envs: VectorEnv, actions: np.ndarray, seed: int | None = None) -> list[list]:
-    """The same records, group by group, from a vector environment."""
+    """The same records, instance by instance, from a vector environment."""
     obs, infos = envs.reset(seed=seed)
     assert infos == {}
     records = [[(obs[g], envs.state()[g])] for g in range(envs.num_envs)]
@@ -88,33 +88,33 @@ def same(a: list, b: list) -> bool:
     ("square4", "3x3", "view", 7),
     ("line2", "center-block", "code", 1000),
 ])
-def test_each_group_is_the_single_env_seeded_seed_plus_i_bit_for_bit(shape, world,
+def test_each_instance_is_the_single_env_seeded_seed_plus_i_bit_for_bit(shape, world,
                                                                      observation, max_cycles):
-    groups, steps, seed = 5, 120, 40
+    instances, steps, seed = 5, 120, 40
     rng = np.random.default_rng(7)
-    envs = VectorEnv(shape, world, groups, seed=seed, observation=observation,
+    envs = VectorEnv(shape, world, instances, seed=seed, observation=observation,
                      max_cycles=max_cycles)
-    actions = rng.integers(0, 5, size=(steps, groups, envs.n_agents))
+    actions = rng.integers(0, 5, size=(steps, instances, envs.n_agents))
     records = vector_run(envs, actions)
-    for g in range(groups):
+    for g in range(instances):
         assert same(records[g], single_run(shape, world, seed + g, actions[:, g], max_cycles,
                                            observation))
     rewards = sum(r[1] for rec in records for r in rec[1:])
     ends = sum(bool(r[2] or r[3]) for rec in records for r in rec[1:])
-    assert ends > groups and (rewards > 0 or shape == "square4")  # episodes did end
+    assert ends > instances and (rewards > 0 or shape == "square4")  # episodes did end
 
 
-def twin_run(task: Task, seed: int, groups: int, actions: np.ndarray,
+def twin_run(task: Task, seed: int, instances: int, actions: np.ndarray,
              max_cycles: int) -> list[list]:
     """The plain-Python twin, driven as ``vector_run`` drives the kernel."""
-    states = [int(stream_state(seed + g)[0]) for g in range(groups)]
-    group_list = [twin.seeded_group(task.world, s) for s in states]
+    states = [int(stream_state(seed + g)[0]) for g in range(instances)]
+    instance_list = [twin.seeded_instance(task.world, s) for s in states]
     records = [[(twin.start(task.world, task.shape, task.symmetric, grp), list(grp.cells))]
-               for grp in group_list]
+               for grp in instance_list]
     for step_actions in actions:
-        steps = twin.step_groups(task.world, task.shape, task.symmetric, max_cycles,
-                                 group_list, step_actions.tolist())
-        for g, (s, grp) in enumerate(zip(steps, group_list)):
+        steps = twin.step_instances(task.world, task.shape, task.symmetric, max_cycles,
+                                 instance_list, step_actions.tolist())
+        for g, (s, grp) in enumerate(zip(steps, instance_list)):
             records[g].append((s.obs, s.reward, s.terminated, s.truncated, s.final_obs,
                                list(grp.cells)))
     return records
@@ -124,15 +124,15 @@ def twin_run(task: Task, seed: int, groups: int, actions: np.ndarray,
 @given(task=tasks(max_side=4, max_agents=3), seed=st.integers(0, 2**31),
        max_cycles=st.integers(1, 6), data=st.data())
 def test_the_kernel_equals_its_plain_python_twin(task, seed, max_cycles, data):
-    groups, steps = 3, 25
-    actions = np.array(data.draw(st.lists(st.integers(0, 4), min_size=steps * groups *
-                                          task.n_agents, max_size=steps * groups *
-                                          task.n_agents))).reshape(steps, groups, -1)
-    envs = VectorEnv(task.shape, task.world, groups, max_cycles=max_cycles,
+    instances, steps = 3, 25
+    actions = np.array(data.draw(st.lists(st.integers(0, 4), min_size=steps * instances *
+                                          task.n_agents, max_size=steps * instances *
+                                          task.n_agents))).reshape(steps, instances, -1)
+    envs = VectorEnv(task.shape, task.world, instances, max_cycles=max_cycles,
                      symmetric=task.symmetric)
     fast = vector_run(envs, actions, seed=seed)
-    slow = twin_run(task, seed, groups, actions, max_cycles)
-    for g in range(groups):
+    slow = twin_run(task, seed, instances, actions, max_cycles)
+    for g in range(instances):
         for k, (a, b) in enumerate(zip(fast[g], slow[g])):
             cells = [tuple(c) for c in a[-1].tolist()]
             assert cells == b[-1], (g, k)
@@ -140,7 +140,7 @@ def test_the_kernel_equals_its_plain_python_twin(task, seed, max_cycles, data):
 
 
 def test_autoreset_is_same_step_with_the_final_observation_in_infos():
-    """All wait for one step with ``max_cycles=1``: a group whose start was already a goal
+    """All wait for one step with ``max_cycles=1``: an instance whose start was already a goal
     terminates (reward 0), every other one is truncated; each restarts at once, its new
     start's observations returned, its last ones (its start's) in ``infos``."""
     envs = VectorEnv("line2", "5x5", 64, seed=0, max_cycles=1)
@@ -167,23 +167,23 @@ def test_seeding_reproduces_and_reset_without_a_seed_goes_on():
     assert np.array_equal(b.reset(seed=3)[0], first)
     assert not np.array_equal(a.reset()[0], first)            # the streams went on
     assert np.array_equal(a.reset(seed=3)[0], first)
-    assert len({tuple(row) for row in first.tolist()}) > 1    # groups differ
+    assert len({tuple(row) for row in first.tolist()}) > 1    # instances differ
     assert not np.array_equal(VectorEnv("square4", "7x7", 8).reset()[0],
                               VectorEnv("square4", "7x7", 8).reset()[0])
 
 
 @pytest.mark.parametrize("actions, where", [
-    (np.array([[0, 1], [2, 5], [0, 0]]), "group 1, agent_1: action 5"),
-    (np.array([[0, 1], [2, 3], [-1, 0]]), "group 2, agent_0: action -1"),
-    (np.array([[0, 1], [2, 3], [0, 7]]), "group 2, agent_1: action 7"),
-    (np.array([[0, 1], [2.5, 3], [0, 0]]), "group 1, agent_0: action 2.5"),
+    (np.array([[0, 1], [2, 5], [0, 0]]), "instance 1, agent_1: action 5"),
+    (np.array([[0, 1], [2, 3], [-1, 0]]), "instance 2, agent_0: action -1"),
+    (np.array([[0, 1], [2, 3], [0, 7]]), "instance 2, agent_1: action 7"),
+    (np.array([[0, 1], [2.5, 3], [0, 0]]), "instance 1, agent_0: action 2.5"),
     (np.array([[0, 1], [2, 3], [0, 0]], dtype=float), "action 0.0"),
-    (np.array([[0, 1], [True, 3], [0, 0]], dtype=object), "group 1, agent_0: action True"),
-    (np.array([[0, 1], [2, 3]]), "shape (2, 2)"),             # a group missing
+    (np.array([[0, 1], [True, 3], [0, 0]], dtype=object), "instance 1, agent_0: action True"),
+    (np.array([[0, 1], [2, 3]]), "shape (2, 2)"),             # an instance missing
     (np.array([[0, 1, 4], [2, 3, 4], [0, 0, 4]]), "shape (3, 3)"),  # an unknown agent
     (np.array([0, 1, 2, 3, 0, 0]), "shape (6,)"),
 ])
-def test_bad_actions_are_refused_naming_group_agent_and_value_and_nothing_changes(actions,
+def test_bad_actions_are_refused_naming_instance_agent_and_value_and_nothing_changes(actions,
                                                                                  where):
     envs = VectorEnv("line2", "5x5", 3, seed=1)
     untouched = VectorEnv("line2", "5x5", 3, seed=1)
@@ -234,20 +234,20 @@ def test_step_before_reset_is_refused():
 
 
 def test_the_gymnasium_face_flattens_the_agents_of_all_groups():
-    flat = SharedPolicyVectorEnv("square4", "7x7", groups=6, seed=9, max_cycles=3)
-    grouped = VectorEnv("square4", "7x7", 6, seed=9, max_cycles=3)
+    flat = SharedPolicyVectorEnv("square4", "7x7", instances=6, seed=9, max_cycles=3)
+    nested = VectorEnv("square4", "7x7", 6, seed=9, max_cycles=3)
     assert isinstance(flat, gymnasium.vector.VectorEnv) and flat.num_envs == 24
     assert flat.single_action_space == gymnasium.spaces.Discrete(5)
     assert flat.single_observation_space == gymnasium.spaces.Discrete(3**8)
     assert flat.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
     obs, _ = flat.reset()
     assert obs.shape == (24,) and flat.observation_space.contains(obs)
-    assert np.array_equal(obs, grouped.reset()[0].ravel())
+    assert np.array_equal(obs, nested.reset()[0].ravel())
     flat.action_space.seed(0)
     for _ in range(3):
         actions = flat.action_space.sample()
         obs, rewards, terms, truncs, infos = flat.step(actions)
-        g_obs, g_rewards, g_terms, g_truncs, g_infos = grouped.step(actions.reshape(6, 4))
+        g_obs, g_rewards, g_terms, g_truncs, g_infos = nested.step(actions.reshape(6, 4))
         assert np.array_equal(obs, g_obs.ravel())
         assert np.array_equal(rewards, np.repeat(g_rewards, 4))
         assert np.array_equal(terms, np.repeat(g_terms, 4))
@@ -262,7 +262,15 @@ def test_the_gymnasium_face_flattens_the_agents_of_all_groups():
 
 def test_the_training_example_runs():
     example = Path(__file__).resolve().parent.parent / "examples" / "tabular_vector.py"
-    done = subprocess.run([sys.executable, str(example), "--groups", "8", "--steps", "20"],
+    done = subprocess.run([sys.executable, str(example), "--instances", "8", "--steps", "20"],
                           check=False, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert "after training, epsilon 0.0" in done.stdout
+
+
+def test_the_gymnasium_face_still_takes_version_0_2s_groups_keyword():
+    with pytest.warns(DeprecationWarning, match="instances"):
+        old = SharedPolicyVectorEnv("line2", "5x5", groups=3, seed=1)
+    assert old.num_envs == 6
+    assert np.array_equal(old.reset()[0],
+                          SharedPolicyVectorEnv("line2", "5x5", instances=3, seed=1).reset()[0])

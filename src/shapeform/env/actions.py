@@ -36,15 +36,22 @@ def check_action(agent: str, value: Any) -> int:
 
 def joint_action(actions: Mapping[str, Any], agents: Sequence[str]) -> list[int]:
     """Every agent's checked action, in agent order: ``actions`` must hold exactly the
-    live ``agents``."""
-    if not isinstance(actions, Mapping):
+    live ``agents``. (The common case, a dict of every live agent's ``int``, is checked
+    first and fast: it is most of a single environment's step.)"""
+    if type(actions) is not dict and not isinstance(actions, Mapping):
         raise ShapeformError(f"actions {actions!r}: give a dict from agent name to action")
-    if len(actions) != len(agents) or any(a not in actions for a in agents):
-        for key, value in actions.items():
-            if key not in agents:
-                raise ShapeformError(f"{key!r}: not a live agent (action {value!r}); the "
-                                     f"live agents are {', '.join(agents) or 'none'}")
-        missing = [a for a in agents if a not in actions]
-        raise ShapeformError(f"{missing[0]}: no action given (every live agent acts each "
-                             f"step; {WAIT} is wait)")
-    return [check_action(a, actions[a]) for a in agents]
+    if len(actions) == len(agents):
+        try:
+            values = [actions[a] for a in agents]
+        except KeyError:
+            values = None
+        if values is not None:
+            return [v if type(v) is int and 0 <= v < N_ACTIONS else check_action(a, v)
+                    for a, v in zip(agents, values)]
+    for key, value in actions.items():
+        if key not in agents:
+            raise ShapeformError(f"{key!r}: not a live agent (action {value!r}); the "
+                                 f"live agents are {', '.join(agents) or 'none'}")
+    missing = [a for a in agents if a not in actions]
+    raise ShapeformError(f"{missing[0]}: no action given (every live agent acts each "
+                         f"step; {WAIT} is wait)")

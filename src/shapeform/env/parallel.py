@@ -2,7 +2,7 @@
 
 A group of ``n`` anonymous agents on a grid must gather into a prescribed shape anywhere in
 the world (``../shared/spec/SEMANTICS.md``): the simulator contract, stepped by the numba
-kernels of ``shapeform.kernels.vector`` (``start_group``, ``step_group``: the goal test and
+kernels of ``shapeform.kernels.vector`` (``start_instance``, ``step_instance``: the goal test and
 the reward and termination of ``shapeform.kernels.rules``), which the tests hold equal to
 the contract's plain-Python reading (``shapeform.reference``).
 
@@ -44,7 +44,7 @@ Seeding: the one source of randomness, the random start, draws from a SplitMix64
 ``reset(seed=s)`` (``s`` a whole number >= 0) starts it at ``shapeform.seeding.
 stream_state(s)`` and puts the free-cell list back in row-major order; ``reset()`` goes on
 with the stream (so episodes after a seeded reset are reproducible too); the first reset
-without a seed draws one from the operating system. Group ``i`` of
+without a seed draws one from the operating system. Instance ``i`` of
 ``shapeform.vector.VectorEnv(seed=s)`` is this environment reset with seed ``s + i``, then
 reset without a seed after each episode.
 
@@ -73,7 +73,7 @@ from shapeform.env.render import draw_frame, draw_image
 from shapeform.env.window import Window
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import goal_of
-from shapeform.kernels.vector import GroupArrays, start_group, step_group
+from shapeform.kernels.vector import InstanceArrays, compiled, start_instance, step_instance
 from shapeform.seeding import stream_state
 from shapeform.task import N_ACTIONS, make_task
 from shapeform.world import Shape, World, load_shape, load_world, validate_world
@@ -130,14 +130,18 @@ class ShapeFormationEnv(ParallelEnv):
         t = self.task
         self._kernel_task = t.kernel()
         self._task_tuple = tuple(self._kernel_task)  # kernels.vector: plain tuples
-        # one group, laid out as the kernels' [groups, ...] arrays with a single row
+        # the environment as the vector kernels' one instance: [1, ...] arrays
         n = self.shape.n
-        self._group = GroupArrays(t.grid0.copy()[None, :], np.full((1, n), -1, dtype=np.int64),
-                                  t.free_idx.copy()[None, :], np.zeros(1, dtype=np.uint64),
-                                  np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.int64))
-        self._pos = self._group.pos
+        self._instance = InstanceArrays(
+            t.grid0.copy()[None, :], np.full((1, n), -1, dtype=np.int64),
+            t.free_idx.copy()[None, :], np.zeros(1, dtype=np.uint64),
+            np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.int64))
+        self._pos = self._instance.pos
         self._obs = np.zeros((1, n), dtype=np.int64)
-        self._group_tuple = tuple(self._group)
+        self._joint = np.zeros((1, n), dtype=np.int64)
+        self._inst_tuple = tuple(self._instance)
+        self._step = compiled(step_instance, self._task_tuple, self._inst_tuple, self._joint, 0,
+                              self.max_cycles, self._obs)
         self._seeded = False
         self._window = Window(RENDER_FPS, "shapeform") if render_mode == "human" else None
 
@@ -155,8 +159,8 @@ class ShapeFormationEnv(ParallelEnv):
 
     def is_goal(self) -> bool:
         """True if the agents now form the shape (``kernels.rules.is_goal``)."""
-        return bool(self._pos[0, 0] >= 0) and goal_of(self._kernel_task, self._group.grids[0],
-                                                      self._pos[0])
+        return bool(self._pos[0, 0] >= 0) and goal_of(self._kernel_task,
+                                                      self._instance.grids[0], self._pos[0])
 
     def _observations(self) -> dict[str, Any]:
         if self.observation == "code":
@@ -165,14 +169,14 @@ class ShapeFormationEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None,
               options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
-        group = self._group
+        instance = self._instance
         if seed is not None or not self._seeded:
-            group.states[:] = seed_state(seed) if seed is not None else fresh_state()
-            group.grids[:] = self.task.grid0
-            group.free[:] = self.task.free_idx
-            group.pos[:] = -1
+            instance.states[:] = seed_state(seed) if seed is not None else fresh_state()
+            instance.grids[:] = self.task.grid0
+            instance.free[:] = self.task.free_idx
+            instance.pos[:] = -1
             self._seeded = True
-        start_group(self._task_tuple, self._group_tuple, 0, self._obs)
+        start_instance(self._task_tuple, self._inst_tuple, 0, self._obs)
         self.agents = list(self.possible_agents)
         self.cycles = 0
         return self._observations(), {a: {} for a in self.agents}
@@ -180,8 +184,8 @@ class ShapeFormationEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents and not actions:
             return {}, {}, {}, {}, {}
-        joint = np.array([joint_action(actions, self.agents)], dtype=np.int64)
-        reward, done, truncated = step_group(self._task_tuple, self._group_tuple, joint, 0,
+        self._joint[0] = joint_action(actions, self.agents)
+        reward, done, truncated = self._step(self._task_tuple, self._inst_tuple, self._joint, 0,
                                              self.max_cycles, self._obs)
         self.cycles += 1
         live = self.agents

@@ -1,34 +1,35 @@
-"""The environments' hot loops: one group's start and step, and many groups in one call.
+"""The environments' hot loops: one instance's start and step, and many instances in one call.
 
-``shapeform.env.ShapeFormationEnv`` steps its one group with ``start_group`` and
-``step_group``; ``shapeform.vector.VectorEnv`` steps ``G`` independent groups with
-``reset_groups`` and ``step_groups``, which run the same two functions group by group, so a
-group of the vector environment is the single environment, draw for draw. The twin is
+``shapeform.env.ShapeFormationEnv`` steps its one instance with ``start_instance`` and
+``step_instance``; ``shapeform.vector.VectorEnv`` steps ``G`` independent instances with
+``reset_instances`` and ``step_instances``, which run the same two functions instance by
+instance, so an instance of the vector environment is the single environment, draw for
+draw. The twin is
 ``shapeform.reference.vector``.
 
-Arrays, for ``G`` groups of ``n`` agents on a task (``shapeform.task.Task``) with ``L``
+Arrays, for ``G`` instances of ``n`` agents on a task (``shapeform.task.Task``) with ``L``
 padded cells and ``m`` free cells:
 
-- ``grids``  int8[G, L]: each group's padded grid (0 empty, 1 agent, 2 blocked);
+- ``grids``  int8[G, L]: each instance's padded grid (0 empty, 1 agent, 2 blocked);
 - ``pos``    int64[G, n]: the agents' padded cells, in agent order;
-- ``free``   int64[G, m]: each group's free cells, shuffled in place by its random starts
+- ``free``   int64[G, m]: each instance's free cells, shuffled in place by its random starts
   (``kernels.simulator.random_start``); a seeded reset puts them back in row-major order;
-- ``states`` uint64[G]: one SplitMix64 stream per group (its only randomness: the starts);
-- ``start_goal`` bool[G]: the group's current start is already a goal;
-- ``cycles`` int64[G]: steps since the group's start.
+- ``states`` uint64[G]: one SplitMix64 stream per instance (its only randomness: the starts);
+- ``start_goal`` bool[G]: the instance's current start is already a goal;
+- ``cycles`` int64[G]: steps since the instance's start.
 
-One step of a group (``ShapeFormationEnv``'s contract): the moves, then the observations
+One step of an instance (``ShapeFormationEnv``'s contract): the moves, then the observations
 and the goal test; ``done = start_goal or formed``; reward 1.0 iff formed and the start was
-not a goal; truncated iff not done and ``cycles >= max_cycles``. In ``step_groups`` a group
+not a goal; truncated iff not done and ``cycles >= max_cycles``. In ``step_instances`` an instance
 that is done or truncated is put at a fresh random start at once (its last observation is
 saved in ``final_obs`` first).
 
-The per-group functions take the ``[G, ...]`` arrays and a group index ``g`` rather than
+The per-instance functions take the ``[G, ...]`` arrays and an instance index ``g`` rather than
 row slices where they loop over agents (a slice costs a reference-count pair per call);
-the goal test is ``rules.is_goal`` on the group's rows and the outcome
+the goal test is ``rules.is_goal`` on the instance's rows and the outcome
 ``rules.episode_outcome``, the rules every kernel shares.
 
-The groups' arrays travel as one ``GroupArrays`` value and a step's outputs as one
+The instances' arrays travel as one ``InstanceArrays`` value and a step's outputs as one
 ``StepOut``; the task as a ``rules.KernelTask`` (``Task.kernel()``); from Python, as plain
 tuples of them (see the entry points).
 """
@@ -38,26 +39,26 @@ from __future__ import annotations
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, typeof
 
 from shapeform.kernels.rules import KernelTask, episode_outcome, is_goal
 from shapeform.kernels.simulator import random_start
 
-GroupArrays = namedtuple("GroupArrays", ["grids", "pos", "free", "states", "start_goal",
-                                         "cycles"])
-GroupArrays.__doc__ = """The ``G`` groups' state (see the module docstring): ``grids``
+InstanceArrays = namedtuple("InstanceArrays", ["grids", "pos", "free", "states",
+                                               "start_goal", "cycles"])
+InstanceArrays.__doc__ = """The ``G`` instances' state (see the module docstring): ``grids``
 int8[G, L], ``pos`` int64[G, n], ``free`` int64[G, m], ``states`` uint64[G],
 ``start_goal`` bool[G], ``cycles`` int64[G]."""
 
 StepOut = namedtuple("StepOut", ["obs", "rewards", "terminated", "truncated", "final_obs"])
 StepOut.__doc__ = """What a step writes: ``obs`` int64[G, n], ``rewards`` float64[G],
 ``terminated`` and ``truncated`` bool[G], ``final_obs`` int64[G, n] (the last observation
-of a group that ended, before its restart)."""
+of an instance that ended, before its restart)."""
 
 
 @njit(cache=True)
-def move_group(grids, pos, actions, g, moves):
-    """Group ``g``'s actions carried out one agent at a time, in agent order: an agent moves
+def move_instance(grids, pos, actions, g, moves):
+    """Instance ``g``'s actions carried out one agent at a time, in agent order: an agent moves
     iff its target cell is empty at that moment (branch-free, as ``apply_actions``)."""
     for i in range(pos.shape[1]):
         p = pos[g, i]
@@ -69,7 +70,7 @@ def move_group(grids, pos, actions, g, moves):
 
 
 @njit(cache=True)
-def observe_group(grids, pos, g, nbr, obs):
+def observe_instance(grids, pos, g, nbr, obs):
     """``obs[g, i]``: the observation code ``sum_k grid[p + nbr[k]] 3**k`` of agent ``i``."""
     for i in range(pos.shape[1]):
         p = pos[g, i]
@@ -82,76 +83,76 @@ def observe_group(grids, pos, g, nbr, obs):
 
 
 @njit(cache=True)
-def group_start(task, groups, g, obs):
-    """A fresh random start for group ``g`` (of the ``GroupArrays`` value ``groups``) from
+def instance_start(task, instances, g, obs):
+    """A fresh random start for instance ``g`` (of the ``InstanceArrays`` value ``instances``) from
     its stream ``states[g]``, observed into ``obs[g]``; ``start_goal[g]`` and
     ``cycles[g]`` are set. Returns whether the start is already a goal."""
-    grids, pos = groups.grids, groups.pos
-    random_start(grids[g], pos[g], groups.free[g], groups.states[g:g + 1])
-    observe_group(grids, pos, g, task.nbr, obs)
+    grids, pos = instances.grids, instances.pos
+    random_start(grids[g], pos[g], instances.free[g], instances.states[g:g + 1])
+    observe_instance(grids, pos, g, task.nbr, obs)
     formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
                      task.width, task.height)
-    groups.start_goal[g] = formed
-    groups.cycles[g] = 0
+    instances.start_goal[g] = formed
+    instances.cycles[g] = 0
     return formed
 
 
 # The entry points below are called once per environment step, from Python. They take the
-# task, the groups and the outputs as plain tuples (``tuple(value)``) and name them inside:
+# task, the instances and the outputs as plain tuples (``tuple(value)``) and name them inside:
 # numba's dispatcher types a namedtuple argument in Python, about 5 us a call (measured),
 # which would cost a single environment a third of its speed; a plain tuple takes its
 # fast path. In their loops they read the arrays out of the values once, before the
 # loop: an array read out of a tuple costs a reference-count pair each time.
 
 @njit(cache=True)
-def start_group(task, groups, g, obs):
-    """``group_start`` for group ``g`` (``task``: ``tuple(KernelTask)``, ``groups``:
-    ``tuple(GroupArrays)``)."""
-    return group_start(KernelTask(*task), GroupArrays(*groups), g, obs)
+def start_instance(task, instances, g, obs):
+    """``instance_start`` for instance ``g`` (``task``: ``tuple(KernelTask)``, ``instances``:
+    ``tuple(InstanceArrays)``)."""
+    return instance_start(KernelTask(*task), InstanceArrays(*instances), g, obs)
 
 
 @njit(cache=True)
-def step_group(task, groups, actions, g, max_cycles, obs):
-    """One time step of group ``g`` without the restart (the single environment's): the
+def step_instance(task, instances, actions, g, max_cycles, obs):
+    """One time step of instance ``g`` without the restart (the single environment's): the
     moves, every agent's new observation into ``obs[g]``, then the goal test. Returns
     ``rules.episode_outcome``'s ``(reward, terminated, truncated)``."""
-    task, groups = KernelTask(*task), GroupArrays(*groups)
-    grids, pos, cycles = groups.grids, groups.pos, groups.cycles
-    move_group(grids, pos, actions, g, task.moves)
-    observe_group(grids, pos, g, task.nbr, obs)
+    task, instances = KernelTask(*task), InstanceArrays(*instances)
+    grids, pos, cycles = instances.grids, instances.pos, instances.cycles
+    move_instance(grids, pos, actions, g, task.moves)
+    observe_instance(grids, pos, g, task.nbr, obs)
     formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
                      task.width, task.height)
     cycles[g] += 1
-    return episode_outcome(formed, groups.start_goal[g], cycles[g], max_cycles)
+    return episode_outcome(formed, instances.start_goal[g], cycles[g], max_cycles)
 
 
 @njit(cache=True)
-def reset_groups(task, groups, obs):
-    """A fresh random start for every group, each from its own stream; ``obs[g]`` gets
-    group ``g``'s observations (the arguments as ``start_group``'s)."""
-    task, groups = KernelTask(*task), GroupArrays(*groups)
-    for g in range(groups.grids.shape[0]):
-        group_start(task, groups, g, obs)
+def reset_instances(task, instances, obs):
+    """A fresh random start for every instance, each from its own stream; ``obs[g]`` gets
+    instance ``g``'s observations (the arguments as ``start_instance``'s)."""
+    task, instances = KernelTask(*task), InstanceArrays(*instances)
+    for g in range(instances.grids.shape[0]):
+        instance_start(task, instances, g, obs)
 
 
 @njit(cache=True)
-def step_groups(task, groups, actions, max_cycles, out):
-    """One step of every group (``actions``: int64[G, n], already checked), with the
-    same-step autoreset: each group's step is ``step_group``'s, and a group that ends is
+def step_instances(task, instances, actions, max_cycles, out):
+    """One step of every instance (``actions``: int64[G, n], already checked), with the
+    same-step autoreset: each instance's step is ``step_instance``'s, and an instance that ends is
     restarted at once: ``out.obs[g]`` is its new start, ``out.final_obs[g]`` its last
-    observation (rows of groups that go on are left as they were); ``out``:
-    ``tuple(StepOut)``, the other arguments as ``step_group``'s. Returns the number of
-    groups that ended."""
-    named, groups = KernelTask(*task), GroupArrays(*groups)
-    grids, pos, start_goal, cycles = groups.grids, groups.pos, groups.start_goal, \
-        groups.cycles
+    observation (rows of instances that go on are left as they were); ``out``:
+    ``tuple(StepOut)``, the other arguments as ``step_instance``'s. Returns the number of
+    instances that ended."""
+    named, instances = KernelTask(*task), InstanceArrays(*instances)
+    grids, pos, start_goal, cycles = instances.grids, instances.pos, instances.start_goal, \
+        instances.cycles
     obs, rewards, terminated, truncated, final_obs = out
     _, _, _, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     ended = 0
     for g in range(grids.shape[0]):
-        # step_group's body (a call, with the arrays it needs, cost 2.5x the step)
-        move_group(grids, pos, actions, g, moves)
-        observe_group(grids, pos, g, nbr, obs)
+        # step_instance's body (a call, with the arrays it needs, cost 2.5x the step)
+        move_instance(grids, pos, actions, g, moves)
+        observe_instance(grids, pos, g, nbr, obs)
         formed = is_goal(grids[g], pos[g], goal_offsets, goal_info, wp, width, height)
         cycles[g] += 1
         reward, done, cut = episode_outcome(formed, start_goal[g], cycles[g], max_cycles)
@@ -161,6 +162,18 @@ def step_groups(task, groups, actions, max_cycles, out):
         if done or cut:
             for i in range(pos.shape[1]):
                 final_obs[g, i] = obs[g, i]
-            group_start(named, groups, g, obs)
+            instance_start(named, instances, g, obs)
             ended += 1
     return ended
+
+
+def compiled(kernel, *args):
+    """``kernel``'s compiled specialisation for the types of ``args`` (an example call):
+    a callable that skips the dispatcher's typing of the arguments on every call. Typing
+    two tuples of arrays costs about as much as a single environment's step itself
+    (measured: benchmarks/peers.py), so ``ShapeFormationEnv`` binds its step once. The
+    callable takes arguments of exactly those types; without JIT (``NUMBA_DISABLE_JIT=1``)
+    it is ``kernel`` itself."""
+    if not hasattr(kernel, "compile"):
+        return kernel
+    return kernel.compile(tuple(typeof(a) for a in args))

@@ -1,6 +1,6 @@
-"""Plain-Python twin of ``shapeform.kernels.vector``: groups stepped one after another.
+"""Plain-Python twin of ``shapeform.kernels.vector``: instances stepped one after another.
 
-A group is its agents' cells, its list of free cells (row-major at a seeded reset, then
+An instance is its agents' cells, its list of free cells (row-major at a seeded reset, then
 shuffled in place by its random starts), its SplitMix64 stream, whether its start is
 already a goal, and its step count. It observes, steps and tests for the goal with the
 contract's own ``observe``, ``step`` and ``is_goal`` (``reference.simulator``), and draws
@@ -19,8 +19,8 @@ Cell = tuple[int, int]
 
 
 @dataclass
-class Group:
-    """One group of the vector environment (see the module docstring)."""
+class Instance:
+    """One instance of the vector environment (see the module docstring)."""
 
     rng: SplitMix64
     free: list[Cell]
@@ -30,8 +30,8 @@ class Group:
 
 
 @dataclass(frozen=True)
-class GroupStep:
-    """What one step of one group gives: as ``kernels.vector.step_groups`` writes it."""
+class InstanceStep:
+    """What one step of one instance gives: as ``kernels.vector.step_instances`` writes it."""
 
     obs: list[int]
     reward: float
@@ -40,40 +40,40 @@ class GroupStep:
     final_obs: list[int] | None
 
 
-def seeded_group(world: World, state: int) -> Group:
-    """A group at a seeded reset: the stream at ``state``, the free cells row-major."""
-    return Group(rng=SplitMix64(state), free=world.free_cells())
+def seeded_instance(world: World, state: int) -> Instance:
+    """An instance at a seeded reset: the stream at ``state``, the free cells row-major."""
+    return Instance(rng=SplitMix64(state), free=world.free_cells())
 
 
-def start(world: World, shape: Shape, symmetric: bool, group: Group) -> list[int]:
-    """A fresh random start for ``group``; returns its observations."""
-    free, m = group.free, len(group.free)
+def start(world: World, shape: Shape, symmetric: bool, instance: Instance) -> list[int]:
+    """A fresh random start for ``instance``; returns its observations."""
+    free, m = instance.free, len(instance.free)
     for i in range(shape.n):
-        j = i + int(group.rng.uniform01() * (m - i))
+        j = i + int(instance.rng.uniform01() * (m - i))
         free[i], free[j] = free[j], free[i]
-    group.cells = free[: shape.n]
-    group.start_goal = is_goal(world, shape, group.cells, symmetric)
-    group.cycles = 0
-    return observe(world, group.cells)
+    instance.cells = free[: shape.n]
+    instance.start_goal = is_goal(world, shape, instance.cells, symmetric)
+    instance.cycles = 0
+    return observe(world, instance.cells)
 
 
-def step_group(world: World, shape: Shape, symmetric: bool, max_cycles: int, group: Group,
-               actions: list[int]) -> GroupStep:
-    """One step of ``group``, restarting it at once if it ends (the same-step autoreset)."""
-    group.cells = step(world, group.cells, actions)
-    group.cycles += 1
-    formed = is_goal(world, shape, group.cells, symmetric)
-    done = group.start_goal or formed
-    reward = 1.0 if formed and not group.start_goal else 0.0
-    truncated = not done and group.cycles >= max_cycles
-    obs = observe(world, group.cells)
+def step_instance(world: World, shape: Shape, symmetric: bool, max_cycles: int,
+                  instance: Instance, actions: list[int]) -> InstanceStep:
+    """One step of ``instance``, restarting it at once if it ends (the same-step autoreset)."""
+    instance.cells = step(world, instance.cells, actions)
+    instance.cycles += 1
+    formed = is_goal(world, shape, instance.cells, symmetric)
+    done = instance.start_goal or formed
+    reward = 1.0 if formed and not instance.start_goal else 0.0
+    truncated = not done and instance.cycles >= max_cycles
+    obs = observe(world, instance.cells)
     if not (done or truncated):
-        return GroupStep(obs, reward, done, truncated, None)
-    return GroupStep(start(world, shape, symmetric, group), reward, done, truncated, obs)
+        return InstanceStep(obs, reward, done, truncated, None)
+    return InstanceStep(start(world, shape, symmetric, instance), reward, done, truncated, obs)
 
 
-def step_groups(world: World, shape: Shape, symmetric: bool, max_cycles: int,
-                groups: list[Group], actions: list[list[int]]) -> list[GroupStep]:
-    """Twin of ``kernels.vector.step_groups``: every group's step, in group order."""
-    return [step_group(world, shape, symmetric, max_cycles, g, a)
-            for g, a in zip(groups, actions)]
+def step_instances(world: World, shape: Shape, symmetric: bool, max_cycles: int,
+                   instances: list[Instance], actions: list[list[int]]) -> list[InstanceStep]:
+    """Twin of ``kernels.vector.step_instances``: every instance's step, in instance order."""
+    return [step_instance(world, shape, symmetric, max_cycles, g, a)
+            for g, a in zip(instances, actions)]

@@ -1,10 +1,10 @@
-"""Vector environments: many shape-formation groups stepped in one numba call.
+"""Vector environments: many shape-formation instances stepped in one numba call.
 
-- ``groups``: ``VectorEnv``, ``num_envs`` independent groups with per-group arrays
+- ``instances``: ``VectorEnv``, ``num_envs`` independent instances with per-instance arrays
   (observations ``[num_envs, n]``, rewards and flags ``[num_envs]``), same-step autoreset,
-  group ``i`` of seed ``s`` bit for bit ``ShapeFormationEnv`` seeded ``s + i``.
-- ``shared``: ``SharedPolicyVectorEnv``, the same groups as a ``gymnasium.vector.VectorEnv``
-  whose sub-environments are the agents of all groups (one shared policy).
+  instance ``i`` of seed ``s`` bit for bit ``ShapeFormationEnv`` seeded ``s + i``.
+- ``shared``: ``SharedPolicyVectorEnv``, the same instances as a ``gymnasium.vector.VectorEnv``
+  whose sub-environments are the agents of all instances (one shared policy).
 
     from shapeform.vector import VectorEnv
     envs = VectorEnv("square4", "7x7", num_envs=4096, seed=0)
@@ -12,7 +12,7 @@
     obs, rewards, terminated, truncated, infos = envs.step(actions)   # int64[4096, 4]
 """
 
-from shapeform.vector.groups import VectorEnv, check_actions
+from shapeform.vector.instances import VectorEnv, check_actions
 from shapeform.vector.shared import SharedPolicyVectorEnv
 
 __all__ = ["SharedPolicyVectorEnv", "VectorEnv", "check_actions"]

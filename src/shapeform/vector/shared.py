@@ -1,11 +1,11 @@
-"""``SharedPolicyVectorEnv``: the groups' agents as one Gymnasium vector environment.
+"""``SharedPolicyVectorEnv``: the instances' agents as one Gymnasium vector environment.
 
-For single-policy libraries (parameter sharing): every agent of every group is one
-sub-environment of a ``gymnasium.vector.VectorEnv``, ``num_envs = groups * n`` of them, in
-the order group 0's agents ``0 .. n-1``, then group 1's, ...; sub-environment
-``g * n + i`` is agent ``i`` of group ``g``. Each sees its own observation, receives its
-group's reward and ends when its group ends. Underneath is one ``VectorEnv`` (its module
-docstring holds the rules, the seeding and the action checks), so all groups still step
+For single-policy libraries (parameter sharing): every agent of every instance is one
+sub-environment of a ``gymnasium.vector.VectorEnv``, ``num_envs = instances * n`` of them, in
+the order instance 0's agents ``0 .. n-1``, then instance 1's, ...; sub-environment
+``g * n + i`` is agent ``i`` of instance ``g``. Each sees its own observation, receives its
+instance's reward and ends when its instance ends. Underneath is one ``VectorEnv`` (its module
+docstring holds the rules, the seeding and the action checks), so all instances still step
 in one numba call.
 
 | | |
@@ -15,13 +15,14 @@ in one numba call.
 | ``single_observation_space`` | ``Discrete(6561)`` (``observation="code"``) or ``MultiDiscrete(full((3, 3), 3), int8)`` (``"view"``) |
 | ``metadata["autoreset_mode"]`` | ``AutoresetMode.SAME_STEP`` |
 
-In the same-step mode, the observation returned for an agent whose group ended is its
-group's new start; ``infos["final_obs"]`` (object array, one entry per agent, ``None``
-where its group goes on) holds its last observation, ``infos["_final_obs"]`` the mask.
+In the same-step mode, the observation returned for an agent whose instance ended is its
+instance's new start; ``infos["final_obs"]`` (object array, one entry per agent, ``None``
+where its instance goes on) holds its last observation, ``infos["_final_obs"]`` the mask.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, ClassVar
 
 import gymnasium
@@ -29,24 +30,29 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from shapeform.vector.groups import VectorEnv
+from shapeform.vector.instances import VectorEnv
 from shapeform.world import Shape, World
 
 
 class SharedPolicyVectorEnv(gymnasium.vector.VectorEnv):
-    """All agents of ``groups`` shape-formation groups as one Gymnasium vector env."""
+    """All agents of ``instances`` shape-formation instances as one Gymnasium vector env."""
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
-                 groups: int = 1, seed: int | None = None, observation: str = "code",
-                 max_cycles: int = 1000, symmetric: bool = False) -> None:
-        self.groups = VectorEnv(shape, world, groups, seed=seed, observation=observation,
+                 instances: int = 1, seed: int | None = None, observation: str = "code",
+                 max_cycles: int = 1000, symmetric: bool = False,
+                 groups: int | None = None) -> None:
+        if groups is not None:  # version 0.2's name for the instances
+            warnings.warn("SharedPolicyVectorEnv(groups=...) is now instances=...",
+                          DeprecationWarning, stacklevel=2)
+            instances = groups
+        self.vector = VectorEnv(shape, world, instances, seed=seed, observation=observation,
                                 max_cycles=max_cycles, symmetric=symmetric)
-        self.n_agents = self.groups.n_agents
-        self.num_envs = self.groups.num_envs * self.n_agents
-        self.single_observation_space = self.groups.single_observation_space
-        self.single_action_space = self.groups.single_action_space
+        self.n_agents = self.vector.n_agents
+        self.num_envs = self.vector.num_envs * self.n_agents
+        self.single_observation_space = self.vector.single_observation_space
+        self.single_action_space = self.vector.single_action_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
@@ -56,16 +62,16 @@ class SharedPolicyVectorEnv(gymnasium.vector.VectorEnv):
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
-        obs, infos = self.groups.reset(seed=seed, options=options)
+        obs, infos = self.vector.reset(seed=seed, options=options)
         return self._flat(obs), infos
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict]:
         """``actions``: one per agent, ``num_envs`` of them, in sub-environment order."""
         actions = np.asarray(actions)
-        grouped = actions.reshape(self.groups.num_envs, self.n_agents) \
+        joint = actions.reshape(self.vector.num_envs, self.n_agents) \
             if actions.shape == (self.num_envs,) else actions  # the check names bad shapes
-        obs, rewards, terminated, truncated, infos = self.groups.step(grouped)
+        obs, rewards, terminated, truncated, infos = self.vector.step(joint)
         n = self.n_agents
         if infos:
             ended = np.repeat(infos["_final_obs"], n)
@@ -79,4 +85,4 @@ class SharedPolicyVectorEnv(gymnasium.vector.VectorEnv):
                 np.repeat(truncated, n), infos)
 
     def close_extras(self, **kwargs: Any) -> None:
-        self.groups.close()
+        self.vector.close()

@@ -1,37 +1,37 @@
-"""``VectorEnv``: many independent groups, stepped together in one numba call.
+"""``VectorEnv``: many independent instances, stepped together in one numba call.
 
-Each of the ``num_envs`` groups is one ``shapeform.env.ShapeFormationEnv`` episode after
-another: the same task, rules, rewards, termination and truncation, the agents of a group
-acting in agent order. All groups are stepped by one call of
-``kernels.vector.step_groups`` (its plain-Python twin: ``reference.vector``).
+Each of the ``num_envs`` instances is one ``shapeform.env.ShapeFormationEnv`` episode after
+another: the same task, rules, rewards, termination and truncation, the agents of an instance
+acting in agent order. All instances are stepped by one call of
+``kernels.vector.step_instances`` (its plain-Python twin: ``reference.vector``).
 
 | | |
 |---|---|
 | Import | ``from shapeform.vector import VectorEnv`` |
 | Actions | ``int64[num_envs, n]`` (any integer dtype), each in ``0..4`` |
 | Observations | ``int64[num_envs, n]`` codes (``observation="code"``, the default) or ``int8[num_envs, n, 3, 3]`` views (``"view"``) |
-| Rewards | ``float64[num_envs]``: the group's reward (every agent of the group receives it) |
+| Rewards | ``float64[num_envs]``: the instance's reward (every agent of the instance receives it) |
 | Terminated, truncated | ``bool[num_envs]`` |
 | Autoreset | same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``) |
 
-Autoreset: a group that terminates (forms the shape, or started formed) or is truncated
+Autoreset: an instance that terminates (forms the shape, or started formed) or is truncated
 (``max_cycles`` steps) is put at a fresh random start in the same ``step`` call. The
 observation returned for it is its new start's; as in Gymnasium's same-step mode,
-``infos["final_obs"]`` (an object array, ``None`` for groups that go on) holds the last
-observation of each group that ended, ``infos["_final_obs"]`` marks them, and
+``infos["final_obs"]`` (an object array, ``None`` for instances that go on) holds the last
+observation of each instance that ended, ``infos["_final_obs"]`` marks them, and
 ``infos["final_info"]``/``infos["_final_info"]`` are their (empty) infos and the same mask.
-``infos`` is ``{}`` on a step where no group ended.
+``infos`` is ``{}`` on a step where no instance ended.
 
-Seeding: group ``i`` of ``VectorEnv(..., seed=s)`` (or ``reset(seed=s)``) is, bit for bit,
+Seeding: instance ``i`` of ``VectorEnv(..., seed=s)`` (or ``reset(seed=s)``) is, bit for bit,
 a ``ShapeFormationEnv`` reset with ``seed=s + i`` and then reset without a seed after each
 of its episodes, given the same actions (Gymnasium's vector convention of seeding
 sub-environment ``i`` with ``s + i``). ``reset()`` without a seed goes on with every
-group's stream, as ``ShapeFormationEnv.reset()`` does; the constructor's ``seed`` serves
+instance's stream, as ``ShapeFormationEnv.reset()`` does; the constructor's ``seed`` serves
 the first ``reset()``; with no seed at all the streams come from the operating system.
 
 Actions are checked in one vectorised pass before anything moves: a shape other than
 ``(num_envs, n)`` (an agent missing or unknown), a non-integer dtype or a value outside
-``0..4`` raises ``ShapeformError`` (a ``ValueError``) naming the group, the agent and the
+``0..4`` raises ``ShapeformError`` (a ``ValueError``) naming the instance, the agent and the
 value, and the state is left as it was.
 """
 
@@ -46,7 +46,7 @@ from gymnasium.vector import AutoresetMode
 from shapeform.env.observation import VIEW_SIDE, VIEWS, check_observation, observation_space
 from shapeform.env.parallel import build_task, fresh_state, seed_state
 from shapeform.errors import ShapeformError
-from shapeform.kernels.vector import GroupArrays, reset_groups, step_groups
+from shapeform.kernels.vector import InstanceArrays, reset_instances, step_instances
 from shapeform.limits import check_memory
 from shapeform.task import N_ACTIONS, N_OBS
 from shapeform.world import Shape, World
@@ -58,7 +58,7 @@ def check_actions(actions: Any, num_envs: int, n_agents: int) -> np.ndarray:
     array = np.asarray(actions)
     if array.shape != (num_envs, n_agents):
         raise ShapeformError(f"actions of shape {array.shape}: give one action for each of "
-                             f"the {n_agents} agents of each of the {num_envs} groups, "
+                             f"the {n_agents} agents of each of the {num_envs} instances, "
                              f"shape ({num_envs}, {n_agents})")
     if array.dtype.kind not in "iu":  # floats (even 2.0), bools, objects: name the first
         flat = array.ravel().tolist()
@@ -66,20 +66,20 @@ def check_actions(actions: Any, num_envs: int, n_agents: int) -> np.ndarray:
         k = next((k for k in odd if not (type(flat[k]) is float and flat[k].is_integer())),
                  odd[0] if odd else None)  # a fraction first, then a whole float or other
         if k is not None:
-            raise ShapeformError(f"group {k // n_agents}, agent_{k % n_agents}: action "
+            raise ShapeformError(f"instance {k // n_agents}, agent_{k % n_agents}: action "
                                  f"{flat[k]!r} is not an integer in 0..{N_ACTIONS - 1} "
                                  f"(actions of dtype {array.dtype})")
     array = np.ascontiguousarray(array, dtype=np.int64)
     wrapped = array.view(np.uint64)  # negative actions become huge: one pass finds both
     if wrapped.max() >= N_ACTIONS:
         g, i = np.argwhere(wrapped >= N_ACTIONS)[0]
-        raise ShapeformError(f"group {g}, agent_{i}: action {array[g, i].item()!r} is not "
+        raise ShapeformError(f"instance {g}, agent_{i}: action {array[g, i].item()!r} is not "
                              f"one of 0..{N_ACTIONS - 1}")
     return array
 
 
 class VectorEnv:
-    """``num_envs`` independent shape-formation groups (see the module docstring)."""
+    """``num_envs`` independent shape-formation instances (see the module docstring)."""
 
     metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
@@ -91,9 +91,9 @@ class VectorEnv:
             raise ShapeformError(f"num_envs {num_envs!r}: must be a whole number >= 1")
         self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
         self.observation = check_observation(observation)
-        per_group = 8 * (2 * self.task.grid0.size + 12 * self.task.n_agents + 4)
-        check_memory(float(num_envs) * per_group,
-                     f"num_envs {num_envs:,} groups of {self.task.shape.name} in "
+        per_instance = 8 * (2 * self.task.grid0.size + 12 * self.task.n_agents + 4)
+        check_memory(float(num_envs) * per_instance,
+                     f"num_envs {num_envs:,} instances of {self.task.shape.name} in "
                      f"{self.task.world.name}")
         self.num_envs, self.n_agents = int(num_envs), self.task.n_agents
         if seed is not None:
@@ -106,13 +106,13 @@ class VectorEnv:
         self.action_space = MultiDiscrete(np.full((self.num_envs, self.n_agents), N_ACTIONS))
         t, g = self.task, self.num_envs
         self._kernel_task = tuple(t.kernel())  # kernels.vector takes plain tuples
-        self._groups = GroupArrays(np.tile(t.grid0, (g, 1)),
-                                   np.full((g, self.n_agents), -1, dtype=np.int64),
-                                   np.tile(t.free_idx, (g, 1)), np.zeros(g, dtype=np.uint64),
-                                   np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64))
+        self._instances = InstanceArrays(
+            np.tile(t.grid0, (g, 1)), np.full((g, self.n_agents), -1, dtype=np.int64),
+            np.tile(t.free_idx, (g, 1)), np.zeros(g, dtype=np.uint64),
+            np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64))
         self._seeded = False
-        self._pos = self._groups.pos
-        self._group_tuple = tuple(self._groups)
+        self._pos = self._instances.pos
+        self._inst_tuple = tuple(self._instances)
         self._final = np.zeros((g, self.n_agents), dtype=np.int64)
 
     def _batched_observation_space(self) -> MultiDiscrete:
@@ -126,28 +126,28 @@ class VectorEnv:
 
     def reset(self, seed: int | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
-        """Every group at a fresh random start: ``(observations, {})``."""
-        groups = self._groups
+        """Every instance at a fresh random start: ``(observations, {})``."""
+        instances = self._instances
         if seed is None and not self._seeded:
             seed = self.seed
         if seed is not None:
             seed_state(seed)  # a bad seed is refused before anything changes
-            groups.states[:] = [seed_state(int(seed) + i)[0] for i in range(self.num_envs)]
+            instances.states[:] = [seed_state(int(seed) + i)[0] for i in range(self.num_envs)]
         elif not self._seeded:
-            groups.states[:] = [fresh_state()[0] for _ in range(self.num_envs)]
+            instances.states[:] = [fresh_state()[0] for _ in range(self.num_envs)]
         self._seeded = True
         if seed is not None:
-            groups.grids[:] = self.task.grid0
-            groups.free[:] = self.task.free_idx
-            groups.pos[:] = -1
+            instances.grids[:] = self.task.grid0
+            instances.free[:] = self.task.free_idx
+            instances.pos[:] = -1
         codes = np.empty((self.num_envs, self.n_agents), dtype=np.int64)
-        reset_groups(self._kernel_task, self._group_tuple, codes)
+        reset_instances(self._kernel_task, self._inst_tuple, codes)
         return self._form(codes), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                           dict]:
-        """One step of every group: ``(observations, rewards, terminated, truncated,
-        infos)``, the groups that ended already restarted (see the module docstring)."""
+        """One step of every instance: ``(observations, rewards, terminated, truncated,
+        infos)``, the instances that ended already restarted (see the module docstring)."""
         if not self._seeded:
             raise ShapeformError("step() before reset(): reset the vector environment first")
         joint = check_actions(actions, self.num_envs, self.n_agents)
@@ -157,7 +157,7 @@ class VectorEnv:
         terminated = np.empty(g, dtype=np.bool_)
         truncated = np.empty(g, dtype=np.bool_)
         out = (codes, rewards, terminated, truncated, self._final)  # a StepOut's fields
-        ended = step_groups(self._kernel_task, self._group_tuple, joint, self.max_cycles, out)
+        ended = step_instances(self._kernel_task, self._inst_tuple, joint, self.max_cycles, out)
         infos = self._final_infos(terminated | truncated) if ended else {}
         return self._form(codes), rewards, terminated, truncated, infos
 
@@ -170,7 +170,7 @@ class VectorEnv:
                 "_final_info": ended.copy()}
 
     def state(self) -> np.ndarray:
-        """Every group's agents' ``(row, col)``: ``int64[num_envs, n, 2]``."""
+        """Every instance's agents' ``(row, col)``: ``int64[num_envs, n, 2]``."""
         wp = self.task.padded_width
         return np.stack((self._pos // wp - 1, self._pos % wp - 1), axis=-1)
 
