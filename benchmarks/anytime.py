@@ -21,10 +21,10 @@ import math
 from pathlib import Path
 
 from benchmarks.machine import describe
+from shapeform.figures import pyplot, save_figure
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained
-from shapeform.plots import save_figure
 from shapeform.world import PAPER_WORLDS
 
 METHODS = {"gpomdp": dict(ONE_CHAIN), "hql": {"hql_steps": 10**12, "hql_chunk": 250_000}}
@@ -92,10 +92,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(histories: dict, args: argparse.Namespace, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(1, len(args.tasks), figsize=(5 * len(args.tasks), 4),
                              squeeze=False)

@@ -147,12 +147,9 @@ def verdicts(rows: list[dict[str, Any]]) -> list[str]:
 def plot(out: Path) -> None:
     """``OUT/grid.png``: every reading's per-iteration evaluation (median over seeds, the
     seeds faint) against Fig. 2's readings, one panel per task."""
-    import matplotlib
+    from shapeform.figures import pyplot, save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from shapeform.plots import save_figure
+    plt = pyplot()
 
     with open(out / "grid.csv", encoding="utf-8", newline="") as handle:
         rows = list(csv.DictReader(handle))

@@ -163,10 +163,9 @@ def slope(rows: list[dict], key: str, lo: int = 8, hi: int = 64) -> float:
 
 
 def plot(rows: list[dict], path: str, iter_steps: int) -> None:
-    import matplotlib
+    from shapeform.figures import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     n = np.array([r["n"] for r in rows], dtype=float)
     fig, ax = plt.subplots(figsize=(6, 4.2))

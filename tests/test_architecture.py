@@ -17,8 +17,12 @@ LAYERS = {
     # package: shapeform packages (prefixes) it must never import
     "shapeform.kernels": ("shapeform.",),  # but itself: checked below
     "shapeform.parallel": ("shapeform.",),  # but itself and shapeform.errors
-    "shapeform.learn": ("shapeform.cli", "shapeform.studies", "shapeform.plots",
+    "shapeform.learn": ("shapeform.cli", "shapeform.studies", "shapeform.figures",
                         "shapeform.env", "shapeform.exact"),
+    # every figure and the animation; it draws results, it runs no study
+    "shapeform.figures": ("shapeform.cli", "shapeform.studies"),
+    # shapes, worlds, eval and show: the simulator's commands need no study
+    "shapeform.cli.simulate": ("shapeform.studies",),
     "shapeform.exact": ("shapeform.cli", "shapeform.studies", "shapeform.learn"),
     "shapeform.decpomdp": ("shapeform.cli", "shapeform.studies", "shapeform.learn"),
     "shapeform.studies": ("shapeform.cli",),

@@ -31,10 +31,12 @@ def test_frames_equal_the_twins_for_the_seeds_stream(task, seed, trained, max_st
     policy = random_policy(task, seed % 1000) if trained else None
     episode = record_episode(task, policy, seed, max_steps)
     cum = policy.cumulative() if policy is not None else UNIFORM_CUM
+    twin_actions: list[list[int]] = []
     twin, _ = reference.record_episode(task, cum, policy is None, max_steps,
-                                       int(stream_state(seed, SHOW)[0]))
+                                       int(stream_state(seed, SHOW)[0]), twin_actions)
     assert episode.frames() == twin
     assert episode.steps == len(twin) - 1
+    assert episode.actions.tolist() == twin_actions
 
 
 @PROPERTY
@@ -65,8 +67,10 @@ def test_episode_arrays_agree_and_are_read_only():
     assert episode.positions.shape == (episode.steps + 1, 4)
     assert episode.cells.shape == (episode.steps + 1, 4, 2)
     assert episode.positions.dtype == episode.cells.dtype == np.int64
+    assert episode.actions.shape == (episode.steps, 4) and episode.actions.dtype == np.int64
     assert [[task.to_cell(p) for p in row] for row in episode.positions] == episode.frames()
-    assert not episode.positions.flags.writeable and not episode.cells.flags.writeable
+    assert not any(a.flags.writeable for a in (episode.positions, episode.cells,
+                                               episode.actions))
 
 
 def test_a_seed_gives_the_same_episode_and_seeds_differ():

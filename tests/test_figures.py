@@ -1,5 +1,5 @@
-"""The drawn figures (Figs. 1, 3, 4, 6, the learning curves), the replayed actions of an
-episode, and ``shapeform show --out`` animations."""
+"""The drawn figures (Figs. 1, 3, 4, 6, the learning curves, the studies' plots), the
+recorded actions of an episode, and ``shapeform show --out`` animations."""
 
 from __future__ import annotations
 
@@ -10,11 +10,10 @@ import pytest
 
 from shapeform.cli import main
 from shapeform.episode import record_episode
-from shapeform.errors import ShapeformError
-from shapeform.plots import plot_learning_curves
+from shapeform.figures import episodes as figures
+from shapeform.figures.curves import plot_learning_curves
 from shapeform.policy import Policy, save_policy, task_metadata
 from shapeform.reference import step
-from shapeform.studies import figures
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -32,21 +31,21 @@ def random_policy(task, seed=0, scale=2.0):
 
 
 @pytest.mark.parametrize("which", ["uniform", "tables", "shared"])
-def test_replayed_actions_lead_from_each_frame_to_the_next(task, which):
+def test_recorded_actions_lead_from_each_frame_to_the_next(task, which):
     policy = {"uniform": None, "tables": random_policy(task)}.get(which)
     if which == "shared":
         one = random_policy(task, 3).theta[:1]
         policy = Policy(theta=np.repeat(one, task.n_agents, axis=0), **task_metadata(task))
     for seed in range(4):
         episode = record_episode(task, policy, seed, 40)
-        actions = figures.episode_actions(task, policy, episode, seed)
-        assert actions.shape == (episode.steps, task.n_agents)
+        assert episode.actions.shape == (episode.steps, task.n_agents)
         for t in range(episode.steps):
-            assert step(task.world, episode.frame(t), actions[t].tolist()) == episode.frame(t + 1)
+            assert step(task.world, episode.frame(t),
+                        episode.actions[t].tolist()) == episode.frame(t + 1)
 
 
-def test_a_deterministic_policy_gives_its_own_actions(task):
-    """Every row picks one action with probability ~1: the replay must find that action
+def test_a_deterministic_policy_records_its_own_actions(task):
+    """Every row picks one action with probability ~1: the record must hold that action
     (waits and blocked moves included, which the frames alone cannot tell apart)."""
     rng = np.random.default_rng(5)
     choice = rng.integers(0, 5, size=(task.n_agents, 3**8))
@@ -54,19 +53,10 @@ def test_a_deterministic_policy_gives_its_own_actions(task):
     np.put_along_axis(theta, choice[..., None], 60.0, axis=-1)
     policy = Policy(theta=theta, **task_metadata(task))
     episode = record_episode(task, policy, 1, 30)
-    actions = figures.episode_actions(task, policy, episode, 1)
     codes = [figures.observe(task.world, episode.frame(t)) for t in range(episode.steps)]
     expected = [[choice[i, codes[t][i]] for i in range(task.n_agents)]
                 for t in range(episode.steps)]
-    assert actions.tolist() == expected
-
-
-def test_the_wrong_seed_is_caught(task):
-    policy = random_policy(task, 1)
-    episode = record_episode(task, policy, 7, 50)
-    assert episode.steps > 3
-    with pytest.raises(ShapeformError, match="do not give the recorded frame"):
-        figures.episode_actions(task, policy, episode, 8)
+    assert episode.actions.tolist() == expected
 
 
 def test_fig1_and_fig3_and_fig6_write_pngs(tmp_path, task):
@@ -87,8 +77,7 @@ def test_fig1_and_fig3_and_fig6_write_pngs(tmp_path, task):
 def test_fig4_filmstrip_and_the_learning_curves(tmp_path, task):
     policy = random_policy(task, 2)
     episode = record_episode(task, policy, 0, 30)
-    actions = figures.episode_actions(task, policy, episode, 0)
-    figures.fig4_filmstrip(tmp_path / "fig4.png", task, episode, actions, max_frames=8)
+    figures.fig4_filmstrip(tmp_path / "fig4.png", task, episode, max_frames=8)
     rows = [{"iteration": 1.0, "eval_steps_mean": 50.0}, {"iteration": 2.0,
                                                           "eval_steps_mean": 20.0}]
     plot_learning_curves([("square4", 900.0, rows)], tmp_path / "fig2.png")
@@ -112,6 +101,20 @@ def test_show_writes_an_animated_gif(tmp_path, task, capsys):
 
     with Image.open(tmp_path / "episode.gif") as image:
         assert image.format == "GIF" and image.n_frames >= 2
+
+
+def test_show_draws_the_recorded_actions_without_a_replay(tmp_path, task, monkeypatch):
+    """The animation's arrows are the kernel's recorded actions: the plain-Python twin is
+    not run to recover them."""
+    from shapeform import reference
+
+    def replay(*args, **kwargs):
+        raise AssertionError("show --out replayed the episode")
+
+    monkeypatch.setattr(reference, "record_episode", replay)
+    assert main(["show", "--shape", "square4", "--world", "5x5", "--seed", "3",
+                 "--max-steps", "5", "--out", str(tmp_path / "e.gif")]) == 0
+    assert (tmp_path / "e.gif").read_bytes()[:4] == GIF
 
 
 def test_show_refuses_other_suffixes_and_mp4_without_ffmpeg(tmp_path, monkeypatch, capsys):

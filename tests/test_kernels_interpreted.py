@@ -49,10 +49,11 @@ def fingerprints() -> dict:
                                        kernels.Training(9, 1, slack), state, cells, rewards)
         out[f"{name} continuing_run"] = [int(goals), cells.tolist(), rewards.tolist(),
                                          int(state[0])]
-        frames = np.zeros((41, n), np.int64)
+        frames, drawn = np.zeros((41, n), np.int64), np.zeros((40, n), np.int64)
         t = kernels.record_episode(task.kernel(), cum, False, 40, np.array([13], np.uint64),
-                                   frames)
-        out[f"{name} record_episode"] = frames[: int(t) + 1].tolist()
+                                   frames, drawn)
+        out[f"{name} record_episode"] = [frames[: int(t) + 1].tolist(),
+                                         drawn[: int(t)].tolist()]
         counts = np.zeros((n, N_OBS * N_ACTIONS))
         direction = rng.normal(size=(n, N_OBS, N_ACTIONS))
         probs = softmax(rng.normal(size=(n, N_OBS, N_ACTIONS)))

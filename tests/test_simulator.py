@@ -77,9 +77,13 @@ def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
     assert finals.tolist() == twin_finals
 
     frames = np.zeros((41, task.n_agents), dtype=np.int64)
-    steps = kernels.record_episode(task.kernel(), cum, uniform, 40, state(seed), frames)
-    twin_frames, _ = reference.record_episode(task, cum, uniform, 40, seed)
+    drawn = np.zeros((40, task.n_agents), dtype=np.int64)
+    steps = kernels.record_episode(task.kernel(), cum, uniform, 40, state(seed), frames,
+                                   drawn)
+    twin_actions: list[list[int]] = []
+    twin_frames, _ = reference.record_episode(task, cum, uniform, 40, seed, twin_actions)
     assert [[task.to_cell(p) for p in f] for f in frames[: steps + 1]] == twin_frames
+    assert drawn[:steps].tolist() == twin_actions
 
 
 @PROPERTY

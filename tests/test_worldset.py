@@ -59,7 +59,8 @@ def world_of(task, cell):
 def test_an_episode_stays_in_its_world_on_free_cells(task, seed):
     cum = random_cum(np.random.default_rng(seed % 997), task.n_agents)
     frames = np.zeros((61, task.n_agents), dtype=np.int64)
-    steps = kernels.record_episode(task.kernel(), cum, False, 60, state(seed), frames)
+    steps = kernels.record_episode(task.kernel(), cum, False, 60, state(seed), frames,
+                                   np.zeros((60, task.n_agents), dtype=np.int64))
     homes = set()
     for t in range(steps + 1):
         cells = [task.to_cell(p) for p in frames[t]]

@@ -8,7 +8,8 @@ run by ``kernels.record_episode``; so a seed gives the same frames on every mach
 same as ``shapeform show --seed``, and the same as the plain-Python twin
 ``reference.record_episode``.
 
-The kernel does not report the actions it drew, so an ``Episode`` holds positions only.
+The kernel records the actions it drew beside the positions (``Episode.actions``), so a
+filmstrip or an animation shows the chosen actions without running the episode again.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ class Episode:
     positions: int64[steps + 1, n], row ``t`` the agents' padded flat cells (the kernels'
                ``Task`` indexing) after ``t`` steps; row 0 is the random start.
     cells:     int64[steps + 1, n, 2], the same as world cells ``(row, col)``.
+    actions:   int64[steps, n], row ``t`` the actions the agents drew at step ``t``
+               (``task.ACTION_NAMES`` order), which took frame ``t`` to frame ``t + 1``.
     steps:     the number of steps taken.
     reached:   True if the last frame is a goal; if False, ``steps == max_steps``.
     max_steps: the step cap the episode ran under.
@@ -39,6 +42,7 @@ class Episode:
 
     positions: np.ndarray
     cells: np.ndarray
+    actions: np.ndarray
     steps: int
     reached: bool
     max_steps: int
@@ -59,15 +63,17 @@ def record_episode(task: Task, policy: Policy | None, seed: int, max_steps: int,
     Q policy act greedily (``Policy.probabilities``)."""
     cum, uniform = policy_arrays(policy, greedy)
     out = np.zeros((max_steps + 1, task.n_agents), dtype=np.int64)
+    drawn = np.zeros((max_steps, task.n_agents), dtype=np.int64)
     kernel_task = task.kernel()
     steps = int(kernels.record_episode(kernel_task, cum, uniform, max_steps,
-                                       stream_state(seed, SHOW), out))
+                                       stream_state(seed, SHOW), out, drawn))
     positions = out[: steps + 1].copy()
+    actions = drawn[:steps].copy()
     grid = task.grid0.copy()
     grid[positions[-1]] = 1
     reached = goal_of(kernel_task, grid, positions[-1])
     rows, cols = np.divmod(positions, task.padded_width)
     cells = np.stack([rows - 1, cols - 1], axis=-1)
-    positions.setflags(write=False)
-    cells.setflags(write=False)
-    return Episode(positions, cells, steps, reached, int(max_steps))
+    for array in (positions, cells, actions):
+        array.setflags(write=False)
+    return Episode(positions, cells, actions, steps, reached, int(max_steps))

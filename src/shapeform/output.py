@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Literal
 
 from shapeform.errors import ShapeformError
-from shapeform.studies.figures import ANIMATION_SUFFIXES
+from shapeform.figures.episodes import ANIMATION_SUFFIXES
 
 Kind = Literal["folder", "file", "figure", "animation"]
 NAME_MAX = 255

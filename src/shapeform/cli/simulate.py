@@ -19,7 +19,7 @@ from shapeform.env import draw_frame
 from shapeform.episode import record_episode
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS, steps_to_goal
-from shapeform.studies import figures
+from shapeform.figures import episodes as figures
 from shapeform.task import make_world_set_task
 from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
 from shapeform.worldset import load_world_set
@@ -70,8 +70,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     task, policy = task_and_policy(args)
     episode = record_episode(task, policy, args.seed, args.max_steps, args.greedy)
     if args.out is not None:
-        actions = figures.episode_actions(task, policy, episode, args.seed, args.greedy)
-        figures.animate_episode(args.out, task, episode, actions, args.fps)
+        figures.animate_episode(args.out, task, episode, args.fps)
         print(f"wrote {args.out}: {episode.steps + 1} frames, "
               + (f"shape formed after {episode.steps} steps" if episode.reached
                  else f"shape not formed within {args.max_steps} steps"))

@@ -15,6 +15,7 @@ from typing import Any
 from shapeform.cli.common import add_executor_arguments, executor_from_args
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
+from shapeform.figures.curves import X_AXES, plot_training_curves
 from shapeform.learn import rundir
 from shapeform.learn.config import (
     EXECUTION_FIELDS,
@@ -28,7 +29,6 @@ from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import Run, eval_seed, task_of, train
 from shapeform.learn.sweep import RESULTS, finished_summary, load_sweep, run_sweep
 from shapeform.parallel import make_executor
-from shapeform.plots import X_AXES, plot_training_curves
 from shapeform.policy import uniform_policy
 from shapeform.world import PAPER_WORLDS
 

@@ -295,10 +295,11 @@ def continuing_run(task, cum, uniform, n_steps, training, state, rec_cells, rec_
 
 
 @njit(cache=True)
-def record_episode(task, cum, uniform, max_steps, state, pos_out):
-    """One episode on ``task`` from a random start; ``pos_out[t]`` gets the positions after
-    ``t`` steps. Returns the number of steps taken (the episode stops at a goal or the
-    cap)."""
+def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out):
+    """One episode on ``task`` from a random start; ``pos_out[t]`` (int64[max_steps + 1,
+    n]) gets the positions after ``t`` steps and ``act_out[t]`` (int64[max_steps, n]) the
+    actions the agents drew at step ``t`` (from frame ``t`` to frame ``t + 1``). Returns
+    the number of steps taken (the episode stops at a goal or the cap)."""
     grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     n_agents = goal_offsets.shape[1]
     grid = grid0.copy()
@@ -310,6 +311,7 @@ def record_episode(task, cum, uniform, max_steps, state, pos_out):
     t = 0
     while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+        act_out[t] = actions
         apply_actions(grid, pos, actions, moves)
         t += 1
         pos_out[t] = pos

@@ -238,8 +238,8 @@ def record_episode(task: Task, cum: np.ndarray, uniform: bool, max_steps: int,
                    state: int, actions_out: list[list[int]] | None = None
                    ) -> tuple[list[list[Cell]], int]:
     """The reading of ``kernels.record_episode``: the positions after each step, as cells.
-    ``actions_out``, if given, receives each step's actions in agent order (the kernel
-    records positions only)."""
+    ``actions_out``, if given, receives each step's actions in agent order (the kernel's
+    ``act_out``)."""
     run = _Run(task, state)
     run.random_start()
     frames = [list(run.cells)]

@@ -26,10 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from shapeform.figures import comparison
 from shapeform.learn.config import PAPER, PAPER_FIXED_T, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
-from shapeform.plots import save_figure
 from shapeform.studies.groups import group_stats
 from shapeform.studies.obstacles import MemberJob, run_member
 from shapeform.studies.report import fmt, markdown_table, write_csv
@@ -220,30 +220,6 @@ def write_outputs(out: Path, runs: Sequence[AblationRun], rows: Sequence[dict[st
                                      "after_sem", "censored", "train_seconds", "iterations"),
               [(r.step, STEPS[r.step][0], r.shape, r.seed, r.after, r.sem, r.censored,
                 r.seconds, r.iterations) for r in runs])
-    plot(figure, runs)
+    comparison.ablation_steps(figure, runs, [label for label, _ in STEPS])
 
 
-def plot(path: Path, runs: Sequence[AblationRun]) -> None:
-    """Final steps to goal per step (one line per shape, a dot per seed), log scale."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(9, 4.2))
-    for k, shape in enumerate(dict.fromkeys(r.shape for r in runs)):
-        mine = [r for r in runs if r.shape == shape]
-        steps = sorted({r.step for r in mine})
-        means = [np.mean([r.after for r in mine if r.step == s]) for s in steps]
-        line, = ax.plot(steps, means, "-", label=f"{shape} (mean over seeds)")
-        ax.plot([r.step + 0.06 * (k - 0.5) for r in mine], [r.after for r in mine], ".",
-                color=line.get_color(), alpha=0.6)
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(STEPS)))
-    ax.set_xticklabels([label for label, _ in STEPS], rotation=25, ha="right", fontsize=7)
-    ax.set_ylabel("steps to goal after training (log)")
-    ax.set_title("From the paper's Algorithm 1 to our defaults, at equal wall-clock time",
-                 fontsize=9)
-    ax.grid(axis="y", which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    save_figure(fig, path)

@@ -32,11 +32,10 @@ import numpy as np
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, WALLS, preferred_corner
 from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.figures import comparison
 from shapeform.learn import rundir
 from shapeform.parallel import Executor, SerialExecutor
-from shapeform.plots import save_figure
 from shapeform.studies.groups import (
-    COLOURS,
     LABELS,
     METHODS,
     SHAPE,
@@ -197,7 +196,7 @@ def write_outputs(out: Path, results: dict[tuple[str, int], Episodes], seeds: di
     write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
     write_json_atomic(out / rundir.SUMMARY, summary)
     write_text_atomic(out / "summary.md", summary_markdown(summary))
-    plot_fig5(out / "fig5.png", results, summary)
+    comparison.fig5_boxes(out / "fig5.png", results, summary)
 
 
 def summary_markdown(summary: dict) -> str:
@@ -237,42 +236,4 @@ def summary_markdown(summary: dict) -> str:
         f"the {summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
     ])
 
-
-def plot_fig5(path: Path, results: dict[tuple[str, int], Episodes], summary: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Patch
-
-    keys = list(results)
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.0 + 0.8 * len(keys)), 4.5))
-    data = [np.maximum(results[k].steps, 1) for k in keys]
-    box = ax.boxplot(data, whis=1.5, patch_artist=True, widths=0.6,
-                     flierprops={"marker": "o", "markersize": 3, "alpha": 0.6})
-    for patch, (method, _) in zip(box["boxes"], keys):
-        patch.set_facecolor(COLOURS[method])
-        patch.set_alpha(0.5)
-    capped = False
-    for x, k in enumerate(keys, start=1):
-        ep = results[k]
-        if ep.censored.any():
-            capped = True
-            ax.plot([x] * int(ep.censored.sum()), ep.steps[ep.censored], "x", color="red",
-                    markersize=8)
-    ax.set_yscale("log")
-    ax.set_xticks(range(1, len(keys) + 1))
-    ax.set_xticklabels([f"{'GA' if m == 'gpomdp' else 'HQL'} {g}" for m, g in keys])
-    ax.set_ylabel("steps to goal (log scale; 0 drawn at 1)")
-    ax.legend(handles=[Patch(facecolor=COLOURS[m], alpha=0.5, label=LABELS[m])
-                       for m in dict.fromkeys(m for m, _ in keys)], fontsize=8,
-              loc="upper right")
-    level = f"{summary['label']}: " if summary.get("label") else ""
-    title = (f"{level}{summary['shape']} in {summary['world']}, {summary['episodes']} random "
-             f"starts per group")
-    if capped:
-        title += f"\n(red x: censored at the cap, {summary['max_steps']:,} steps)"
-    ax.set_title(title, fontsize=9)
-    ax.grid(axis="y", which="both", alpha=0.3)
-    save_figure(fig, path)
 

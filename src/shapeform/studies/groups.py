@@ -21,18 +21,20 @@ import numpy as np
 from shapeform.corner import formation_episodes, regions_of
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, summarise
+from shapeform.figures import METHOD_LABELS
 from shapeform.learn import rundir
 from shapeform.learn.config import METHODS, ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.policy import Policy, load_policy
 from shapeform.task import Task
 
-__all__ = ["COLOURS", "LABELS", "METHODS", "SHAPE", "WORLD", "Episodes", "check_out",
+__all__ = ["LABELS", "METHODS", "SHAPE", "WORLD", "Episodes", "check_out",
            "evaluate_group", "find_runs", "group_seed", "group_stats", "study_config",
            "train_group"]
 
-LABELS = {"gpomdp": "gradient ascent", "hql": "HQL", "random": "untrained"}
-COLOURS = {"gpomdp": "tab:blue", "hql": "tab:orange", "random": "tab:gray"}
+LABELS = METHOD_LABELS
+"""A group's learner in words (``figures.METHOD_LABELS``: the tables say what the plots
+say)."""
 SHAPE, WORLD = "square4", "7x7"
 """The paper's comparison task: 4 agents forming a square in an empty 7x7 grid."""
 

@@ -32,7 +32,7 @@ from shapeform.atomic import write_text_atomic
 from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
 from shapeform.decpomdp.planners import memoryless_value, solve
 from shapeform.errors import ShapeformError
-from shapeform.plots import save_figure
+from shapeform.figures import comparison
 from shapeform.policy import load_policy
 from shapeform.world import load_shape, load_world
 
@@ -148,7 +148,7 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
     write_text_atomic(out / "modelbased.csv", format_csv(rows))
     write_text_atomic(out / "modelbased.md", format_markdown(rows, config, labels))
     write_text_atomic(out / STUDY_CONFIG, json.dumps(asdict(config), indent=2) + "\n")
-    plot(rows, out / "modelbased.png", labels)
+    comparison.planner_values(out / "modelbased.png", rows, SHAPE, WORLDS, NAMES, labels)
     return rows
 
 
@@ -208,39 +208,3 @@ def format_markdown(rows: list[Row], config: StudyConfig, labels: dict[str, str]
     return "\n".join(lines)
 
 
-def plot(rows: list[Row], path: Path, labels: dict[str, str]) -> None:
-    """Value against horizon, one panel per world; hollow markers: did not finish."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    fig, axes = plt.subplots(1, len(WORLDS), figsize=(11, 4.2))
-    for ax, world in zip(np.atleast_1d(axes), WORLDS):
-        methods = sorted({r.method for r in rows if r.world == world},
-                         key=lambda m: (m == "policy", m))
-        for method in methods:
-            pts = [r for r in rows if r.world == world and r.method == method
-                   and math.isfinite(r.value)]
-            if not pts:
-                continue
-            hs = [r.horizon for r in pts]
-            vs = [r.value for r in pts]
-            name = labels.get(world, "policy") if method == "policy" else \
-                NAMES.get(method, method)
-            line, = ax.plot(hs, vs, "-", label=name)
-            done = [r.status in ("finished", "exact") for r in pts]
-            ax.scatter([h for h, d in zip(hs, done) if d], [v for v, d in zip(vs, done) if d],
-                       color=line.get_color(), zorder=3)
-            ax.scatter([h for h, d in zip(hs, done) if not d],
-                       [v for v, d in zip(vs, done) if not d],
-                       facecolors="none", edgecolors=line.get_color(), zorder=3)
-        ax.set_title(f"{SHAPE} in {world}")
-        ax.set_xlabel("horizon h")
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.set_ylabel("value (expected rewarded steps)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle("Model-based planners vs a memoryless policy (hollow: did not finish)")
-    save_figure(fig, path, dpi=110)

@@ -30,12 +30,11 @@ import numpy as np
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
 from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.figures import comparison
 from shapeform.learn import rundir
 from shapeform.parallel import Executor, SerialExecutor
-from shapeform.plots import save_figure
 from shapeform.policy import Policy, load_policy
 from shapeform.studies.groups import (
-    COLOURS,
     LABELS,
     METHODS,
     SHAPE,
@@ -241,7 +240,7 @@ def write_outputs(out: Path, results: dict, info: list[dict], summary: dict) -> 
     write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
     write_json_atomic(out / rundir.SUMMARY, summary)
     write_text_atomic(out / "summary.md", summary_markdown(summary))
-    plot_fig7(out / "fig7.png", summary)
+    comparison.fig7_worlds(out / "fig7.png", summary, WORLDS, WORLD_LABELS, PAPER_RANGES)
 
 
 def _means(m: dict, world: str) -> str:
@@ -287,56 +286,4 @@ def summary_markdown(summary: dict) -> str:
         f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
     ])
 
-
-def plot_fig7(path: Path, summary: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
-    fig, ax = plt.subplots(figsize=(12.5, 4.8))
-    offsets = {"gpomdp": -0.25, "hql": 0.0, "random": 0.25}
-    markers = {"gpomdp": "o", "hql": "s", "random": "D"}
-    for x, world in enumerate(WORLDS):
-        for k, kind in enumerate(KINDS):
-            lo, hi = PAPER_RANGES[world][k]
-            ax.fill_between([x + offsets[kind] - 0.1, x + offsets[kind] + 0.1],
-                            lo / 1.15 if lo == hi else lo, hi * 1.15 if lo == hi else hi,
-                            color=COLOURS[kind], alpha=0.15, linewidth=0)
-    stacked: dict[tuple[str, str], int] = {}
-    for r in summary["per_group"]:
-        x = WORLDS.index(r["world"]) + offsets[r["method"]] + 0.04 * (r["group"] - 1)
-        colour = COLOURS[r["method"]]
-        if r["censored"]:
-            ax.plot(x, r["mean"], "^", markersize=9, markerfacecolor="none",
-                    markeredgecolor=colour, markeredgewidth=1.5)
-            k = stacked.get((r["world"], r["method"]), 0)   # one label a line: no overlap
-            stacked[(r["world"], r["method"])] = k + 1
-            ax.annotate(f"g{r['group']}: {r['censored']} cens.", (x, r["mean"]),
-                        textcoords="offset points", xytext=(6, -10 - 8 * k), fontsize=6,
-                        color=colour)
-        else:
-            ax.plot(x, r["mean"], markers[r["method"]], color=colour, markersize=6,
-                    alpha=0.85)
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(WORLDS)))
-    ax.set_xticklabels([WORLD_LABELS[w] for w in WORLDS])
-    ax.set_ylabel("mean steps to goal per group (log scale)")
-    level = f"{summary['label']}: " if summary.get("label") else ""
-    ax.set_title(f"{level}{summary['shape']}, {summary['groups']} trained groups per method "
-                 f"and an untrained group, {summary['episodes']} random starts each",
-                 fontsize=9)
-    handles = [Line2D([], [], marker=markers[k], color=COLOURS[k], linestyle="",
-                      label=LABELS[k]) for k in KINDS]
-    handles.append(Line2D([], [], marker="^", color="k", markerfacecolor="none",
-                          linestyle="", label=f"censored at {summary['max_steps']:,} "
-                                              "(mean is a lower bound)"))
-    handles.append(Patch(color="k", alpha=0.15, label="the paper's Fig. 7 (read off its "
-                                                       "plot)"))
-    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),
-              borderaxespad=0)
-    ax.grid(axis="y", which="both", alpha=0.3)
-    save_figure(fig, path)
 

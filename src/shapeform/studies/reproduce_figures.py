@@ -17,10 +17,10 @@ from typing import Any
 from shapeform.corner import CORNERS, classify
 from shapeform.episode import record_episode
 from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.figures import episodes as figures
+from shapeform.figures.curves import plot_learning_curves
 from shapeform.learn import rundir
-from shapeform.plots import plot_learning_curves
 from shapeform.policy import load_policy, policy_task
-from shapeform.studies import figures
 from shapeform.studies.obstacles import WORLD_LABELS, WORLDS, world_spec
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
@@ -99,9 +99,8 @@ def draw_episode(out: Path, rows: list[dict[str, Any]], folder: Path) -> dict[st
     policy = load_policy(out / r["policy"])
     task = policy_task(policy, source=r["policy"])
     episode = record_episode(task, policy, FIGURE_SEED, EPISODE_MAX_STEPS)
-    actions = figures.episode_actions(task, policy, episode, FIGURE_SEED)
-    figures.fig4_filmstrip(folder / "fig4.png", task, episode, actions, FILMSTRIP_FRAMES)
-    figures.animate_episode(folder / "episode.gif", task, episode, actions)
+    figures.fig4_filmstrip(folder / "fig4.png", task, episode, FILMSTRIP_FRAMES)
+    figures.animate_episode(folder / "episode.gif", task, episode)
     return {"policy": r["policy"], "seed": FIGURE_SEED, "steps": episode.steps,
             "reached": episode.reached}
 

@@ -31,14 +31,13 @@ import numpy as np
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import corner_report
 from shapeform.evaluate import DEFAULT_MAX_STEPS
+from shapeform.figures import comparison
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.parallel import Executor, SerialExecutor
-from shapeform.plots import save_figure
 from shapeform.policy import Policy, load_policy
 from shapeform.studies.groups import (
-    COLOURS,
     LABELS,
     METHODS,
     SHAPE,
@@ -285,7 +284,7 @@ def write_outputs(out: Path, summary: dict) -> None:
     write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_world"]])
     write_json_atomic(out / rundir.SUMMARY, summary)
     write_text_atomic(out / "summary.md", summary_markdown(summary))
-    plot_robust(out / "robust.png", summary)
+    comparison.robust_groups(out / "robust.png", summary, columns())
 
 
 def _label(t: dict) -> str:
@@ -322,39 +321,6 @@ def summary_markdown(summary: dict) -> str:
         (f"Study wall time: {summary.get('wall_seconds', float('nan')):,.0f} s, groups on the "
          f"{summary.get('backend')} executor ({summary.get('workers')} at a time)."), "",
     ])
-
-
-def plot_robust(path: Path, summary: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
-
-    cols = [c for c in columns() if c != "worst corner variant"]
-    fig, ax = plt.subplots(figsize=(10, 4.8))
-    slots = {("gpomdp", "robust"): -0.3, ("gpomdp", "empty"): -0.15, ("hql", "robust"): 0.0,
-             ("hql", "empty"): 0.15, ("random", "none"): 0.3}
-    markers = {"gpomdp": "o", "hql": "s", "random": "D"}
-    for t in summary["table"]:
-        colour = COLOURS[t["method"]]
-        face = colour if t["training"] != "empty" else "none"
-        for x, c in enumerate(cols):
-            xx = x + slots[(t["method"], t["training"])] + 0.03 * (t["group"] - 1)
-            ax.plot(xx, t[c], markers[t["method"]], markerfacecolor=face,
-                    markeredgecolor=colour, markersize=6)
-    ax.set_yscale("log")
-    ax.set_xticks(range(len(cols)))
-    ax.set_xticklabels([c.replace("-", " ") for c in cols], fontsize=8)
-    ax.set_ylabel("mean steps to goal per group (log scale)")
-    ax.set_title(f"{summary['shape']}: groups trained over a world distribution (filled) or "
-                 f"in the empty 7x7 world (hollow); {summary['episodes']} starts per world",
-                 fontsize=9)
-    handles = [Line2D([], [], marker=markers[m], color=COLOURS[m], linestyle="",
-                      label=LABELS[m]) for m in ("gpomdp", "hql", "random")]
-    ax.legend(handles=handles, fontsize=8, loc="upper left")
-    ax.grid(axis="y", which="both", alpha=0.3)
-    save_figure(fig, path)
 
 
 __all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "VALIDATION", "Budget", "evaluate_everywhere",

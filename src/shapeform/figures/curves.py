@@ -1,4 +1,4 @@
-"""Figures, drawn with matplotlib's Agg backend (no display needed).
+"""Learning curves of run folders.
 
 - ``plot_training_curves``: the paper's Fig. 2, evaluated steps to goal per iteration (or
   against training time) of one or more run folders, log scale, one line per run;
@@ -11,19 +11,9 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
+from shapeform.figures import pyplot, save_figure
 from shapeform.learn import rundir
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
 
 X_AXES = {"iteration": ("iteration", "iteration"),
           "seconds": ("wall_seconds", "training time (s)")}
@@ -36,7 +26,7 @@ def plot_training_curves(runs: Sequence[str | Path], out: str | Path, x: str = "
     the iteration or the training time), one line per run; ``log_x`` for a log x axis
     (long runs, whose learning happens in their first few percent)."""
     histories = [(Path(run), rundir.read_history(run)) for run in runs]  # before a figure
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     try:
         _draw_curves(ax, histories, x)
@@ -68,18 +58,6 @@ def _draw_curves(ax, histories: list[tuple[Path, list[dict[str, float]]]], x: st
         ax.plot([p[0] for p in points], [p[1] for p in points], label=label)
 
 
-def save_figure(fig, path: str | Path, dpi: int = 120) -> None:
-    """Lay out ``fig``, write it atomically to ``path`` (format from the suffix, default
-    PNG) and close it."""
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    path = Path(path)
-    suffix = path.suffix.lstrip(".") or "png"
-    write_atomic(path, lambda handle: fig.savefig(handle, format=suffix, dpi=dpi))
-    plt.close(fig)
-
-
 def plot_learning_curves(curves: Sequence[tuple[str, float, list[dict[str, float]]]],
                          out: str | Path,
                          dashed: Sequence[tuple[str, float, list[dict[str, float]]]] = (),
@@ -91,7 +69,7 @@ def plot_learning_curves(curves: Sequence[tuple[str, float, list[dict[str, float
     more curves of the same form, drawn dashed (another learner); ``readings``: ``(label,
     [(iteration, steps)])`` read off the paper's plot, drawn as black crosses joined by a
     dotted line."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     for style, group in (("-", curves), ("--", dashed)):
         for label, before, rows in group:

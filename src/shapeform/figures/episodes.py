@@ -1,4 +1,4 @@
-"""The paper's drawn figures, from a world, a task, a policy or an episode (matplotlib, Agg).
+"""The drawn figures of configurations and episodes (matplotlib, through ``figures.pyplot``).
 
 - ``fig1_formation``: Fig. 1, a formed shape in its grid with the 8-cell views of some
   agents beside it;
@@ -10,9 +10,7 @@
 - ``animate_episode``: one episode as an animated GIF (Pillow) or MP4 (ffmpeg), with the
   chosen actions; ``shapeform show --out``.
 
-``episode_actions`` gives the actions an episode's agents drew: the kernel records
-positions only, so the kernel's plain-Python twin replays the episode from its own random
-stream (that of ``shapeform show --seed``), and its frames are checked against the record.
+An episode's actions are the ones its kernel drew and recorded (``Episode.actions``).
 """
 
 from __future__ import annotations
@@ -24,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-from shapeform import reference
 from shapeform.atomic import write_atomic
 from shapeform.corner import CORNER_MAX_STEPS, formation_episodes
 from shapeform.env.render import (
@@ -36,44 +33,15 @@ from shapeform.env.render import (
 )
 from shapeform.episode import Episode
 from shapeform.errors import ShapeformError
-from shapeform.evaluate import policy_arrays
-from shapeform.plots import save_figure
+from shapeform.figures import pyplot, save_figure
 from shapeform.policy import Policy
 from shapeform.reference import decode, observe
-from shapeform.seeding import SHOW, stream_state
 from shapeform.task import ACTION_NAMES, MOVES, NEIGHBOURS, Task
 from shapeform.world import Shape, World, placements
 
 WAIT_ACTION = ACTION_NAMES.index("wait")
 ANIMATION_SUFFIXES = (".gif", ".mp4")
 Cell = tuple[int, int]
-
-
-def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-# --- the actions of an episode ----------------------------------------------------------
-
-def episode_actions(task: Task, policy: Policy | None, episode: Episode, seed: int,
-                    greedy: bool = False) -> np.ndarray:
-    """``int64[steps, n]``: the action agent ``i`` drew at step ``t`` of ``episode``
-    (recorded by ``record_episode(task, policy, seed, ...)``), replayed by the kernel's
-    plain-Python twin from the same random stream. Raises if the replay does not give the
-    recorded frames (a wrong seed or policy)."""
-    cum, uniform = policy_arrays(policy, greedy)
-    actions: list[list[int]] = []
-    frames, _ = reference.record_episode(task, cum, uniform, episode.steps,
-                                         int(stream_state(seed, SHOW)[0]), actions)
-    if frames != episode.frames():
-        raise ShapeformError("the replayed actions do not give the recorded frames (another "
-                             "seed or policy recorded this episode)")
-    return np.array(actions, dtype=np.int64).reshape(episode.steps, task.n_agents)
 
 
 # --- drawing one configuration ----------------------------------------------------------
@@ -214,8 +182,8 @@ def fig6_worlds(path: str | Path,
 
 # --- one episode ------------------------------------------------------------------------
 
-def fig4_filmstrip(path: str | Path, task: Task, episode: Episode, actions: np.ndarray,
-                   max_frames: int = 24, columns: int = 6) -> None:
+def fig4_filmstrip(path: str | Path, task: Task, episode: Episode, max_frames: int = 24,
+                   columns: int = 6) -> None:
     """Fig. 4: the first ``max_frames`` frames of ``episode`` (the last frame always
     included), each with the actions the agents chose in it."""
     plt = pyplot()
@@ -231,14 +199,13 @@ def fig4_filmstrip(path: str | Path, task: Task, episode: Episode, actions: np.n
         ax.axis("on")
         last = t == episode.steps
         draw_config(ax, task.world, episode.frame(t), formed=last and episode.reached,
-                    actions=None if last else actions[t], title=f"t = {t}")
+                    actions=None if last else episode.actions[t], title=f"t = {t}")
     fig.suptitle(f"{task.shape.name} in {task.world.name}: one episode, "
                  f"{episode.steps} steps (arrows: chosen actions; dot: wait)", fontsize=9)
     save_figure(fig, path)
 
 
-def animate_episode(path: str | Path, task: Task, episode: Episode, actions: np.ndarray,
-                    fps: int = 4) -> None:
+def animate_episode(path: str | Path, task: Task, episode: Episode, fps: int = 4) -> None:
     """Write ``episode`` as an animation: ``.gif`` (Pillow) or ``.mp4`` (needs ffmpeg on
     PATH); each frame shows the actions chosen in it."""
     path = Path(path)
@@ -255,7 +222,7 @@ def animate_episode(path: str | Path, task: Task, episode: Episode, actions: np.
         ax.clear()
         last = t == episode.steps
         draw_config(ax, task.world, episode.frame(t), formed=last and episode.reached,
-                    actions=None if last else actions[t],
+                    actions=None if last else episode.actions[t],
                     title=f"{task.shape.name} in {task.world.name}, t = {t}")
 
     frames = list(range(episode.steps + 1)) + [episode.steps] * 2
