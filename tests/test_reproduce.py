@@ -14,8 +14,8 @@ from shapeform.evaluate import steps_to_goal
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.policy import load_policy, policy_task
 from shapeform.studies import ablation, claims
+from shapeform.studies.reporting import to_html
 from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget, run_tables
-from shapeform.studies.reproduce_report import to_html
 from shapeform.studies.table1 import ROWS
 
 OUTPUTS = ["report.md", "report.html", "table1.csv", "claims.csv", "config.json"] + [
@@ -73,10 +73,12 @@ def test_the_html_is_self_contained(tmp_path):
     from PIL import Image
 
     Image.new("RGB", (4, 4)).save(tmp_path / "f.png")
-    page = to_html("# T\n\n| a | b |\n|---|---|\n| **1** | `x` |\n\n![f](f.png)\n- item",
-                   tmp_path)
-    assert "<table>" in page and "<b>1</b>" in page and "<code>x</code>" in page
-    assert 'src="data:image/png;base64,' in page and "<li>item</li>" in page
+    page = to_html("# T\n\n| a | b |\n|---|---|\n| **1** | `x` |\n\n![f](f.png)\n\n- item"
+                   "\n\n![g](gone.png) <script>x</script>", tmp_path, "A & B")
+    assert "<table>" in page and "<strong>1</strong>" in page and "<code>x</code>" in page
+    assert 'alt="f" src="data:image/png;base64,' in page and "<li>item</li>" in page
+    assert "<em>missing figure gone.png</em>" in page and "<script>" not in page
+    assert "<title>A &amp; B</title>" in page and "<h1>T</h1>" in page
 
 
 def _csv(path):

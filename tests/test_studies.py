@@ -15,7 +15,7 @@ from shapeform.policy import load_policy
 from shapeform.studies.consistency import run_consistency
 from shapeform.studies.groups import find_runs
 from shapeform.studies.obstacles import WORLDS, run_obstacles
-from shapeform.studies.report import bootstrap_ci
+from shapeform.studies.reporting import bootstrap_ci
 
 TINY_PG = {"iterations": 1, "estimate_steps": 20_000, "eval_episodes": 20,
            "final_eval_episodes": 20}

@@ -32,7 +32,7 @@ from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.studies.groups import group_stats
 from shapeform.studies.obstacles import MemberJob, run_member
-from shapeform.studies.report import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import fmt, markdown_table, write_csv
 from shapeform.studies.table1 import ROWS
 
 PAPER_ALGORITHM = PAPER

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from shapeform.studies.report import fmt
+from shapeform.studies.reporting import fmt
 
 HOLDS, PARTLY, FAILS, UNMEASURED = "holds", "partly", "does not hold", "not measured"
 CORNER_ALL = 0.9

@@ -25,7 +25,7 @@ from shapeform.studies.claims import (
     modelbased_claims,
     table_claims,
 )
-from shapeform.studies.report import fmt
+from shapeform.studies.reporting import fmt
 from shapeform.task import N_ACTIONS, N_OBS
 
 

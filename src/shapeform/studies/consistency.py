@@ -47,7 +47,7 @@ from shapeform.studies.groups import (
     group_stats,
     train_group,
 )
-from shapeform.studies.report import bootstrap_ci, fmt, markdown_table, write_csv
+from shapeform.studies.reporting import bootstrap_ci, fmt, markdown_table, write_csv
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 

@@ -34,7 +34,7 @@ from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import Policy, load_policy
 from shapeform.studies.groups import group_seed, group_stats
 from shapeform.studies.obstacles import WORLDS, MemberJob, run_member
-from shapeform.studies.report import markdown_table, write_csv
+from shapeform.studies.reporting import markdown_table, write_csv
 from shapeform.vector import VectorEnv
 
 VISIT_STEPS = 4_000

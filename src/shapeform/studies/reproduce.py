@@ -44,7 +44,7 @@ from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
 from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
 from shapeform.studies.limits import Limit, exact_value, limit
-from shapeform.studies.report import write_csv
+from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
 from shapeform.studies.reproduce_more import (
     V_C_3X3_POLICY,

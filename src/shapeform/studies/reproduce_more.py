@@ -16,7 +16,7 @@ from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
 from shapeform.studies import factorial, modelbased, table1
 from shapeform.studies.equal_info import blind_start_value
-from shapeform.studies.report import write_csv
+from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_report import LEVELS
 from shapeform.world import load_shape, load_world
 

@@ -1,12 +1,10 @@
 """The reproduction's report: ``report.md``, a self-contained ``report.html`` (figures
-embedded as data URIs) and ``claims.csv``, all from a reproduction's measured results."""
+embedded as data URIs: ``reporting.to_html``) and ``claims.csv``, all from a
+reproduction's measured results."""
 
 from __future__ import annotations
 
-import base64
-import html
 import math
-import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -15,10 +13,9 @@ import numpy as np
 
 from shapeform.atomic import write_text_atomic
 from shapeform.studies import ablation, claims, claims_text
-from shapeform.studies.report import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import fmt, markdown_table, to_html, write_csv
 
 TITLE = "Model-Free Policy Gradients for Multi-Agent Shape Formation: the reproduction"
-_MIME = {".png": "image/png", ".gif": "image/gif"}
 LEVELS = ("paper", "plateau")
 """The two training levels of gradient ascent in Figs. 5-7 (``studies.reproduce``)."""
 LEVEL_WORDS = {"paper": "(a) the paper's: Algorithm 1 as the paper ran it (`--preset "
@@ -322,62 +319,6 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
     return "\n".join(lines)
 
 
-# --- markdown to self-contained HTML ----------------------------------------------------
-
-def _inline(text: str, root: Path) -> str:
-    text = html.escape(text, quote=False)
-
-    def image(m: re.Match) -> str:
-        path = root / m.group(2)
-        if not path.is_file():
-            return f"<em>missing figure {m.group(2)}</em>"
-        data = base64.b64encode(path.read_bytes()).decode("ascii")
-        mime = _MIME.get(path.suffix, "application/octet-stream")
-        return f'<img alt="{m.group(1)}" src="data:{mime};base64,{data}">'
-
-    text = re.sub(r"!\[([^\]]*)\]\(([^)]+)\)", image, text)
-    text = re.sub(r"\*\*([^*]+)\*\*", r"<b>\1</b>", text)
-    return re.sub(r"`([^`]+)`", r"<code>\1</code>", text)
-
-
-def _table(lines: list[str], root: Path) -> str:
-    cells = [[x.strip() for x in line.strip().strip("|").split("|")] for line in lines]
-    head = "".join(f"<th>{_inline(x, root)}</th>" for x in cells[0])
-    body = "".join("<tr>" + "".join(f"<td>{_inline(x, root)}</td>" for x in row) + "</tr>"
-                   for row in cells[2:])
-    return f"<table><tr>{head}</tr>{body}</table>"
-
-
-def to_html(markdown: str, root: Path) -> str:
-    """The report's markdown (headings, paragraphs, lists, tables, images, bold, code)
-    as one HTML page, its images read from ``root`` and embedded."""
-    parts, lines, i = [], markdown.splitlines(), 0
-    while i < len(lines):
-        line = lines[i]
-        if line.startswith("|"):
-            j = i
-            while j < len(lines) and lines[j].startswith("|"):
-                j += 1
-            parts.append(_table(lines[i:j], root))
-            i = j
-            continue
-        heading = re.match(r"(#+) (.*)", line)
-        if heading:
-            level = len(heading.group(1))
-            parts.append(f"<h{level}>{_inline(heading.group(2), root)}</h{level}>")
-        elif line.startswith("- "):
-            parts.append(f"<ul><li>{_inline(line[2:], root)}</li></ul>")
-        elif line.strip():
-            parts.append(f"<p>{_inline(line, root)}</p>")
-        i += 1
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;line-height:1.4}"
-             "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
-             "td,th{border:1px solid #bbb;padding:3px 6px;vertical-align:top}"
-             "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}")
-    return (f"<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{TITLE}</title>"
-            f"<style>{style}</style></head><body>\n" + "\n".join(parts) + "\n</body></html>\n")
-
-
 def write_report(out: Path, results: dict[str, Any]) -> list[Path]:
     """Write ``claims.csv``, ``report.md`` and ``report.html``; returns their paths."""
     source = out / "studies" / "modelbased" / "modelbased.png"
@@ -387,5 +328,5 @@ def write_report(out: Path, results: dict[str, Any]) -> list[Path]:
     write_csv(out / "claims.csv", claims.header(), claims.rows(items))
     text = report_markdown(out, results, items)
     write_text_atomic(out / "report.md", text)
-    write_text_atomic(out / "report.html", to_html(text, out))
+    write_text_atomic(out / "report.html", to_html(text, out, TITLE))
     return [out / "report.md", out / "report.html", out / "claims.csv"]

@@ -47,7 +47,7 @@ from shapeform.studies.groups import (
     group_seed,
     group_stats,
 )
-from shapeform.studies.report import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import fmt, markdown_table, write_csv
 from shapeform.task import make_task
 from shapeform.world import CORNERS, World, load_shape, load_world
 from shapeform.worldset import RandomWorlds, held_out_random, load_world_set

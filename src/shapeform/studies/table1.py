@@ -40,7 +40,7 @@ from shapeform.learn.run import eval_seed, task_of, train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import uniform_policy
 from shapeform.studies.limits import Limit, gap, limit
-from shapeform.studies.report import markdown_table
+from shapeform.studies.reporting import markdown_table
 
 
 @dataclass(frozen=True)
