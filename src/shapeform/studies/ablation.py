@@ -19,8 +19,8 @@ Run folders: ``DIR/<step>/<shape>-seed<seed>`` (reused, resumed: ``ensure_traine
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +30,10 @@ from shapeform.figures import comparison
 from shapeform.learn.config import PAPER, PAPER_FIXED_T, TrainConfig
 from shapeform.learn.run import train_job
 from shapeform.parallel import Executor, SerialExecutor
+from shapeform.studies.frame import Execution, Results
 from shapeform.studies.groups import group_stats
 from shapeform.studies.obstacles import MemberJob, run_member
-from shapeform.studies.reporting import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import Rendered, fmt, markdown_table
 from shapeform.studies.table1 import ROWS
 
 PAPER_ALGORITHM = PAPER
@@ -84,37 +85,66 @@ class AblationRun:
     iterations: int
 
 
-def run_ablation(out: str | Path, shapes: Sequence[str] = ABLATION_SHAPES,
-                 seeds: Sequence[int] = (0, 1, 2), seconds: float = 60.0,
-                 extra: dict[str, Any] | None = None, fixed_t: int = PAPER_FIXED_T,
-                 executor: Executor | None = None,
-                 log: Callable[[str], None] = print) -> list[AblationRun]:
-    """Train every step, shape and seed for ``seconds`` each (``extra``: more flat fields
-    for every run, e.g. smaller evaluations) and return the runs. The runs are mapped over
-    ``executor`` (default: one after another here): each trains on one core, so running
-    as many at once as there are free cores keeps the wall-clock budgets equal."""
-    keys, jobs = [], []
-    for index in range(len(STEPS)):
-        for shape in shapes:
-            for seed in seeds:
-                flat = {**step_changes(index, fixed_t), **(extra or {}), "shape": shape,
-                        "world": ROWS[shape].world, "seed": seed, "time_limit": seconds}
-                keys.append((index, shape, seed))
-                jobs.append((TrainConfig.from_flat(flat, "ablation"),
-                             str(Path(out) / f"step{index}" / f"{shape}-seed{seed}")))
+@dataclass(frozen=True)
+class Ablation:
+    """The study's settings: every step, shape and seed trained for ``seconds`` into
+    ``runs_dir/step<k>/<shape>-seed<seed>`` (``extra``: more flat fields for every run,
+    e.g. smaller evaluations; step 0 with ``fixed_t`` steps an estimate). A
+    ``frame.Study``: its jobs are ``(config, folder)`` for ``learn.run.train_job``, each
+    on one core, so running as many at once as there are free cores keeps the wall-clock
+    budgets equal."""
 
-    def report(i: int, result: tuple[dict[str, Any], float]) -> None:
-        (index, shape, seed), s = keys[i], result[0]
-        log(f"ablation step {index} ({STEPS[index][0]}) {shape} seed {seed}: "
-            f"{s['steps_to_goal_mean']:.2f} steps after {s['iterations']} iterations in "
-            f"{s['wall_seconds']:.0f} s")
+    runs_dir: Path
+    shapes: tuple[str, ...] = ABLATION_SHAPES
+    seeds: tuple[int, ...] = (0, 1, 2)
+    seconds: float = 60.0
+    extra: dict = field(default_factory=dict)
+    fixed_t: int = PAPER_FIXED_T
+    run_job = staticmethod(train_job)
 
-    executor = executor or SerialExecutor()
-    with executor:
-        summaries = [s for s, _ in executor.map(train_job, jobs, on_result=report)]
-    return [AblationRun(index, shape, seed, s["steps_to_goal_mean"], s["steps_to_goal_sem"],
-                        s["censored"], s["wall_seconds"], s["iterations"])
-            for (index, shape, seed), s in zip(keys, summaries)]
+    def keys(self) -> list[tuple[int, str, int]]:
+        """``(step, shape, seed)`` of every run, in the jobs' order."""
+        return [(index, shape, seed) for index in range(len(STEPS)) for shape in self.shapes
+                for seed in self.seeds]
+
+    def plan(self) -> list[tuple[TrainConfig, str]]:
+        jobs = []
+        for index, shape, seed in self.keys():
+            flat = {**step_changes(index, self.fixed_t), **self.extra, "shape": shape,
+                    "world": ROWS[shape].world, "seed": seed, "time_limit": self.seconds}
+            jobs.append((TrainConfig.from_flat(flat, "ablation"),
+                         str(self.runs_dir / f"step{index}" / f"{shape}-seed{seed}")))
+        return jobs
+
+    def lines(self, job: tuple[TrainConfig, str], outcome: tuple[dict[str, Any], float]
+              ) -> list[str]:
+        config, s = job[0], outcome[0]
+        index = int(Path(job[1]).parent.name.removeprefix("step"))   # plan's folder
+        return [(f"ablation step {index} ({STEPS[index][0]}) {config.shape} seed "
+                 f"{config.seed}: {s['steps_to_goal_mean']:.2f} steps after "
+                 f"{s['iterations']} iterations in {s['wall_seconds']:.0f} s")]
+
+    def collect(self, jobs: Sequence[tuple[TrainConfig, str]],
+                outcomes: Sequence[tuple[dict[str, Any], float]],
+                execution: Execution) -> Results[list[AblationRun]]:
+        """Every run's final evaluation, and per step and shape the mean over seeds and
+        its factor against the step before (``summarise``)."""
+        runs = [AblationRun(index, shape, seed, s["steps_to_goal_mean"],
+                            s["steps_to_goal_sem"], s["censored"], s["wall_seconds"],
+                            s["iterations"])
+                for (index, shape, seed), (s, _) in zip(self.keys(), outcomes)]
+        return Results({"rows": summarise(runs), **execution.fields()}, runs)
+
+    def render(self, results: Results[list[AblationRun]]) -> Rendered:
+        runs = results.data
+        return Rendered(
+            tables={"ablation.csv": (("step", "label", "shape", "seed", "after_mean",
+                                      "after_sem", "censored", "train_seconds", "iterations"),
+                                     [(r.step, STEPS[r.step][0], r.shape, r.seed, r.after,
+                                       r.sem, r.censored, r.seconds, r.iterations)
+                                      for r in runs])},
+            figures={"ablation.png": lambda path: comparison.ablation_steps(
+                path, runs, [label for label, _ in STEPS])})
 
 
 def _obstacle_job(job: tuple[str, int, int, int]) -> dict[str, Any]:
@@ -212,14 +242,3 @@ def markdown(rows: Sequence[dict[str, Any]], seconds: float) -> str:
          "past its budget: where one iteration takes longer than the budget (adaptive T on "
          "a barely trained ring8), the training-time column shows the overrun."), "",
         markdown_table(head, lines), ""])
-
-
-def write_outputs(out: Path, runs: Sequence[AblationRun], rows: Sequence[dict[str, Any]],
-                  figure: Path) -> None:
-    write_csv(out / "ablation.csv", ("step", "label", "shape", "seed", "after_mean",
-                                     "after_sem", "censored", "train_seconds", "iterations"),
-              [(r.step, STEPS[r.step][0], r.shape, r.seed, r.after, r.sem, r.censored,
-                r.seconds, r.iterations) for r in runs])
-    comparison.ablation_steps(figure, runs, [label for label, _ in STEPS])
-
-

@@ -24,30 +24,31 @@ gradient ascent's worst cases under about 100).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import REGIONS, WALLS, preferred_corner
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.figures import comparison
 from shapeform.learn import rundir
-from shapeform.parallel import Executor, SerialExecutor
+from shapeform.parallel import Executor
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, GroupStudy, Results
 from shapeform.studies.groups import (
     LABELS,
     METHODS,
     SHAPE,
     WORLD,
     Episodes,
-    check_out,
     evaluate_group,
     group_seed,
     group_stats,
     train_group,
 )
-from shapeform.studies.reporting import bootstrap_ci, fmt, markdown_table, write_csv
+from shapeform.studies.reporting import Rendered, bootstrap_ci, fmt, markdown_table
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -83,6 +84,63 @@ def run_group(job: GroupJob) -> tuple[Episodes, float]:
     return evaluate_group(task, policy, job.episodes, job.eval_seed, job.max_steps), seconds
 
 
+@dataclass(frozen=True)
+class Consistency(GroupStudy):
+    """The study's settings: ``groups`` groups per method trained into ``runs_dir``
+    (``overrides``: method -> flat ``TrainConfig`` changes), each evaluated on the same
+    ``episodes`` starts of ``seed``; ``label`` (the training level) heads the figure's
+    title. A ``frame.Study``."""
+
+    overrides: dict = field(default_factory=dict)
+    label: str = ""
+    run_job = staticmethod(run_group)
+
+    def plan(self) -> list[GroupJob]:
+        return [GroupJob(method, g, group_seed(self.seed, method, g),
+                         self.runs_dir / f"{method}-{g}", dict(self.overrides.get(method, {})),
+                         self.episodes, self.seed, self.max_steps)
+                for method in METHODS for g in range(self.groups)]
+
+    def lines(self, job: GroupJob, outcome: tuple[Episodes, float]) -> list[str]:
+        ep, seconds = outcome
+        s = group_stats(ep)
+        how = "reused its run" if np.isnan(seconds) else f"trained in {seconds:.0f} s"
+        return [(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): {how}; mean "
+                f"{fmt(s['mean'])}, median {fmt(s['median'])}, max {fmt(s['max'])}, "
+                f"censored {s['censored']}")]
+
+    def collect(self, jobs: Sequence[GroupJob], outcomes: Sequence[tuple[Episodes, float]],
+                execution: Execution) -> Results[dict[tuple[str, int], Episodes]]:
+        """Per group: its statistics and preferred corner; per method: the spread between
+        its groups and the pooled tails with bootstrap intervals."""
+        episodes = {(j.method, j.group): ep for j, (ep, _) in zip(jobs, outcomes)}
+        per_group = [group_row(j, ep, seconds) for j, (ep, seconds) in zip(jobs, outcomes)]
+        per_method = {}
+        for method in METHODS:
+            rows = [r for r in per_group if r["method"] == method]
+            samples = [episodes[(method, g)].steps for g in range(self.groups)]
+            per_method[method] = method_spread(rows, samples)
+        summary = {"shape": SHAPE, "world": WORLD, "groups": self.groups,
+                   "episodes": self.episodes, "seed": self.seed, "max_steps": self.max_steps,
+                   "per_group": per_group, "per_method": per_method, **execution.fields(),
+                   "label": self.label}
+        return Results(summary, episodes)
+
+    def render(self, results: Results[dict[tuple[str, int], Episodes]]) -> Rendered:
+        summary, episodes = results.summary, results.data
+        seeds = {(r["method"], r["group"]): r["seed"] for r in summary["per_group"]}
+        rows = [(method, g, seeds[(method, g)], e, int(ep.steps[e]), int(ep.censored[e]),
+                 ep.regions[e]) for (method, g), ep in episodes.items() for e in range(ep.n)]
+        keys = ("method", "group", "seed", "mean", "median", "p90", "max", "sem", "censored",
+                "preferred_corner", "in_corner", "train_seconds")
+        return Rendered(
+            tables={"episodes.csv": (("method", "group", "train_seed", "episode", "steps",
+                                      "censored", "region"), rows),
+                    "groups.csv": (keys, [[r[k] for k in keys] for r in summary["per_group"]])},
+            summary=summary, texts={"summary.md": summary_markdown(summary)},
+            figures={"fig5.png": lambda path: comparison.fig5_boxes(path, episodes, summary)})
+
+
 def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int = 0,
                     max_steps: int = DEFAULT_MAX_STEPS, pg_overrides: dict | None = None,
                     hql_overrides: dict | None = None, log=print,
@@ -92,34 +150,10 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
     ``runs_dir``, default ``out/runs``); returns the summary. The groups run on
     ``executor`` (default: one after another here); ``label`` (the training level) heads
     the figure's title."""
-    check_out(out)
-    began = time.perf_counter()
-    runs_dir = out / "runs" if runs_dir is None else runs_dir
-    overrides = {"gpomdp": dict(pg_overrides or {}), "hql": dict(hql_overrides or {})}
-    jobs = [GroupJob(method, g, group_seed(seed, method, g), runs_dir / f"{method}-{g}",
-                     overrides[method], episodes, seed, max_steps)
-            for method in METHODS for g in range(groups)]
-
-    def report(i: int, result: tuple[Episodes, float]) -> None:
-        job, (ep, seconds) = jobs[i], result
-        s = group_stats(ep)
-        how = "reused its run" if np.isnan(seconds) else f"trained in {seconds:.0f} s"
-        log(f"{LABELS[job.method]} group {job.group} (seed {job.seed}): {how}; mean "
-            f"{fmt(s['mean'])}, median {fmt(s['median'])}, max {fmt(s['max'])}, censored "
-            f"{s['censored']}")
-
-    executor = executor or SerialExecutor()
-    with executor:
-        outcomes = executor.map(run_group, jobs, on_result=report)
-    results = {(j.method, j.group): ep for j, (ep, _) in zip(jobs, outcomes)}
-    seeds = {(j.method, j.group): j.seed for j in jobs}
-    train_seconds = {(j.method, j.group): t for j, (_, t) in zip(jobs, outcomes)}
-    summary = summarise(results, seeds, train_seconds, groups, episodes, seed, max_steps)
-    summary["wall_seconds"] = time.perf_counter() - began
-    summary["backend"], summary["workers"] = executor.backend, executor.workers
-    summary["label"] = label
-    write_outputs(out, results, seeds, summary)
-    return summary
+    study = Consistency(out / "runs" if runs_dir is None else runs_dir, groups, episodes,
+                        seed, max_steps, {"gpomdp": dict(pg_overrides or {}),
+                                          "hql": dict(hql_overrides or {})}, label)
+    return frame.run(study, out, executor, log).summary
 
 
 def group_cv_ci(samples: list[np.ndarray], rounds: int = 2000,
@@ -138,65 +172,44 @@ def group_cv_ci(samples: list[np.ndarray], rounds: int = 2000,
     return float(lo), float(hi)
 
 
-def summarise(results: dict[tuple[str, int], Episodes], seeds: dict, train_seconds: dict,
-              groups: int, episodes: int, seed: int, max_steps: int) -> dict:
-    per_group = []
-    for (method, g), ep in results.items():
-        counts = {r: ep.regions.count(r) for r in REGIONS}
-        corner, basis = preferred_corner(counts)
-        in_corner = sum(counts[c] for c in ("tl", "tr", "bl", "br"))
-        per_group.append({"method": method, "group": g, "seed": seeds[(method, g)],
-                          **group_stats(ep), "preferred_corner": corner,
-                          "corner_basis": basis, "in_corner": in_corner / ep.n,
-                          "on_wall": sum(counts[w] for w in WALLS) / ep.n,
-                          "train_seconds": train_seconds[(method, g)]})
-    per_method = {}
-    for method in METHODS:
-        rows = [r for r in per_group if r["method"] == method]
-        samples = [results[(method, g)].steps for g in range(groups)]
-        pooled = np.concatenate(samples).astype(np.float64)
-        means = np.array([r["mean"] for r in rows])
-        medians = np.array([r["median"] for r in rows])
-        per_method[method] = {
-            "group_mean_min": float(means.min()), "group_mean_max": float(means.max()),
-            "group_mean_ratio": float(means.max() / means.min()),
-            "group_mean_cv": float(means.std(ddof=1) / means.mean()) if groups > 1 else 0.0,
-            "group_median_min": float(medians.min()),
-            "group_median_max": float(medians.max()),
-            "pooled_median": float(np.median(pooled)),
-            "pooled_median_ci": bootstrap_ci(samples, np.median),
-            "pooled_p90": float(np.percentile(pooled, 90)),
-            "pooled_p90_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 90)),
-            "pooled_p99": float(np.percentile(pooled, 99)),
-            "pooled_p99_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 99)),
-            "share_over_100_ci": bootstrap_ci(samples, lambda x: float(np.mean(x > 100))),
-            "group_mean_cv_ci": group_cv_ci(samples),
-            "pooled_max": float(pooled.max()),
-            "share_over_100": float(np.mean(pooled > 100)),
-            "censored": int(sum(r["censored"] for r in rows)),
-            "corners": sorted({r["preferred_corner"] for r in rows}),
-            "in_corner": float(np.mean([r["in_corner"] for r in rows])),
-        }
-    return {"shape": SHAPE, "world": WORLD, "groups": groups, "episodes": episodes,
-            "seed": seed, "max_steps": max_steps, "per_group": per_group,
-            "per_method": per_method}
+def group_row(job: GroupJob, ep: Episodes, train_seconds: float) -> dict:
+    """One group's line of the summary: its statistics, where its formations end and its
+    training seconds (NaN: a finished run reused)."""
+    counts = {r: ep.regions.count(r) for r in REGIONS}
+    corner, basis = preferred_corner(counts)
+    in_corner = sum(counts[c] for c in ("tl", "tr", "bl", "br"))
+    return {"method": job.method, "group": job.group, "seed": job.seed, **group_stats(ep),
+            "preferred_corner": corner, "corner_basis": basis, "in_corner": in_corner / ep.n,
+            "on_wall": sum(counts[w] for w in WALLS) / ep.n, "train_seconds": train_seconds}
 
 
-def write_outputs(out: Path, results: dict[tuple[str, int], Episodes], seeds: dict,
-                  summary: dict) -> None:
-    rows = []
-    for (method, g), ep in results.items():
-        for e in range(ep.n):
-            rows.append((method, g, seeds[(method, g)], e, int(ep.steps[e]),
-                         int(ep.censored[e]), ep.regions[e]))
-    write_csv(out / "episodes.csv",
-              ("method", "group", "train_seed", "episode", "steps", "censored", "region"), rows)
-    keys = ("method", "group", "seed", "mean", "median", "p90", "max", "sem", "censored",
-            "preferred_corner", "in_corner", "train_seconds")
-    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
-    write_json_atomic(out / rundir.SUMMARY, summary)
-    write_text_atomic(out / "summary.md", summary_markdown(summary))
-    comparison.fig5_boxes(out / "fig5.png", results, summary)
+def method_spread(rows: list[dict], samples: list[np.ndarray]) -> dict:
+    """One method's spread between its groups (``rows``: their summary lines) and its
+    pooled tails (``samples``: each group's steps), with bootstrap intervals."""
+    groups = len(rows)
+    pooled = np.concatenate(samples).astype(np.float64)
+    means = np.array([r["mean"] for r in rows])
+    medians = np.array([r["median"] for r in rows])
+    return {
+        "group_mean_min": float(means.min()), "group_mean_max": float(means.max()),
+        "group_mean_ratio": float(means.max() / means.min()),
+        "group_mean_cv": float(means.std(ddof=1) / means.mean()) if groups > 1 else 0.0,
+        "group_median_min": float(medians.min()),
+        "group_median_max": float(medians.max()),
+        "pooled_median": float(np.median(pooled)),
+        "pooled_median_ci": bootstrap_ci(samples, np.median),
+        "pooled_p90": float(np.percentile(pooled, 90)),
+        "pooled_p90_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 90)),
+        "pooled_p99": float(np.percentile(pooled, 99)),
+        "pooled_p99_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 99)),
+        "share_over_100_ci": bootstrap_ci(samples, lambda x: float(np.mean(x > 100))),
+        "group_mean_cv_ci": group_cv_ci(samples),
+        "pooled_max": float(pooled.max()),
+        "share_over_100": float(np.mean(pooled > 100)),
+        "censored": int(sum(r["censored"] for r in rows)),
+        "corners": sorted({r["preferred_corner"] for r in rows}),
+        "in_corner": float(np.mean([r["in_corner"] for r in rows])),
+    }
 
 
 def summary_markdown(summary: dict) -> str:

@@ -21,20 +21,21 @@ Outputs in ``OUT``: ``factorial.csv`` (one row per arm, group and world) and
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from shapeform.atomic import write_text_atomic
 from shapeform.learn import rundir
-from shapeform.parallel import Executor, SerialExecutor
+from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, Results
 from shapeform.studies.groups import group_seed, group_stats
 from shapeform.studies.obstacles import WORLDS, MemberJob, run_member
-from shapeform.studies.reporting import markdown_table, write_csv
+from shapeform.studies.reporting import Rendered, markdown_table
 from shapeform.vector import VectorEnv
 
 VISIT_STEPS = 4_000
@@ -104,12 +105,87 @@ def arms(paper: dict[str, Any], ours: dict[str, Any]) -> list[Arm]:
     ]
 
 
-def _member(job: tuple[MemberJob, int]) -> tuple[dict, dict, dict[str, float], list[str]]:
-    member, visit_seed = job
-    info, episodes, lines = run_member(member)
-    policy = load_policy(Path(member.source) / rundir.POLICY)
+@dataclass(frozen=True)
+class FactorialJob:
+    """One group of one arm: its obstacle-study member and the seed of its visits."""
+
+    arm: str
+    member: MemberJob
+    visit_seed: int
+
+
+def run_group(job: FactorialJob) -> tuple[dict, dict, dict[str, float], list[str]]:
+    """The group's obstacle-study share (trained or reused), its statistics per world and
+    its determinism; seeded by the job alone."""
+    info, episodes, lines = run_member(job.member)
+    policy = load_policy(Path(job.member.source) / rundir.POLICY)
     stats = {w: group_stats(ep) for w, ep in episodes.items()}
-    return info, stats, determinism(policy, visit_seed), lines
+    return info, stats, determinism(policy, job.visit_seed), lines
+
+
+Outcome = tuple[dict, dict, dict[str, float], list[str]]
+"""A group's share: its obstacle-study info, statistics per world, determinism, log."""
+
+
+@dataclass(frozen=True)
+class Factorial:
+    """The study's settings: ``groups`` gradient-ascent groups per arm (seeds as the
+    obstacle study's: ``group_seed``) trained into ``runs_dir/<arm>`` (``reuse``: arm name
+    -> a folder holding that arm's ``gpomdp-<g>`` runs already, level (b)'s), each
+    evaluated in every world on the same starts. A ``frame.Study``."""
+
+    arms: tuple[Arm, ...]
+    groups: int
+    episodes: int
+    seed: int
+    max_steps: int
+    corner_episodes: int
+    runs_dir: Path
+    reuse: dict = field(default_factory=dict)
+    run_job = staticmethod(run_group)
+
+    def plan(self) -> list[FactorialJob]:
+        jobs = []
+        for arm in self.arms:
+            base = self.reuse.get(arm.name, self.runs_dir / arm.name)
+            for g in range(self.groups):
+                source = Path(base) / f"gpomdp-{g}"
+                member = MemberJob("gpomdp", g, str(source), group_seed(self.seed, "gpomdp", g),
+                                   arm.overrides, self.episodes, self.seed, self.max_steps,
+                                   self.corner_episodes)
+                jobs.append(FactorialJob(arm.name, member, self.seed + g))
+        return jobs
+
+    def lines(self, job: FactorialJob, outcome: Outcome) -> list[str]:
+        return [f"factorial {job.arm} group {job.member.group}: " + "; ".join(outcome[3][:1])]
+
+    def collect(self, jobs: Sequence[FactorialJob], outcomes: Sequence[Outcome],
+                execution: Execution) -> Results[None]:
+        """One row per arm, group and world: its mean, censored share, determinism and
+        training."""
+        rows = []
+        for job, (info, stats, det, _) in zip(jobs, outcomes):
+            g = job.member.group
+            summary = rundir.read_summary(Path(info["source"]))
+            for world in WORLDS:
+                st = stats[world]
+                rows.append({"arm": job.arm, "group": g, "world": world,
+                             "corner": info["corner"], "mean": st["mean"],
+                             "censored": int(st["censored"]), "episodes": self.episodes,
+                             "censored_share": st["censored"] / self.episodes,
+                             **{key: det[key] for key in ("min_chosen", "mean_chosen",
+                                                          "mean_floor", "mean_entropy")},
+                             "train_seconds": summary["wall_seconds"],
+                             "iterations": summary["iterations"]})
+        return Results({"rows": rows}, None)
+
+    def render(self, results: Results[None]) -> Rendered:
+        rows = results.summary["rows"]
+        columns = tuple(rows[0]) if rows else ()
+        return Rendered(tables={"factorial.csv": (columns, [[r[c] for c in columns]
+                                                            for r in rows])},
+                        texts={"factorial.md": markdown(rows, list(self.arms),
+                                                        self.max_steps)})
 
 
 def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, seed: int,
@@ -117,45 +193,13 @@ def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, se
                   executor: Executor | None = None,
                   log: Callable[[str], None] = print,
                   reuse: dict[str, Path] | None = None) -> list[dict[str, Any]]:
-    """Train (or reuse) ``groups`` gradient-ascent groups per arm (seeds as the obstacle
-    study's: ``group_seed``), evaluate each in every world on the same starts, and measure
-    its determinism. ``reuse``: arm name -> a folder holding that arm's ``gpomdp-<g>``
-    runs already (level (b)'s). Returns one row per arm, group and world."""
-    jobs, keys = [], []
-    for arm in arm_list:
-        base = (reuse or {}).get(arm.name, runs_dir / arm.name)
-        for g in range(groups):
-            source = Path(base) / f"gpomdp-{g}"
-            jobs.append((MemberJob("gpomdp", g, str(source), group_seed(seed, "gpomdp", g),
-                                   arm.overrides, episodes, seed, max_steps,
-                                   corner_episodes), seed + g))
-            keys.append((arm, g))
-
-    def report(i: int, result) -> None:
-        log(f"factorial {keys[i][0].name} group {keys[i][1]}: " + "; ".join(result[3][:1]))
-
-    executor = executor or SerialExecutor()
-    with executor:
-        outcomes = executor.map(_member, jobs, on_result=report)
-    rows = []
-    for (arm, g), (info, stats, det, _) in zip(keys, outcomes):
-        summary = rundir.read_summary(Path(info["source"]))
-        for world in WORLDS:
-            s = stats[world]
-            rows.append({"arm": arm.name, "group": g, "world": world,
-                         "corner": info["corner"], "mean": s["mean"],
-                         "censored": int(s["censored"]), "episodes": episodes,
-                         "censored_share": s["censored"] / episodes,
-                         "min_chosen": det["min_chosen"], "mean_chosen": det["mean_chosen"],
-                         "mean_floor": det["mean_floor"],
-                         "mean_entropy": det["mean_entropy"],
-                         "train_seconds": summary["wall_seconds"],
-                         "iterations": summary["iterations"]})
-    out.mkdir(parents=True, exist_ok=True)
-    columns = tuple(rows[0]) if rows else ()
-    write_csv(out / "factorial.csv", columns, [[r[c] for c in columns] for r in rows])
-    write_text_atomic(out / "factorial.md", markdown(rows, arm_list, max_steps))
-    return rows
+    """Train (or reuse) ``groups`` gradient-ascent groups per arm, evaluate each in every
+    world on the same starts, measure its determinism and write ``factorial.csv`` and
+    ``factorial.md`` into ``out`` (``Factorial``). Returns one row per arm, group and
+    world."""
+    study = Factorial(tuple(arm_list), groups, episodes, seed, max_steps, corner_episodes,
+                      runs_dir, dict(reuse or {}))
+    return frame.run(study, out, executor, log).summary["rows"]
 
 
 def markdown(rows: list[dict[str, Any]], arm_list: list[Arm], max_steps: int) -> str:

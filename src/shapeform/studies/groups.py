@@ -28,7 +28,7 @@ from shapeform.learn.run import ensure_trained
 from shapeform.policy import Policy, load_policy
 from shapeform.task import Task
 
-__all__ = ["LABELS", "METHODS", "SHAPE", "WORLD", "Episodes", "check_out",
+__all__ = ["LABELS", "METHODS", "SHAPE", "WORLD", "Episodes",
            "evaluate_group", "find_runs", "group_seed", "group_stats", "study_config",
            "train_group"]
 
@@ -130,8 +130,3 @@ def find_runs(paths: Sequence[Path]) -> list[tuple[str, Path]]:
             raise ShapeformError(f"{folder}: a run of {config.shape}, the study needs {SHAPE}")
         found.append((config.method, folder))
     return found
-
-
-def check_out(out: Path) -> None:
-    if out.exists() and not out.is_dir():
-        raise ShapeformError(f"{out}: exists and is not a folder")

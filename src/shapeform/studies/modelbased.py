@@ -18,8 +18,6 @@ and ``config.json`` (the study's configuration, ``StudyConfig``).
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 import time
@@ -28,12 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_text_atomic
 from shapeform.decpomdp.model import DecPOMDP, shape_formation_model
 from shapeform.decpomdp.planners import memoryless_value, solve
 from shapeform.errors import ShapeformError
 from shapeform.figures import comparison
 from shapeform.policy import load_policy
+from shapeform.studies.frame import check_out
+from shapeform.studies.reporting import Rendered, csv_text, write_rendered
 from shapeform.world import load_shape, load_world
 
 WORLDS = ("3x3", "5x5")
@@ -113,9 +112,7 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
     for path in config.policies.values():
         load_policy(path)                     # refuse a bad file before hours of planning
     out = Path(config.out)
-    if out.exists() and not out.is_dir():
-        raise ShapeformError(f"{out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(out)
     rows: list[Row] = []
     labels: dict[str, str] = {}
     for world_name in WORLDS:
@@ -145,24 +142,28 @@ def run_study(config: StudyConfig, log=print) -> list[Row]:
                 log(f"{SHAPE} {world_name} h={h} {solver}: {result.value:.6g} "
                     f"({result.seconds:.1f} s, {status})")
             log(f"{SHAPE} {world_name} h={h} {label}: {value:.6g}")
-    write_text_atomic(out / "modelbased.csv", format_csv(rows))
-    write_text_atomic(out / "modelbased.md", format_markdown(rows, config, labels))
-    write_text_atomic(out / STUDY_CONFIG, json.dumps(asdict(config), indent=2) + "\n")
-    comparison.planner_values(out / "modelbased.png", rows, SHAPE, WORLDS, NAMES, labels)
+    write_rendered(out, render(rows, config, labels))
     return rows
 
 
+def render(rows: list[Row], config: StudyConfig, labels: dict[str, str]) -> Rendered:
+    """The study's files: its table as CSV and markdown, its configuration, its plot."""
+    return Rendered(
+        texts={"modelbased.csv": format_csv(rows),
+               "modelbased.md": format_markdown(rows, config, labels),
+               STUDY_CONFIG: json.dumps(asdict(config), indent=2) + "\n"},
+        figures={"modelbased.png": lambda path: comparison.planner_values(
+            path, rows, SHAPE, WORLDS, NAMES, labels)})
+
+
 def format_csv(rows: list[Row]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["shape", "world", "horizon", "method", "value", "seconds", "status",
-                     "upper_bound"])
-    for r in rows:
-        value = "" if math.isnan(r.value) or math.isinf(r.value) else f"{r.value:.10g}"
-        upper = "" if math.isnan(r.upper) or math.isinf(r.upper) else f"{r.upper:.10g}"
-        writer.writerow([SHAPE, r.world, r.horizon, r.method, value, f"{r.seconds:.3f}",
-                         r.status, upper])
-    return buf.getvalue()
+    def number(x: float) -> str:
+        return "" if math.isnan(x) or math.isinf(x) else f"{x:.10g}"
+
+    return csv_text(("shape", "world", "horizon", "method", "value", "seconds", "status",
+                     "upper_bound"),
+                    [(SHAPE, r.world, r.horizon, r.method, number(r.value),
+                      f"{r.seconds:.3f}", r.status, number(r.upper)) for r in rows])
 
 
 def _cell(r: Row) -> str:

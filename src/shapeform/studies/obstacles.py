@@ -22,32 +22,33 @@ An episode that reaches the step cap is censored: kept, counted at the cap, flag
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import CORNER_WALLS, corner_report
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.figures import comparison
 from shapeform.learn import rundir
-from shapeform.parallel import Executor, SerialExecutor
+from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, GroupStudy, Results
 from shapeform.studies.groups import (
     LABELS,
     METHODS,
     SHAPE,
     WORLD,
     Episodes,
-    check_out,
     evaluate_group,
     find_runs,
     group_seed,
     group_stats,
     train_group,
 )
-from shapeform.studies.reporting import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import Rendered, fmt, markdown_table
 from shapeform.task import make_task
 from shapeform.world import CORNER_WORLDS, load_shape, load_world
 
@@ -163,6 +164,68 @@ def run_member(job: MemberJob) -> tuple[dict, dict[str, Episodes], list[str]]:
     return info, episodes, lines
 
 
+@dataclass(frozen=True)
+class Obstacles(GroupStudy):
+    """The study's settings: ``groups`` groups per method (run folders found under
+    ``runs`` first, the missing ones trained into ``runs_dir`` with ``overrides``: method
+    -> flat changes) and the untrained group, each evaluated on ``episodes`` starts of
+    ``seed`` in every world. A ``frame.Study``."""
+
+    runs: tuple[Path, ...] = ()
+    corner_episodes: int = 500
+    overrides: dict = field(default_factory=dict)
+    label: str = ""
+    run_job = staticmethod(run_member)
+
+    def plan(self) -> list[MemberJob]:
+        return plan_members(self.runs_dir, self.groups, self.seed, list(self.runs),
+                            self.overrides, self.episodes, self.max_steps,
+                            self.corner_episodes)
+
+    def lines(self, job: MemberJob, outcome: tuple[dict, dict[str, Episodes], list[str]]
+              ) -> list[str]:
+        return outcome[2]
+
+    def collect(self, jobs: Sequence[MemberJob],
+                outcomes: Sequence[tuple[dict, dict[str, Episodes], list[str]]],
+                execution: Execution) -> Results[dict[tuple[str, int, str], Episodes]]:
+        """Per group and world: its statistics; per method: its means per world, its
+        worst obstacle world and group, and whether every episode completed."""
+        info = [o[0] for o in outcomes]
+        episodes = {(j.method, j.group, world): ep
+                    for j, o in zip(jobs, outcomes) for world, ep in o[1].items()}
+        corner_of = {(r["method"], r["group"]): r["corner"] for r in info}
+        per_group = [{"method": method, "group": g, "world": world,
+                      "world_spec": world_spec(world, corner_of[(method, g)]),
+                      **group_stats(ep)} for (method, g, world), ep in episodes.items()]
+        summary = {"shape": SHAPE, "groups": self.groups, "episodes": self.episodes,
+                   "seed": self.seed, "max_steps": self.max_steps, "groups_info": info,
+                   "per_group": per_group,
+                   "per_method": {kind: method_worlds([r for r in per_group
+                                                       if r["method"] == kind])
+                                  for kind in KINDS},
+                   **execution.fields(), "label": self.label}
+        return Results(summary, episodes)
+
+    def render(self, results: Results[dict[tuple[str, int, str], Episodes]]) -> Rendered:
+        summary = results.summary
+        corner_of = {(r["method"], r["group"]): r["corner"] for r in summary["groups_info"]}
+        rows = [(method, g, corner_of[(method, g)], world,
+                 world_spec(world, corner_of[(method, g)]), e, int(ep.steps[e]),
+                 int(ep.censored[e]), ep.regions[e])
+                for (method, g, world), ep in results.data.items() for e in range(ep.n)]
+        keys = ("method", "group", "world", "world_spec", "mean", "median", "p90", "max",
+                "sem", "censored")
+        return Rendered(
+            tables={"episodes.csv": (("method", "group", "preferred_corner", "world",
+                                      "world_spec", "episode", "steps", "censored",
+                                      "region"), rows),
+                    "groups.csv": (keys, [[r[k] for k in keys] for r in summary["per_group"]])},
+            summary=summary, texts={"summary.md": summary_markdown(summary)},
+            figures={"fig7.png": lambda path: comparison.fig7_worlds(
+                path, summary, WORLDS, WORLD_LABELS, PAPER_RANGES)})
+
+
 def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0,
                   max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
                   corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
@@ -171,76 +234,27 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
     """Gather the groups, evaluate them in every world, write the outputs into ``out``
     (new run folders into ``runs_dir``, default ``out/runs``); returns the summary. The
     groups run on ``executor`` (default: one after another here)."""
-    check_out(out)
-    began = time.perf_counter()
-    runs_dir = out / "runs" if runs_dir is None else runs_dir
-    jobs = plan_members(runs_dir, groups, seed, list(runs or []), overrides or {},
-                        episodes, max_steps, corner_episodes)
-
-    def report(i: int, result: tuple[dict, dict[str, Episodes], list[str]]) -> None:
-        for line in result[2]:
-            log(line)
-
-    executor = executor or SerialExecutor()
-    with executor:
-        outcomes = executor.map(run_member, jobs, on_result=report)
-    info = [o[0] for o in outcomes]
-    results = {(j.method, j.group, world): ep
-               for j, o in zip(jobs, outcomes) for world, ep in o[1].items()}
-    summary = summarise(results, info, groups, episodes, seed, max_steps)
-    summary["wall_seconds"] = time.perf_counter() - began
-    summary["backend"], summary["workers"] = executor.backend, executor.workers
-    summary["label"] = label
-    write_outputs(out, results, info, summary)
-    return summary
+    study = Obstacles(out / "runs" if runs_dir is None else runs_dir, groups, episodes, seed,
+                      max_steps, tuple(runs or ()), corner_episodes, dict(overrides or {}),
+                      label)
+    return frame.run(study, out, executor, log).summary
 
 
-def summarise(results: dict, info: list[dict], groups: int, episodes: int, seed: int,
-              max_steps: int) -> dict:
-    corner_of = {(r["method"], r["group"]): r["corner"] for r in info}
-    per_group = []
-    for (method, g, world), ep in results.items():
-        per_group.append({"method": method, "group": g, "world": world,
-                          "world_spec": world_spec(world, corner_of[(method, g)]),
-                          **group_stats(ep)})
-    per_method = {}
-    for kind in KINDS:
-        rows = [r for r in per_group if r["method"] == kind]
-        by_world = {}
-        for world in WORLDS:
-            w = [r for r in rows if r["world"] == world]
-            by_world[world] = {"means": [r["mean"] for r in w],
-                               "censored": int(sum(r["censored"] for r in w)),
-                               "mean_of_means": float(np.mean([r["mean"] for r in w]))}
-        obstacle = [w for w in WORLDS if w != "7x7"]
-        worst = max(obstacle, key=lambda w: by_world[w]["mean_of_means"])
-        worst_group = max(rows, key=lambda r: r["mean"])
-        per_method[kind] = {"by_world": by_world, "worst_world": worst,
-                            "worst_group": {k: worst_group[k] for k in
-                                            ("group", "world", "mean", "censored")},
-                            "all_completed": all(r["censored"] == 0 for r in rows)}
-    return {"shape": SHAPE, "groups": groups, "episodes": episodes, "seed": seed,
-            "max_steps": max_steps, "groups_info": info, "per_group": per_group,
-            "per_method": per_method}
-
-
-def write_outputs(out: Path, results: dict, info: list[dict], summary: dict) -> None:
-    corner_of = {(r["method"], r["group"]): r["corner"] for r in info}
-    rows = []
-    for (method, g, world), ep in results.items():
-        corner = corner_of[(method, g)]
-        for e in range(ep.n):
-            rows.append((method, g, corner, world, world_spec(world, corner), e,
-                         int(ep.steps[e]), int(ep.censored[e]), ep.regions[e]))
-    write_csv(out / "episodes.csv", ("method", "group", "preferred_corner", "world",
-                                     "world_spec", "episode", "steps", "censored", "region"),
-              rows)
-    keys = ("method", "group", "world", "world_spec", "mean", "median", "p90", "max",
-            "sem", "censored")
-    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_group"]])
-    write_json_atomic(out / rundir.SUMMARY, summary)
-    write_text_atomic(out / "summary.md", summary_markdown(summary))
-    comparison.fig7_worlds(out / "fig7.png", summary, WORLDS, WORLD_LABELS, PAPER_RANGES)
+def method_worlds(rows: list[dict]) -> dict:
+    """One method's groups (``rows``: their lines per world): the means per world, the
+    worst obstacle world and group, and whether every episode completed."""
+    by_world = {}
+    for world in WORLDS:
+        w = [r for r in rows if r["world"] == world]
+        by_world[world] = {"means": [r["mean"] for r in w],
+                           "censored": int(sum(r["censored"] for r in w)),
+                           "mean_of_means": float(np.mean([r["mean"] for r in w]))}
+    obstacle = [w for w in WORLDS if w != "7x7"]
+    worst = max(obstacle, key=lambda w: by_world[w]["mean_of_means"])
+    worst_group = max(rows, key=lambda r: r["mean"])
+    return {"by_world": by_world, "worst_world": worst,
+            "worst_group": {k: worst_group[k] for k in ("group", "world", "mean", "censored")},
+            "all_completed": all(r["censored"] == 0 for r in rows)}
 
 
 def _means(m: dict, world: str) -> str:

@@ -28,6 +28,7 @@ per run as it ends.
 from __future__ import annotations
 
 import math
+import shutil
 import subprocess
 import time
 from collections.abc import Callable
@@ -42,7 +43,7 @@ from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import ensure_trained
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
-from shapeform.studies import ablation, consistency, modelbased, obstacles, table1
+from shapeform.studies import ablation, consistency, frame, modelbased, obstacles, table1
 from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
@@ -381,14 +382,13 @@ def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
 
 
 def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
-    with make_executor(**execution) as executor:
-        runs = ablation.run_ablation(out / "runs" / "ablation", b.ablation_shapes,
-                                     b.ablation_seeds, b.ablation_seconds,
-                                     {**b.train, **b.ablation_changes}, b.ablation_fixed_t,
-                                     executor, log)
-    rows = ablation.summarise(runs)
-    ablation.write_outputs(out / "studies" / "ablation", runs, rows,
-                           out / "figures" / "ablation.png")
+    study = ablation.Ablation(out / "runs" / "ablation", b.ablation_shapes, b.ablation_seeds,
+                              b.ablation_seconds, {**b.train, **b.ablation_changes},
+                              b.ablation_fixed_t)
+    results = frame.run(study, out / "studies" / "ablation", make_executor(**execution), log)
+    runs, rows = results.data, results.summary["rows"]
+    shutil.copyfile(out / "studies" / "ablation" / "ablation.png",
+                    out / "figures" / "ablation.png")
     cap = {**b.train, **b.ablation_changes}.get("eval_max_steps", b.study_max_steps)
     obstacle_rows = ablation.score_obstacles(
         out / "runs" / "ablation", runs, b.ablation_obstacle_episodes, cap,

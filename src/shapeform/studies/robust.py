@@ -21,33 +21,33 @@ so a mean with censored episodes is a lower bound.
 
 from __future__ import annotations
 
-import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.corner import corner_report
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.figures import comparison
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import ensure_trained
-from shapeform.parallel import Executor, SerialExecutor
+from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, GroupStudy, Results
 from shapeform.studies.groups import (
     LABELS,
     METHODS,
     SHAPE,
     WORLD,
-    check_out,
     evaluate_group,
     group_seed,
     group_stats,
 )
-from shapeform.studies.reporting import fmt, markdown_table, write_csv
+from shapeform.studies.reporting import Rendered, fmt, markdown_table
 from shapeform.task import make_task
 from shapeform.world import CORNERS, World, load_shape, load_world
 from shapeform.worldset import RandomWorlds, held_out_random, load_world_set
@@ -125,14 +125,14 @@ def member_config(m: Member) -> TrainConfig:
     return TrainConfig.from_flat(flat, "robust study group")
 
 
-def plan(out: Path, groups: int, seed: int, budget: Budget, episodes: int, max_steps: int,
+def plan(runs_dir: Path, groups: int, seed: int, budget: Budget, episodes: int, max_steps: int,
          corner_episodes: int, worlds: str = TRAINING) -> list[Member]:
     members = []
     for method in METHODS:
         for training in TRAININGS:
             for g in range(groups):
                 members.append(Member(
-                    method, training, g, str(out / "runs" / f"{method}-{training}-{g}"),
+                    method, training, g, str(runs_dir / f"{method}-{training}-{g}"),
                     group_seed(seed, method, g) + (50 if training == "empty" else 0),
                     budget, episodes, seed, max_steps, corner_episodes, worlds))
     members.append(Member("random", "none", 0, "", 0, budget, episodes, seed, max_steps,
@@ -196,30 +196,69 @@ def run_member(m: Member) -> tuple[dict, list[dict], list[str]]:
     return info, rows, lines
 
 
+@dataclass(frozen=True)
+class Robust(GroupStudy):
+    """The study's settings: ``groups`` groups per learner and training (over ``worlds``
+    or in the empty world) with ``budget`` each, into ``out/runs``, and an untrained group,
+    each evaluated on ``episodes`` starts of ``seed`` in every test world. A
+    ``frame.Study``."""
+
+    budget: Budget = Budget()
+    corner_episodes: int = 500
+    worlds: str = TRAINING
+    run_job = staticmethod(run_member)
+
+    def plan(self) -> list[Member]:
+        return plan(self.runs_dir, self.groups, self.seed, self.budget, self.episodes,
+                    self.max_steps, self.corner_episodes, self.worlds)
+
+    def lines(self, job: Member, outcome: tuple[dict, list[dict], list[str]]) -> list[str]:
+        return outcome[2]
+
+    def collect(self, jobs: Sequence[Member],
+                outcomes: Sequence[tuple[dict, list[dict], list[str]]],
+                execution: Execution) -> Results[None]:
+        """Per group: its figure per column and its worst ratio to the untrained group;
+        every group's statistics per world."""
+        info, rows = [o[0] for o in outcomes], [r for o in outcomes for r in o[1]]
+        by_group: dict[tuple, list[dict]] = {}
+        for r in rows:
+            by_group.setdefault((r["method"], r["training"], r["group"]), []).append(r)
+        untrained = by_group[("random", "none", 0)]
+        table = []
+        for i in info:
+            mine = by_group[(i["method"], i["training"], i["group"])]
+            table.append({**i, **group_row(i, mine),
+                          "worst_fig6_ratio": worst_ratio(mine, untrained)})
+        b = self.budget
+        summary = {"shape": SHAPE, "training": self.worlds, "held_out": HELD_OUT.spec(),
+                   "groups": self.groups, "episodes": self.episodes, "seed": self.seed,
+                   "max_steps": self.max_steps,
+                   "budget": {"gpomdp_seconds": b.gpomdp_seconds, "hql_steps": b.hql_steps,
+                              "reset_after": b.reset_after},
+                   "table": table, "per_world": rows, **execution.fields()}
+        return Results(summary, None)
+
+    def render(self, results: Results[None]) -> Rendered:
+        summary = results.summary
+        keys = ("method", "training", "group", "world", "mean", "median", "p90", "max",
+                "sem", "censored")
+        return Rendered(
+            tables={"groups.csv": (keys, [[r[k] for k in keys] for r in summary["per_world"]])},
+            summary=summary, texts={"summary.md": summary_markdown(summary)},
+            figures={"robust.png": lambda path: comparison.robust_groups(path, summary,
+                                                                         columns())})
+
+
 def run_robust(out: Path, groups: int = 3, episodes: int = 200, seed: int = 0,
                max_steps: int = DEFAULT_MAX_STEPS, budget: Budget | None = None,
                corner_episodes: int = 500, worlds: str = TRAINING, log=print,
                executor: Executor | None = None) -> dict:
     """Train and evaluate every member (on ``executor``), write the outputs; returns the
     summary."""
-    check_out(out)
-    began = time.perf_counter()
-    members = plan(out, groups, seed, budget or Budget(), episodes, max_steps,
+    study = Robust(out / "runs", groups, episodes, seed, max_steps, budget or Budget(),
                    corner_episodes, worlds)
-
-    def report(i: int, result: tuple[dict, list[dict], list[str]]) -> None:
-        for line in result[2]:
-            log(line)
-
-    executor = executor or SerialExecutor()
-    with executor:
-        outcomes = executor.map(run_member, members, on_result=report)
-    summary = summarise([o[0] for o in outcomes], [r for o in outcomes for r in o[1]],
-                        groups, episodes, seed, max_steps, budget or Budget(), worlds)
-    summary["wall_seconds"] = time.perf_counter() - began
-    summary["backend"], summary["workers"] = executor.backend, executor.workers
-    write_outputs(out, summary)
-    return summary
+    return frame.run(study, out, executor, log).summary
 
 
 def columns() -> list[str]:
@@ -246,24 +285,6 @@ def group_row(info: dict, rows: list[dict]) -> dict[str, float]:
     return out
 
 
-def summarise(info: list[dict], rows: list[dict], groups: int, episodes: int, seed: int,
-              max_steps: int, budget: Budget, worlds: str) -> dict:
-    by_group: dict[tuple, list[dict]] = {}
-    for r in rows:
-        by_group.setdefault((r["method"], r["training"], r["group"]), []).append(r)
-    untrained = by_group[("random", "none", 0)]
-    table = []
-    for i in info:
-        mine = by_group[(i["method"], i["training"], i["group"])]
-        table.append({**i, **group_row(i, mine),
-                      "worst_fig6_ratio": worst_ratio(mine, untrained)})
-    return {"shape": SHAPE, "training": worlds, "held_out": HELD_OUT.spec(),
-            "groups": groups, "episodes": episodes, "seed": seed, "max_steps": max_steps,
-            "budget": {"gpomdp_seconds": budget.gpomdp_seconds, "hql_steps": budget.hql_steps,
-                       "reset_after": budget.reset_after},
-            "table": table, "per_world": rows}
-
-
 def held_out_mean(rows: list[dict]) -> float:
     """The mean of one group's means over the held-out (or validation) random worlds."""
     return float(np.mean([r["mean"] for r in rows if r["world"].startswith("held-out")]))
@@ -275,16 +296,6 @@ def worst_ratio(rows: list[dict], untrained: list[dict]) -> float:
     mine = {r["world"]: r["mean"] for r in rows}
     base = {r["world"]: r["mean"] for r in untrained}
     return max(mine[w] / base[w] for w in fixed_worlds()[1:])
-
-
-def write_outputs(out: Path, summary: dict) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    keys = ("method", "training", "group", "world", "mean", "median", "p90", "max", "sem",
-            "censored")
-    write_csv(out / "groups.csv", keys, [[r[k] for k in keys] for r in summary["per_world"]])
-    write_json_atomic(out / rundir.SUMMARY, summary)
-    write_text_atomic(out / "summary.md", summary_markdown(summary))
-    comparison.robust_groups(out / "robust.png", summary, columns())
 
 
 def _label(t: dict) -> str:
