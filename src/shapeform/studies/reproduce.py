@@ -5,7 +5,7 @@ and writes one report (``studies.reproduce_report``) with the paper's value besi
 
 1. Tables I and II (``studies.table1``), every row and seed; the policies are copied,
    compressed, to ``DIR/policies`` and listed in ``DIR/table1.csv``;
-2. the drawn figures (``studies.figures``): Fig. 1, Fig. 2 (learning curves from the
+2. the drawn figures (``shapeform.figures``): Fig. 1, Fig. 2 (learning curves from the
    untrained group on), Fig. 3 (where trained groups of 2, 4 and 5 agents form), Fig. 4
    (a filmstrip of square4) and an animation;
 3. the comparisons of Figs. 5-7 (``studies.consistency``, ``studies.obstacles``) at two
