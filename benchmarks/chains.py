@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from benchmarks.machine import describe
+from benchmarks.parallel import warm
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan
 from shapeform.parallel import ProcessExecutor
@@ -61,9 +62,10 @@ def main(argv: list[str] | None = None) -> int:
             cut = GpomdpEstimator(task, 0.9, 0, shared=True, chains=g.chains,
                                   chain_min=g.chain_min)
             two = GpomdpEstimator(task, 0.9, 0, shared=True, chains=g.chains,
-                                  chain_min=g.chain_min, executor=pool)
-            for warm in (one, cut, two):
-                warm.estimate(theta, min(200_000, max(args.steps)), (99,))
+                                  chain_min=g.chain_min, executor=pool, parallel_min=0)
+            warm(pool, two, theta)
+            for warmed in (one, cut):
+                warmed.estimate(theta, min(200_000, max(args.steps)), (99,))
             for steps in args.steps:
                 t_one, _ = best_time(one, theta, steps, args.repeat)
                 t_cut, g_cut = best_time(cut, theta, steps, args.repeat)

@@ -39,10 +39,11 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.machine import describe
+from benchmarks.parallel import warm
 from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.gpomdp import GpomdpEstimator, chain_plan, run_chains
-from shapeform.parallel import ProcessExecutor, SerialExecutor, split
+from shapeform.parallel import ProcessExecutor, SerialExecutor
 from shapeform.policy import cumulative, softmax
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.world import load_shape, load_world
@@ -93,14 +94,14 @@ def workers_benchmark(steps: int, chains: int, repeat: int) -> float:
     one.estimate(theta, 10_000, (0,))  # compile / load the kernels here
     t1, g1 = time_estimate(one, theta, steps, repeat)
     with ProcessExecutor(2) as pool:
-        two = GpomdpEstimator(task, 0.9, seed=1, chains=chains, executor=pool)
-        two.estimate(theta, 10_000, (0,))  # start the workers, load their kernels
+        two = GpomdpEstimator(task, 0.9, seed=1, chains=chains, executor=pool,
+                              parallel_min=0)
+        warm(pool, two, theta)
         t2, g2 = time_estimate(two, theta, steps, repeat)
         # where the time goes: each worker's wall and CPU seconds for its half
         cum = cumulative(softmax(theta))
         empty = (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)))
-        pieces = [(task, cum, 0.9, 1, part, *empty, (0, 0, 0))  # no training option
-                  for part in split(chain_plan((8,), steps, chains), 2)]
+        pieces = two.pieces(cum, *empty, chain_plan((8,), steps, chains), 2)
         here = [timed_chains(p) for p in pieces]
         there = pool.map(timed_chains, pieces)
     same = np.array_equal(g1, g2)

@@ -4,11 +4,13 @@ gives the same policy table and history with any backend and any number of worke
 from __future__ import annotations
 
 import itertools
+import time
 
 import numpy as np
 import pytest
 from conftest import run_numbers
 
+from shapeform import parallel
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps
 from shapeform.learn import rundir
@@ -35,9 +37,21 @@ def local_ray():
     ray.shutdown()
 
 
+@pytest.fixture(scope="module", autouse=True)
+def every_estimate_on_the_workers():
+    """The runs here are short: let every estimate and evaluation use the workers (the
+    default keeps work under ``PARALLEL_MIN_STEPS`` in the caller's process)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(parallel, "PARALLEL_MIN_STEPS", 0)
+        yield
+
+
 @pytest.fixture(scope="module")
 def processes():
+    """A pool of two workers, started and warm."""
     with ProcessExecutor(2) as executor:
+        while not executor.ready():
+            time.sleep(0.02)
         yield executor
 
 
@@ -157,3 +171,100 @@ def test_the_default_configuration_trains_the_same_run_on_processes(tmp_path, pr
     theta, history = run("serial")
     other_theta, other_history = run("processes", processes)
     assert np.array_equal(theta, other_theta) and other_history == history
+
+
+# --- parallel that pays: shared values, a pool started in the background, the gates ----
+
+def shared_sum(item: tuple) -> float:
+    """A worker's view of a shared value (module level: it travels by name)."""
+    shared, k = item
+    return float(np.sum(shared.value)) + k
+
+
+def test_a_shared_value_reaches_every_worker_once_and_items_carry_its_token():
+    import pickle
+
+    value = np.arange(100_000.0)
+    with ProcessExecutor(2) as pool:
+        shared = pool.share(value)
+        carried = len(pickle.dumps(shared))
+        assert carried > value.nbytes          # no pool yet: it would travel with the item
+        assert pool.map(shared_sum, [(shared, k) for k in range(4)]) == \
+            [float(value.sum()) + k for k in range(4)]
+        assert len(pickle.dumps(shared)) < 200  # the pool was started with it: a token
+        late = pool.share(value + 1.0)        # shared after the start: travels, and works
+        assert len(pickle.dumps(late)) > value.nbytes
+        assert pool.map(shared_sum, [(late, 0)]) == [float(value.sum()) + len(value)]
+    assert SerialExecutor().share(value).value is value
+
+
+def test_ready_starts_the_pool_in_the_background_and_close_stops_it_warming():
+    pool = ProcessExecutor(2)
+    start = time.perf_counter()
+    assert pool.ready() is False             # started, not waited for
+    assert time.perf_counter() - start < 1.0
+    pool.close()                              # still warming: killed at once
+    assert pool._pool is None
+    with ProcessExecutor(2) as pool:
+        while not pool.ready():
+            time.sleep(0.02)
+        assert pool.map(abs, [-1, -2, 3]) == [1, 2, 3]
+        assert pool.ready() is True
+
+
+class CountingExecutor(SerialExecutor):
+    """Serial, but with ``workers`` workers that may be warm or not; counts its maps."""
+
+    def __init__(self, workers: int, warm: bool = True) -> None:
+        self.workers, self.warm, self.maps, self.asked = workers, warm, [], 0
+
+    def ready(self, warm=None) -> bool:
+        self.asked += 1
+        return self.warm
+
+    def map(self, fn, items, on_result=None):
+        items = list(items)
+        self.maps.append(len(items))
+        return super().map(fn, items, on_result)
+
+
+def test_short_estimates_and_cold_workers_stay_here_with_the_same_numbers(monkeypatch):
+    """Below PARALLEL_MIN_STEPS, or while the workers warm up, an estimate runs here; at or
+    above it on warm workers it goes to them, cut into a piece per worker: the pieces'
+    results (the first one's chains added up there) give the serial gradient bit for bit."""
+    from shapeform.learn.gpomdp import GpomdpEstimator
+    from shapeform.task import N_ACTIONS, N_OBS
+
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_STEPS", 30_000)
+    task = make_task(load_world("5x5"), load_shape("square4"))
+    theta = np.random.default_rng(4).normal(size=(task.n_agents, N_OBS, N_ACTIONS))
+    serial = GpomdpEstimator(task, 0.9, 2, chains=7, chain_min=1000, reset_after=60)
+    for workers in (2, 3):
+        for warm, steps, mapped in ((True, 29_999, False), (False, 40_000, False),
+                                    (True, 40_000, True)):
+            executor = CountingExecutor(workers, warm)
+            other = GpomdpEstimator(task, 0.9, 2, chains=7, chain_min=1000, reset_after=60,
+                                    executor=executor)
+            a = serial.estimate(theta, steps, (1, 2), direction=theta)
+            b = other.estimate(theta, steps, (1, 2), direction=theta)
+            assert executor.maps == ([workers] if mapped else [])
+            assert np.array_equal(a.grad, b.grad) and a.goals == b.goals
+            assert a.p == b.p and a.p_se == b.p_se
+    assert GpomdpEstimator(task, 0.9, 2, chains=1, executor=CountingExecutor(2)).estimate(
+        theta, 40_000, (0,)).steps == 40_000     # one chain: nothing to cut
+
+
+def test_an_evaluation_goes_to_warm_workers_only_for_what_is_left_after_its_first_block(
+        monkeypatch):
+    task = make_task(load_world("5x5"), load_shape("line2"))
+    serial = episode_steps(task, None, 1100, seed=5)
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_STEPS", 10**12)   # never worth it
+    executor = CountingExecutor(2)
+    assert np.array_equal(serial, episode_steps(task, None, 1100, seed=5, executor=executor))
+    assert executor.maps == []
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_STEPS", 1)
+    for warm, maps in ((False, []), (True, [4])):
+        executor = CountingExecutor(2, warm)
+        assert np.array_equal(serial, episode_steps(task, None, 1100, seed=5,
+                                                    executor=executor))
+        assert executor.maps == maps     # the 4 blocks after the first, in 4 pieces

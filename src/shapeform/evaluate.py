@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from shapeform import kernels
+from shapeform import kernels, parallel
 from shapeform.limits import check_memory
 from shapeform.parallel import Executor, split
 from shapeform.policy import UNIFORM_CUM, Policy
@@ -99,29 +99,49 @@ def iter_episode_steps(task: Task, policy: Policy | None, episodes: int, seed: i
     """Raw per-episode results (see ``run_block``) block by block, in order; at most
     ``ROUND_BLOCKS`` blocks are in flight or held at once.
 
-    ``on_block(k)`` is called after each block (with an ``executor``: each piece of
-    blocks, two pieces per worker and round) with the number of episodes it ran.
+    With an ``executor`` of several workers the first block runs here; the blocks after
+    it go to the workers (a round at a time, two pieces per worker) once they hold at
+    least ``parallel.PARALLEL_MIN_STEPS`` steps by the blocks so far and the workers are
+    warm (a process pool starts in the background; the blocks run here meanwhile).
+    ``on_block(k)`` is called after each block (on the workers: each piece of blocks)
+    with the number of episodes it ran.
     """
     cum, uniform = policy_arrays(policy, greedy)
     n_blocks = (episodes + EVAL_BLOCK - 1) // EVAL_BLOCK
-    if executor is not None and executor.workers > 1 and episodes > EVAL_BLOCK:
-        def done(i: int, result: list[np.ndarray]) -> None:
-            if on_block is not None:
-                on_block(sum(len(r) for r in result))
+    pool = executor is not None and executor.workers > 1 and n_blocks > 1
 
-        for first in range(0, n_blocks, ROUND_BLOCKS):
-            pieces = split(blocks(episodes, first, first + ROUND_BLOCKS),
-                           2 * executor.workers)
+    def done(i: int, result: list[np.ndarray]) -> None:
+        if on_block is not None:
+            on_block(sum(len(r) for r in result))
+
+    b, steps_here, episodes_here = 0, 0, 0
+    while b < n_blocks:
+        if pool and episodes_here and _worth_workers(
+                steps_here / episodes_here * (episodes - b * EVAL_BLOCK), executor,
+                (run_blocks, (task, cum, uniform, [(0, 1)], 1, seed, finals))):
+            stop = min(b + ROUND_BLOCKS, n_blocks)
+            pieces = split(blocks(episodes, b, stop), 2 * executor.workers)
             results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed,
                                                  finals) for p in pieces], on_result=done)
             for rs in results:
                 yield from rs
-        return
-    for b in range(n_blocks):
+            b = stop
+            continue
         k = min(EVAL_BLOCK, episodes - b * EVAL_BLOCK)
-        yield run_block(task, cum, uniform, b, k, max_steps, seed, finals)
+        raw = run_block(task, cum, uniform, b, k, max_steps, seed, finals)
+        steps_here += int(np.abs(raw if raw.ndim == 1 else raw[:, 0]).sum())
+        episodes_here += k
+        yield raw
         if on_block is not None:
             on_block(k)
+        b += 1
+
+
+def _worth_workers(steps_left: float, executor: Executor, warm: tuple) -> bool:
+    """Whether the rest of an evaluation (``steps_left`` steps, as its blocks so far
+    suggest) goes to the executor: long enough to gain, the workers warm (a pool not yet
+    started starts in the background; the blocks run here meanwhile)."""
+    return steps_left >= parallel.PARALLEL_MIN_STEPS and executor.ready(warm=warm)
 
 
 def episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,

@@ -19,14 +19,23 @@ from shapeform.parallel.executors import (
     ProcessExecutor,
     RayExecutor,
     SerialExecutor,
+    Shared,
     default_workers,
     make_executor,
 )
 
-__all__ = ["BACKENDS", "Executor", "ProcessExecutor", "RayExecutor", "SerialExecutor",
-           "default_workers", "make_executor", "split"]
+__all__ = ["BACKENDS", "PARALLEL_MIN_STEPS", "Executor", "ProcessExecutor", "RayExecutor", "SerialExecutor",
+           "Shared", "default_workers", "make_executor", "split"]
 
 T = TypeVar("T")
+
+PARALLEL_MIN_STEPS = 1_000_000
+"""The fewest simulated steps a piece of work (an estimate, the rest of an evaluation) must
+hold for an executor's workers to gain on it on this 2-core machine: shorter work runs
+in the caller's process, as it would serially (the same numbers either way). Below it the
+crossing to a worker and back, and the second core's lower speed when both are busy, cost
+more than the second core gives (``python -m benchmarks parallel``). Read at call time,
+so a test can lower it."""
 
 
 def split(items: Sequence[T], parts: int) -> list[list[T]]:

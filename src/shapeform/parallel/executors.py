@@ -8,11 +8,18 @@ other processes (or machines). Three backends:
 - ``processes``: a pool of local worker processes (``concurrent.futures`` with a
   ``forkserver`` context, ``spawn`` where there is none), one per core by default. The pool
   lives as long as the executor, so each worker imports the package, and loads or compiles
-  the numba kernels (they are ``cache=True``), once.
+  the numba kernels (they are ``cache=True``), once. It starts on the first ``map``, or in
+  the background on the first ``ready()``: a caller that can do its work here as well
+  (an estimate, an evaluation) asks ``ready()`` and maps only once the workers are warm,
+  so it never waits for them to start.
 - ``ray``: Ray tasks, on the cluster named by ``RAY_ADDRESS`` or, without it, on a new
   local instance started here (``workers`` CPUs, default all) and stopped by ``close``. ``ray`` is imported only when this
   backend is chosen (the optional extra ``shapeform[ray]``). A Ray instance this executor
   did not start (``ray.init`` called by the caller) is used as it is and left running.
+
+``share(value)`` wraps a value that many items carry (a compiled task): a process pool
+started after the call hands it to each worker once, at start-up, and the items then
+carry only its token.
 
 The backend never changes a number: every piece of work carries its own random-stream key
 (``shapeform.seeding``) and results come back in the order of ``items``, so how the work
@@ -21,10 +28,12 @@ is cut up is the caller's (and the configuration's) business, never the executor
 
 from __future__ import annotations
 
+import hashlib
 import multiprocessing
 import os
+import pickle
 from collections.abc import Callable, Iterable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
@@ -44,6 +53,46 @@ OnResult = Callable[[int, Any], None]
 (in completion order), e.g. to save progress; ``map`` still returns results in order."""
 
 
+_WORKER_VALUES: dict[str, Any] = {}
+"""In a worker process: the shared values it was handed (token -> value)."""
+
+
+class Shared:
+    """A value that many items carry (``executor.share(value)``); ``.value`` is the value,
+    here and in a worker.
+
+    Pickled (on its way to a worker) as its token alone when its executor's pool was
+    started with it (each worker then holds it since start-up), else with the value, which
+    the receiving worker keeps. The token is the digest of the pickled value, so equal
+    values share one."""
+
+    def __init__(self, value: Any, owner: ProcessExecutor | None = None) -> None:
+        self.value = value
+        self.token = hashlib.sha256(pickle.dumps(value, protocol=5)).hexdigest()[:32]
+        self.owner = owner
+
+    def __reduce__(self) -> tuple:
+        owner = self.owner
+        if owner is not None and self.token in owner._installed:
+            return (_worker_value, (self.token,))
+        return (_carried_value, (self.token, self.value))
+
+
+def _worker_value(token: str) -> Shared:
+    """Unpickling in a worker: the value it was handed at start-up."""
+    shared = Shared.__new__(Shared)
+    shared.value, shared.token, shared.owner = _WORKER_VALUES[token], token, None
+    return shared
+
+
+def _carried_value(token: str, value: Any) -> Shared:
+    """Unpickling: a value that travelled with its item (kept for the items after it)."""
+    _WORKER_VALUES.setdefault(token, value)
+    shared = Shared.__new__(Shared)
+    shared.value, shared.token, shared.owner = value, token, None
+    return shared
+
+
 class Executor(Protocol):
     backend: str
     workers: int
@@ -51,6 +100,15 @@ class Executor(Protocol):
 
     def map(self, fn: Callable[[T], R], items: Iterable[T],
             on_result: OnResult | None = None) -> list[R]: ...
+
+    def ready(self, warm: tuple[Callable[[Any], Any], Any] | None = None) -> bool:
+        """True when ``map`` runs on the workers without waiting for them to start. A
+        process pool not yet started starts now, in the background (``warm``: ``(fn,
+        item)``, run once per new worker, loads what its items need), and is ready once
+        every worker has started and run it."""
+        ...
+
+    def share(self, value: Any) -> Shared: ...
 
     def close(self) -> None: ...
 
@@ -60,10 +118,17 @@ class Executor(Protocol):
 
 
 class _Closing:
-    """``with executor:`` closes it at the end."""
+    """``with executor:`` closes it at the end; ``ready`` and ``share`` for an executor
+    with nothing to start and no worker to hand a value to ahead of its items."""
 
     def close(self) -> None:
         pass
+
+    def ready(self, warm: tuple[Callable[[Any], Any], Any] | None = None) -> bool:
+        return True
+
+    def share(self, value: Any) -> Shared:
+        return Shared(value)
 
     def __enter__(self) -> Self:
         return self
@@ -97,13 +162,19 @@ class SerialExecutor(_Closing):
 
 
 
-def _warm_up(parent: int) -> None:
+def _warm_up(parent: int, values: dict[str, Any]) -> None:
     """Worker initializer: tie the worker to the pool's ``parent`` process
-    (``lifeline.bind_to_parent``: it ignores Ctrl-C and exits when the parent dies), then
-    import the kernels once (compiled or loaded from numba's cache on their first call in
-    this worker, then reused for every item it runs)."""
+    (``lifeline.bind_to_parent``: it ignores Ctrl-C and exits when the parent dies), keep
+    the shared ``values`` (token -> value), then import the kernels once (compiled or
+    loaded from numba's cache on their first call in this worker, then reused for every
+    item it runs)."""
     bind_to_parent(parent)
+    _WORKER_VALUES.update(values)
     import shapeform.kernels  # noqa: F401
+
+
+def _noop(_: object) -> None:
+    """A warm-up item that loads nothing (``ready()`` without ``warm``)."""
 
 
 def _context() -> multiprocessing.context.BaseContext:
@@ -131,12 +202,42 @@ class ProcessExecutor(_Closing):
                  f"use; using {cores}")
         self.workers = min(int(workers), cores) if workers and workers > 0 else cores
         self._pool: ProcessPoolExecutor | None = None
+        self._shared: dict[str, Any] = {}
+        """every value shared so far (token -> value): handed to a pool's workers at start"""
+        self._installed: frozenset[str] = frozenset()
+        """the tokens the live pool's workers were handed at start-up"""
+        self._warming: list[Future] = []
+        """``ready()``'s warm-up items on the live pool (all done: the pool is warm)"""
+
+    def share(self, value: Any) -> Shared:
+        shared = Shared(value, self)
+        self._shared.setdefault(shared.token, value)
+        return shared
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
+            values = dict(self._shared)
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=_context(),
-                                             initializer=_warm_up, initargs=(os.getpid(),))
+                                             initializer=_warm_up,
+                                             initargs=(os.getpid(), values))
+            self._installed = frozenset(values)
         return self._pool
+
+    def ready(self, warm: tuple[Callable[[Any], Any], Any] | None = None) -> bool:
+        if self._pool is None:
+            pool = self._get_pool()
+            fn, item = warm if warm is not None else (_noop, None)
+            # one item per worker: each submit to a pool short of workers starts one
+            self._warming = [pool.submit(fn, item) for _ in range(self.workers)]
+            return False
+        if any(not f.done() for f in self._warming):
+            return False
+        for f in self._warming:
+            if f.exception() is not None:  # a worker that cannot warm up: say so now
+                self._warming = []
+                self._kill()
+                raise ShapeformError(f"a worker process failed to start ({f.exception()})")
+        return True
 
     def map(self, fn: Callable[[T], R], items: Iterable[T],
             on_result: OnResult | None = None) -> list[R]:
@@ -180,6 +281,8 @@ class ProcessExecutor(_Closing):
     def _kill(self) -> None:
         """Stop the pool's workers now (not after their current item) and drop it."""
         pool, self._pool = self._pool, None
+        self._installed = frozenset()
+        self._warming = []
         if pool is None:
             return
         queue = getattr(pool, "_call_queue", None)
@@ -199,9 +302,14 @@ class ProcessExecutor(_Closing):
         pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
+        """Stop the workers: at once if they are still warming up (they hold no work),
+        else after their current item."""
+        if self._pool is not None and any(not f.done() for f in self._warming):
+            self._kill()
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._warming = []
 
 
 
