@@ -13,8 +13,8 @@ import pytest
 
 from shapeform.cli import main
 from shapeform.errors import ShapeformError
+from shapeform.learn import conjpomdp, rundir
 from shapeform.learn import run as runmod
-from shapeform.learn import rundir
 from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import VERSION_0_1, TrainConfig, leaf_fields
 from shapeform.learn.gsearch import Probe, SearchResult
@@ -286,20 +286,21 @@ def test_a_polished_ascent_lengthens_its_estimates_while_the_gradient_is_noise()
     first probe cannot tell the sign of p, and halves (down to t_min) when it can by far."""
     config = _config(world="3x3", polish_t=4.0)
     learner = MaGradAscent(runmod.task_of(config), config)
+    schedule = learner.schedule
     noisy = SearchResult(1.0, None, None, [Probe(1.0, 0.5, 1.0)])
     clear = SearchResult(1.0, None, None, [Probe(1.0, 9.0, 1.0)])
-    learner._rescale_t(noisy)
-    assert learner._t_floor() == config.gpomdp.t_min          # not polishing: unchanged
-    learner.polishing = True
+    schedule.rescale(noisy, polishing=False)
+    assert schedule.floor(False) == config.gpomdp.t_min      # not polishing: unchanged
     floors = []
     for result in (noisy, noisy, noisy, clear, clear, clear):
-        learner._rescale_t(result)
-        floors.append(learner._t_floor() // config.gpomdp.t_min)
+        schedule.rescale(result, polishing=True)
+        floors.append(schedule.floor(True) // config.gpomdp.t_min)
     assert floors == [2, 4, 4, 2, 1, 1]
+    assert schedule.floor(False) == config.gpomdp.t_min
     restored = MaGradAscent(runmod.task_of(config), config)
-    learner._rescale_t(noisy)
+    schedule.rescale(noisy, polishing=True)
     restored.load_state_arrays(learner.state_arrays())
-    assert restored.t_scale == learner.t_scale == 2.0
+    assert restored.schedule.t_scale == schedule.t_scale == 2.0
 
 
 def test_a_restarted_run_resumes_identically(tmp_path):
@@ -384,7 +385,7 @@ def test_presets_are_config_values_that_flags_override(tmp_path):
                  str(tmp_path / "bad")]) == 2
 
 
-def test_the_readings_of_algorithm_1_change_the_search_as_documented():
+def test_the_readings_of_algorithm_1_change_the_search_as_documented(monkeypatch):
     """``step_reuse`` off: every search starts at step0; ``refresh all``: the estimate after
     an agent's search updates every agent's g; ``step_unit raw``: step0 is the multiple
     of the direction."""
@@ -392,18 +393,18 @@ def test_the_readings_of_algorithm_1_change_the_search_as_documented():
             "iterations": 2}
     task = task_of(_config())
     firsts = {}
+    original = conjpomdp.point
     for name, extra in {"reuse": {}, "fresh": {"step_reuse": False},
                         "raw": {"step_reuse": False, "step_unit": "raw", "step0": 0.01,
                                 "step_min": 1e-9, "step_max": 1e9}}.items():
         learner = MaGradAscent(task, _config(**base, **extra))
         seen = []
-        original = learner._point
 
-        def spy(theta0, s, d, original=original, seen=seen):
+        def spy(theta0, s, d, limit, seen=seen):
             seen.append(float(s * np.abs(d).max()))
-            return original(theta0, s, d)
+            return original(theta0, s, d, limit)
 
-        learner._point = spy
+        monkeypatch.setattr(conjpomdp, "point", spy)
         learner.iterate()
         before = len(seen)
         learner.iterate()
@@ -416,4 +417,4 @@ def test_the_readings_of_algorithm_1_change_the_search_as_documented():
     for learner in (own, every):
         learner.iterate()
     # after the last agent's search, "all" holds that estimate for both agents
-    assert not np.array_equal(own.g[0], every.g[0])
+    assert not np.array_equal(own.ascent.g[0], every.ascent.g[0])

@@ -1,0 +1,135 @@
+"""MAGRADASCENT's parts: the ascent state, the T schedule and the restart controller, each
+with its own checkpoint arrays; and the learner built from them."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from shapeform.learn import run as runmod
+from shapeform.learn.ascent import MaGradAscent
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.conjpomdp import SEARCH_KEYS, AscentState, Search, conjpomdp_step, point
+from shapeform.learn.gpomdp import GpomdpEstimator
+from shapeform.learn.restarts import RestartController
+from shapeform.learn.tschedule import TSchedule
+
+
+def _config(**flat) -> TrainConfig:
+    return TrainConfig.from_flat({"shape": "line2", "world": "3x3", "seed": 1, **flat})
+
+
+def test_an_ascent_state_round_trips_through_its_arrays():
+    rng = np.random.default_rng(0)
+    state = AscentState(*(rng.normal(size=(2, 4, 5)) for _ in range(3)),
+                        np.array([1.0, 0.5]), np.array([3.0, 4.0]), 12.5, True)
+    arrays = state.arrays()
+    assert sorted(arrays) == sorted(SEARCH_KEYS)
+    back = AscentState.from_arrays({f"x_{k}": v for k, v in arrays.items()}, prefix="x_")
+    for k in SEARCH_KEYS:
+        assert np.array_equal(getattr(back, k), getattr(state, k))
+    arrays["theta"][0, 0, 0] = 99.0                      # copies, not views
+    assert state.theta[0, 0, 0] != 99.0
+    fresh = AscentState.fresh(np.ones((3, 4, 5)), 0.5)
+    assert not fresh.started and math.isnan(fresh.steps_per_goal)
+    assert np.all(fresh.step_len == 0.5) and np.all(np.isinf(fresh.last_gg))
+
+
+def test_a_point_keeps_every_row_within_the_range_of_its_largest():
+    theta0 = np.zeros((1, 2, 5))
+    d = np.zeros((1, 2, 5))
+    d[0, 0, 0], d[0, 1, 3] = 10.0, -10.0
+    p = point(theta0, 1.0, d, 4.0)
+    assert p[0, 0, 0] == 10.0 and np.all(p[0, 0, 1:] == 6.0)   # lifted to 10 - 4
+    assert p[0, 1, 3] == -4.0 and np.all(p[0, 1, [0, 1, 2, 4]] == 0.0)
+    assert np.array_equal(point(theta0, 1.0, d, 0.0), d)        # 0: no range
+
+
+def test_the_t_schedule_aims_for_growing_goals_between_its_floor_and_cap():
+    g = _config(goals_start=5, goals_growth=2, goals_per_estimate=40, t_min=1000,
+                t_max=50_000, polish_t=4).gpomdp
+    t = TSchedule(g)
+    assert [t.goals(n) for n in (-1, 0, 1, 2, 3, 9)] == [5, 5, 10, 20, 40, 40]
+    assert t.t(math.nan, 0, False) == 50_000                  # no goal seen yet: t_max
+    assert t.t(10.0, 0, False) == 1000                        # 50 steps: the floor
+    assert t.t(1000.0, 1, False) == 10_000 and t.t(1e6, 3, False) == 50_000
+    t.t_scale = 4.0
+    assert t.floor(True) == 4000 and t.floor(False) == 1000
+    assert TSchedule(_config(estimate_steps=777).gpomdp).t(math.nan, 0, True) == 777
+    flat = TSchedule(_config(goals_start=0, goals_per_estimate=40).gpomdp)
+    assert flat.goals(0) == flat.goals(50) == 40
+    fresh = TSchedule(g)
+    fresh.load(t.arrays())
+    assert fresh.t_scale == 4.0
+    fresh.load({})                                            # a checkpoint from before
+    assert fresh.t_scale == 1.0
+
+
+def _ascent(spg: float) -> AscentState:
+    state = AscentState.fresh(np.full((1, 2, 5), spg), 1.0)
+    state.steps_per_goal, state.started = spg, True
+    return state
+
+
+def test_the_restart_controller_explores_then_polishes_the_best_stalled_ascent():
+    """polish_after 2: the first two stalls restart (keeping the lower one), the third,
+    worse than the kept one, goes back to it and polishes it; a polished stall restarts."""
+    c = RestartController(_config(restart_patience=2, restart_tol=0.1, polish_after=2,
+                                  polish_range=8.0).gpomdp)
+    events: list[str] = []
+    fresh = lambda: AscentState.fresh(np.ones((1, 2, 5)), 1.0)
+    assert not c.due(5, started=False)
+    c.progress(1, 100.0)
+    c.progress(2, 95.0)                  # not 10 % better: no progress
+    assert c.epoch_best_iteration == 1 and c.due(3, True) and not c.due(2, True)
+    out = c.stalled(3, _ascent(100.0), fresh, events)
+    assert not out.started and c.restarts == 1 and c.saved.steps_per_goal == 100.0
+    assert c.epoch_start == 3 and c.into_ascent(4) == 0
+    c.progress(5, 200.0)
+    c.stalled(7, _ascent(200.0), fresh, events)          # worse: the saved one stays
+    assert c.restarts == 2 and c.saved.steps_per_goal == 100.0
+    c.progress(9, 300.0)
+    back = c.stalled(11, _ascent(300.0), fresh, events)  # back to the kept ascent
+    assert back.steps_per_goal == 100.0 and back.started and c.polishing and c.saved is None
+    assert "back to the best stalled ascent" in events[-2] and "polish" in events[-1]
+    restored = RestartController(c.config)
+    restored.load(c.arrays())
+    assert restored == c
+    c.progress(12, 50.0)
+    assert not c.stalled(14, back, fresh, events).started and not c.polishing
+    assert c.restarts == 3 and c.best_stall == 50.0
+
+
+def test_a_saved_ascent_survives_the_checkpoint():
+    c = RestartController(_config(restart_patience=1, polish_after=1).gpomdp)
+    c.progress(1, 10.0)
+    c.stalled(2, _ascent(10.0), lambda: _ascent(math.nan), [])
+    arrays = c.arrays()
+    assert {f"saved_{k}" for k in SEARCH_KEYS} <= set(arrays)
+    restored = RestartController(c.config)
+    restored.load(arrays)
+    assert restored.saved.steps_per_goal == 10.0 and restored.restarts == 1
+    empty = RestartController(c.config)
+    empty.load({})                      # version 0.1: no restarts
+    assert empty == RestartController(c.config)
+
+
+def test_one_conjpomdp_step_moves_the_block_and_updates_its_direction():
+    config = _config(shape="line2", world="3x3", estimate_steps=20_000)
+    task = runmod.task_of(config)
+    learner = MaGradAscent(task, config)
+    learner.iterate()                  # started: g = h = the first estimate
+    a = learner.ascent
+    theta0, g0, h0 = a.theta.copy(), a.g.copy(), a.h.copy()
+    est = GpomdpEstimator(task, 0.9, 1, shared=True)
+    tally: Counter = Counter()
+    search = Search(config.gpomdp, lambda th, n, k, d: est.estimate(th, n, k, d), (7, 1),
+                    5.0, 1000, 5.0, [[0]])
+    step = conjpomdp_step(a, [0], 20_000, search, tally, [])
+    assert tally["probes"] == len(step.result.probes) >= 1
+    assert step.result.step > 0 and not np.array_equal(a.theta, theta0)
+    assert np.array_equal(a.g, step.estimate.grad) and not np.array_equal(a.g, g0)
+    assert step.length == step.result.step * np.abs(h0).max()   # along the old h
+    assert not np.array_equal(a.h, h0)
