@@ -612,10 +612,12 @@ def running(pid: int) -> bool:
 
 
 def start_two_worker_run(out: Path) -> tuple[subprocess.Popen, list[int]]:
-    """A ring8 run on two worker processes, once its first iteration is recorded."""
+    """A ring8 run on two worker processes, once its first iteration is recorded (its
+    estimates long enough for the pool, which starts at the first of them)."""
     proc = subprocess.Popen(
         [*LIMITED, "train", "--shape", "ring8", "--world", "5x5", "--backend", "processes",
-         "--workers", "2", "--time-limit", "600", "--quiet", "--out", str(out)],
+         "--workers", "2", "--estimate-steps", "2000000", "--time-limit", "600", "--quiet",
+         "--out", str(out)],
         env={**os.environ, "PYTHONPATH": SRC}, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and not (out / rundir.HISTORY).is_file():

@@ -213,7 +213,8 @@ def test_optimised_policy_is_better_and_matches_simulation(shared, tmp_path):
 def test_optimised_shared_table_serves_every_agent():
     task = task_of("5x5")
     result = optimize(task, restarts=2, seed=0, shared=True)
-    assert np.array_equal(result.policy.theta[0], result.policy.theta[1])
+    assert result.policy.shared and result.policy.theta.shape[0] == 1   # one table, kept once
+    assert result.policy.n_agents == task.n_agents
     assert result.value < 4.0 < exact_steps(task)
     unseen = np.ones(N_OBS, dtype=bool)
     unseen[build_chain(task).codes] = False

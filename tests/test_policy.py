@@ -130,7 +130,31 @@ def test_a_shared_table_is_stored_once_compressed_and_without_pickle(tmp_path):
         assert data["theta"].shape == (1, 3**8, 5) and bool(data["shared"])
         assert int(data["agents"]) == 8
     loaded = load_policy(tmp_path / "new.npz")
-    assert loaded.n_agents == 8 and np.array_equal(loaded.theta, theta)
+    assert loaded.n_agents == 8 and loaded.shared and loaded.theta.shape == (1, 3**8, 5)
+    assert np.array_equal(loaded.per_agent(), theta)      # a row per agent only on request
+    assert np.array_equal(loaded.probabilities(), softmax(theta))
+
+
+def test_a_shared_table_flows_once_and_gives_the_numbers_of_its_repeated_copies(tmp_path):
+    """A shared policy held as one table (as the learner makes it and a file loads it) is
+    saved as the same file as its table repeated per agent, and the kernels sample the
+    same episodes from its one cumulative table."""
+    from shapeform.evaluate import episode_steps
+
+    task = make_task(load_world("5x5"), load_shape("square4"))
+    table = np.random.default_rng(3).normal(size=(1, 3**8, 5))
+    one = Policy(theta=table, method="gpomdp", agents=4)
+    repeated = Policy(theta=np.repeat(table, 4, axis=0), method="gpomdp")
+    assert one.shared and not repeated.shared and one.cumulative().shape[0] == 1
+    save_policy(tmp_path / "one.npz", one)
+    save_policy(tmp_path / "rep.npz", repeated)
+    with np.load(tmp_path / "one.npz") as a, np.load(tmp_path / "rep.npz") as b:
+        assert sorted(a.files) == sorted(b.files)
+        assert all(np.array_equal(a[k], b[k]) for k in a.files)
+    assert np.array_equal(episode_steps(task, one, 300, seed=4, max_steps=5000),
+                          episode_steps(task, repeated, 300, seed=4, max_steps=5000))
+    with pytest.raises(ShapeformError, match="holds 2 tables"):
+        Policy(theta=np.ones((2, 3**8, 5)), agents=4)
 
 
 def test_distinct_tables_are_kept_apart(tmp_path):

@@ -13,7 +13,12 @@ Policy files are compressed ``.npz`` archives of plain arrays, read with
 all hold the same table (the learner's shared table) stores it once (``shared`` true,
 ``theta`` 1 x 6561 x 5) and it is repeated for the ``agents`` on load, so a ring8 file is
 an eighth of its version-1 size before compression. Version 1 files (one table per agent,
-uncompressed) still load; in memory ``Policy.theta`` is always agents x 6561 x 5.
+uncompressed) still load.
+
+In memory a shared table stays one table too: ``Policy.theta`` holds one table per agent or
+a single one that every one of its ``agents`` follows, as the learner keeps it, the file
+stores it and the kernels sample from it (``cumulative``). Only a caller that needs a row
+per agent asks for one (``per_agent``, ``probabilities``).
 """
 
 from __future__ import annotations
@@ -38,7 +43,8 @@ KINDS = ("softmax", "q")
 
 @dataclass(frozen=True, eq=False)
 class Policy:
-    """A group's policy: one table per agent, and what made it."""
+    """A group's policy, and what made it: ``theta`` holds one table per agent, or one
+    table all ``agents`` share (``agents`` 0: as many agents as tables)."""
 
     theta: np.ndarray
     method: str = "random"
@@ -49,14 +55,32 @@ class Policy:
     world_ascii: str = ""
     epsilon: float = 0.0
     symmetric: bool = False
+    agents: int = 0
+
+    def __post_init__(self) -> None:
+        tables = int(self.theta.shape[0])
+        if self.agents == 0:
+            object.__setattr__(self, "agents", tables)
+        elif tables not in (1, self.agents):
+            raise ShapeformError(f"a policy of {self.agents} agents holds {tables} tables "
+                                 "(one, shared, or one per agent)")
 
     @property
     def n_agents(self) -> int:
-        return int(self.theta.shape[0])
+        return int(self.agents)
 
-    def probabilities(self, greedy: bool = False) -> np.ndarray:
-        """Action probabilities, same shape as ``theta``. A ``q`` policy is epsilon-greedy
-        (ties split evenly), or greedy with ``greedy``."""
+    @property
+    def shared(self) -> bool:
+        """One table for several agents."""
+        return self.theta.shape[0] == 1 and self.agents > 1
+
+    def per_agent(self) -> np.ndarray:
+        """``theta`` with a row per agent (a shared table as a read-only view, not copied)."""
+        return np.broadcast_to(self.theta, (self.agents, *self.theta.shape[1:]))
+
+    def _probabilities(self, greedy: bool) -> np.ndarray:
+        """Action probabilities of each table of ``theta``. A ``q`` policy is
+        epsilon-greedy (ties split evenly), or greedy with ``greedy``."""
         if self.kind == "softmax":
             return softmax(self.theta)
         best = self.theta == self.theta.max(axis=-1, keepdims=True)
@@ -64,9 +88,16 @@ class Policy:
         eps = 0.0 if greedy else self.epsilon
         return (1.0 - eps) * greedy_p + eps / N_ACTIONS
 
+    def probabilities(self, greedy: bool = False) -> np.ndarray:
+        """Action probabilities, agents x 6561 x 5 (a shared table's rows repeated: for
+        the callers that index them by agent, the explicit model's and the studies')."""
+        probs = self._probabilities(greedy)
+        return np.repeat(probs, self.agents, axis=0) if self.shared else probs
+
     def cumulative(self, greedy: bool = False) -> np.ndarray:
-        """The cumulative rows the kernels sample from (last column exactly 1)."""
-        return cumulative(self.probabilities(greedy))
+        """The cumulative rows the kernels sample from (last column exactly 1), one table
+        per table of ``theta``: a shared table once (the kernels' shared form)."""
+        return cumulative(self._probabilities(greedy))
 
 
 def softmax(theta: np.ndarray) -> np.ndarray:
@@ -103,8 +134,9 @@ def is_shared(theta: np.ndarray) -> bool:
 
 
 def save_policy(path: str | Path, policy: Policy) -> None:
-    """Write ``policy`` to ``path`` atomically, compressed; identical tables once."""
-    shared = is_shared(policy.theta)
+    """Write ``policy`` to ``path`` atomically, compressed; a shared table once (and so
+    identical tables: the same file either way)."""
+    shared = policy.shared or is_shared(policy.theta)
     arrays = {
         "format": np.array(FORMAT), "version": np.array(VERSION),
         "theta": policy.theta[:1] if shared else policy.theta,
@@ -152,14 +184,14 @@ def load_policy(path: str | Path) -> Policy:
     kind = schema.text(fields.get("kind", np.array("")), source, "kind", choices=KINDS)
     epsilon = schema.real(fields.get("epsilon", np.array(0.0)), source, "epsilon", 0.0, 1.0)
     symmetric = schema.flag(fields.get("symmetric", np.array(False)), source, "symmetric")
-    theta = _table(path, fields)
+    theta, agents = _table(path, fields)
     return Policy(theta=theta.astype(np.float64), kind=kind, epsilon=epsilon,
-                  symmetric=symmetric, **names)
+                  symmetric=symmetric, agents=agents, **names)
 
 
-def _table(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
-    """The file's tables, agents x 6561 x 5 (a shared table repeated for the agents), of
-    finite floats; the agent count is checked before the table is repeated."""
+def _table(path: Path, fields: dict[str, np.ndarray]) -> tuple[np.ndarray, int]:
+    """The file's tables (one per agent, or the one shared table) of finite floats, and
+    the number of agents."""
     source = str(path)
     theta = schema.array(fields, "theta", source, "f")
     if theta.ndim != 3 or theta.shape[1:] != (N_OBS, N_ACTIONS) \
@@ -175,8 +207,8 @@ def _table(path: Path, fields: dict[str, np.ndarray]) -> np.ndarray:
         if theta.shape[0] != 1:
             raise ShapeformError(f"{path}: theta: a shared table needs one table, got "
                                  f"{theta.shape[0]} tables for {agents} agents")
-        theta = np.repeat(theta, agents, axis=0)
-    return theta
+        return theta, agents
+    return theta, int(theta.shape[0])
 
 
 def check_policy_fits(policy: Policy, task: Task, source: str) -> None:

@@ -100,9 +100,8 @@ def full_policy(chain: Chain, compact: np.ndarray) -> Policy:
     """A Policy (one table per agent, 6561 rows of ones but the chain's codes)."""
     theta = np.ones((compact.shape[0], N_OBS, N_ACTIONS))
     theta[:, chain.codes, :] = compact
-    if theta.shape[0] == 1 and chain.n_agents > 1:
-        theta = np.repeat(theta, chain.n_agents, axis=0)
-    return Policy(theta=theta, method="exact", **task_metadata(chain.task))
+    return Policy(theta=theta, method="exact", agents=chain.n_agents,
+                  **task_metadata(chain.task))
 
 
 def descend(chain: Chain, param: Parametrisation, x0: np.ndarray, bound: float,
@@ -129,7 +128,7 @@ def descend_from(chain: Chain, policy: Policy, shared: bool = True,
     """L-BFGS-B on the exact value from ``policy``'s tables (each row shifted so that its
     largest entry is ``bound``, then clipped to the box): the optimum of the basin the
     policy is in, ``(policy, value, iterations)``. With ``shared``, agent 0's table."""
-    tables = policy.theta[:1] if shared else policy.theta
+    tables = policy.theta[:1] if shared else policy.per_agent()
     compact = tables[:, chain.codes, :]
     compact = np.clip(compact - compact.max(axis=2, keepdims=True) + bound, -bound, bound)
     param = parametrisation(chain, shared)

@@ -64,7 +64,7 @@ def initial_theta(config: TrainConfig, tables: int) -> np.ndarray:
         raise ShapeformError(
             f"{source}: an initial policy must be a softmax table, not a {policy.kind!r} one")
     theta = policy.theta
-    if np.all(theta == theta[:1]):
+    if policy.shared or np.all(theta == theta[:1]):
         return np.repeat(theta[:1], tables, axis=0)
     if theta.shape[0] == tables:
         return theta.copy()
@@ -88,6 +88,8 @@ class MaGradAscent:
                                          reset_after=config.reset_after,
                                          near_goal=config.near_goal,
                                          slack=config.goal_slack)
+        self._initial = initial_theta(config, self.tables)
+        """the tables every ascent starts from (read once: a restart does not reread them)"""
         self.ascent = self._fresh()
         self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()
                              if g.init_policy else "")
@@ -100,8 +102,7 @@ class MaGradAscent:
 
     def _fresh(self) -> AscentState:
         """A new ascent at the initial tables."""
-        return AscentState.fresh(initial_theta(self.config, self.tables),
-                                 self.config.gpomdp.step0)
+        return AscentState.fresh(self._initial.copy(), self.config.gpomdp.step0)
 
     @property
     def theta(self) -> np.ndarray:
@@ -185,10 +186,9 @@ class MaGradAscent:
     # --- the Learner protocol -----------------------------------------------------------
 
     def policy(self) -> Policy:
-        theta = self.theta
-        if self.tables == 1 and self.task.n_agents > 1:
-            theta = np.repeat(theta, self.task.n_agents, axis=0)
-        return Policy(theta=theta.copy(), method="gpomdp", **task_metadata(self.task))
+        """The current point as a policy (a shared table once, for all the agents)."""
+        return Policy(theta=self.theta.copy(), method="gpomdp", agents=self.task.n_agents,
+                      **task_metadata(self.task))
 
     def converged(self) -> bool:
         """Every agent's ``g . g`` below ``grad_tol`` at the current point (Algorithm 1,

@@ -34,8 +34,6 @@ def current_policy(run: Path) -> tuple[Policy, int]:
     if arrays is None or "learner_theta" not in arrays:
         raise ShapeformError(f"{run}: no gradient-ascent checkpoint")
     theta = np.asarray(arrays["learner_theta"], dtype=np.float64)
-    if theta.shape[0] == 1 and best.n_agents > 1:
-        theta = np.repeat(theta, best.n_agents, axis=0)
     return dataclasses.replace(best, theta=theta), int(arrays["run_iteration"])
 
 
