@@ -3,6 +3,7 @@ line naming the file and the problem, exit status 2, no traceback."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 
 from shapeform.cli import main
+from shapeform.errors import ShapeformError
 from shapeform.policy import Policy, save_policy
 
 
@@ -146,3 +148,31 @@ def test_eval_takes_shape_and_world_from_a_policy_file(tmp_path, capsys):
     assert "square4 in 7x7" in capsys.readouterr().out
     assert main(["eval", "--shape", "line2", "--episodes", "5"]) == 2
     assert "--policy random needs --shape and --world" in capsys.readouterr().err
+
+
+def test_a_flag_a_set_item_and_a_file_value_take_one_coercion_path(capsys):
+    """``--iterations``, ``--set iterations=...`` and a file's ``iterations`` are read by
+    ``learn.config.coerce``: the same values and the same refusal."""
+    from shapeform.cli.study import parse_set
+    from shapeform.cli.train import add_config_flags
+    from shapeform.learn.config import TrainConfig, coerce
+
+    parser = argparse.ArgumentParser()
+    add_config_flags(parser)
+    args = parser.parse_args(["--iterations", "12", "--beta", "0.5", "--seed", "7"])
+    assert (args.iterations, args.beta, args.seed) == (12, 0.5, 7)
+    assert parse_set(["iterations=12", "beta=0.5", "crn=no", "shape=ring8"]) == \
+        {"iterations": 12, "beta": 0.5, "crn": False, "shape": "ring8"}
+    assert TrainConfig.from_flat({"iterations": "12"}).iterations == 12
+    problem = "iterations: '1e3' is not a whole number"
+    with pytest.raises(ShapeformError, match=problem):
+        coerce("iterations", "1e3", text=True)
+    with pytest.raises(ShapeformError, match=f"--set {problem}"):
+        parse_set(["iterations=1e3"])
+    with pytest.raises(ShapeformError, match=problem):
+        TrainConfig.from_flat({"iterations": "1e3"})
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--iterations", "1e3"])
+    assert problem in capsys.readouterr().err
+    with pytest.raises(ShapeformError, match="crn: 'no' is not true or false"):
+        TrainConfig.from_flat({"crn": "no"})      # words are the command line's only

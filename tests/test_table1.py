@@ -99,7 +99,7 @@ def test_running_again_reuses_the_runs(table, capsys):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--set", "iterations=many"], "iterations must be a whole number"),
+    (["--set", "iterations=many"], "iterations: 'many' is not a whole number"),
     (["--set", "nosuchfield=1"], "nosuchfield"),
     (["--set", "seed=3"], "seed is set by the table"),
     (["--beta", "1.5"], "beta must be in [0, 1)"),

@@ -16,7 +16,7 @@ from shapeform.cli.common import (
 )
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS
-from shapeform.learn.config import SCHEDULES, field_types, preset_changes
+from shapeform.learn.config import SCHEDULES, parse_setting, preset_changes
 from shapeform.studies import consistency, modelbased, obstacles, robust, table1
 
 
@@ -69,27 +69,16 @@ def add_table1(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_table1)
 
 
-TYPE_WORDS = {int: "a whole number", float: "a number", str: "a string"}
-
-
 def parse_set(items: list[str]) -> dict[str, Any]:
-    """``FIELD=VALUE`` items as typed configuration changes (flat names)."""
-    types = field_types()
+    """``FIELD=VALUE`` items as typed configuration changes (flat names), each read as its
+    flag would be (``learn.config.parse_setting``)."""
     changes: dict[str, Any] = {}
     for item in items:
-        name, eq, text = item.partition("=")
-        if not eq or name not in types:
-            raise ShapeformError(f"--set {item!r}: use FIELD=VALUE with a TrainConfig field")
-        kind = types[name]
-        if kind is bool:
-            if text.lower() not in ("1", "true", "yes", "0", "false", "no"):
-                raise ShapeformError(f"--set {item!r}: {name} is true or false")
-            changes[name] = text.lower() in ("1", "true", "yes")
-            continue
         try:
-            changes[name] = kind(text)
-        except ValueError:
-            raise ShapeformError(f"--set {item!r}: {name} must be {TYPE_WORDS[kind]}") from None
+            name, value = parse_setting(item)
+        except ShapeformError as exc:
+            raise ShapeformError(f"--set {exc}") from None
+        changes[name] = value
     return changes
 
 

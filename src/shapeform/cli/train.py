@@ -20,6 +20,7 @@ from shapeform.learn import rundir
 from shapeform.learn.config import (
     EXECUTION_FIELDS,
     TrainConfig,
+    coerce,
     field_types,
     flat_name,
     leaf_fields,
@@ -49,9 +50,22 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 # --- train ------------------------------------------------------------------------------
 
+def _flag_type(name: str):
+    """The flag ``--name``'s reading of its text: ``learn.config.coerce``, as every
+    setting (an error is argparse's usage error, exit status 2)."""
+    def read(text: str) -> Any:
+        try:
+            return coerce(name, text, text=True)
+        except ShapeformError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    read.__name__ = name  # argparse names the type in some messages
+    return read
+
+
 def add_config_flags(parser: argparse.ArgumentParser) -> None:
     """One flag per ``TrainConfig`` leaf, with its help; unset flags are absent from the
-    parsed namespace (so a resumed run can tell what was given)."""
+    parsed namespace (so a resumed run can tell what was given). Values are read by
+    ``learn.config.coerce``, the one path every setting takes."""
     defaults = TrainConfig().flat()
     types = field_types()
     for _, f in leaf_fields():
@@ -62,8 +76,9 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
             parser.add_argument(*flags, dest=name, action=argparse.BooleanOptionalAction,
                                 default=argparse.SUPPRESS, help=text)
         else:
-            parser.add_argument(*flags, dest=name, type=types[name], default=argparse.SUPPRESS,
-                                choices=f.metadata["choices"], help=text)
+            parser.add_argument(*flags, dest=name, type=_flag_type(name),
+                                default=argparse.SUPPRESS, choices=f.metadata["choices"],
+                                help=text)
 
 
 def config_from_args(args: argparse.Namespace) -> dict[str, Any]:

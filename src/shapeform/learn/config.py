@@ -298,7 +298,7 @@ class TrainConfig:
         try:
             for key, value in data.items():
                 section, name = paths[key]
-                value = _coerce(key, value)
+                value = coerce(key, value)
                 (parts[section] if section else top)[name] = value
             return cls(**top, **{s: SECTIONS[s](**parts[s]) for s in SECTIONS})
         except (TypeError, ValueError) as exc:
@@ -356,11 +356,20 @@ def field_types() -> dict[str, type]:
     return {flat_name(f): names[str(f.type)] for _, f in leaf_fields()}
 
 
-def _coerce(key: str, value: Any) -> Any:
-    """``value`` as field ``key``'s type (``shapeform.schema``: a bool is no number, a
-    float no whole number, nan and inf no float; counts at most ``MAX_COUNT``)."""
+TRUE_WORDS, FALSE_WORDS = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
+
+
+def coerce(key: str, value: Any, text: bool = False) -> Any:
+    """``value`` as field ``key``'s type: the one path every setting takes, whether from a
+    file, from code, from a ``--flag`` or from ``--set FIELD=VALUE`` (``shapeform.schema``:
+    a bool is no number, a float no whole number, nan and inf no float; counts at most
+    ``MAX_COUNT``). ``text``: ``value`` is command-line text, so a bool may be a word
+    (true/false, yes/no, on/off, 1/0); numbers are read from text either way. Refused in
+    one line ``key: problem`` (``ShapeformError``)."""
     kind = field_types()[key]
     if kind is bool:
+        if text and isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
+            return value.strip().lower() in TRUE_WORDS
         return schema.flag(value, "", key)
     if kind is str:
         return schema.text(value, "", key)
@@ -368,6 +377,15 @@ def _coerce(key: str, value: Any) -> Any:
         return schema.whole(value, "", key, lo=None,
                             hi=schema.INT64_MAX if key == "seed" else MAX_COUNT)
     return schema.real(value, "", key, hi=float(MAX_COUNT))
+
+
+def parse_setting(item: str) -> tuple[str, Any]:
+    """``FIELD=VALUE`` (flat name, command-line text) as ``(field, typed value)``."""
+    name, eq, value = item.partition("=")
+    if not eq or name not in field_types():
+        raise ShapeformError(f"{item!r}: use FIELD=VALUE with a TrainConfig field (flat "
+                             "names: shapeform train --help)")
+    return name, coerce(name, value, text=True)
 
 
 # --- validation -------------------------------------------------------------------------
