@@ -149,3 +149,52 @@ def test_a_curriculum_on_two_workers_is_the_serial_one(curriculum_file, tmp_path
         a = load_policy(tmp_path / "serial" / folder / POLICY)
         b = load_policy(tmp_path / "pool" / folder / POLICY)
         np.testing.assert_array_equal(a.theta, b.theta)
+
+
+def test_a_curriculum_and_a_run_resume_from_another_working_directory(tmp_path, monkeypatch):
+    """The shape file, the first stage's initial policy and the output folder named
+    relative to one directory; the shape file then gone and the command given from
+    another directory with absolute paths: the finished stage is reused, the missing one
+    trained from the recorded art and policy, with the numbers of the first run."""
+    home, other = tmp_path / "home", tmp_path / "other"
+    (home / "shapes").mkdir(parents=True)
+    other.mkdir()
+    (home / "shapes" / "pair.txt").write_text("oo\n")
+    monkeypatch.chdir(home)
+    assert main(["train", "--shape", "line2", "--world", "3x3", "--iterations", "1",
+                 "--eval-episodes", "20", "--final-eval-episodes", "20", "--quiet",
+                 "--out", "start"]) == 0
+    text = CURRICULUM.replace('shape = "line2"', 'shape = "shapes/pair.txt"\n'
+                              'init_policy = "start/policy.npz"')
+    (home / "c.toml").write_text(text)
+    run_curriculum(load_curriculum("c.toml"), "out")
+    config = json.loads((home / "out" / FOLDERS[1] / rundir.CONFIG).read_text())
+    assert config["sources"]["shape_ascii"] == "oo"
+    assert config["sources"]["init_policy_from_run"] == "../01-small/policy.npz"
+    first = [rundir.read_history(home / "out" / f) for f in FOLDERS]
+    shutil.rmtree(home / "out" / FOLDERS[2])
+    (home / "shapes" / "pair.txt").unlink()
+    monkeypatch.chdir(other)
+    summaries = run_curriculum(load_curriculum(home / "c.toml"), home / "out")
+    assert len(summaries) == 3
+    again = [rundir.read_history(home / "out" / f) for f in FOLDERS]
+    keys = [k for k in first[2][0] if k != "wall_seconds"]
+    assert [[r[k] for k in keys] for r in again[2]] == [[r[k] for k in keys] for r in first[2]]
+    assert again[:2] == first[:2]                           # reused, not retrained
+    # a run resumed from here: its shape from config.json, its initial policy by digest
+    stage = home / "out" / FOLDERS[0]
+    shutil.copytree(stage, other / "copy")
+    shutil.rmtree(other / "copy" / "start", ignore_errors=True)
+    (home / "start").rename(home / "moved")                 # the named file is gone ...
+    with pytest.raises(ShapeformError, match="initial policy start/policy.npz"):
+        main_resume(other / "copy", 3)
+    shutil.copytree(home / "moved", tmp_path / "start")     # ... found from the run folder
+    assert main_resume(other / "copy", 3) == 0
+    rows = rundir.read_history(other / "copy")
+    assert [r["iteration"] for r in rows] == [1, 2, 3]
+
+
+def main_resume(folder, iterations):
+    from shapeform.learn.run import Run
+
+    return 0 if Run.resume(folder, {"iterations": iterations}, progress=False).train() else 1

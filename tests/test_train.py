@@ -66,9 +66,8 @@ def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
     for name in ("config.json", "history.csv", "policy.npz", "checkpoint.npz", "summary.json"):
         assert (folder / name).is_file()
     policy = load_policy(folder / "policy.npz")
-    assert policy.theta.shape == (2, 3**8, 5) and policy.method == "gpomdp"
-    if shared:
-        np.testing.assert_array_equal(policy.theta[0], policy.theta[1])
+    assert policy.n_agents == 2 and policy.method == "gpomdp"
+    assert policy.theta.shape == ((1 if shared else 2), 3**8, 5) and policy.shared == shared
     rows = rundir.read_history(folder)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5, 6]
     for column in ("wall_seconds", "simulated_steps", "estimates", "line_search_probes",

@@ -268,6 +268,7 @@ class TrainConfig:
         data = dict(data)
         version = data.pop("version", CONFIG_VERSION)
         data.pop("preset_values", None)  # a record of the preset; the fields are the run's
+        data.pop("sources", None)  # what the file names held (learn.rundir.read_sources)
         if version != CONFIG_VERSION:
             raise ShapeformError(f"{source}: configuration version {version!r} is not "
                                  f"{CONFIG_VERSION}")

@@ -55,7 +55,7 @@ from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.learn.config import EXECUTION_FIELDS, TrainConfig
-from shapeform.learn.run import ensure_trained
+from shapeform.learn.run import ensure_trained, task_of
 from shapeform.learn.settings_file import check_fields, read_toml
 from shapeform.parallel import Executor
 
@@ -128,14 +128,27 @@ def load_curriculum(path: str | Path) -> Curriculum:
     return curriculum
 
 
-def _settings(config: TrainConfig) -> dict[str, Any]:
-    """A stage's configuration as two curricula are compared: without execution settings."""
-    return {k: v for k, v in config.flat().items() if k not in EXECUTION_FIELDS}
+def _settings(config: TrainConfig, k: int) -> dict[str, Any]:
+    """Stage ``k``'s configuration as two curricula are compared: without execution
+    settings, and after the first stage without ``init_policy`` (the stage before's
+    policy: a path that depends on how the folder was named, not a setting)."""
+    return {key: v for key, v in config.flat().items()
+            if key not in EXECUTION_FIELDS and not (k and key == "init_policy")}
 
 
-def check_folder(curriculum: Curriculum, out: Path, configs: list[TrainConfig]) -> None:
+def stage_sources(config: TrainConfig) -> dict[str, str]:
+    """A stage's shape and world as ASCII art (``curriculum.json``'s ``sources``: a stage
+    started later, from another working directory, needs no file)."""
+    task = task_of(config)
+    return {"shape_ascii": task.shape.to_ascii(), "world_ascii": task.world.to_ascii()}
+
+
+def check_folder(curriculum: Curriculum, out: Path,
+                 configs: list[TrainConfig]) -> list[dict[str, str]]:
     """Refuse a folder that holds another curriculum (or is a file); write this one's
-    ``curriculum.json`` (the stages with their full ``configs``) if it has none."""
+    ``curriculum.json`` (the stages with their full ``configs`` and their shapes' and
+    worlds' ASCII art) if it has none. Returns each stage's recorded art (none for a
+    ``curriculum.json`` from before it was recorded)."""
     if out.exists() and not out.is_dir():
         raise ShapeformError(f"{out}: exists and is not a folder")
     folders = curriculum.folders()
@@ -143,23 +156,28 @@ def check_folder(curriculum: Curriculum, out: Path, configs: list[TrainConfig]) 
     if path.is_file():
         try:
             saved = json.loads(path.read_text(encoding="utf-8"))["stages"]
-            same = ([(s["folder"], _settings(TrainConfig.from_json(s["config"])))
-                     for s in saved] == [(f, _settings(c)) for f, c in zip(folders, configs)])
+            same = ([(s["folder"], _settings(TrainConfig.from_json(s["config"]), k))
+                     for k, s in enumerate(saved)]
+                    == [(f, _settings(c, k)) for k, (f, c) in enumerate(zip(folders, configs))])
+            sources = [dict(s.get("sources", {})) for s in saved]
         except (ValueError, KeyError, TypeError, ShapeformError):
             same = False
         if not same:
             raise ShapeformError(f"{out}: holds another curriculum ({CURRICULUM} differs); "
                                  "use a new --out")
-        return
+        return sources
     if out.is_dir() and any(p.name != rundir.LOCK for p in out.iterdir()):
         raise ShapeformError(f"{out}: not empty and holds no curriculum; use a new --out")
     out.mkdir(parents=True, exist_ok=True)
+    sources = [stage_sources(config) for config in configs]
     form = {"source": curriculum.source,
-            "stages": [{"name": name, "folder": folder, "config": config.to_json()}
-                       for (name, _), folder, config in zip(curriculum.stages, folders,
-                                                            configs)]}
+            "stages": [{"name": name, "folder": folder, "config": config.to_json(),
+                        "sources": own}
+                       for (name, _), folder, config, own in zip(curriculum.stages, folders,
+                                                                 configs, sources)]}
     text = json.dumps(form, indent=2) + "\n"
     write_atomic(path, lambda h: h.write(text.encode("utf-8")))
+    return sources
 
 
 def write_stages(path: Path, folders: list[str], summaries: list[dict[str, Any]]) -> None:
@@ -188,12 +206,12 @@ def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor |
 
 def _run_curriculum(curriculum: Curriculum, out: Path, configs: list[TrainConfig],
                     executor: Executor | None, progress: bool, log) -> list[dict[str, Any]]:
-    check_folder(curriculum, out, configs)
+    sources = check_folder(curriculum, out, configs)
     folders = curriculum.folders()
     summaries: list[dict[str, Any]] = []
-    for folder, config in zip(folders, configs):
+    for folder, config, own in zip(folders, configs, sources):
         before = rundir.state(config, out / folder)
-        summary = dict(ensure_trained(config, out / folder, progress, executor))
+        summary = dict(ensure_trained(config, out / folder, progress, executor, own or None))
         summary.update(near_goal=config.near_goal, goal_slack=config.goal_slack)
         summaries.append(summary)
         write_stages(out / STAGES, folders, summaries)

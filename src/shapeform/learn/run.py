@@ -17,7 +17,9 @@ finished run, resume an unfinished one, or start it: what studies and sweeps nee
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -34,7 +36,7 @@ from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task, make_task, make_world_set_task
-from shapeform.world import load_shape, load_world
+from shapeform.world import load_shape, load_world, parse_shape, parse_world
 from shapeform.worldset import load_world_set
 
 MIN_EVAL_EPISODES = 20
@@ -46,9 +48,51 @@ def eval_seed(seed: int, final: bool = False) -> int:
     return int(stream_state(seed, EVAL, 1_000_001 if final else 1_000_000)[0] >> np.uint64(1))
 
 
-def task_of(config: TrainConfig) -> Task:
-    """The task a run evaluates in and saves its policy with: ``config.world``."""
-    return make_task(load_world(config.world), load_shape(config.shape), config.symmetric)
+def task_of(config: TrainConfig, sources: dict[str, str] | None = None) -> Task:
+    """The task a run evaluates in and saves its policy with: ``config.world``; with a
+    run's ``sources`` (``config.json``), its shape and world from their recorded ASCII
+    art, not from the files they were named by (which may be elsewhere, or gone)."""
+    sources = sources or {}
+    shape = (parse_shape(sources["shape_ascii"], source=config.shape)
+             if "shape_ascii" in sources else load_shape(config.shape))
+    world = (parse_world(sources["world_ascii"], source=config.world)
+             if "world_ascii" in sources else load_world(config.world))
+    return make_task(world, shape, config.symmetric)
+
+
+def file_digest(path: str | Path) -> str:
+    """The sha256 of a file's bytes (hex)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def sources_of(config: TrainConfig, task: Task, folder: str | Path) -> dict[str, str]:
+    """What a new run's file names hold (``config.json``'s ``sources``): the shape's and
+    the world's ASCII art, and the initial policy's sha256 and path from the run folder."""
+    sources = {"shape_ascii": task.shape.to_ascii(), "world_ascii": task.world.to_ascii()}
+    init = config.gpomdp.init_policy
+    if init and Path(init).is_file():
+        sources["init_policy_sha256"] = file_digest(init)
+        sources["init_policy_from_run"] = os.path.relpath(Path(init).resolve(),
+                                                          Path(folder).resolve())
+    return sources
+
+
+def init_policy_of(config: TrainConfig, folder: str | Path, sources: dict[str, str]) -> str:
+    """The file a run's initial policy is read from: ``init_policy`` as given, if it holds
+    the recorded bytes (sha256), else the recorded path from the run folder (a curriculum
+    or run resumed from another working directory); refused if neither does."""
+    given = config.gpomdp.init_policy
+    digest = sources.get("init_policy_sha256")
+    if not given or not digest:
+        return given
+    candidates = [Path(given)]
+    if "init_policy_from_run" in sources:
+        candidates.append(Path(folder) / sources["init_policy_from_run"])
+    for path in candidates:
+        if path.is_file() and file_digest(path) == digest:
+            return str(path)
+    raise ShapeformError(f"{folder}: the run's initial policy {given} (sha256 {digest[:16]}...) "
+                         f"is neither there nor at {candidates[-1]}")
 
 
 def training_task_of(config: TrainConfig, task: Task) -> Task:
@@ -64,11 +108,19 @@ class Run:
     """A training run in folder ``out``: a learner, its evaluation and its files."""
 
     def __init__(self, config: TrainConfig, out: str | Path, progress: bool = True,
-                 executor: Executor | None = None) -> None:
+                 executor: Executor | None = None,
+                 sources: dict[str, str] | None = None) -> None:
+        """``sources``: the record of the run's files (``config.json``'s, or a curriculum's
+        for its stages), else none: the files are read from here."""
         self.config = config
         self.out = Path(out)
         self.progress = progress
-        self.task = task_of(config)
+        self.task = task_of(config, sources)
+        self.sources = {**sources_of(config, self.task, self.out), **(sources or {})}
+        init = init_policy_of(config, self.out, self.sources)
+        if init != config.gpomdp.init_policy:  # the learner reads it from where it is now
+            config = dataclasses.replace(
+                config, gpomdp=dataclasses.replace(config.gpomdp, init_policy=init))
         self.training_task = training_task_of(config, self.task)
         # estimates and evaluations run on the executor (``config.backend`` unless given);
         # it changes no number
@@ -91,15 +143,16 @@ class Run:
 
     @classmethod
     def create(cls, config: TrainConfig, out: str | Path, progress: bool = True,
-               executor: Executor | None = None) -> Run:
+               executor: Executor | None = None,
+               sources: dict[str, str] | None = None) -> Run:
         """A new run; refused if ``out`` already holds one (nothing is overwritten) or
         another process writes it. The folder's lock is held until ``close``."""
         rundir.check_new(out)
-        run = cls(config, out, progress, executor)
+        run = cls(config, out, progress, executor, sources)
         try:
             run.lock = rundir.FolderLock(run.out).acquire()
             rundir.check_new(out)  # again, now that no other writer can start one
-            rundir.write_config(run.out, config)
+            rundir.write_config(run.out, config, run.sources)
         except BaseException:
             run.close()
             raise
@@ -136,11 +189,12 @@ class Run:
                     f"({saved[name]!r}); only {', '.join(BUDGET_FIELDS)} may change "
                     "on --resume")
         budget = {k: v for k, v in (changes or {}).items() if k in mutable and saved[k] != v}
+        sources = rundir.read_sources(out)
         if budget:
             config = config.replace(**budget)
-            rundir.write_config(out, config)
+            rundir.write_config(out, config, sources)
         arrays = resume_point(out)
-        run = cls(config, out, progress, executor)
+        run = cls(config, out, progress, executor, sources or None)
         run.lock = lock
         try:
             if arrays is not None:
@@ -373,15 +427,17 @@ def train(config: TrainConfig, out: str | Path, resume: bool = False,
 
 
 def ensure_trained(config: TrainConfig, out: str | Path, progress: bool = False,
-                   executor: Executor | None = None) -> dict[str, Any]:
+                   executor: Executor | None = None,
+                   sources: dict[str, str] | None = None) -> dict[str, Any]:
     """The summary of the run of ``config`` in ``out``: a finished run is reused, an
-    unfinished one resumed, a missing one started; another run there is refused."""
+    unfinished one resumed, a missing one started (``sources``: the record of its files,
+    see ``Run``); another run there is refused."""
     found = rundir.state(config, out)
     if found == "finished":
         return rundir.read_summary(out)
     if found == "unfinished":
         return Run.resume(out, progress=progress, executor=executor).train()
-    return Run.create(config, out, progress, executor).train()
+    return Run.create(config, out, progress, executor, sources).train()
 
 
 def train_job(job: tuple[TrainConfig, str | Path],

@@ -31,6 +31,7 @@ a run of another configuration there is refused.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import fcntl
 import io
 import math
@@ -80,10 +81,25 @@ def state(config: TrainConfig, folder: str | Path) -> State:
         raise ShapeformError(f"{folder}: exists and is not a folder")
     if not is_run(folder):
         return "new"
-    if read_config(folder) != config:
+    if not same_run(read_config(folder), config, folder):
         raise ShapeformError(f"{folder}: holds a run with another configuration; remove it "
                              "or choose another --out")
     return "finished" if (folder / SUMMARY).is_file() else "unfinished"
+
+
+def same_run(saved: TrainConfig, config: TrainConfig, folder: str | Path) -> bool:
+    """Whether ``config`` is the run ``folder`` holds (``saved``): equal, or equal but for
+    the spelling of the initial policy's path, when ``config``'s names the file the run
+    recorded (its path from the run folder: a curriculum named from another directory)."""
+    if saved == config:
+        return True
+    given = config.gpomdp.init_policy
+    recorded = read_sources(folder).get("init_policy_from_run")
+    if not given or recorded is None or os.path.relpath(
+            Path(given).resolve(), Path(folder).resolve()) != recorded:
+        return False
+    gpomdp = dataclasses.replace(config.gpomdp, init_policy=saved.gpomdp.init_policy)
+    return dataclasses.replace(config, gpomdp=gpomdp) == saved
 
 
 def check_new(folder: str | Path) -> None:
@@ -166,8 +182,32 @@ def read_config(folder: str | Path) -> TrainConfig:
     return load_config(str(Path(folder) / CONFIG))
 
 
-def write_config(folder: str | Path, config: TrainConfig) -> None:
-    write_json_atomic(Path(folder) / CONFIG, config.to_json())
+def write_config(folder: str | Path, config: TrainConfig,
+                 sources: dict[str, str] | None = None) -> None:
+    """``config.json``: the configuration and, under ``sources``, what its file names
+    held when the run began (``run.sources_of``), so that the run resumes from any
+    working directory."""
+    data = config.to_json()
+    if sources:
+        data[SOURCES] = dict(sources)
+    write_json_atomic(Path(folder) / CONFIG, data)
+
+
+SOURCES = "sources"
+SOURCE_KEYS = ("shape_ascii", "world_ascii", "init_policy_sha256", "init_policy_from_run")
+"""What ``config.json``'s ``sources`` may hold (all text): the shape's and the world's ASCII
+art, and the initial policy file's sha256 and its path from the run folder."""
+
+
+def read_sources(folder: str | Path) -> dict[str, str]:
+    """``config.json``'s ``sources`` (empty for a run from before they were recorded)."""
+    path = Path(folder) / CONFIG
+    data = schema.read_json(path, "run configuration")
+    found = data.get(SOURCES, {}) if isinstance(data, dict) else {}
+    if not isinstance(found, dict) or set(found) - set(SOURCE_KEYS):
+        raise ShapeformError(f"{path}: {SOURCES}: expected a table of {', '.join(SOURCE_KEYS)}")
+    return {k: schema.text(v, str(path), f"{SOURCES}.{k}", max_len=2_000_000)
+            for k, v in found.items()}
 
 
 def read_summary(folder: str | Path) -> dict[str, Any]:
