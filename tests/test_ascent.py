@@ -7,6 +7,7 @@ import math
 from collections import Counter
 
 import numpy as np
+import pytest
 
 from shapeform.learn import run as runmod
 from shapeform.learn.ascent import MaGradAscent
@@ -133,3 +134,19 @@ def test_one_conjpomdp_step_moves_the_block_and_updates_its_direction():
     assert np.array_equal(a.g, step.estimate.grad) and not np.array_equal(a.g, g0)
     assert step.length == step.result.step * np.abs(h0).max()   # along the old h
     assert not np.array_equal(a.h, h0)
+
+
+def test_replace_changes_leaves_without_the_flat_round_trip():
+    from shapeform.errors import ShapeformError
+
+    base = TrainConfig.from_flat({"shape": "ring8", "world": "5x5", "beta_h": 0.02})
+    changes = {"iterations": 7, "beta": 0.5, "beta_h": 0.03, "eval_episodes": 9,
+               "method": "magradascent", "workers": 2}
+    new = base.replace(**changes)
+    assert new == TrainConfig.from_flat({**base.flat(), **changes})
+    assert new.gpomdp.beta == 0.5 and new.hql.beta == 0.03 and new.method == "gpomdp"
+    assert new.workers == 2 and base.replace() == base and base.hql.beta == 0.02
+    for bad, message in (({"beta": 1.5}, "beta must be in"), ({"nope": 1}, "nope"),
+                         ({"iterations": "1e3"}, "iterations: '1e3' is not a whole")):
+        with pytest.raises(ShapeformError, match=message):
+            base.replace(**bad)

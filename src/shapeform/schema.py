@@ -260,3 +260,22 @@ def finite_array(fields: Mapping[str, np.ndarray], key: str, source: str,
     if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
         raise fail(source, key, "holds non-finite values (nan or inf)")
     return value
+
+
+TRUE_WORDS, FALSE_WORDS = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
+
+
+def typed(kind: type, value: Any, field: str, words: bool = False,
+          int_hi: int | None = INT64_MAX, real_hi: float | None = None) -> Any:
+    """``value`` as a ``kind`` (bool, str, int or float) by the functions above (ints at
+    most ``int_hi``, floats at most ``real_hi``; no lower bound). ``words``: ``value`` is
+    command-line text, so a bool may be a word (true/false, yes/no, on/off, 1/0)."""
+    if kind is bool:
+        if words and isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
+            return value.strip().lower() in TRUE_WORDS
+        return flag(value, "", field)
+    if kind is str:
+        return text(value, "", field)
+    if kind is int:
+        return whole(value, "", field, lo=None, hi=int_hi)
+    return real(value, "", field, hi=real_hi)

@@ -16,7 +16,7 @@ from shapeform.cli.common import (
 )
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS
-from shapeform.learn.config import SCHEDULES, parse_setting, preset_changes
+from shapeform.learn.config import SCHEDULES, coerce, field_types, preset_changes
 from shapeform.studies import consistency, modelbased, obstacles, robust, table1
 
 
@@ -71,14 +71,17 @@ def add_table1(sub: argparse._SubParsersAction) -> None:
 
 def parse_set(items: list[str]) -> dict[str, Any]:
     """``FIELD=VALUE`` items as typed configuration changes (flat names), each read as its
-    flag would be (``learn.config.parse_setting``)."""
+    flag would be (``learn.config.coerce``)."""
     changes: dict[str, Any] = {}
     for item in items:
+        name, eq, value = item.partition("=")
+        if not eq or name not in field_types():
+            raise ShapeformError(f"--set {item!r}: use FIELD=VALUE with a TrainConfig field "
+                                 "(flat names: shapeform train --help)")
         try:
-            name, value = parse_setting(item)
+            changes[name] = coerce(name, value, text=True)
         except ShapeformError as exc:
             raise ShapeformError(f"--set {exc}") from None
-        changes[name] = value
     return changes
 
 

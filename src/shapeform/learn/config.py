@@ -315,8 +315,19 @@ class TrainConfig:
         return out
 
     def replace(self, **changes: Any) -> TrainConfig:
-        """A copy with leaves changed, named by their flat names."""
-        return TrainConfig.from_flat({**self.flat(), **changes})
+        """A copy with leaves changed, by flat name (coerced, checked): only the sections
+        changed are rebuilt, with no round trip through the flat form."""
+        paths = flat_paths()
+        unknown = sorted(set(changes) - set(paths))
+        if unknown:
+            raise ShapeformError(f"unknown configuration fields {unknown}")
+        top: dict[str, Any] = {}
+        parts: dict[str, dict[str, Any]] = {}
+        for key, value in changes.items():
+            section, name = paths[key]
+            (parts.setdefault(section, {}) if section else top)[name] = coerce(key, value)
+        return dataclasses.replace(self, **top, **{
+            s: dataclasses.replace(getattr(self, s), **v) for s, v in parts.items()})
 
 
 # --- the flat names ---------------------------------------------------------------------
@@ -357,36 +368,13 @@ def field_types() -> dict[str, type]:
     return {flat_name(f): names[str(f.type)] for _, f in leaf_fields()}
 
 
-TRUE_WORDS, FALSE_WORDS = ("1", "true", "yes", "on"), ("0", "false", "no", "off")
-
-
 def coerce(key: str, value: Any, text: bool = False) -> Any:
-    """``value`` as field ``key``'s type: the one path every setting takes, whether from a
-    file, from code, from a ``--flag`` or from ``--set FIELD=VALUE`` (``shapeform.schema``:
-    a bool is no number, a float no whole number, nan and inf no float; counts at most
-    ``MAX_COUNT``). ``text``: ``value`` is command-line text, so a bool may be a word
-    (true/false, yes/no, on/off, 1/0); numbers are read from text either way. Refused in
-    one line ``key: problem`` (``ShapeformError``)."""
-    kind = field_types()[key]
-    if kind is bool:
-        if text and isinstance(value, str) and value.strip().lower() in TRUE_WORDS + FALSE_WORDS:
-            return value.strip().lower() in TRUE_WORDS
-        return schema.flag(value, "", key)
-    if kind is str:
-        return schema.text(value, "", key)
-    if kind is int:
-        return schema.whole(value, "", key, lo=None,
-                            hi=schema.INT64_MAX if key == "seed" else MAX_COUNT)
-    return schema.real(value, "", key, hi=float(MAX_COUNT))
-
-
-def parse_setting(item: str) -> tuple[str, Any]:
-    """``FIELD=VALUE`` (flat name, command-line text) as ``(field, typed value)``."""
-    name, eq, value = item.partition("=")
-    if not eq or name not in field_types():
-        raise ShapeformError(f"{item!r}: use FIELD=VALUE with a TrainConfig field (flat "
-                             "names: shapeform train --help)")
-    return name, coerce(name, value, text=True)
+    """``value`` as field ``key``'s type: the one path every setting takes, from a file,
+    from code, from a ``--flag`` or from ``--set FIELD=VALUE`` (``schema.typed``; counts
+    at most ``MAX_COUNT``). ``text``: command-line text (a bool may then be a word)."""
+    hi = schema.INT64_MAX if key == "seed" else MAX_COUNT
+    return schema.typed(field_types()[key], value, key, words=text, int_hi=hi,
+                        real_hi=float(MAX_COUNT))
 
 
 # --- validation -------------------------------------------------------------------------
