@@ -24,7 +24,8 @@ from shapeform.decpomdp.planners.bayesian_game import (
     solve_am,
     solve_exact,
 )
-from shapeform.decpomdp.planners.forward import Forward
+from shapeform.decpomdp.planners.forward import Clock, Forward
+from shapeform.decpomdp.planners.gmaa import _Search
 from shapeform.decpomdp.planners.heuristics import Heuristic
 from shapeform.errors import ShapeformError
 from shapeform.world import load_shape, load_world
@@ -101,6 +102,14 @@ def test_gmaa_exact_equals_brute_force_and_am_never_exceeds_it(problem, heuristi
     assert not am.stats["certified"]
     assert am.value <= optimum + 1e-9
     assert evaluate_policy(model, am.policy, h) == pytest.approx(am.value, abs=1e-9)
+    # without deepening, seeded with the AM policy: the same optimum, from a lower bound
+    # at least the seed's value
+    seeded = gmaa(model, h, solver=solver, heuristic=heuristic, deepen=False,
+                  seeds=[am.policy])
+    assert seeded.stats["certified"]
+    assert seeded.value == pytest.approx(optimum, abs=1e-9)
+    assert seeded.stats["seeded_lower"] >= am.value - 1e-9
+    assert evaluate_policy(model, seeded.policy, h) == pytest.approx(optimum, abs=1e-9)
 
 
 @settings(max_examples=12, deadline=None)
@@ -114,6 +123,15 @@ def test_heuristics_are_ordered_upper_bounds(problem):
     assert roots["qmdp"] >= roots["qpomdp"] - 1e-9
     assert roots["qpomdp"] >= roots["qbg"] - 1e-9
     assert roots["qbg"] >= optimum - 1e-9
+    # a memo shared with horizon h + 1 (keyed by stages to go) gives the same values
+    for kind in ("qpomdp", "qbg"):
+        longer = Heuristic(Forward(model, h + 1, None), kind)
+        longer.q(0, model.start[None])
+        shared = Heuristic(fw, kind, memo=longer.memo)
+        fresh = Heuristic(fw, kind)
+        for t in range(h):
+            beliefs = np.random.default_rng(t).dirichlet(np.ones(model.n_states), size=2)
+            assert shared.q(t, beliefs) == pytest.approx(fresh.q(t, beliefs), abs=1e-9)
 
 
 # -- Bayesian games -------------------------------------------------------------------
@@ -190,6 +208,34 @@ def test_time_limit_reports_a_certified_gap():
     assert st_["gap"] == pytest.approx(st_["upper_bound"] - result.value)
 
 
+def test_deepening_seeds_the_lower_bound_with_the_shorter_optimum():
+    result = gmaa(dectiger(), 4, solver="gmaa-ice", heuristic="qbg")
+    st_ = result.stats
+    assert st_["deepen_certified"]
+    assert st_["deepen_value"] == pytest.approx(5.190812499999996, abs=1e-9)
+    plain = gmaa(dectiger(), 4, solver="gmaa-ice", heuristic="qbg", deepen=False)
+    assert "deepen_value" not in plain.stats
+    assert result.value == pytest.approx(plain.value, abs=1e-9)
+    assert result.stats["certified"] and plain.stats["certified"]
+
+
+def test_a_table_incumbent_is_returned_at_its_exact_value():
+    model, h = dectiger(), 3
+    opt = brute_force(model, h)
+    search = _Search(model, h, "gmaa-ice", "qbg", "exact", 2, 0, Clock(None), None, None)
+    search._offer_table(opt.policy)
+    assert search.lower == pytest.approx(opt.value, abs=1e-9)
+    policy = search._policy()
+    assert evaluate_policy(model, policy, h) == pytest.approx(opt.value, abs=1e-9)
+    # a worse policy does not replace it
+    search._offer_table([{}, {}])
+    assert search._policy() is policy
+    # a run seeded with the optimum keeps its value and certifies it
+    seeded = gmaa(model, h, deepen=False, seeds=[opt.policy])
+    assert seeded.stats["seeded_lower"] == pytest.approx(opt.value, abs=1e-9)
+    assert seeded.stats["certified"] and seeded.value == pytest.approx(opt.value, abs=1e-9)
+
+
 def test_bad_settings_are_user_errors():
     for kwargs in ({"solver": "gmaa*"}, {"heuristic": "qx"}, {"bg_solver": "x"},
                    {"restarts": 0}):
@@ -243,6 +289,18 @@ def test_gmaa_am_passes_one_on_line2_3x3_h2(line2_3x3):
     assert evaluate_policy(line2_3x3, result.policy, 2) == pytest.approx(result.value)
 
 
+def test_line2_3x3_h4_certified_optimum(line2_3x3):
+    """The h = 3 optimum extended by an exact last stage reaches the Q_BG root bound, so
+    the h = 4 optimum is certified at once; it beats GMAA-AM (and the h = 3 optimum)."""
+    exact = gmaa(line2_3x3, 4, solver="gmaa-ice", heuristic="qbg", time_limit=300)
+    assert exact.stats["certified"]
+    assert exact.value == pytest.approx(231 / 72, abs=1e-9)
+    assert exact.stats["deepen_value"] == pytest.approx(159 / 72, abs=1e-9)
+    assert evaluate_policy(line2_3x3, exact.policy, 4) == pytest.approx(exact.value, abs=1e-9)
+    am = gmaa(line2_3x3, 4, solver="gmaa", heuristic="qmdp", bg_solver="am")
+    assert am.value <= exact.value + 1e-9
+
+
 def test_line2_3x3_h2_certified_optimum_beats_the_approximations(line2_3x3):
     from shapeform.decpomdp.planners import jesp
 
@@ -275,6 +333,12 @@ def test_cli_solve_writes_a_policy_that_value_evaluates(tiger_file, tmp_path, ca
     assert main(["dpomdp", "value", str(tiger_file), "--policy", str(out), "--horizon", "4",
                  "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["value"] == pytest.approx(4.802755156249994)
+    # the policy as an incumbent: the search starts at its value
+    assert main(["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "4",
+                 "--no-deepen", "--incumbent", str(out), "--json", "--quiet"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["stats"]["seeded_lower"] == pytest.approx(4.802755156249994)
+    assert data["stats"]["certified"] and "deepen_value" not in data["stats"]
 
 
 def test_cli_am_text(tiger_file, capsys):
@@ -293,6 +357,10 @@ def test_cli_bad_input_exits_2(tiger_file, tmp_path, capsys):
         ["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "2",
          "--heuristic", "qx"],
         ["dpomdp", "value", str(tiger_file), "--policy", str(bad), "--horizon", "2"],
+        ["dpomdp", "solve", str(tiger_file), "--solver", "jesp", "--horizon", "2",
+         "--incumbent", str(tmp_path / "none.json")],
+        ["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "2",
+         "--incumbent", str(bad)],
         ["dpomdp", "value", str(tiger_file), "--policy", str(tmp_path / "none.json"),
          "--horizon", "2"],
     ]

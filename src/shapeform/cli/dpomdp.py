@@ -53,6 +53,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                    help="GMAA*: random restarts of alternating maximisation (default 10)")
     p.add_argument("--policy-out", default=None,
                    help="write the joint policy found (JSON) for 'dpomdp value --policy'")
+    p.add_argument("--incumbent", action="append", default=[], metavar="POLICY.json",
+                   help="GMAA*, exact: a planner's policy (--policy-out, any horizon) whose "
+                        "value seeds the lower bound (repeatable)")
+    p.add_argument("--no-deepen", action="store_true",
+                   help="GMAA*, exact: do not seed the lower bound with the horizon h-1 "
+                        "result extended by one stage")
     p.add_argument("--quiet", action="store_true", help="GMAA*: no progress lines on stderr")
     p.add_argument("--time-limit", type=positive_float, default=None,
                    help="wall-time budget in seconds (default: none)")
@@ -95,10 +101,14 @@ def cmd_solve(args: argparse.Namespace) -> int:
         raise ShapeformError(f"--discount {args.discount}: must be in [0, 1]")
     gmaa = args.solver in GMAA_SOLVERS
     progress = None if (args.quiet or not gmaa) else _print_progress
+    if args.incumbent and not (gmaa and args.bg_solver == "exact"):
+        raise ShapeformError("--incumbent seeds an exact GMAA* search (--solver gmaa|gmaa-ice "
+                             "--bg-solver exact)")
+    seeds = tuple(read_history_policy(path, model, 1) for path in args.incumbent)
     result = solve(model, args.solver, args.horizon, seed=args.seed,
                    time_limit=args.time_limit, discount=args.discount,
                    heuristic=args.heuristic, bg_solver=args.bg_solver, restarts=args.restarts,
-                   progress=progress)
+                   progress=progress, deepen=not args.no_deepen, seeds=seeds)
     if args.policy_out is not None and result.policy is not None:
         write_history_policy(args.policy_out, result.policy, args.horizon, model)
     if args.json:

@@ -83,14 +83,14 @@ ALL_SOLVERS = (*SOLVERS, *GMAA_SOLVERS)
 def solve(model: DecPOMDP, solver: str, horizon: int, *, seed: int = 0,
           time_limit: float | None = None, discount: float | None = None,
           heuristic: str = "qbg", bg_solver: str = "exact", restarts: int = 10,
-          progress=None) -> PlanResult:
+          progress=None, deepen: bool = True, seeds: tuple = ()) -> PlanResult:
     """Run planner ``solver`` (brute|jesp|diceps|gmaa|gmaa-ice) on ``model``; ``heuristic``,
-    ``bg_solver``, ``restarts`` and ``progress`` are GMAA*'s (:func:`gmaa`), the other
-    planners run with their default settings."""
+    ``bg_solver``, ``restarts``, ``progress``, ``deepen`` and ``seeds`` are GMAA*'s
+    (:func:`gmaa`), the other planners run with their default settings."""
     if solver in GMAA_SOLVERS:
         return gmaa(model, horizon, solver=solver, heuristic=heuristic, bg_solver=bg_solver,
                     restarts=restarts, seed=seed, time_limit=time_limit, discount=discount,
-                    progress=progress)
+                    progress=progress, deepen=deepen, seeds=seeds)
     if solver == "brute":
         return brute_force(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
     if solver == "jesp":

@@ -39,7 +39,7 @@ import heapq
 import itertools
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,6 +59,7 @@ from shapeform.decpomdp.planners.forward import (
     JointPolicy,
     OutOfTime,
     PlanResult,
+    exact_value,
     merge_columns,
 )
 from shapeform.decpomdp.planners.heuristics import HEURISTICS, Heuristic
@@ -69,6 +70,8 @@ BG_SOLVERS = ("exact", "am")
 CLUSTER_DECIMALS = 10
 """Conditional probabilities are compared rounded to this many decimals when clustering."""
 PROGRESS_SECONDS = 10.0
+DEEPEN_SHARE = 0.5
+"""The share of the remaining time limit the horizon-``h - 1`` run of ``deepen`` may use."""
 
 
 @dataclass
@@ -108,11 +111,21 @@ class Node:
 def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: str = "qbg",
          bg_solver: str = "exact", restarts: int = 10, seed: int = 0,
          time_limit: float | None = None, discount: float | None = None,
-         progress: Callable[[dict], None] | None = None) -> PlanResult:
+         progress: Callable[[dict], None] | None = None, deepen: bool = True,
+         seeds: Sequence[JointPolicy] = ()) -> PlanResult:
     """Run GMAA* or GMAA*-ICE (module docstring). ``stats``: ``nodes_expanded``,
     ``open``, ``lower_bound``, ``upper_bound``, ``gap``, ``certified`` (the value is the
-    optimum: exact BG solver, search finished), ``heuristic_beliefs`` and the settings.
-    ``progress`` (optional) gets the same counts every ``PROGRESS_SECONDS``."""
+    optimum: exact BG solver, search finished), ``heuristic_beliefs``, ``seeded_lower``
+    (the lower bound when the search proper starts), with ``deepen`` the horizon-``h - 1``
+    run's ``deepen_value``, ``deepen_certified`` and ``deepen_seconds``, and the settings.
+    ``progress`` (optional) gets the same counts every ``PROGRESS_SECONDS``.
+
+    An exact search (``bg_solver="exact"``) seeds its lower bound with each joint policy of
+    ``seeds`` (any planner's, any horizon: its exact value, and a sweep that follows it and
+    solves the last stage exactly) and, if ``deepen``, with its own result at horizon
+    ``h - 1`` (computed first, recursively, in ``DEEPEN_SHARE`` of the remaining time,
+    sharing the heuristic's memo) extended by an exactly solved last stage. Seeds change
+    neither the value of a certified run nor its certificate, only how soon it ends."""
     if solver not in GMAA_SOLVERS:
         raise ShapeformError(f"unknown GMAA solver {solver!r} (use {'|'.join(GMAA_SOLVERS)})")
     if heuristic not in HEURISTICS:
@@ -125,7 +138,7 @@ def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: 
         raise ShapeformError(f"{model.name}: GMAA* here solves two-agent models, this one has "
                              f"{model.n_agents} agents")
     search = _Search(model, horizon, solver, heuristic, bg_solver, restarts, seed,
-                     Clock(time_limit), discount, progress)
+                     Clock(time_limit), discount, progress, seeds, deepen)
     return search.run()
 
 
@@ -134,8 +147,14 @@ class _Search:
 
     def __init__(self, model: DecPOMDP, horizon: int, solver: str, heuristic: str,
                  bg_solver: str, restarts: int, seed: int, clock: Clock,
-                 discount: float | None, progress: Callable[[dict], None] | None) -> None:
+                 discount: float | None, progress: Callable[[dict], None] | None,
+                 seeds: Sequence[JointPolicy] = (), deepen: bool = False,
+                 memo: dict | None = None) -> None:
         self.fw = Forward(model, horizon, discount)
+        self.seed, self.seeds, self.deepen = seed, seeds, deepen
+        self.deepened: dict = {}
+        self.seeded_lower = -math.inf
+        self.best_table: JointPolicy | None = None
         self.h = horizon
         self.solver, self.heuristic_name, self.bg_solver = solver, heuristic, bg_solver
         self.restarts = restarts
@@ -144,7 +163,7 @@ class _Search:
         self.progress = progress
         self.cluster = solver == "gmaa-ice"
         self.incremental = solver == "gmaa-ice"
-        self.heur = Heuristic(self.fw, heuristic, clock)
+        self.heur = Heuristic(self.fw, heuristic, clock, memo)
         self.qmdp = self.heur if heuristic == "qmdp" else Heuristic(self.fw, "qmdp", clock)
         self.lower = -math.inf
         self.best: Node | None = None
@@ -172,6 +191,9 @@ class _Search:
             self.root_f = root.f = min(self.root_f, self._root_bound(root, self.heur))
             if self.bg_solver == "exact" and self.heur is not self.qmdp:
                 self._sweep_am(root, self.heur)
+            if self.bg_solver == "exact":
+                self._seed(root)
+            self.seeded_lower = self.lower
             self._push(root)
             while self.open:
                 neg_f, _, _, node = heapq.heappop(self.open)
@@ -200,6 +222,8 @@ class _Search:
             "relative_gap": gap / abs(value) if policy is not None and value != 0 else
             (0.0 if gap <= EPS else math.inf),
             "certified": finished and self.bg_solver == "exact",
+            "seeded_lower": self.seeded_lower,
+            **self.deepened,
             "heuristic": self.heuristic_name,
             "bg_solver": self.bg_solver,
             "restarts": self.restarts,
@@ -290,9 +314,40 @@ class _Search:
         return ranked_policies(game, lambda: (self.lower - node.v_past) / scale, self.clock)
 
     def _offer(self, node: Node, sol: BGSolution, value: float) -> None:
-        if value > self.lower + EPS or self.best is None:
+        if value > self.lower + EPS or (self.best is None and self.best_table is None):
             self.lower = max(self.lower, value)
             self.best, self.best_beta = node, (sol.beta0, sol.beta1)
+            self.best_table = None
+
+    def _offer_table(self, policy: JointPolicy) -> None:
+        """Offer a joint policy of history tables (missing histories: action 0), at its
+        exact value."""
+        tables = [dict(p) for p in policy]
+        value = exact_value(self.fw, tables, [lambda _h: 0, lambda _h: 0], self.clock)
+        if value > self.lower + EPS or (self.best is None and self.best_table is None):
+            self.lower = max(self.lower, value)
+            self.best, self.best_beta, self.best_table = None, None, tables
+
+    def _seed(self, root: Node) -> None:
+        """Raise the lower bound with the seed policies and, if ``deepen``, GMAA*'s own
+        optimum (or best policy in its share of the time) at horizon ``h - 1``, extended by
+        an exactly solved last stage."""
+        seeds = list(self.seeds)
+        if self.deepen and self.h > 1:
+            remaining = self.clock.deadline - time.perf_counter()
+            share = None if math.isinf(remaining) else max(0.0, DEEPEN_SHARE * remaining)
+            sub = _Search(self.fw.model, self.h - 1, self.solver, self.heuristic_name,
+                          self.bg_solver, self.restarts, self.seed, Clock(share),
+                          self.fw.gamma, None, (), True, self.heur.memo)
+            result = sub.run()
+            self.deepened = {"deepen_value": result.value,
+                             "deepen_certified": result.stats["certified"],
+                             "deepen_seconds": result.seconds}
+            if result.policy is not None:
+                seeds.append(result.policy)
+        for seed in seeds:
+            self._sweep_seed(root, seed)
+            self._offer_table(seed)
 
     def _root_bound(self, root: Node, heur: Heuristic) -> float:
         """``max_a Q^0(b0, a)`` of ``heur``: an upper bound on the optimum."""
@@ -303,18 +358,61 @@ class _Search:
 
     def _sweep_am(self, root: Node, heur: Heuristic) -> None:
         """One forward sweep with AM-solved BGs on ``heur``'s payoffs: a lower bound."""
+        def am(node: Node) -> tuple[np.ndarray, np.ndarray]:
+            sol = solve_am(self._heuristic_game(node, heur), self.rng, self.restarts,
+                           self.clock)
+            return sol.beta0, sol.beta1
+
+        self._sweep(root, am, lambda node: solve_am(node.reward_game, self.rng,
+                                                    self.restarts, self.clock))
+
+    def _sweep_seed(self, root: Node, seed: JointPolicy) -> None:
+        """A forward sweep that follows the joint policy ``seed`` (each type takes the
+        action of its first history) while ``seed`` has an action for every type, then AM
+        on the search's heuristic; the last stage is solved exactly. When ``seed`` gives the
+        histories of a type one action (e.g. it is GMAA*'s optimum of a shorter horizon),
+        the result is worth at least ``seed`` itself."""
+        codes = [np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)]
+        types = [np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)]
+        following = [True]
+
+        def choose(node: Node) -> tuple[np.ndarray, np.ndarray]:
+            if node.t > 0 and following[0]:
+                for i in range(2):
+                    codes[i], types[i] = _next_codes(codes[i], types[i], node.keys[0][i],
+                                                     node.keys[1][i], int(self.fw.n_obs[i]))
+            if following[0]:
+                b0, b1 = (_seed_actions(seed[i], node.t, codes[i], types[i],
+                                        node.stage.n_types[i]) for i in range(2))
+                if b0 is not None and b1 is not None:
+                    return b0, b1
+                following[0] = False
+            sol = solve_am(self._heuristic_game(node), self.rng, self.restarts, self.clock)
+            return sol.beta0, sol.beta1
+
+        def last(node: Node) -> BGSolution | None:
+            scale = self.fw.gamma**node.t
+            return solve_exact(node.reward_game, (self.lower - node.v_past) / scale,
+                               self.clock)
+
+        self._sweep(root, choose, last)
+
+    def _sweep(self, root: Node, choose: Callable[[Node], tuple[np.ndarray, np.ndarray]],
+               last: Callable[[Node], BGSolution | None]) -> None:
+        """One forward sweep from the root: ``choose`` gives each stage's BG policy and
+        ``last`` solves the last stage (None: nothing better than the lower bound); the
+        full policy is offered as an incumbent."""
         node = root
         while True:
             scale = self.fw.gamma**node.t
             if node.t == self.h - 1:
-                sol = solve_am(node.reward_game, self.rng, self.restarts, self.clock)
-                self._offer(node, sol, node.v_past + scale * sol.value)
+                sol = last(node)
+                if sol is not None:
+                    self._offer(node, sol, node.v_past + scale * sol.value)
                 return
-            sol = solve_am(self._heuristic_game(node, heur), self.rng, self.restarts,
-                           self.clock)
-            child = Node(node.t + 1, node, (sol.beta0, sol.beta1),
-                         node.v_past + scale * node.reward_game.value(sol.beta0, sol.beta1),
-                         math.inf)
+            beta = choose(node)
+            child = Node(node.t + 1, node, beta,
+                         node.v_past + scale * node.reward_game.value(*beta), math.inf)
             node.pending += 1
             self._materialise(child)
             node = child
@@ -394,6 +492,8 @@ class _Search:
     # -- the policy -------------------------------------------------------------------
     def _policy(self) -> JointPolicy:
         """The best full policy as tables over observation histories ``(t, code)``."""
+        if self.best_table is not None:
+            return self.best_table
         chain: list[Node] = []
         node = self.best
         while node is not None:
@@ -413,14 +513,34 @@ class _Search:
                 policy[i].update(zip(((t, int(c)) for c in codes), acts.tolist()))
                 if t == self.h - 1:
                     break
-                raw_keys, cl = stages[t + 1][0][i], stages[t + 1][1][i]
-                raw = (types[:, None] * o_i + np.arange(o_i)).reshape(-1)
-                nc = (codes[:, None] * o_i + np.arange(o_i)).reshape(-1)
-                pos = np.searchsorted(raw_keys, raw)
-                pos = np.minimum(pos, raw_keys.size - 1)
-                ok = raw_keys[pos] == raw
-                codes, types = nc[ok], cl[pos[ok]]
+                codes, types = _next_codes(codes, types, stages[t + 1][0][i],
+                                           stages[t + 1][1][i], o_i)
         return policy
+
+
+def _next_codes(codes: np.ndarray, types: np.ndarray, raw_keys: np.ndarray,
+                cluster: np.ndarray, o_i: int) -> tuple[np.ndarray, np.ndarray]:
+    """One agent's histories one stage on: from its stage-``t`` history codes that occur and
+    their types, the stage-``t + 1`` codes that occur (their raw keys ``type * O_i + o`` are
+    in the sorted ``raw_keys``) and their types (``cluster`` of the raw key)."""
+    raw = (types[:, None] * o_i + np.arange(o_i)).reshape(-1)
+    nc = (codes[:, None] * o_i + np.arange(o_i)).reshape(-1)
+    pos = np.minimum(np.searchsorted(raw_keys, raw), raw_keys.size - 1)
+    ok = raw_keys[pos] == raw
+    return nc[ok], cluster[pos[ok]]
+
+
+def _seed_actions(table: dict, t: int, codes: np.ndarray, types: np.ndarray,
+                  n_types: int) -> np.ndarray | None:
+    """The action ``table`` takes at the first history ``(t, code)`` of each type, or None
+    if a type has no history or the table lacks the action of one."""
+    uniq, first = np.unique(types, return_index=True)
+    if uniq.size != n_types:
+        return None
+    acts = [table.get((t, int(c))) for c in codes[first].tolist()]
+    if None in acts:
+        return None
+    return np.array(acts, dtype=np.int64)
 
 
 def _cluster(inv: np.ndarray, n: int, states: np.ndarray, other: np.ndarray,

@@ -15,7 +15,7 @@ belief ``b`` and acting well afterwards, with more information than the agents h
 
 ``Q_MDP >= Q_POMDP >= Q_BG >= Q*`` (all admissible for the Dec-POMDP). At the last stage each
 is the immediate reward ``R(b, a)``. Q_POMDP and Q_BG are computed by recursion over the
-beliefs that occur, memoised on ``(stage, belief)`` (the belief rounded to ``ROUND``
+beliefs that occur, memoised on ``(stages to go, belief)`` (the belief rounded to ``ROUND``
 decimals for the key), so only beliefs reachable from the ones asked about are visited.
 """
 
@@ -38,14 +38,17 @@ class Heuristic:
     """``q(t, beliefs)``: the heuristic ``Q^t(b, a)`` of each row of ``beliefs`` ``(K, S)``,
     float ``(K, JA)``."""
 
-    def __init__(self, fw: Forward, kind: str, clock: Clock | None = None) -> None:
+    def __init__(self, fw: Forward, kind: str, clock: Clock | None = None,
+                 memo: dict | None = None) -> None:
         if kind not in HEURISTICS:
             raise ShapeformError(f"unknown heuristic {kind!r} (use {'|'.join(HEURISTICS)})")
         self.fw, self.kind = fw, kind
         self.clock = clock
         self.JA = fw.model.n_joint_actions
         self.n_obs1 = int(fw.n_obs[1])
-        self.memo: dict[tuple, np.ndarray] = {}
+        self.memo: dict[tuple, np.ndarray] = {} if memo is None else memo
+        """Keyed by ``(stages to go, belief)``: shareable by runs of the same model, kind
+        and discount at other horizons (``Q^t`` at horizon ``h`` is ``Q^{t-1}`` at ``h - 1``)."""
         self.qmdp = _qmdp_tables(fw)
 
     @property
@@ -64,7 +67,7 @@ class Heuristic:
     def _q(self, t: int, states: np.ndarray, probs: np.ndarray) -> np.ndarray:
         """``Q^t(b, .)`` of the belief ``probs`` on ``states`` (a normalised distribution)."""
         fw = self.fw
-        key = (t, states.tobytes(), np.round(probs, ROUND).tobytes())
+        key = (fw.h - t, states.tobytes(), np.round(probs, ROUND).tobytes())
         hit = self.memo.get(key)
         if hit is not None:
             return hit
