@@ -2,7 +2,7 @@
 
     python -m benchmarks gmaa                     # everything (tens of minutes)
     python -m benchmarks gmaa --only benchmarks   # the shared .dpomdp files only
-    python -m benchmarks gmaa --only line2        # line2 in 3x3 and 5x5 only
+    python -m benchmarks gmaa --only line2        # line2 in 3x3 (h = 2-4), 5x5 (h = 2, 3)
 
 Prints the machine, then one line per run: problem, discount, horizon, solver settings,
 value, certified upper bound, whether the optimum is certified, the value in
@@ -74,7 +74,7 @@ def run_benchmarks(args: argparse.Namespace) -> None:
 
 
 def run_line2(args: argparse.Namespace) -> None:
-    for world, horizons in (("3x3", (2, 3, 4)), ("5x5", (2,))):
+    for world, horizons in (("3x3", (2, 3, 4)), ("5x5", (2, 3))):
         model = shape_formation_model(load_world(world), load_shape("line2"))
         for h in horizons:
             approx = {}

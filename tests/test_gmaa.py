@@ -20,12 +20,13 @@ from shapeform.decpomdp.model import DecPOMDP, coo_sorted, dectiger, shape_forma
 from shapeform.decpomdp.planners import brute_force, evaluate_policy, gmaa
 from shapeform.decpomdp.planners.bayesian_game import (
     BayesianGame,
+    components,
     ranked_policies,
     solve_am,
     solve_exact,
 )
 from shapeform.decpomdp.planners.forward import Clock, Forward
-from shapeform.decpomdp.planners.gmaa import _Search
+from shapeform.decpomdp.planners.gmaa import Node, _Search
 from shapeform.decpomdp.planners.heuristics import Heuristic
 from shapeform.errors import ShapeformError
 from shapeform.world import load_shape, load_world
@@ -102,14 +103,87 @@ def test_gmaa_exact_equals_brute_force_and_am_never_exceeds_it(problem, heuristi
     assert not am.stats["certified"]
     assert am.value <= optimum + 1e-9
     assert evaluate_policy(model, am.policy, h) == pytest.approx(am.value, abs=1e-9)
-    # without deepening, seeded with the AM policy: the same optimum, from a lower bound
-    # at least the seed's value
+    # decomposing, without deepening, seeded with the AM policy: the same optimum, from a
+    # lower bound at least the seed's value
     seeded = gmaa(model, h, solver=solver, heuristic=heuristic, deepen=False,
-                  seeds=[am.policy])
+                  seeds=[am.policy], decompose=True)
     assert seeded.stats["certified"]
     assert seeded.value == pytest.approx(optimum, abs=1e-9)
     assert seeded.stats["seeded_lower"] >= am.value - 1e-9
     assert evaluate_policy(model, seeded.policy, h) == pytest.approx(optimum, abs=1e-9)
+
+
+def block_model(seed: int) -> DecPOMDP:
+    """A random two-agent model of two blocks of two states that it never leaves, where
+    both agents see which block the new state is in (block 0: observation 0; block 1:
+    observation 1 or 2, drawn per agent), so from stage 1 on the type graph splits."""
+    rng = np.random.default_rng(seed)
+    S, JA, JO = 4, 4, 9
+    T = np.zeros((JA, S, S))
+    O = np.zeros((JA, S, JO))
+    for ja in range(JA):
+        for s in range(S):
+            block = s // 2
+            T[ja, s, 2 * block:2 * block + 2] = rng.dirichlet(np.ones(2))
+        for s in range(S):
+            if s < 2:
+                O[ja, s, 0] = 1.0
+            else:
+                p0, p1 = rng.dirichlet(np.ones(2)), rng.dirichlet(np.ones(2))
+                O[ja, s, [4, 5, 7, 8]] = np.outer(p0, p1).reshape(-1)
+    ti, tj, tk = np.nonzero(T)
+    oi, oj, ok = np.nonzero(O)
+    return DecPOMDP(
+        agents=("0", "1"), states=tuple(f"s{k}" for k in range(S)),
+        actions=(("a0", "a1"), ("a0", "a1")), observations=(("o0", "o1", "o2"),) * 2,
+        discount=1.0, start=rng.dirichlet(np.ones(S)),
+        trans=coo_sorted(ti, tj, tk, T[ti, tj, tk]), obs=coo_sorted(oi, oj, ok, O[oi, oj, ok]),
+        reward=rng.integers(-5, 6, size=(JA, S)).astype(float), name=f"blocks{seed}")
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("solver", ["gmaa", "gmaa-ice"])
+def test_decomposition_into_components_equals_brute_force(seed, solver):
+    model = block_model(seed)
+    optimum = brute_force(model, 3).value
+    for deepen in (True, False):
+        result = gmaa(model, 3, solver=solver, heuristic="qbg", deepen=deepen,
+                      decompose=True)
+        assert result.stats["certified"]
+        assert result.value == pytest.approx(optimum, abs=1e-9)
+        assert evaluate_policy(model, result.policy, 3) == pytest.approx(optimum, abs=1e-9)
+    plain = gmaa(model, 3, solver=solver, heuristic="qmdp", deepen=False, decompose=True)
+    assert plain.stats["components_solved"] > 0
+    default = gmaa(model, 3, solver=solver, heuristic="qmdp", deepen=False)
+    assert default.stats["components_solved"] == 0
+    assert default.value == pytest.approx(optimum, abs=1e-9)
+    assert plain.value == pytest.approx(optimum, abs=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_decomposed_node_gets_its_best_completion(seed):
+    """Each stage-1 node (first joint action a) of a block model, decomposed with no lower
+    bound, is offered its best completion: a policy worth exactly the offered value, and
+    the best over a is the optimum."""
+    model = block_model(seed)
+    optimum = brute_force(model, 3).value
+    best = -math.inf
+    for a0, a1 in itertools.product(range(2), repeat=2):
+        search = _Search(model, 3, "gmaa-ice", "qbg", "exact", 2, 0, Clock(None), None, None,
+                         decompose=True)
+        root = Node(0, None, None, 0.0, math.inf)
+        search._materialise(root)
+        beta = (np.array([a0]), np.array([a1]))
+        child = Node(1, root, beta, root.reward_game.value(*beta), math.inf)
+        root.pending += 1
+        search._materialise(child)
+        parts = components(search._heuristic_game(child))
+        assert len(parts) == 2
+        search._decompose(child, parts)
+        value = search.lower
+        assert evaluate_policy(model, search._policy(), 3) == pytest.approx(value, abs=1e-9)
+        best = max(best, value)
+    assert best == pytest.approx(optimum, abs=1e-9)
 
 
 @settings(max_examples=12, deadline=None)
@@ -335,7 +409,8 @@ def test_cli_solve_writes_a_policy_that_value_evaluates(tiger_file, tmp_path, ca
     assert json.loads(capsys.readouterr().out)["value"] == pytest.approx(4.802755156249994)
     # the policy as an incumbent: the search starts at its value
     assert main(["dpomdp", "solve", str(tiger_file), "--solver", "gmaa", "--horizon", "4",
-                 "--no-deepen", "--incumbent", str(out), "--json", "--quiet"]) == 0
+                 "--no-deepen", "--decompose", "--incumbent", str(out), "--json",
+                 "--quiet"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["stats"]["seeded_lower"] == pytest.approx(4.802755156249994)
     assert data["stats"]["certified"] and "deepen_value" not in data["stats"]

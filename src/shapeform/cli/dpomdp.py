@@ -59,6 +59,9 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--no-deepen", action="store_true",
                    help="GMAA*, exact: do not seed the lower bound with the horizon h-1 "
                         "result extended by one stage")
+    p.add_argument("--decompose", action="store_true",
+                   help="GMAA*, exact: solve each connected component of a node's type graph "
+                        "by its own sub-search")
     p.add_argument("--quiet", action="store_true", help="GMAA*: no progress lines on stderr")
     p.add_argument("--time-limit", type=positive_float, default=None,
                    help="wall-time budget in seconds (default: none)")
@@ -108,7 +111,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     result = solve(model, args.solver, args.horizon, seed=args.seed,
                    time_limit=args.time_limit, discount=args.discount,
                    heuristic=args.heuristic, bg_solver=args.bg_solver, restarts=args.restarts,
-                   progress=progress, deepen=not args.no_deepen, seeds=seeds)
+                   progress=progress, deepen=not args.no_deepen, seeds=seeds,
+                   decompose=args.decompose)
     if args.policy_out is not None and result.policy is not None:
         write_history_policy(args.policy_out, result.policy, args.horizon, model)
     if args.json:

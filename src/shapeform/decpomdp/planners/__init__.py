@@ -83,14 +83,15 @@ ALL_SOLVERS = (*SOLVERS, *GMAA_SOLVERS)
 def solve(model: DecPOMDP, solver: str, horizon: int, *, seed: int = 0,
           time_limit: float | None = None, discount: float | None = None,
           heuristic: str = "qbg", bg_solver: str = "exact", restarts: int = 10,
-          progress=None, deepen: bool = True, seeds: tuple = ()) -> PlanResult:
+          progress=None, deepen: bool = True, seeds: tuple = (),
+          decompose: bool = False) -> PlanResult:
     """Run planner ``solver`` (brute|jesp|diceps|gmaa|gmaa-ice) on ``model``; ``heuristic``,
-    ``bg_solver``, ``restarts``, ``progress``, ``deepen`` and ``seeds`` are GMAA*'s
+    ``bg_solver``, ``restarts``, ``progress``, ``deepen``, ``seeds`` and ``decompose`` are GMAA*'s
     (:func:`gmaa`), the other planners run with their default settings."""
     if solver in GMAA_SOLVERS:
         return gmaa(model, horizon, solver=solver, heuristic=heuristic, bg_solver=bg_solver,
                     restarts=restarts, seed=seed, time_limit=time_limit, discount=discount,
-                    progress=progress, deepen=deepen, seeds=seeds)
+                    progress=progress, deepen=deepen, seeds=seeds, decompose=decompose)
     if solver == "brute":
         return brute_force(model, horizon, seed=seed, time_limit=time_limit, discount=discount)
     if solver == "jesp":

@@ -49,6 +49,7 @@ from shapeform.decpomdp.planners.bayesian_game import (
     EPS,
     BayesianGame,
     BGSolution,
+    components,
     ranked_policies,
     solve_am,
     solve_exact,
@@ -108,11 +109,24 @@ class Node:
     exhausted: bool = False
 
 
+@dataclass
+class _Start:
+    """Where a component's sub-search starts: stage ``t``'s particles of one connected
+    component of a node's type graph (types renumbered ``0 .. n - 1``), each agent's history
+    codes there with their types, and the value its completion must exceed (``floor``)."""
+
+    t: int
+    stage: Stage
+    codes: tuple[np.ndarray, np.ndarray]
+    types: tuple[np.ndarray, np.ndarray]
+    floor: float
+
+
 def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: str = "qbg",
          bg_solver: str = "exact", restarts: int = 10, seed: int = 0,
          time_limit: float | None = None, discount: float | None = None,
          progress: Callable[[dict], None] | None = None, deepen: bool = True,
-         seeds: Sequence[JointPolicy] = ()) -> PlanResult:
+         seeds: Sequence[JointPolicy] = (), decompose: bool = False) -> PlanResult:
     """Run GMAA* or GMAA*-ICE (module docstring). ``stats``: ``nodes_expanded``,
     ``open``, ``lower_bound``, ``upper_bound``, ``gap``, ``certified`` (the value is the
     optimum: exact BG solver, search finished), ``heuristic_beliefs``, ``seeded_lower``
@@ -125,7 +139,13 @@ def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: 
     solves the last stage exactly) and, if ``deepen``, with its own result at horizon
     ``h - 1`` (computed first, recursively, in ``DEEPEN_SHARE`` of the remaining time,
     sharing the heuristic's memo) extended by an exactly solved last stage. Seeds change
-    neither the value of a certified run nor its certificate, only how soon it ends."""
+    neither the value of a certified run nor its certificate, only how soon it ends.
+
+    ``decompose``: an exact search solves a node whose type graph has split into connected
+    components by one exact sub-search per component (``_Search._decompose``), instead of
+    ranking the product of their BG policies. Exact either way; it removes plateaus of tied
+    products (line2 3x3 at h = 4 without ``deepen``) but can spend the time limit inside one
+    large component (line2 5x5 at h = 3), so it is off by default."""
     if solver not in GMAA_SOLVERS:
         raise ShapeformError(f"unknown GMAA solver {solver!r} (use {'|'.join(GMAA_SOLVERS)})")
     if heuristic not in HEURISTICS:
@@ -138,7 +158,7 @@ def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: 
         raise ShapeformError(f"{model.name}: GMAA* here solves two-agent models, this one has "
                              f"{model.n_agents} agents")
     search = _Search(model, horizon, solver, heuristic, bg_solver, restarts, seed,
-                     Clock(time_limit), discount, progress, seeds, deepen)
+                     Clock(time_limit), discount, progress, seeds, deepen, decompose=decompose)
     return search.run()
 
 
@@ -149,9 +169,13 @@ class _Search:
                  bg_solver: str, restarts: int, seed: int, clock: Clock,
                  discount: float | None, progress: Callable[[dict], None] | None,
                  seeds: Sequence[JointPolicy] = (), deepen: bool = False,
-                 memo: dict | None = None) -> None:
-        self.fw = Forward(model, horizon, discount)
+                 memo: dict | None = None, share: _Search | None = None,
+                 start: _Start | None = None, decompose: bool = False) -> None:
+        self.fw = Forward(model, horizon, discount) if share is None else share.fw
+        self.start = start
+        self.decompose = decompose
         self.seed, self.seeds, self.deepen = seed, seeds, deepen
+        self.components_solved = 0
         self.deepened: dict = {}
         self.seeded_lower = -math.inf
         self.best_table: JointPolicy | None = None
@@ -163,9 +187,12 @@ class _Search:
         self.progress = progress
         self.cluster = solver == "gmaa-ice"
         self.incremental = solver == "gmaa-ice"
-        self.heur = Heuristic(self.fw, heuristic, clock, memo)
-        self.qmdp = self.heur if heuristic == "qmdp" else Heuristic(self.fw, "qmdp", clock)
-        self.lower = -math.inf
+        if share is None:
+            self.heur = Heuristic(self.fw, heuristic, clock, memo)
+            self.qmdp = self.heur if heuristic == "qmdp" else Heuristic(self.fw, "qmdp", clock)
+        else:
+            self.heur, self.qmdp = share.heur, share.qmdp
+        self.lower = -math.inf if start is None else start.floor
         self.best: Node | None = None
         self.best_beta: tuple[np.ndarray, np.ndarray] | None = None
         self.open: list = []
@@ -179,40 +206,20 @@ class _Search:
     # -- the search -------------------------------------------------------------------
     def run(self) -> PlanResult:
         finished = True
-        root = Node(0, None, None, 0.0, math.inf)
-        current: Node | None = None
+        self.current: Node | None = None
         try:
-            self._materialise(root)
-            # Q_MDP first: its bound and an AM sweep on it are cheap, so a run stopped while
-            # the chosen heuristic is computed still has a policy and a certified gap.
-            self.root_f = root.f = self._root_bound(root, self.qmdp)
-            if self.bg_solver == "exact":
-                self._sweep_am(root, self.qmdp)
-            self.root_f = root.f = min(self.root_f, self._root_bound(root, self.heur))
-            if self.bg_solver == "exact" and self.heur is not self.qmdp:
-                self._sweep_am(root, self.heur)
-            if self.bg_solver == "exact":
-                self._seed(root)
-            self.seeded_lower = self.lower
-            self._push(root)
-            while self.open:
-                neg_f, _, _, node = heapq.heappop(self.open)
-                current = node
-                if -neg_f <= self.lower + EPS:
-                    self.open.clear()
-                    break
-                self._expand(node)
-                current = None
-                self._report()
+            self._search()
         except OutOfTime:
             finished = False
+        current = self.current
         if self.bg_solver == "am":
             upper = max(self.lower, self.root_f)
         elif finished:
             upper = self.lower
         else:
             upper = max(self.lower, min(self.root_f, self._upper(current)))
-        policy = self._policy() if self.best is not None else None
+        found = self.best is not None or self.best_table is not None
+        policy = self._policy() if found else None
         value = self.lower if policy is not None else -math.inf
         gap = upper - value if policy is not None else math.inf
         stats = {
@@ -231,8 +238,37 @@ class _Search:
         return PlanResult(self.solver if self.bg_solver == "exact" else f"{self.solver}-am",
                           self.h, value, policy, self.clock.elapsed(), finished, stats)
 
+    def _search(self) -> None:
+        """The search proper (raises :class:`OutOfTime`; ``self.current``: the node being
+        expanded then)."""
+        t0 = 0 if self.start is None else self.start.t
+        root = Node(t0, None, None, 0.0, math.inf)
+        self._materialise(root)
+        # Q_MDP first: its bound and an AM sweep on it are cheap, so a run stopped while
+        # the chosen heuristic is computed still has a policy and a certified gap.
+        self.root_f = root.f = self._root_bound(root, self.qmdp)
+        if self.bg_solver == "exact":
+            self._sweep_am(root, self.qmdp)
+        self.root_f = root.f = min(self.root_f, self._root_bound(root, self.heur))
+        if self.bg_solver == "exact" and self.heur is not self.qmdp:
+            self._sweep_am(root, self.heur)
+        if self.bg_solver == "exact" and self.start is None:
+            self._seed(root)
+        self.seeded_lower = self.lower
+        self._push(root)
+        while self.open:
+            neg_f, _, _, node = heapq.heappop(self.open)
+            self.current = node
+            if -neg_f <= self.lower + EPS:
+                self.open.clear()
+                break
+            self._expand(node)
+            self.current = None
+            self._report()
+
     def _counts(self) -> dict:
         return {"nodes_expanded": self.expanded, "open": len(self.open),
+                "components_solved": self.components_solved,
                 "lower_bound": self.lower, "bg_solved": self.bg_solved,
                 "max_types": self.max_types, "heuristic_beliefs": self.heur.beliefs_visited}
 
@@ -274,6 +310,11 @@ class _Search:
             node.exhausted = True
             self._release(node)
             return
+        if node.children is None and self.bg_solver == "exact" and self.decompose:
+            parts = components(self._heuristic_game(node))
+            if len(parts) > 1:
+                self._decompose(node, parts)
+                return
         if node.children is None:
             node.children = self._children(node)
         while True:
@@ -305,6 +346,62 @@ class _Search:
         if node.exhausted and node.pending == 0:
             node.stage = node.reward_game = node.joint_type = None
 
+    def _decompose(self, node: Node,
+                   parts: list[tuple[BayesianGame, np.ndarray, np.ndarray]]) -> None:
+        """Solve a node whose stage-``t`` type graph has several connected components.
+
+        Every later history extends one stage-``t`` type, and a later joint type extends a
+        stage-``t`` joint type, so the particles of different components never meet again:
+        a completion's value is the sum over components of the value of its part, and the
+        parts are chosen independently. The best completion is the sum of each component's
+        best one, found by an exact sub-search from stage ``t`` (itself decomposing where its
+        type graph splits again). A component need only beat what the lower bound leaves
+        it after the others' exact values (solved ones) or upper bounds (the BG maximum of
+        their heuristic payoffs); if one cannot, no completion beats the lower bound."""
+        t, stage = node.t, node.stage
+        scale = self.fw.gamma**t
+        uppers = []
+        for sub, _, _ in parts:
+            sol = solve_exact(sub, clock=self.clock)
+            assert sol is not None
+            uppers.append(scale * sol.value)
+        chain = self._chain(node)
+        tables, at = self._walk(chain, [c.beta for c in chain[1:]])
+        got, rest = 0.0, sum(uppers)
+        for (_, g0, g1), upper in zip(parts, uppers):
+            rest -= upper
+            sel = np.isin(stage.types[:, 0], g0)
+            local = np.stack([np.searchsorted(g0, stage.types[sel, 0]),
+                              np.searchsorted(g1, stage.types[sel, 1])], axis=1)
+            keys = (np.arange(g0.size), np.arange(g1.size))
+            codes, types = [], []
+            for i, g in enumerate((g0, g1)):
+                mine = np.isin(at[i][1], g)
+                codes.append(at[i][0][mine])
+                types.append(np.searchsorted(g, at[i][1][mine]))
+            start = _Start(t, Stage(stage.states[sel], local, stage.prob[sel],
+                                    (g0.size, g1.size), keys, keys),
+                           (codes[0], codes[1]), (types[0], types[1]),
+                           self.lower - node.v_past - got - rest)
+            sub = _Search(self.fw.model, self.h, self.solver, self.heuristic_name,
+                          self.bg_solver, self.restarts, self.seed, self.clock, self.fw.gamma,
+                          None, share=self, start=start, decompose=self.decompose)
+            try:
+                sub._search()
+            finally:
+                self.expanded += sub.expanded
+                self.bg_solved += sub.bg_solved
+                self.components_solved += 1 + sub.components_solved
+                self.max_types = max(self.max_types, sub.max_types)
+            if sub.best is None and sub.best_table is None:
+                break                           # this component cannot reach its floor
+            got += sub.lower
+            for i in range(2):
+                tables[i].update(sub._policy()[i])
+        else:
+            self._offer_table(tables, node.v_past + got)
+        self._close(node)
+
     def _children(self, node: Node) -> Iterator[BGSolution]:
         game = self._heuristic_game(node)
         scale = self.fw.gamma**node.t
@@ -314,18 +411,19 @@ class _Search:
         return ranked_policies(game, lambda: (self.lower - node.v_past) / scale, self.clock)
 
     def _offer(self, node: Node, sol: BGSolution, value: float) -> None:
-        if value > self.lower + EPS or (self.best is None and self.best_table is None):
-            self.lower = max(self.lower, value)
+        if value > self.lower + EPS:
+            self.lower = value
             self.best, self.best_beta = node, (sol.beta0, sol.beta1)
             self.best_table = None
 
-    def _offer_table(self, policy: JointPolicy) -> None:
-        """Offer a joint policy of history tables (missing histories: action 0), at its
-        exact value."""
+    def _offer_table(self, policy: JointPolicy, value: float | None = None) -> None:
+        """Offer a joint policy of history tables at ``value`` (default: its exact value,
+        missing histories taking action 0)."""
         tables = [dict(p) for p in policy]
-        value = exact_value(self.fw, tables, [lambda _h: 0, lambda _h: 0], self.clock)
-        if value > self.lower + EPS or (self.best is None and self.best_table is None):
-            self.lower = max(self.lower, value)
+        if value is None:
+            value = exact_value(self.fw, tables, [lambda _h: 0, lambda _h: 0], self.clock)
+        if value > self.lower + EPS:
+            self.lower = value
             self.best, self.best_beta, self.best_table = None, None, tables
 
     def _seed(self, root: Node) -> None:
@@ -338,7 +436,8 @@ class _Search:
             share = None if math.isinf(remaining) else max(0.0, DEEPEN_SHARE * remaining)
             sub = _Search(self.fw.model, self.h - 1, self.solver, self.heuristic_name,
                           self.bg_solver, self.restarts, self.seed, Clock(share),
-                          self.fw.gamma, None, (), True, self.heur.memo)
+                          self.fw.gamma, None, (), True, self.heur.memo,
+                          decompose=self.decompose)
             result = sub.run()
             self.deepened = {"deepen_value": result.value,
                              "deepen_certified": result.stats["certified"],
@@ -350,11 +449,16 @@ class _Search:
             self._offer_table(seed)
 
     def _root_bound(self, root: Node, heur: Heuristic) -> float:
-        """``max_a Q^0(b0, a)`` of ``heur``: an upper bound on the optimum."""
-        if self.h == 1:
-            return float(root.reward_game.payoff.max(axis=(1, 2)).sum())
-        game = self._heuristic_game(root, heur)
-        return float(game.payoff.max(axis=(1, 2)).sum())
+        """The root's BG maximum on ``heur``'s payoffs (``max_a Q^0(b0, a)`` at stage 0):
+        an upper bound on the optimum."""
+        game = root.reward_game if root.t == self.h - 1 else self._heuristic_game(root, heur)
+        if game.type0.size == 1:
+            best = float(game.payoff.max())
+        else:
+            sol = solve_exact(game, clock=self.clock)
+            assert sol is not None
+            best = sol.value
+        return self.fw.gamma**root.t * best
 
     def _sweep_am(self, root: Node, heur: Heuristic) -> None:
         """One forward sweep with AM-solved BGs on ``heur``'s payoffs: a lower bound."""
@@ -422,7 +526,9 @@ class _Search:
         """The node's stage-``t`` particles and types (from its parent's), and its reward
         game (payoff ``sum_s p(s, theta) R(s, a)``)."""
         fw = self.fw
-        if node.parent is None:
+        if node.parent is None and self.start is not None:
+            stage = self.start.stage
+        elif node.parent is None:
             states, prob = fw.start[0], fw.start[2]
             types = np.zeros((states.size, 2), dtype=np.int64)
             stage = Stage(states, types, prob, (1, 1),
@@ -494,28 +600,42 @@ class _Search:
         """The best full policy as tables over observation histories ``(t, code)``."""
         if self.best_table is not None:
             return self.best_table
+        chain = self._chain(self.best)
+        betas = [chain[k + 1].beta for k in range(len(chain) - 1)] + [self.best_beta]
+        return self._walk(chain, betas)[0]
+
+    @staticmethod
+    def _chain(node: Node | None) -> list[Node]:
+        """The nodes from the root to ``node``."""
         chain: list[Node] = []
-        node = self.best
         while node is not None:
             chain.append(node)
             node = node.parent
         chain.reverse()
-        betas = [chain[k + 1].beta for k in range(len(chain) - 1)] + [self.best_beta]
-        # per agent: history code -> type, stage by stage
+        return chain
+
+    def _walk(self, chain: list[Node], betas: list[tuple[np.ndarray, np.ndarray]],
+              ) -> tuple[JointPolicy, list[tuple[np.ndarray, np.ndarray]]]:
+        """Each agent's histories along ``chain`` (root first), mapped through the stages'
+        types: the tables of the actions ``betas[k]`` gives at ``chain[k]``'s stage, and the
+        history codes that occur at the last node with their types."""
         policy: JointPolicy = [{}, {}]
-        stages = [n.keys for n in chain]
+        at = []
         for i in range(2):
             o_i = int(self.fw.n_obs[i])
-            codes = np.zeros(1, dtype=np.int64)
-            types = np.zeros(1, dtype=np.int64)
-            for t in range(self.h):
-                acts = betas[t][i][types]
-                policy[i].update(zip(((t, int(c)) for c in codes), acts.tolist()))
-                if t == self.h - 1:
-                    break
-                codes, types = _next_codes(codes, types, stages[t + 1][0][i],
-                                           stages[t + 1][1][i], o_i)
-        return policy
+            if self.start is None:
+                codes, types = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+            else:
+                codes, types = self.start.codes[i], self.start.types[i]
+            for k, node in enumerate(chain):
+                if k > 0:
+                    codes, types = _next_codes(codes, types, node.keys[0][i],
+                                               node.keys[1][i], o_i)
+                if k < len(betas):
+                    acts = betas[k][i][types]
+                    policy[i].update(zip(((node.t, int(c)) for c in codes), acts.tolist()))
+            at.append((codes, types))
+        return policy, at
 
 
 def _next_codes(codes: np.ndarray, types: np.ndarray, raw_keys: np.ndarray,
