@@ -26,8 +26,9 @@ from shapeform.decpomdp.planners.bayesian_game import (
     solve_exact,
 )
 from shapeform.decpomdp.planners.forward import Clock, Forward
-from shapeform.decpomdp.planners.gmaa import Node, _Search
+from shapeform.decpomdp.planners.gmaa import _Search
 from shapeform.decpomdp.planners.heuristics import Heuristic
+from shapeform.decpomdp.planners.partial_policy import Node
 from shapeform.errors import ShapeformError
 from shapeform.world import load_shape, load_world
 

@@ -19,6 +19,8 @@ One module a concept; imports run down this list:
 - :mod:`.bayesian_game`: two-agent collaborative Bayesian games and their solvers (exact
   branch and bound, alternating maximisation, best-first ranking).
 - :mod:`.heuristics`: Q_MDP, Q_POMDP and Q_BG, the BG payoffs of GMAA*.
+- :mod:`.partial_policy`: GMAA*'s nodes (partial joint policies), their stages, Bayesian
+  games and lossless clustering, and the histories behind each stage's types.
 - :mod:`.gmaa`: :func:`gmaa`, GMAA* and GMAA*-ICE.
 - :mod:`.policy_file`: a joint policy of observation histories as a JSON file.
 

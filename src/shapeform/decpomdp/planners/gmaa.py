@@ -28,9 +28,8 @@ any time is the largest ``F`` still open, so an unfinished run reports a certifi
   node has one child, the AM solution (the paper's "GMAA with alternating maximization": one
   forward sweep, k = 1); its value is a full policy's exact value, not certified.
 
-Before an exact search, forward sweeps of AM give the initial lower bound: one on Q_MDP
-payoffs (cheap: a policy even if time runs out while the heuristic is computed), one on the
-search's heuristic; the Q_MDP bound caps the upper bound. Two agents only.
+An exact search seeds its lower bound first (AM sweeps, given policies, deepening: see
+:func:`gmaa`). Nodes, stages and clustering: :mod:`.partial_policy`. Two agents only.
 """
 
 from __future__ import annotations
@@ -40,7 +39,6 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -61,65 +59,28 @@ from shapeform.decpomdp.planners.forward import (
     OutOfTime,
     PlanResult,
     exact_value,
-    merge_columns,
 )
 from shapeform.decpomdp.planners.heuristics import HEURISTICS, Heuristic
+from shapeform.decpomdp.planners.partial_policy import (
+    Node,
+    Start,
+    chain_to,
+    component_start,
+    heuristic_game,
+    next_codes,
+    next_stage,
+    reward_game,
+    root_stage,
+    seed_actions,
+    walk,
+)
 from shapeform.errors import ShapeformError
 
 GMAA_SOLVERS = ("gmaa", "gmaa-ice")
 BG_SOLVERS = ("exact", "am")
-CLUSTER_DECIMALS = 10
-"""Conditional probabilities are compared rounded to this many decimals when clustering."""
 PROGRESS_SECONDS = 10.0
 DEEPEN_SHARE = 0.5
 """The share of the remaining time limit the horizon-``h - 1`` run of ``deepen`` may use."""
-
-
-@dataclass
-class Stage:
-    """The stage-``t`` distribution of a node: particles ``(state, type0, type1, prob)``
-    with types per agent ``0 .. n_types[i] - 1``; ``raw[i]`` / ``cluster[i]``: the sorted
-    codes ``parent_type * O_i + o`` of the histories that occur and the type of each."""
-
-    states: np.ndarray
-    types: np.ndarray
-    prob: np.ndarray
-    n_types: tuple[int, int]
-    raw: tuple[np.ndarray, np.ndarray]
-    cluster: tuple[np.ndarray, np.ndarray]
-
-
-@dataclass
-class Node:
-    """A partial joint policy ``phi^t``: the parent's stage and the BG policy taken there."""
-
-    t: int
-    parent: Node | None
-    beta: tuple[np.ndarray, np.ndarray] | None
-    v_past: float
-    f: float
-    stage: Stage | None = None
-    children: Iterator[BGSolution] | None = None
-    reward_game: BayesianGame | None = field(default=None, repr=False)
-    joint_type: np.ndarray | None = field(default=None, repr=False)
-    keys: tuple | None = field(default=None, repr=False)
-    """``(stage.raw, stage.cluster)``, kept after the stage is freed (to write the policy)."""
-    pending: int = 0
-    """Children generated but not yet materialised (they need this node's stage)."""
-    exhausted: bool = False
-
-
-@dataclass
-class _Start:
-    """Where a component's sub-search starts: stage ``t``'s particles of one connected
-    component of a node's type graph (types renumbered ``0 .. n - 1``), each agent's history
-    codes there with their types, and the value its completion must exceed (``floor``)."""
-
-    t: int
-    stage: Stage
-    codes: tuple[np.ndarray, np.ndarray]
-    types: tuple[np.ndarray, np.ndarray]
-    floor: float
 
 
 def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: str = "qbg",
@@ -141,11 +102,9 @@ def gmaa(model: DecPOMDP, horizon: int, *, solver: str = "gmaa-ice", heuristic: 
     sharing the heuristic's memo) extended by an exactly solved last stage. Seeds change
     neither the value of a certified run nor its certificate, only how soon it ends.
 
-    ``decompose``: an exact search solves a node whose type graph has split into connected
-    components by one exact sub-search per component (``_Search._decompose``), instead of
-    ranking the product of their BG policies. Exact either way; it removes plateaus of tied
-    products (line2 3x3 at h = 4 without ``deepen``) but can spend the time limit inside one
-    large component (line2 5x5 at h = 3), so it is off by default."""
+    ``decompose``: solve a node whose type graph has split by one exact sub-search per
+    connected component (``_Search._decompose``), not by ranking the products of their BG
+    policies; off by default (a large component can hold the whole time limit)."""
     if solver not in GMAA_SOLVERS:
         raise ShapeformError(f"unknown GMAA solver {solver!r} (use {'|'.join(GMAA_SOLVERS)})")
     if heuristic not in HEURISTICS:
@@ -170,7 +129,7 @@ class _Search:
                  discount: float | None, progress: Callable[[dict], None] | None,
                  seeds: Sequence[JointPolicy] = (), deepen: bool = False,
                  memo: dict | None = None, share: _Search | None = None,
-                 start: _Start | None = None, decompose: bool = False) -> None:
+                 start: Start | None = None, decompose: bool = False) -> None:
         self.fw = Forward(model, horizon, discount) if share is None else share.fw
         self.start = start
         self.decompose = decompose
@@ -365,24 +324,13 @@ class _Search:
             sol = solve_exact(sub, clock=self.clock)
             assert sol is not None
             uppers.append(scale * sol.value)
-        chain = self._chain(node)
-        tables, at = self._walk(chain, [c.beta for c in chain[1:]])
+        chain = chain_to(node)
+        tables, at = walk(chain, [c.beta for c in chain[1:]], self.start, self.fw.n_obs)
         got, rest = 0.0, sum(uppers)
         for (_, g0, g1), upper in zip(parts, uppers):
             rest -= upper
-            sel = np.isin(stage.types[:, 0], g0)
-            local = np.stack([np.searchsorted(g0, stage.types[sel, 0]),
-                              np.searchsorted(g1, stage.types[sel, 1])], axis=1)
-            keys = (np.arange(g0.size), np.arange(g1.size))
-            codes, types = [], []
-            for i, g in enumerate((g0, g1)):
-                mine = np.isin(at[i][1], g)
-                codes.append(at[i][0][mine])
-                types.append(np.searchsorted(g, at[i][1][mine]))
-            start = _Start(t, Stage(stage.states[sel], local, stage.prob[sel],
-                                    (g0.size, g1.size), keys, keys),
-                           (codes[0], codes[1]), (types[0], types[1]),
-                           self.lower - node.v_past - got - rest)
+            start = component_start(t, stage, at, g0, g1,
+                                    self.lower - node.v_past - got - rest)
             sub = _Search(self.fw.model, self.h, self.solver, self.heuristic_name,
                           self.bg_solver, self.restarts, self.seed, self.clock, self.fw.gamma,
                           None, share=self, start=start, decompose=self.decompose)
@@ -471,23 +419,20 @@ class _Search:
                                                     self.restarts, self.clock))
 
     def _sweep_seed(self, root: Node, seed: JointPolicy) -> None:
-        """A forward sweep that follows the joint policy ``seed`` (each type takes the
-        action of its first history) while ``seed`` has an action for every type, then AM
-        on the search's heuristic; the last stage is solved exactly. When ``seed`` gives the
-        histories of a type one action (e.g. it is GMAA*'s optimum of a shorter horizon),
-        the result is worth at least ``seed`` itself."""
-        codes = [np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)]
-        types = [np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)]
+        """A sweep that follows ``seed`` (a type takes its first history's action) while it
+        has an action for every type, then AM; the last stage solved exactly. Worth at least
+        ``seed`` if it gives a type's histories one action (e.g. GMAA*'s, shorter horizon)."""
+        codes, types = [np.zeros(1, np.int64)] * 2, [np.zeros(1, np.int64)] * 2
         following = [True]
 
         def choose(node: Node) -> tuple[np.ndarray, np.ndarray]:
             if node.t > 0 and following[0]:
                 for i in range(2):
-                    codes[i], types[i] = _next_codes(codes[i], types[i], node.keys[0][i],
-                                                     node.keys[1][i], int(self.fw.n_obs[i]))
+                    codes[i], types[i] = next_codes(codes[i], types[i], node.keys[0][i],
+                                                    node.keys[1][i], int(self.fw.n_obs[i]))
             if following[0]:
-                b0, b1 = (_seed_actions(seed[i], node.t, codes[i], types[i],
-                                        node.stage.n_types[i]) for i in range(2))
+                b0, b1 = (seed_actions(seed[i], node.t, codes[i], types[i],
+                                       node.stage.n_types[i]) for i in range(2))
                 if b0 is not None and b1 is not None:
                     return b0, b1
                 following[0] = False
@@ -529,154 +474,26 @@ class _Search:
         if node.parent is None and self.start is not None:
             stage = self.start.stage
         elif node.parent is None:
-            states, prob = fw.start[0], fw.start[2]
-            types = np.zeros((states.size, 2), dtype=np.int64)
-            stage = Stage(states, types, prob, (1, 1),
-                          (np.zeros(1, np.int64), np.zeros(1, np.int64)),
-                          (np.zeros(1, np.int64), np.zeros(1, np.int64)))
+            stage = root_stage(fw)
         else:
             parent = node.parent
-            stage = self._next_stage(parent.stage, node.beta)
+            stage = next_stage(self.fw, parent.stage, node.beta, self.cluster)
             parent.pending -= 1
             self._release(parent)
         node.stage = stage
         node.keys = (stage.raw, stage.cluster)
         self.max_types = max(self.max_types, *stage.n_types)
-        a0, a1 = int(fw.n_act[0]), int(fw.n_act[1])
-        jt, jt_inv = np.unique(stage.types[:, 0] * stage.n_types[1] + stage.types[:, 1],
-                               return_inverse=True)
-        jt_inv = jt_inv.reshape(-1)
-        pay = np.zeros((jt.size, fw.model.n_joint_actions))
-        np.add.at(pay, jt_inv, stage.prob[:, None] * fw.reward[:, stage.states].T)
-        node.reward_game = BayesianGame(stage.n_types, jt // stage.n_types[1],
-                                        jt % stage.n_types[1], pay.reshape(-1, a0, a1))
-        node.joint_type = jt_inv
+        node.reward_game, node.joint_type = reward_game(fw, stage)
 
     def _heuristic_game(self, node: Node, heur: Heuristic | None = None) -> BayesianGame:
-        """The node's BG with payoffs ``P(theta) Q^t(b_theta, a)`` of ``heur`` (default: the
-        search's heuristic)."""
-        heur = heur or self.heur
-        fw = self.fw
-        stage = node.stage
-        rg = node.reward_game
-        jt_inv = node.joint_type
-        mass = np.bincount(jt_inv, weights=stage.prob, minlength=rg.type0.size)
-        beliefs = np.zeros((rg.type0.size, fw.S))
-        np.add.at(beliefs, (jt_inv, stage.states), stage.prob)
-        beliefs /= mass[:, None]
-        q = heur.q(node.t, beliefs)
-        a0, a1 = int(fw.n_act[0]), int(fw.n_act[1])
-        return BayesianGame(rg.n_types, rg.type0, rg.type1,
-                            (mass[:, None] * q).reshape(-1, a0, a1))
-
-    def _next_stage(self, stage: Stage, beta: tuple[np.ndarray, np.ndarray]) -> Stage:
-        fw = self.fw
-        acts = np.stack([beta[0][stage.types[:, 0]], beta[1][stage.types[:, 1]]], axis=1)
-        ja = fw.joint(acts)
-        rep, idx = fw.successor_index(stage.states, ja)
-        ns = fw.succ.next_state[idx]
-        raw = stage.types[rep] * fw.n_obs + fw.succ.obs[idx]
-        prob = stage.prob[rep] * fw.succ.prob[idx]
-        ranges = [fw.S, int(raw[:, 0].max()) + 1, int(raw[:, 1].max()) + 1, 1]
-        ns, cols, _, prob = merge_columns([ns, raw[:, 0], raw[:, 1], np.zeros_like(ns)],
-                                          ranges, prob)
-        raw = np.stack(cols, axis=1)
-        keys, clusters, types = [], [], np.empty_like(raw)
-        for i in range(2):
-            uniq, inv = np.unique(raw[:, i], return_inverse=True)
-            inv = inv.reshape(-1)
-            if self.cluster:
-                cl = _cluster(inv, uniq.size, ns, raw[:, 1 - i], prob)
-            else:
-                cl = np.arange(uniq.size)
-            keys.append(uniq)
-            clusters.append(cl)
-            types[:, i] = cl[inv]
-        n_types = (int(clusters[0].max()) + 1, int(clusters[1].max()) + 1)
-        return Stage(ns, types, prob, n_types, (keys[0], keys[1]), (clusters[0], clusters[1]))
+        """The node's BG on ``heur``'s payoffs (default: the search's heuristic)."""
+        return heuristic_game(self.fw, node, heur or self.heur)
 
     # -- the policy -------------------------------------------------------------------
     def _policy(self) -> JointPolicy:
         """The best full policy as tables over observation histories ``(t, code)``."""
         if self.best_table is not None:
             return self.best_table
-        chain = self._chain(self.best)
+        chain = chain_to(self.best)
         betas = [chain[k + 1].beta for k in range(len(chain) - 1)] + [self.best_beta]
-        return self._walk(chain, betas)[0]
-
-    @staticmethod
-    def _chain(node: Node | None) -> list[Node]:
-        """The nodes from the root to ``node``."""
-        chain: list[Node] = []
-        while node is not None:
-            chain.append(node)
-            node = node.parent
-        chain.reverse()
-        return chain
-
-    def _walk(self, chain: list[Node], betas: list[tuple[np.ndarray, np.ndarray]],
-              ) -> tuple[JointPolicy, list[tuple[np.ndarray, np.ndarray]]]:
-        """Each agent's histories along ``chain`` (root first), mapped through the stages'
-        types: the tables of the actions ``betas[k]`` gives at ``chain[k]``'s stage, and the
-        history codes that occur at the last node with their types."""
-        policy: JointPolicy = [{}, {}]
-        at = []
-        for i in range(2):
-            o_i = int(self.fw.n_obs[i])
-            if self.start is None:
-                codes, types = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
-            else:
-                codes, types = self.start.codes[i], self.start.types[i]
-            for k, node in enumerate(chain):
-                if k > 0:
-                    codes, types = _next_codes(codes, types, node.keys[0][i],
-                                               node.keys[1][i], o_i)
-                if k < len(betas):
-                    acts = betas[k][i][types]
-                    policy[i].update(zip(((node.t, int(c)) for c in codes), acts.tolist()))
-            at.append((codes, types))
-        return policy, at
-
-
-def _next_codes(codes: np.ndarray, types: np.ndarray, raw_keys: np.ndarray,
-                cluster: np.ndarray, o_i: int) -> tuple[np.ndarray, np.ndarray]:
-    """One agent's histories one stage on: from its stage-``t`` history codes that occur and
-    their types, the stage-``t + 1`` codes that occur (their raw keys ``type * O_i + o`` are
-    in the sorted ``raw_keys``) and their types (``cluster`` of the raw key)."""
-    raw = (types[:, None] * o_i + np.arange(o_i)).reshape(-1)
-    nc = (codes[:, None] * o_i + np.arange(o_i)).reshape(-1)
-    pos = np.minimum(np.searchsorted(raw_keys, raw), raw_keys.size - 1)
-    ok = raw_keys[pos] == raw
-    return nc[ok], cluster[pos[ok]]
-
-
-def _seed_actions(table: dict, t: int, codes: np.ndarray, types: np.ndarray,
-                  n_types: int) -> np.ndarray | None:
-    """The action ``table`` takes at the first history ``(t, code)`` of each type, or None
-    if a type has no history or the table lacks the action of one."""
-    uniq, first = np.unique(types, return_index=True)
-    if uniq.size != n_types:
-        return None
-    acts = [table.get((t, int(c))) for c in codes[first].tolist()]
-    if None in acts:
-        return None
-    return np.array(acts, dtype=np.int64)
-
-
-def _cluster(inv: np.ndarray, n: int, states: np.ndarray, other: np.ndarray,
-             prob: np.ndarray) -> np.ndarray:
-    """Lossless clustering of one agent's ``n`` histories (particle ``k`` has history
-    ``inv[k]``): histories with equal distributions over ``(state, other's history)`` get
-    one type. Returns the type of each history, numbered in order of first occurrence."""
-    mass = np.bincount(inv, weights=prob, minlength=n)
-    cond = np.round(prob / mass[inv], CLUSTER_DECIMALS)
-    order = np.lexsort((other, states, inv))
-    inv_s, st_s, ot_s, c_s = inv[order], states[order], other[order], cond[order]
-    bounds = np.searchsorted(inv_s, np.arange(n + 1))
-    seen: dict[bytes, int] = {}
-    out = np.empty(n, dtype=np.int64)
-    for h in range(n):
-        lo, hi = bounds[h], bounds[h + 1]
-        key = st_s[lo:hi].tobytes() + ot_s[lo:hi].tobytes() + c_s[lo:hi].tobytes()
-        out[h] = seen.setdefault(key, len(seen))
-    return out
+        return walk(chain, betas, self.start, self.fw.n_obs)[0]
