@@ -58,6 +58,10 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "K": ("A, step capped at 8 (largest change)", {"step_reuse": True, "step_max": 8.0}),
     "L": ("B, eps 2 s.e.", {**_FREE, "sign_z": 2.0}),
     "M": ("F, eps 2 s.e. (= the paper preset)", {**_FREE, "refresh": "all", "sign_z": 2.0}),
+    "N": ("M, eps 3 s.e.", {**_FREE, "refresh": "all", "sign_z": 3.0}),
+    "O": ("M, bracket cap 8", {**_FREE, "refresh": "all", "sign_z": 2.0, "max_brackets": 8}),
+    "P": ("M, T = 1,000,000", {**_FREE, "refresh": "all", "sign_z": 2.0,
+                               "estimate_steps": 1_000_000}),
 }
 """Reading -> (what it sets, its flat changes to ``PAPER_ALGORITHM``)."""
 COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_censored",
@@ -92,8 +96,10 @@ def run(out: Path, task: str, readings: list[str], seeds: list[int], workers: in
     collect(out)
 
 
-def collect(out: Path) -> list[dict[str, Any]]:
-    """Every finished run under ``OUT/runs`` as rows of ``OUT/grid.csv``."""
+def collect(out: Path, keep: Path | None = None) -> list[dict[str, Any]]:
+    """Every finished run under ``OUT/runs`` as rows of ``OUT/grid.csv``; with ``keep``
+    (an earlier ``grid.csv``), also its rows of every (reading, task, seed) that has no
+    finished run here (a grid grown over sessions whose old run folders are gone)."""
     rows = []
     for folder in sorted((out / "runs").glob("*/*-seed*")):
         if not rundir.is_finished(folder):
@@ -106,6 +112,13 @@ def collect(out: Path) -> list[dict[str, Any]]:
                          "final_mean": summary["steps_to_goal_mean"],
                          "final_median": summary["steps_to_goal_median"],
                          "final_censored": summary["censored"]})
+    if keep is not None:
+        have = {(r["reading"], r["task"], str(r["seed"])) for r in rows}
+        with open(keep, encoding="utf-8", newline="") as handle:
+            rows += [r for r in csv.DictReader(handle)
+                     if (r["reading"], r["task"], r["seed"]) not in have]
+        rows.sort(key=lambda r: (r["reading"], r["task"], int(r["seed"]),
+                                 float(r["iteration"])))
     tmp = out / "grid.csv.tmp"
     with open(tmp, "w", encoding="utf-8", newline="") as handle:
         writer = csv.DictWriter(handle, COLUMNS)
@@ -198,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="benchmarks/fidelity")
     parser.add_argument("--plot", metavar="OUT", help="only collect and draw OUT's runs")
+    parser.add_argument("--keep", metavar="CSV", help="an earlier grid.csv whose runs "
+                        "have no folder here: its rows are kept")
     args = parser.parse_args(argv)
     if args.plot:
         out = Path(args.plot)
@@ -209,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"unknown readings {unknown} (use {','.join(READINGS)})", file=sys.stderr)
             return 2
         run(out, args.task, readings, [int(s) for s in args.seeds.split(",")], args.workers)
-    rows = collect(out)
+    rows = collect(out, Path(args.keep) if args.keep else None)
     table = "\n".join(verdicts(rows))
     (out / "verdicts.md").write_text(table + "\n", encoding="utf-8")
     print(table)

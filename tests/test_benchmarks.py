@@ -3,11 +3,13 @@ that none rots; and the runner lists them all."""
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 
 import pytest
 
 from benchmarks.__main__ import QUICK, main, names
+from benchmarks.fidelity_grid import COLUMNS, collect, verdicts
 
 pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,3 +57,22 @@ def test_table1_benchmarks_run_on_their_quick_budget(tmp_path, monkeypatch, caps
     assert run_quick("table1", "--out", str(tmp_path)) in (0, None)
     assert main(["table1_report", str(tmp_path)]) in (0, None)
     assert "| line2 5x5" in capsys.readouterr().out
+
+
+def test_the_fidelity_grid_keeps_an_earlier_grids_rows_without_folders(tmp_path):
+    """``fidelity_grid --keep``: the rows of runs whose folders are gone stay in
+    ``grid.csv`` (and in the verdicts), a run found here replaces its earlier rows."""
+    earlier = tmp_path / "earlier.csv"
+    with open(earlier, "w", encoding="utf-8", newline="") as handle:
+        writer = csv.DictWriter(handle, COLUMNS)
+        writer.writeheader()
+        for it, value in enumerate([100.0, 10.0, 9.0, 8.0, 7.0, 200.0], start=1):
+            writer.writerow({**dict.fromkeys(COLUMNS, 0), "reading": "M", "task": "line4",
+                             "seed": 2, "iteration": float(it), "eval_steps_mean": value,
+                             "final_mean": 7.5, "final_median": 7})
+    (tmp_path / "runs").mkdir()
+    assert collect(tmp_path) == []
+    rows = collect(tmp_path, earlier)
+    assert len(rows) == 6 and (tmp_path / "grid.csv").read_text().count("\n") == 7
+    table = verdicts(rows)
+    assert table[2].startswith("| M | line4 | 1 | 200 |") and table[2].endswith("| 1 |")

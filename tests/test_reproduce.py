@@ -11,11 +11,22 @@ from dataclasses import fields
 
 from shapeform.cli import main
 from shapeform.evaluate import steps_to_goal
+from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
+from shapeform.learn.run import train_job
+from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, policy_task
 from shapeform.studies import ablation, claims
 from shapeform.studies.reporting import to_html
-from shapeform.studies.reproduce import BUDGETS, TABLE1_COLUMNS, Budget, run_tables
+from shapeform.studies.reproduce import (
+    BUDGETS,
+    TABLE1_COLUMNS,
+    Budget,
+    expected_seconds,
+    independent_jobs,
+    run_tables,
+)
+from shapeform.studies.reproduce_more import fig2_jobs, run_fig2_paper
 from shapeform.studies.table1 import ROWS
 
 OUTPUTS = ["report.md", "report.html", "table1.csv", "claims.csv", "config.json"] + [
@@ -90,7 +101,7 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
     out = tmp_path / "repro"
     assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "[1/7] Tables I and II" in printed and "[7/7] claims and report" in printed
+    assert "[2/8] Tables I and II" in printed and "[8/8] claims and report" in printed
     for name in OUTPUTS:
         assert (out / name).is_file(), name
     rows = _csv(out / "table1.csv")
@@ -127,6 +138,11 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
     page = (out / "report.html").read_text(encoding="utf-8")
     assert not re.search(r'src="(?!data:)', page) and page.count("data:image/") >= 10
     assert json.loads((out / "config.json").read_text())["budget"]["name"] == "smoke"
+    # the one pool trained every independent run as its stage builds it: each is finished
+    # under the configuration the stage would train it with (another would be refused)
+    assert "[1/8] the independent runs, longest first" in printed
+    for config, folder in independent_jobs(out, BUDGETS["smoke"]):
+        assert rundir.state(config, folder) == "finished", folder
     # resuming: the tables' stage again reuses every finished run (the reproduction is not
     # run a second time; each stage reuses its runs the same way, through ensure_trained)
     before = (out / "runs" / "table1").stat().st_mtime
@@ -138,3 +154,20 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
 
 def test_an_unknown_budget_is_refused(tmp_path, capsys):
     assert main(["reproduce", "--budget", "huge", "--out", str(tmp_path)]) == 2
+
+
+def test_runs_trained_beforehand_in_one_pool_give_the_stages_the_same_numbers(tmp_path):
+    """Fig. 2's paper-preset runs (iteration-limited, so reproducible draw for draw): trained
+    by the stage itself, or first in a two-worker pool in ``expected_seconds`` order and
+    then reused by the stage, they give the same curves and final evaluations."""
+    b = BUDGETS["smoke"]
+    alone = run_fig2_paper(tmp_path / "alone", b, {"backend": "serial", "workers": 0},
+                           print, [{"shape": s, "before_mean": 1.0} for s in ROWS])
+    jobs = sorted(fig2_jobs(tmp_path / "pool", b)[1], key=lambda j: -expected_seconds(j[0]))
+    assert [j[0].shape for j in jobs] == ["ring8", "line4"]       # 8 agents cost more
+    with make_executor("processes", 2) as executor:
+        executor.map(train_job, jobs)
+    pooled = run_fig2_paper(tmp_path / "pool", b, {"backend": "serial", "workers": 0},
+                            print, [{"shape": s, "before_mean": 1.0} for s in ROWS])
+    strip = [{k: v for k, v in r.items() if k != "folder"} for r in alone]
+    assert strip == [{k: v for k, v in r.items() if k != "folder"} for r in pooled]

@@ -20,12 +20,14 @@ from shapeform.studies.claims import (
     PARTLY,
     UNMEASURED,
     Claim,
+    _mean,
     corner_claim,
     level_claims,
     modelbased_claims,
     table_claims,
 )
 from shapeform.studies.reporting import fmt
+from shapeform.studies.roles import ROLE_SHARE
 from shapeform.task import N_ACTIONS, N_OBS
 
 
@@ -186,6 +188,66 @@ def hql_claims(level: str, data: dict[str, Any], command: str) -> list[Claim]:
     return out
 
 
+SIMILAR_FACTOR = 2.0
+"""Groups of agents trained apart, or copies of one agent, perform "similarly" when their
+mean steps are at most this many times the mean of the groups trained together."""
+MIN_FORMATIONS = 20
+"""A group's places are judged over at least this many finished episodes."""
+
+
+def role_claims(level: str, data: dict[str, Any], command: str) -> list[Claim]:
+    """V-B's text at one level (``studies.roles``): the same corner gives similar policies
+    whether agents trained together or apart (performance of the together, apart and
+    copies groups; table distances), and no agent takes a fixed role."""
+    tag = f"[{level}]"
+    sim, rows = data["similarity"], data["compositions"]
+    parts, perf_ok = [], True
+    for corner in dict.fromkeys(r["corner"] for r in rows):
+        mine = [r for r in rows if r["corner"] == corner]
+        together = _mean([r["mean"] for r in mine if r["kind"] == "together"])
+        made = [r for r in mine if r["kind"] != "together"]
+        worst = max(r["mean"] for r in made)
+        censored = sum(r["censored"] for r in made)
+        perf_ok &= worst <= SIMILAR_FACTOR * together and not censored
+        apart = next(r["mean"] for r in made if r["kind"] == "apart")
+        copies = [r["mean"] for r in made if r["kind"] == "copies"]
+        parts.append(f"{corner}: together {fmt(together)}, apart {fmt(apart)}, copies "
+                     f"{', '.join(fmt(v) for v in copies)}"
+                     + (f" ({censored} censored)" if censored else ""))
+    other = sim["apart_other"]
+    sim_ok = not math.isfinite(other) or sim["apart_same"] < other
+    distances = (f"table distance together {sim['together']:.3f}, apart same corner "
+                 f"{sim['apart_same']:.3f}, apart other corner {other:.3f}")
+    verdict = (UNMEASURED if not rows else HOLDS if perf_ok and sim_ok
+               else PARTLY if perf_ok or sim_ok else FAILS)
+    out = [Claim(f"F5-same-corner-{level}", "V-B", "the same corner gives similar policies "
+                 f"whether agents trained together or apart {tag}", "similar performance "
+                 "together, apart or as copies of one agent (lower left corner)",
+                 ("; ".join(parts) + "; " if parts else "no corner preferred by two groups; ")
+                 + distances, verdict,
+                 f"holds: at every corner two or more groups prefer, groups of agents from "
+                 f"different groups and copies of one agent take at most {SIMILAR_FACTOR:g}x "
+                 "the together groups' mean steps (none censored), and agents of groups at "
+                 "the same corner are closer (visit-weighted total variation) than agents of "
+                 "groups at different corners; partly: one of the two", command)]
+    judged = [g for g in data["roles"] if g["formations"] >= MIN_FORMATIONS]
+    n = data["agents"]
+    fixed = [g for g in judged if g["max_share"] > ROLE_SHARE / n]
+    verdict = (UNMEASURED if not judged else HOLDS if not fixed
+               else PARTLY if 2 * len(fixed) < len(judged) else FAILS)
+    shares = ", ".join(f"g{g['group']} {g['max_share']:.2f}" for g in judged)
+    low_p = min((g["chi2_p"] for g in judged), default=math.nan)
+    out.append(Claim(f"F5-no-role-{level}", "V-B", f"no agent takes a fixed role in the "
+                     f"formation {tag}", "agents equally likely to end in any position",
+                     f"largest share of one agent's formations in one place (1/{n} each "
+                     f"when no role): {shares or '-'}; smallest p of agent x place "
+                     f"independence {low_p:.2g}", verdict,
+                     f"holds: in every group (with {MIN_FORMATIONS}+ formations) no agent "
+                     f"ends in one place in more than {ROLE_SHARE:g}/{n} of its formations; "
+                     "partly: in most groups", command))
+    return out
+
+
 def vc_claims(rows: list[dict[str, Any]], equal: list[dict[str, Any]],
               command: str) -> list[Claim]:
     """V-C at equal information and the model sizes; exact planning on 3x3; DICEPS's
@@ -271,6 +333,8 @@ def claims(results: dict[str, Any], command: str) -> list[Claim]:
         if level != "figures":
             out += level_claims(level, data, command)
             out += hql_claims(level, data, command)
+            if level in results.get("roles", {}):
+                out += role_claims(level, results["roles"][level], command)
     vc = modelbased_claims(results["modelbased"], command)
     if "modelbased_equal" in results:
         # the comparison the paper makes is at equal information: that claim replaces the

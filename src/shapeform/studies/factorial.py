@@ -36,11 +36,8 @@ from shapeform.studies.frame import Execution, Results
 from shapeform.studies.groups import group_seed, group_stats
 from shapeform.studies.obstacles import WORLDS, MemberJob, run_member
 from shapeform.studies.reporting import Rendered, markdown_table
-from shapeform.vector import VectorEnv
+from shapeform.studies.roles import VISIT_GROUPS, VISIT_STEPS, visit_counts
 
-VISIT_STEPS = 4_000
-"""Steps of each of ``VISIT_GROUPS`` simulated groups that count a policy's visits."""
-VISIT_GROUPS = 64
 MIN_VISITS = 20
 """The smallest P(chosen) is taken over the observations visited at least this often (a
 row visited once or twice is still near its initial, uniform, value)."""
@@ -49,25 +46,13 @@ row visited once or twice is still near its initial, uniform, value)."""
 def determinism(policy: Policy, seed: int = 0, steps: int = VISIT_STEPS,
                 groups: int = VISIT_GROUPS) -> dict[str, float]:
     """Over the (agent, observation) pairs a policy visits in its own episodes in the
-    empty 7x7 world (``groups`` groups of ``steps`` steps each, fresh starts after every
-    goal, at most 1,000 steps an episode): the smallest probability of the chosen (most
-    probable) action over the observations visited at least ``MIN_VISITS`` times, its
-    visit-weighted mean, the visit-weighted mean of the least probable action's probability
-    (the floor: near 0, the agent is frozen in its choice) and the visit-weighted mean
-    entropy (nats) of the action distribution."""
-    probs = policy.probabilities()
-    rng = np.random.default_rng(seed)
-    env = VectorEnv(policy.shape_name, "7x7", num_envs=groups, seed=seed, max_cycles=1000)
-    obs, _ = env.reset(seed=seed)
-    n = probs.shape[0]
-    visits = np.zeros(probs.shape[:2], dtype=np.int64)
-    cum = np.cumsum(probs, axis=-1)
-    agents = np.arange(n)
-    for _ in range(steps):
-        np.add.at(visits, (np.broadcast_to(agents, obs.shape), obs), 1)
-        u = rng.random(obs.shape)[..., None]
-        actions = (u > cum[agents[None, :], obs]).sum(axis=-1)
-        obs, *_ = env.step(np.minimum(actions, probs.shape[-1] - 1))
+    empty 7x7 world (``roles.visit_counts``: ``groups`` groups of ``steps`` steps each,
+    fresh starts after every goal, at most 1,000 steps an episode): the smallest
+    probability of the chosen (most probable) action over the observations visited at least
+    ``MIN_VISITS`` times, its visit-weighted mean, the visit-weighted mean of the least
+    probable action's probability (the floor: near 0, the agent is frozen in its choice)
+    and the visit-weighted mean entropy (nats) of the action distribution."""
+    probs, visits = visit_counts(policy, seed, steps, groups)
     seen = visits > 0
     often = visits >= MIN_VISITS
     if not often.any():

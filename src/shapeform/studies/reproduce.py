@@ -40,7 +40,7 @@ from shapeform.atomic import write_json_atomic
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
-from shapeform.learn.run import ensure_trained
+from shapeform.learn.run import ensure_trained, train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
 from shapeform.studies import ablation, consistency, frame, modelbased, obstacles, table1
@@ -49,13 +49,16 @@ from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
 from shapeform.studies.reproduce_more import (
     V_C_3X3_POLICY,
+    fig2_jobs,
     paper_changes,
     run_equal_information,
     run_fig2_paper,
     run_level_b_apart,
+    run_roles,
     ship_policies,
 )
 from shapeform.studies.reproduce_report import LEVEL_TITLES, LEVEL_WORDS, LEVELS, write_report
+from shapeform.world import load_shape
 
 PAPER_BEFORE = {"line2": "27", "square4": "9,290", "line4": "9,361", "plus5": "75,896",
                 "ring8": "129,504"}
@@ -153,7 +156,8 @@ def _progress(log: Callable[[str], None], stages: list[str]) -> Callable[[str], 
     return stage
 
 
-STAGES = ["Tables I and II", "Figs. 1-4 and the animation", "Figs. 5-7 at two levels",
+PRETRAIN = "the independent runs, longest first"
+STAGES = [PRETRAIN, "Tables I and II", "Figs. 1-4 and the animation", "Figs. 5-7 at two levels",
           "level (b) taken apart", "section V-C", "ablation", "claims and report"]
 
 
@@ -178,21 +182,23 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
         return value
 
     execution = {"backend": backend, "workers": workers}
-    results["table1"] = timed(STAGES[0], lambda: run_tables(out, b, execution, log))
+    results["pretrain"] = timed(PRETRAIN, lambda: pretrain(out, b, execution, log))
+    results["table1"] = timed(STAGES[1], lambda: run_tables(out, b, execution, log))
     results["fig2_paper"] = run_fig2_paper(out, b, execution, log, results["table1"])
-    results["figures"] = timed(STAGES[1], lambda: draw_table_figures(
+    results["figures"] = timed(STAGES[2], lambda: draw_table_figures(
         out, [r for r in results["table1"] if r["preset"] == "defaults"],
         b.figure_episodes, b.train.get("eval_max_steps"), results["fig2_paper"]))
-    results["levels"] = timed(STAGES[2], lambda: run_levels(out, b, execution, log))
-    results["factorial"] = timed(STAGES[3], lambda: run_level_b_apart(
+    results["levels"] = timed(STAGES[3], lambda: run_levels(out, b, execution, log))
+    results["roles"] = run_roles(b, results["levels"])
+    results["factorial"] = timed(STAGES[4], lambda: run_level_b_apart(
         out, b, execution, log, results["levels"]))
-    results["modelbased"] = timed(STAGES[4], lambda: run_modelbased(out, b, log))
+    results["modelbased"] = timed(STAGES[5], lambda: run_modelbased(out, b, log))
     results["modelbased_equal"] = run_equal_information(b, {
         "3x3": str(out / V_C_3X3_POLICY),
         "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")})
-    results["ablation"] = timed(STAGES[5], lambda: run_ablation(out, b, execution, log))
+    results["ablation"] = timed(STAGES[6], lambda: run_ablation(out, b, execution, log))
     results["policies"] = ship_policies(out, results)
-    stage(STAGES[6])
+    stage(STAGES[7])
     results["seconds"]["total"] = time.perf_counter() - began
     results["config"] = {"out": str(out), "budget": asdict(b), **execution,
                          "commit": rundir_commit()}
@@ -224,6 +230,73 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+# --- one pool for the runs that depend on nothing ---------------------------------------
+
+def table_settings(b: Budget) -> list[tuple[str, float | None, tuple[str, ...], dict[str, Any]]]:
+    """Tables I and II's settings: (preset, beta or None for the default 0.9, rows, flat
+    changes): Table I's rows at beta 0.9 and Table II's at ``TABLE2_BETA``, each at our
+    defaults (every row) and at the paper preset (``b.paper_rows``)."""
+    settings = []
+    for preset in TABLE_PRESETS:
+        for beta, shapes in ((None, tuple(table1.ROWS) if preset == "defaults"
+                              else b.paper_rows), (TABLE2_BETA, tuple(PAPER_TABLE2))):
+            changes = paper_changes(b) if preset == "paper" else dict(b.train)
+            if beta is not None:
+                changes["beta"] = beta
+            settings.append((preset, beta, shapes, changes))
+    return settings
+
+
+def line2_3x3_config(b: Budget) -> TrainConfig:
+    """Section V-C's line2 policy in 3x3: its run's configuration."""
+    return TrainConfig.from_flat({**b.train, "shape": "line2", "world": "3x3", "seed": 0,
+                                  "time_limit": b.line2_3x3_seconds}, "line2 3x3")
+
+
+def independent_jobs(out: Path, b: Budget) -> list[tuple[TrainConfig, str]]:
+    """Every training run of the reproduction that depends on no other run's result, as
+    the parts that use it build it: Tables I and II, Fig. 2 at the paper preset, the
+    ablation and V-C's line2 in 3x3. (Figs. 5-7's groups stay with their studies: level
+    (b)'s time is HQL's.) Serial inside: each runs on one worker."""
+    jobs: list[tuple[TrainConfig, str]] = []
+    for _, _, shapes, changes in table_settings(b):
+        plan = table1.plan_runs(out / "runs" / "table1", shapes, b.seeds, changes, b.time_scale)
+        jobs += [(config, str(folder)) for config, folder in plan.values()]
+    jobs += fig2_jobs(out, b)[1]
+    jobs += ablation_study(out, b).plan()
+    jobs.append((line2_3x3_config(b), str(out / "runs" / "line2-3x3")))
+    return [(c.replace(backend="serial", workers=0), f) for c, f in jobs]
+
+
+def expected_seconds(config: TrainConfig) -> float:
+    """A rough cost of a run, to start the longest first: its time limit (and a third more
+    for its evaluations), else its iterations at about 3.5 s per iteration of 4 agents at
+    ``T`` = 300,000, growing with the square of the agents (each agent's search simulates
+    all of them) and with ``T``; an HQL run at about 1 s per million steps."""
+    if config.time_limit > 0:
+        return 1.33 * config.time_limit
+    if config.method == "hql":
+        return config.hql.steps / 1e6
+    agents = load_shape(config.shape).n
+    t = config.gpomdp.estimate_steps or config.gpomdp.t_max
+    return config.iterations * 3.5 * (agents / 4) ** 2 * t / 300_000
+
+
+def pretrain(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
+    """Train every unfinished run of ``independent_jobs`` in one pool, the longest
+    expected first (``expected_seconds``), so that no core waits at the end of a stage
+    while the other finishes its last run; the stages then reuse the finished runs (the
+    same configurations and folders: the same numbers as training them in the stages).
+    Returns how many runs it trained and the seconds it expected."""
+    jobs = [j for j in independent_jobs(out, b) if rundir.state(*j) != "finished"]
+    jobs.sort(key=lambda j: -expected_seconds(j[0]))
+    with make_executor(**execution) as executor:
+        executor.map(train_job, jobs, on_result=lambda i, r: log(
+            f"{Path(jobs[i][1]).relative_to(out)}: trained "
+            f"({r[0]['wall_seconds']:.0f} s training, {r[1]:.0f} s with evaluations)"))
+    return {"runs": len(jobs), "expected_seconds": sum(expected_seconds(c) for c, _ in jobs)}
+
+
 # --- Tables I and II --------------------------------------------------------------------
 
 def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any]]:
@@ -231,15 +304,8 @@ def run_tables(out: Path, b: Budget, execution: dict, log) -> list[dict[str, Any
     defaults and at the paper preset (``learn.config.PRESETS["paper"]``, the same time);
     copy the policies to ``out/policies`` and write ``out/table1.csv``; returns one dict a
     run. The exact limits are computed for our defaults' rows (one shared table)."""
-    settings = [(preset, beta, shapes) for preset in TABLE_PRESETS
-                for beta, shapes in ((None, tuple(table1.ROWS) if preset == "defaults"
-                                      else b.paper_rows),
-                                     (TABLE2_BETA, tuple(PAPER_TABLE2)))]
     rows, limits = [], {}
-    for preset, beta, shapes in settings:
-        changes = paper_changes(b) if preset == "paper" else dict(b.train)
-        if beta is not None:
-            changes["beta"] = beta
+    for preset, beta, shapes, changes in table_settings(b):
         with make_executor(**execution) as executor:
             results = table1.train_table1(out / "runs" / "table1", shapes, b.seeds, changes,
                                           b.time_scale, b.before_episodes, executor,
@@ -366,10 +432,8 @@ def _longest(runs_dir: Path, method: str, groups: int) -> float:
 
 def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
     """The planners against a line2 policy in 3x3 (trained here) and in 5x5 (Table I's)."""
-    config = TrainConfig.from_flat({**b.train, "shape": "line2", "world": "3x3", "seed": 0,
-                                    "time_limit": b.line2_3x3_seconds}, "line2 3x3")
     folder = out / "runs" / "line2-3x3"
-    ensure_trained(config, folder)
+    ensure_trained(line2_3x3_config(b), folder)
     named = out / V_C_3X3_POLICY          # the study labels a policy by its file's name
     named.parent.mkdir(parents=True, exist_ok=True)
     save_policy(named, load_policy(folder / rundir.POLICY))
@@ -381,11 +445,15 @@ def run_modelbased(out: Path, b: Budget, log) -> list[dict[str, Any]]:
     return [asdict(r) for r in rows]
 
 
+def ablation_study(out: Path, b: Budget) -> ablation.Ablation:
+    """The ablation at the budget (its runs under ``out/runs/ablation``)."""
+    return ablation.Ablation(out / "runs" / "ablation", b.ablation_shapes, b.ablation_seeds,
+                             b.ablation_seconds, {**b.train, **b.ablation_changes},
+                             b.ablation_fixed_t)
+
+
 def run_ablation(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
-    study = ablation.Ablation(out / "runs" / "ablation", b.ablation_shapes, b.ablation_seeds,
-                              b.ablation_seconds, {**b.train, **b.ablation_changes},
-                              b.ablation_fixed_t)
-    results = frame.run(study, out / "studies" / "ablation", make_executor(**execution), log)
+    results = frame.run(ablation_study(out, b), out / "studies" / "ablation", make_executor(**execution), log)
     runs, rows = results.data, results.summary["rows"]
     shutil.copyfile(out / "studies" / "ablation" / "ablation.png",
                     out / "figures" / "ablation.png")

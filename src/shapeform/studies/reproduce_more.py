@@ -14,7 +14,7 @@ from shapeform.learn.config import TrainConfig, preset_changes
 from shapeform.learn.run import train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
-from shapeform.studies import factorial, modelbased, table1
+from shapeform.studies import factorial, modelbased, roles, table1
 from shapeform.studies.equal_info import blind_start_value
 from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_report import LEVELS
@@ -35,12 +35,8 @@ def paper_changes(b: Budget) -> dict[str, Any]:
     return {**preset_changes("paper"), **b.train, "estimate_steps": b.ablation_fixed_t}
 
 
-def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
-                   table: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Fig. 2 at the paper preset: line4 in 7x7 and ring8 in 5x5 for the paper's
-    iterations and the budget's seeds (``fig2_runs``), one run per worker. Returns one dict a run:
-    shape, world, seed, folder, the untrained mean (``table``'s), every per-iteration
-    evaluation, and the final evaluation."""
+def fig2_jobs(out: Path, b: Budget) -> tuple[list[tuple[str, int]], list[tuple[TrainConfig, str]]]:
+    """Fig. 2's runs at the paper preset: their (shape, seed) and (configuration, folder)."""
     jobs, keys = [], []
     for shape, iterations, seeds in b.fig2_runs:
         for seed in seeds:
@@ -49,6 +45,16 @@ def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
                  "seed": seed, "iterations": iterations}, "Fig. 2 at the paper preset")
             jobs.append((config, str(out / "runs" / "fig2-paper" / f"{shape}-seed{seed}")))
             keys.append((shape, seed))
+    return keys, jobs
+
+
+def run_fig2_paper(out: Path, b: Budget, execution: dict, log,
+                   table: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Fig. 2 at the paper preset: line4 in 7x7 and ring8 in 5x5 for the paper's
+    iterations and the budget's seeds (``fig2_runs``), one run per worker. Returns one dict a run:
+    shape, world, seed, folder, the untrained mean (``table``'s), every per-iteration
+    evaluation, and the final evaluation."""
+    keys, jobs = fig2_jobs(out, b)
     with make_executor(**execution) as executor:
         summaries = executor.map(train_job, jobs, on_result=lambda i, r: log(
             f"Fig. 2, paper preset, {keys[i][0]} seed {keys[i][1]}: "
@@ -78,6 +84,28 @@ def run_level_b_apart(out: Path, b: Budget, execution: dict, log,
         make_executor(**execution), log, reuse={"ours": Path(levels["plateau"]["runs_dir"])})
     return {"rows": rows, "arms": [asdict(a) for a in arm_list],
             "summary": factorial.arm_summary(rows)}
+
+
+ROLE_MAX_STEPS = 100_000
+"""The step cap of the together/apart/copies evaluations (a made-up group may deadlock:
+its censored episodes are counted)."""
+
+
+def run_roles(b: Budget, levels: dict[str, Any]) -> dict[str, Any]:
+    """Per training level, ``studies.roles`` on its Fig. 5 gradient-ascent groups (each at
+    its preferred corner): table distances together and apart, the together/apart/copies
+    groups on ``b.study_episodes`` starts, and each group's places over
+    ``b.corner_episodes`` episodes."""
+    out = {}
+    for level in LEVELS:
+        runs_dir = Path(levels[level]["runs_dir"])
+        members = [roles.Member(g["group"], g["preferred_corner"],
+                                load_policy(runs_dir / f"gpomdp-{g['group']}" / rundir.POLICY))
+                   for g in levels[level]["consistency"]["per_group"]
+                   if g["method"] == "gpomdp"]
+        out[level] = roles.study(members, b.study_episodes, 0,
+                                 min(ROLE_MAX_STEPS, b.study_max_steps), b.corner_episodes)
+    return out
 
 
 def run_equal_information(b: Budget, policies: dict[str, str]) -> list[dict[str, Any]]:

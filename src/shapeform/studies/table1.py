@@ -167,6 +167,22 @@ def before(shape: str, changes: dict[str, Any], episodes: int,
                          config.eval.max_steps, executor=executor)
 
 
+def plan_runs(out: str | Path, rows: Sequence[str], seeds: Sequence[int],
+              changes: dict[str, Any], time_scale: float,
+              execution: dict[str, Any] | None = None
+              ) -> dict[tuple[str, int], tuple[TrainConfig, Path]]:
+    """Every (row, seed) of ``train_table1`` -> its configuration and run folder
+    (``changes`` as ``setting_changes`` made them; ``execution``: backend and workers, which
+    change no number). A caller that trains these runs beforehand (``reproduce``'s one pool)
+    leaves ``train_table1`` only finished runs to reuse."""
+    changes = setting_changes(other=changes)
+    return {(shape, seed): (TrainConfig.from_flat(
+                {"shape": shape, "world": ROWS[shape].world, **changes, **(execution or {}),
+                 "seed": seed, "time_limit": ROWS[shape].time_limit * time_scale}),
+                run_folder(out, changes, shape, seed))
+            for shape in rows for seed in seeds}
+
+
 def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
                  seeds: Sequence[int] = (0,), changes: dict[str, Any] | None = None,
                  time_scale: float = 1.0, before_episodes: int = 1000,
@@ -191,10 +207,8 @@ def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
         raise ShapeformError(f"{out}: exists and is not a folder")
     executor = executor or SerialExecutor()
     execution = {"backend": executor.backend, "workers": executor.workers}
-    plan = {(shape, seed): TrainConfig.from_flat(
-                {"shape": shape, "world": ROWS[shape].world, **changes, **execution,
-                 "seed": seed, "time_limit": ROWS[shape].time_limit * time_scale})
-            for shape in rows for seed in seeds}
+    plan = {key: config for key, (config, _) in
+            plan_runs(out, rows, seeds, changes, time_scale, execution).items()}
     reused = {key: rundir.state(config, run_folder(out, changes, *key)) == "finished"
               for key, config in plan.items()}          # refuse another run before any work
     done: dict[tuple[str, int], tuple[dict[str, Any], float]] = {}
