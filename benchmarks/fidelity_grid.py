@@ -1,7 +1,7 @@
 """Which reading of the paper's Algorithm 1 reproduces its Fig. 2 (issue 21).
 
 Every reading is the paper's algorithm with the open constants set one way (reading A is
-the ablation's first row as it ran before issue 21, reading M the ``paper`` preset): where GSEARCH's
+the ablation's first row as it ran before issue 21, reading N the ``paper`` preset): where GSEARCH's
 first step starts and what it measures, the sign test's eps, the step cap, ``T``, the CG
 rule and what the estimate after an agent's line search refreshes. Each reading trains
 line4 in 7x7 (30 iterations), ring8 in 5x5 (20) or square4 in 7x7 (10) for every seed;
@@ -57,8 +57,9 @@ READINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "J": ("B, bracket cap 8", {**_FREE, "max_brackets": 8}),
     "K": ("A, step capped at 8 (largest change)", {"step_reuse": True, "step_max": 8.0}),
     "L": ("B, eps 2 s.e.", {**_FREE, "sign_z": 2.0}),
-    "M": ("F, eps 2 s.e. (= the paper preset)", {**_FREE, "refresh": "all", "sign_z": 2.0}),
-    "N": ("M, eps 3 s.e.", {**_FREE, "refresh": "all", "sign_z": 3.0}),
+    "M": ("F, eps 2 s.e. (the paper preset before)", {**_FREE, "refresh": "all",
+                                                       "sign_z": 2.0}),
+    "N": ("M, eps 3 s.e. (= the paper preset)", {**_FREE, "refresh": "all", "sign_z": 3.0}),
     "O": ("M, bracket cap 8", {**_FREE, "refresh": "all", "sign_z": 2.0, "max_brackets": 8}),
     "P": ("M, T = 1,000,000", {**_FREE, "refresh": "all", "sign_z": 2.0,
                                "estimate_steps": 1_000_000}),
@@ -72,7 +73,7 @@ COLUMNS = ("reading", "task", "seed", "iteration", "eval_steps_mean", "eval_cens
 BASE = {**PAPER, "step_reuse": False, "refresh": "own", "sign_z": 1.0}
 """Reading B, from which the others differ: the paper preset (``learn.config.PAPER``) but
 for what an agent's estimate refreshes and the sign test's eps (the preset's ``refresh
-all`` and eps of 2 standard errors are reading M)."""
+all`` and eps of 3 standard errors are reading N)."""
 
 
 def config_of(reading: str, task: str, seed: int) -> TrainConfig:
@@ -181,7 +182,7 @@ def plot(out: Path) -> None:
             n = min(len(c) for c in curves)
             med = np.median([c[:n] for c in curves], axis=0)
             line, = ax.plot(range(1, n + 1), med, "-", lw=1.4,
-                            color=f"C{list(READINGS).index(reading) % 10}",
+                            color=plt.get_cmap("tab20")(list(READINGS).index(reading) % 20),
                             label=f"{reading} ({len(seeds)} seeds)")
             for c in curves:
                 ax.plot(range(1, len(c) + 1), c, "-", lw=0.5, alpha=0.3,

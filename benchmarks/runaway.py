@@ -1,7 +1,7 @@
 """What GSEARCH sees when the paper's Algorithm 1 runs away (issue 21).
 
 Trains line4 in 7x7 with one reading of Algorithm 1 (``benchmarks/fidelity_grid.py``'s
-readings; A is the ablation's first row before issue 21, F the ``paper`` preset) and prints,
+readings; A is the ablation's first row before issue 21, N the ``paper`` preset) and prints,
 for every iteration, the training steps per goal, the largest parameter change of the
 step, the largest parameter, and for every agent's line search each probe as
 ``s:p/eps`` (``s`` the multiple of the direction, ``p = grad . d``, ``eps`` the sign test's

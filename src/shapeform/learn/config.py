@@ -453,15 +453,17 @@ gradient estimates" over "about 40" updates per agent is about 300,000 steps an 
 PAPER = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
          "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
          "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60,
-         "step_reuse": False, "refresh": "all", "sign_z": 2.0}
+         "step_reuse": False, "refresh": "all", "sign_z": 3.0}
 """The paper's Algorithm 1, by flat name: the per-agent schedule, one table per agent, a
 fixed ``T``, no floor under any action's probability, no goal-rate guard, an independent
 simulation per estimate, line searches free to halve and double (60 brackets), each
 starting from ``step0`` = 1 (the largest parameter change: ``step_reuse`` off), the
 estimate after each agent's line search serving every agent's next direction (``refresh``
 all: "one GPOMDP run estimates every agent's gradient"), none of version 0.2's learner
-changes and one chain an estimate; the sign test's eps is 2 standard errors of ``p``.
-These readings reproduce Fig. 2 (``docs/reproduction/fidelity``: reading M)."""
+changes and one chain an estimate; the sign test's eps is 3 standard errors of ``p``
+(ALGORITHMS.md: "eps must sit above the noise of p"; at 2, reading M, one line4 seed of 5
+fell into a near-deadlock that 1 % of starts reach). These readings reproduce Fig. 2
+(``docs/reproduction/fidelity``: reading N)."""
 
 
 def preset(name: str, **changes: Any) -> TrainConfig:
