@@ -198,3 +198,33 @@ def main_resume(folder, iterations):
     from shapeform.learn.run import Run
 
     return 0 if Run.resume(folder, {"iterations": iterations}, progress=False).train() else 1
+
+
+def test_a_world_set_run_resumes_from_another_directory_without_its_files(tmp_path,
+                                                                          monkeypatch):
+    """A run over a folder of world files, its shape a file too: resumed from elsewhere
+    once both are gone, from config.json's recorded worlds, with the uninterrupted run's
+    numbers."""
+    home, other = tmp_path / "home", tmp_path / "other"
+    (home / "worlds").mkdir(parents=True)
+    other.mkdir()
+    (home / "worlds" / "a.txt").write_text("....\n.#..\n....\n")
+    (home / "worlds" / "b.txt").write_text(".....\n.....\n..#..\n")
+    (home / "pair.txt").write_text("oo\n")
+    monkeypatch.chdir(home)
+    argv = ["train", "--shape", "pair.txt", "--world", "4x4", "--worlds", "worlds",
+            "--seed", "2", "--eval-episodes", "20", "--final-eval-episodes", "20",
+            "--chains", "2", "--quiet"]
+    assert main([*argv, "--iterations", "3", "--out", "whole"]) == 0
+    assert main([*argv, "--iterations", "1", "--out", "part"]) == 0
+    sources = json.loads((home / "part" / rundir.CONFIG).read_text())["sources"]
+    assert [name for name, _ in json.loads(sources["worlds"])] == ["worlds/a.txt",
+                                                                   "worlds/b.txt"]
+    shutil.rmtree(home / "worlds")
+    (home / "pair.txt").unlink()
+    monkeypatch.chdir(other)
+    assert main(["train", "--out", str(home / "part"), "--resume", "--iterations", "3",
+                 "--quiet"]) == 0
+    whole, part = (rundir.read_history(home / f) for f in ("whole", "part"))
+    keys = [k for k in whole[0] if k != "wall_seconds"]
+    assert [[r[k] for k in keys] for r in part] == [[r[k] for k in keys] for r in whole]

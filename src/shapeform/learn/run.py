@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import os
 import sys
@@ -65,10 +66,15 @@ def file_digest(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def sources_of(config: TrainConfig, task: Task, folder: str | Path) -> dict[str, str]:
+def sources_of(config: TrainConfig, task: Task, folder: str | Path,
+               training: Task | None = None) -> dict[str, str]:
     """What a new run's file names hold (``config.json``'s ``sources``): the shape's and
-    the world's ASCII art, and the initial policy's sha256 and path from the run folder."""
+    the world's ASCII art, a world set's worlds (``training``: its task; JSON, a list of
+    [name, art]), and the initial policy's sha256 and path from the run folder."""
     sources = {"shape_ascii": task.shape.to_ascii(), "world_ascii": task.world.to_ascii()}
+    if config.worlds and training is not None:
+        worlds = training.worlds or (training.world,)
+        sources["worlds"] = json.dumps([[w.name, w.to_ascii()] for w in worlds])
     init = config.gpomdp.init_policy
     if init and Path(init).is_file():
         sources["init_policy_sha256"] = file_digest(init)
@@ -95,12 +101,16 @@ def init_policy_of(config: TrainConfig, folder: str | Path, sources: dict[str, s
                          f"is neither there nor at {candidates[-1]}")
 
 
-def training_task_of(config: TrainConfig, task: Task) -> Task:
-    """The task a run trains on: ``config.worlds``'s world set, else ``task`` itself (the
-    run's ``task_of``)."""
+def training_task_of(config: TrainConfig, task: Task,
+                     sources: dict[str, str] | None = None) -> Task:
+    """The task a run trains on: ``config.worlds``'s world set (with a run's ``sources``,
+    its recorded worlds: no file is read), else ``task`` itself (the run's ``task_of``)."""
     if not config.worlds:
         return task
-    worlds = load_world_set(config.worlds, task.shape, config.held_out)
+    if sources and "worlds" in sources:
+        worlds = [parse_world(art, source=name) for name, art in json.loads(sources["worlds"])]
+    else:
+        worlds = load_world_set(config.worlds, task.shape, config.held_out)
     return make_world_set_task(worlds, task.shape, config.symmetric, name=config.worlds)
 
 
@@ -116,12 +126,13 @@ class Run:
         self.out = Path(out)
         self.progress = progress
         self.task = task_of(config, sources)
-        self.sources = {**sources_of(config, self.task, self.out), **(sources or {})}
+        self.training_task = training_task_of(config, self.task, sources)
+        self.sources = {**sources_of(config, self.task, self.out, self.training_task),
+                        **(sources or {})}
         init = init_policy_of(config, self.out, self.sources)
         if init != config.gpomdp.init_policy:  # the learner reads it from where it is now
             config = dataclasses.replace(
                 config, gpomdp=dataclasses.replace(config.gpomdp, init_policy=init))
-        self.training_task = training_task_of(config, self.task)
         # estimates and evaluations run on the executor (``config.backend`` unless given);
         # it changes no number
         self._own_executor = executor is None

@@ -194,9 +194,11 @@ def write_config(folder: str | Path, config: TrainConfig,
 
 
 SOURCES = "sources"
-SOURCE_KEYS = ("shape_ascii", "world_ascii", "init_policy_sha256", "init_policy_from_run")
+SOURCE_KEYS = ("shape_ascii", "world_ascii", "worlds", "init_policy_sha256",
+               "init_policy_from_run")
 """What ``config.json``'s ``sources`` may hold (all text): the shape's and the world's ASCII
-art, and the initial policy file's sha256 and its path from the run folder."""
+art, a world set's worlds (JSON: [name, art] each), and the initial policy file's sha256
+and its path from the run folder."""
 
 
 def read_sources(folder: str | Path) -> dict[str, str]:
@@ -206,7 +208,7 @@ def read_sources(folder: str | Path) -> dict[str, str]:
     found = data.get(SOURCES, {}) if isinstance(data, dict) else {}
     if not isinstance(found, dict) or set(found) - set(SOURCE_KEYS):
         raise ShapeformError(f"{path}: {SOURCES}: expected a table of {', '.join(SOURCE_KEYS)}")
-    return {k: schema.text(v, str(path), f"{SOURCES}.{k}", max_len=2_000_000)
+    return {k: schema.text(v, str(path), f"{SOURCES}.{k}", max_len=schema.MAX_TEXT_FILE)
             for k, v in found.items()}
 
 
