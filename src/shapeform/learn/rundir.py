@@ -3,7 +3,9 @@
 A run folder holds:
 
 - ``config.json``: the ``TrainConfig`` (everything needed to rerun it; version 0.1's flat
-  layout is read too);
+  layout is read too) and its ``sources``: what the file names it holds held when the run
+  began (the shape's and world's ASCII art, a world set's worlds, the initial policy's
+  sha256 and its path from the run folder), so that the run resumes from any directory;
 - ``history.csv``: one row per iteration: the learner's columns (simulated steps,
   estimates, line-search probes, step sizes, gradient norms, ...) plus ``iteration``,
   ``wall_seconds`` (training time so far), the per-iteration evaluation
