@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -20,9 +22,12 @@ from shapeform.world import Shape, World, _normalise, validate_world
 SHARED = Path(__file__).resolve().parents[2] / "shared"
 
 # --- hypothesis: one profile for CI, one for development --------------------------------
+# the generators of random worlds filter out the invalid ones (assume): how many they drop
+# is a cost of generation, not a failure, so neither profile fails a test on it
+GENERATION = [HealthCheck.too_slow, HealthCheck.filter_too_much]
 settings.register_profile("ci", derandomize=True, database=None, deadline=None,
-                          print_blob=True, suppress_health_check=[HealthCheck.too_slow])
-settings.register_profile("dev", deadline=None)
+                          print_blob=True, suppress_health_check=GENERATION)
+settings.register_profile("dev", deadline=None, suppress_health_check=GENERATION)
 PROFILE = os.environ.get("HYPOTHESIS_PROFILE", "dev")
 settings.load_profile(PROFILE)
 """``make test`` (CI) runs ``HYPOTHESIS_PROFILE=ci``: the same examples every run, no
@@ -168,3 +173,34 @@ def pytest_terminal_summary(terminalreporter) -> None:
     module = sys.modules.get("test_bad_input")
     if module is not None and module.CASES["count"]:
         terminalreporter.write_line(f"bad-input cases run: {module.CASES['count']:,}")
+
+
+# --- expensive values shared by the whole session ------------------------------------------
+
+@pytest.fixture(scope="session")
+def line2_limits(tmp_path_factory) -> Path:
+    """A ``limits/`` folder holding line2 in 5x5's exact limit (one shared table; 20
+    restarts of ``exact.optimize``, the costliest step of Table I's report), computed once
+    for the session and copied by every test that reports that row (``share_limits``).
+    Under pytest-xdist the workers share it through a lock: the first computes it."""
+    from shapeform.studies.limits import limit
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent                    # the folder every worker's base sits in
+    folder = root / "line2-limits"
+    with open(root / "line2-limits.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (folder / "done").is_file():
+            found = limit("line2", "5x5", True, folder)
+            assert found is not None and found.restarts == 20
+            (folder / "done").write_text("")
+        fcntl.flock(lock, fcntl.LOCK_UN)
+    return folder
+
+
+def share_limits(source: Path, out: Path) -> None:
+    """Copy the session's limits (``line2_limits``) into the ``limits/`` of ``out`` (a
+    ``study table1 --out`` or ``reproduce --out`` folder), where the row finds it."""
+    shutil.copytree(source, out / "limits", ignore=shutil.ignore_patterns("done"),
+                    dirs_exist_ok=True)

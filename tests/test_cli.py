@@ -21,7 +21,7 @@ def run(*args: str) -> subprocess.CompletedProcess:
                           text=True, timeout=300, check=False)
 
 
-def test_eval_json_prints_one_object_with_the_statistics():
+def test_eval_json_prints_one_object_with_the_statistics(capsys):
     result = run("eval", "--shape", "line2", "--world", "5x5", "--episodes", "500", "--seed",
                  "1", "--json")
     assert result.returncode == 0, result.stderr
@@ -30,9 +30,10 @@ def test_eval_json_prints_one_object_with_the_statistics():
                 "seconds"):
         assert key in data
     assert data["episodes"] == 500 and 15 < data["mean"] < 40
-    again = run("eval", "--shape", "line2", "--world", "5x5", "--episodes", "500", "--seed",
-                "1", "--json")
-    assert json.loads(again.stdout)["mean"] == data["mean"]
+    # the same seed in another process (this one): the same episodes
+    assert main(["eval", "--shape", "line2", "--world", "5x5", "--episodes", "500",
+                 "--seed", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["mean"] == data["mean"]
 
 
 def test_eval_human_output_and_policy_file(tmp_path, capsys):
@@ -117,17 +118,27 @@ def test_bad_policy_files_are_refused_and_left_intact(tmp_path, capsys):
     assert "not a shapeform policy file" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args", [
+BAD_ARGUMENTS = [
     ["eval", "--shape", "line2", "--world", "/no/such/world.txt"],
     ["eval", "--shape", "line2", "--world", "5x5", "--episodes", "-3"],
     ["eval", "--shape", "line2"],
     ["eval", "--shape", "line2", "--world", "corner-block:zz"],
-])
-def test_bad_arguments_from_a_real_process_give_one_line_and_status_2(args):
-    result = run(*args)
+]
+
+
+def test_bad_arguments_from_a_real_process_give_one_line_and_status_2():
+    result = run(*BAD_ARGUMENTS[0])        # the entry point's exit status, in a process
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1, result.stderr
     assert "Traceback" not in result.stderr and result.stdout == ""
+
+
+@pytest.mark.parametrize("args", BAD_ARGUMENTS)
+def test_bad_arguments_give_one_line_and_status_2(args, capsys):
+    assert main(args) == 2
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1, err
+    assert "Traceback" not in err and out == ""
 
 
 def test_eval_takes_shape_and_world_from_a_policy_file(tmp_path, capsys):

@@ -9,6 +9,8 @@ import math
 import re
 from dataclasses import fields
 
+from conftest import share_limits
+
 from shapeform.cli import main
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
@@ -97,8 +99,9 @@ def _csv(path):
         return list(csv.DictReader(handle))
 
 
-def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys):
+def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, line2_limits):
     out = tmp_path / "repro"
+    share_limits(line2_limits, out)      # line2's exact limit, computed once a session
     assert main(["reproduce", "--budget", "smoke", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "[2/8] Tables I and II" in printed and "[8/8] claims and report" in printed

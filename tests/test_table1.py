@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import run_numbers
+from conftest import run_numbers, share_limits
 
 from shapeform.cli import main
 from shapeform.exact import exact_steps
@@ -23,8 +23,9 @@ SETTING = "iterations=1-eval_episodes=20-final_eval_episodes=20"
 
 
 @pytest.fixture(scope="module")
-def table(tmp_path_factory):
+def table(tmp_path_factory, line2_limits):
     out = tmp_path_factory.mktemp("table1")
+    share_limits(line2_limits, out)           # the row's limit, computed once a session
     assert main(["study", "table1", "--out", str(out), *TINY]) == 0
     return out
 
@@ -129,10 +130,11 @@ def test_report_of_a_folder_without_runs(tmp_path, capsys):
     assert "no finished Table I runs" in capsys.readouterr().err
 
 
-def test_runs_at_once_on_processes_train_the_same_runs(table, tmp_path, capsys):
+def test_runs_at_once_on_processes_train_the_same_runs(table, tmp_path, capsys, line2_limits):
     """``--runs-at-once --backend processes``: the runs trained one per worker are the
     runs trained one after another (iteration-limited: the same numbers)."""
     out = tmp_path / "at-once"
+    share_limits(line2_limits, out)           # the report's limit is not what is tested
     assert main(["study", "table1", "--out", str(out), *TINY, "--runs-at-once",
                  "--backend", "processes", "--workers", "2"]) == 0
     assert "line2 seed 1: trained" in capsys.readouterr().out
