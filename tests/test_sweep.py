@@ -110,7 +110,8 @@ def test_sweep_command_lists_and_runs(tmp_path, sweep_file, capsys):
 @pytest.mark.ray
 def test_a_tiny_sweep_on_a_local_ray_instance(tmp_path, sweep_file):
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # "local": a new instance even if a stale /tmp/ray/ray_current_cluster names another
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         with make_executor("ray") as executor:
             assert executor.workers == 2
