@@ -32,7 +32,7 @@ def local_ray():
     """A real local Ray instance for this module (started once: it takes ~10 s). Only the
     tests that use it need Ray installed."""
     ray = pytest.importorskip("ray")
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
 
