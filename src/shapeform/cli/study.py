@@ -242,8 +242,8 @@ def add_robust(sub: argparse._SubParsersAction) -> None:
 def cmd_robust(args: argparse.Namespace) -> int:
     summary = robust.run_robust(
         args.out, args.groups, args.episodes, args.seed, args.max_steps,
-        robust.Budget(args.pg_seconds, args.hql_steps, args.reset_after), args.corner_episodes,
-        args.worlds,
+        robust.GroupTraining(args.pg_seconds, args.hql_steps, args.reset_after),
+        args.corner_episodes, args.worlds,
         log=lambda line: print(line, flush=True), executor=executor_from_args(args))
     print(robust.summary_markdown(summary))
     print(f"wrote {args.out}/{', '.join(robust.OUTPUTS)}")

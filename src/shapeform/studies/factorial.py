@@ -32,7 +32,7 @@ from shapeform.learn import rundir
 from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy
 from shapeform.studies import frame
-from shapeform.studies.frame import Execution, Results
+from shapeform.studies.frame import Execution, GroupStudy, Results
 from shapeform.studies.groups import group_seed, group_stats
 from shapeform.studies.obstacles import WORLDS, MemberJob, run_member
 from shapeform.studies.reporting import Rendered, markdown_table
@@ -113,19 +113,14 @@ Outcome = tuple[dict, dict, dict[str, float], list[str]]
 
 
 @dataclass(frozen=True)
-class Factorial:
+class Factorial(GroupStudy):
     """The study's settings: ``groups`` gradient-ascent groups per arm (seeds as the
     obstacle study's: ``group_seed``) trained into ``runs_dir/<arm>`` (``reuse``: arm name
     -> a folder holding that arm's ``gpomdp-<g>`` runs already, level (b)'s), each
     evaluated in every world on the same starts. A ``frame.Study``."""
 
-    arms: tuple[Arm, ...]
-    groups: int
-    episodes: int
-    seed: int
-    max_steps: int
-    corner_episodes: int
-    runs_dir: Path
+    arms: tuple[Arm, ...] = ()
+    corner_episodes: int = 500
     reuse: dict = field(default_factory=dict)
     run_job = staticmethod(run_group)
 
@@ -182,8 +177,8 @@ def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, se
     world on the same starts, measure its determinism and write ``factorial.csv`` and
     ``factorial.md`` into ``out`` (``Factorial``). Returns one row per arm, group and
     world."""
-    study = Factorial(tuple(arm_list), groups, episodes, seed, max_steps, corner_episodes,
-                      runs_dir, dict(reuse or {}))
+    study = Factorial(runs_dir, groups, episodes, seed, max_steps, tuple(arm_list),
+                      corner_episodes, dict(reuse or {}))
     return frame.run(study, out, executor, log).summary["rows"]
 
 

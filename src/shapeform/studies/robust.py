@@ -81,7 +81,7 @@ def fixed_worlds() -> list[str]:
 
 
 @dataclass(frozen=True)
-class Budget:
+class GroupTraining:
     """Each group's training: gradient ascent's wall time, HQL's steps, and the training
     run's ``reset_after`` (both learners, both trainings)."""
 
@@ -107,7 +107,7 @@ class Member:
     group: int
     folder: str
     seed: int
-    budget: Budget
+    budget: GroupTraining
     episodes: int
     eval_seed: int
     max_steps: int
@@ -125,7 +125,8 @@ def member_config(m: Member) -> TrainConfig:
     return TrainConfig.from_flat(flat, "robust study group")
 
 
-def plan(runs_dir: Path, groups: int, seed: int, budget: Budget, episodes: int, max_steps: int,
+def plan(runs_dir: Path, groups: int, seed: int, budget: GroupTraining, episodes: int,
+         max_steps: int,
          corner_episodes: int, worlds: str = TRAINING) -> list[Member]:
     members = []
     for method in METHODS:
@@ -203,7 +204,7 @@ class Robust(GroupStudy):
     each evaluated on ``episodes`` starts of ``seed`` in every test world. A
     ``frame.Study``."""
 
-    budget: Budget = Budget()
+    budget: GroupTraining = GroupTraining()
     corner_episodes: int = 500
     worlds: str = TRAINING
     run_job = staticmethod(run_member)
@@ -251,12 +252,13 @@ class Robust(GroupStudy):
 
 
 def run_robust(out: Path, groups: int = 3, episodes: int = 200, seed: int = 0,
-               max_steps: int = DEFAULT_MAX_STEPS, budget: Budget | None = None,
+               max_steps: int = DEFAULT_MAX_STEPS, budget: GroupTraining | None = None,
                corner_episodes: int = 500, worlds: str = TRAINING, log=print,
                executor: Executor | None = None) -> dict:
     """Train and evaluate every member (on ``executor``), write the outputs; returns the
     summary."""
-    study = Robust(out / "runs", groups, episodes, seed, max_steps, budget or Budget(),
+    study = Robust(out / "runs", groups, episodes, seed, max_steps,
+                   budget or GroupTraining(),
                    corner_episodes, worlds)
     return frame.run(study, out, executor, log).summary
 
@@ -334,6 +336,7 @@ def summary_markdown(summary: dict) -> str:
     ])
 
 
-__all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "VALIDATION", "Budget", "evaluate_everywhere",
+__all__ = ["HELD_OUT", "OUTPUTS", "TRAINING", "VALIDATION", "GroupTraining",
+           "evaluate_everywhere",
            "evaluation_worlds", "held_out_mean", "run_robust", "summary_markdown",
            "worst_ratio"]
