@@ -8,6 +8,8 @@
   five obstacle worlds they never saw;
 - ``modelbased``: section V-C, Dec-POMDP planners against a learned memoryless policy.
 
-What the comparison studies share: ``groups`` (the methods, the task, training and
-evaluating one group) and ``report`` (CSV, markdown, bootstrap intervals).
+What they share: ``frame`` (a study is plan -> jobs -> results -> render, run by
+``frame.run``), ``groups`` (the methods, the task, training and evaluating one group) and
+``reporting`` (how a study is written: CSV, markdown, bootstrap intervals, HTML). Their
+figures are ``shapeform.figures``'.
 """
