@@ -15,9 +15,12 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/shapeform demo
 
-# CI: every tier but slow, hypothesis derandomised (tests/conftest.py's tiers and profiles)
+# CI: every tier but slow, hypothesis derandomised (tests/conftest.py's tiers and profiles),
+# on TEST_WORKERS pytest-xdist processes, a test file to a process (its module fixtures
+# built once); TEST_WORKERS=0 runs it in this process
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	HYPOTHESIS_PROFILE=ci $(BIN)/pytest
+	HYPOTHESIS_PROFILE=ci $(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile
 
 # the edit-test loop: the unit tier only
 check: $(STAMP)
