@@ -87,6 +87,10 @@ def tier_of(item: pytest.Item) -> str | None:
     return None
 
 
+LONGEST_MODULES = {"test_reproduce.py"}
+"""Modules collected first (the smoke reproduction: about half of one worker's time)."""
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Give every test its tier (before ``-m`` selects), and refuse a test without one."""
@@ -98,6 +102,9 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(tier)
         elif not own:
             missing.append(item.nodeid)
+    # the longest module first: under pytest-xdist's --dist loadfile (make test) it then
+    # runs beside the others instead of after them (a stable sort: the rest keep their order)
+    items.sort(key=lambda item: item.path.name not in LONGEST_MODULES)
     if missing:
         raise pytest.UsageError(
             f"{len(missing)} test(s) without a tier ({', '.join(TIERS)}), e.g. {missing[0]}:"
