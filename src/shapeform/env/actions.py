@@ -44,8 +44,8 @@ def joint_action(actions: Mapping[str, Any], agents: Sequence[str]) -> list[int]
         try:
             values = [actions[a] for a in agents]
         except KeyError:
-            values = None
-        if values is not None:
+            pass  # a key that is no live agent: named below
+        else:
             return [v if type(v) is int and 0 <= v < N_ACTIONS else check_action(a, v)
                     for a, v in zip(agents, values)]
     for key, value in actions.items():
