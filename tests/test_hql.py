@@ -10,6 +10,7 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps, steps_to_goal
 from shapeform.kernels import hql as khql
+from shapeform.kernels.rules import reward_code
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.hql import HQLLearner
@@ -103,7 +104,7 @@ def test_kernel_run_hand_computed(terminal):
         for n_steps in (1, 2):
             q = np.zeros((2, N_OBS, N_ACTIONS))
             goals = khql.hysteretic_q(
-                task.kernel(), q, n_steps, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, terminal, False),
+                task.kernel(), q, n_steps, 0, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, terminal, False),
                 (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
                  np.array([seed], dtype=np.uint64)),
                 (np.zeros(2, np.int64), np.zeros(2, np.int64)))
@@ -124,7 +125,7 @@ def test_kernel_beta_h_on_optimistic_start():
     task = _two_cell_task()
     q = np.full((2, N_OBS, N_ACTIONS), 5.0)
     khql.hysteretic_q(
-        task.kernel(), q, 1, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, True, False),
+        task.kernel(), q, 1, 0, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, True, False),
         (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
          np.array([7], dtype=np.uint64)), (np.zeros(2, np.int64), np.zeros(2, np.int64)))
     for i in range(2):
@@ -195,12 +196,15 @@ def test_lowest_ties_take_the_lowest_action():
 
 # --- kernel == twin ----------------------------------------------------------------------
 
-@pytest.mark.parametrize("world, shape, terminal, gamma, lowest, reset_after", [
-    ("5x5", "line2", True, 0.9, False, 0), ("5x5", "line2", False, 0.9, False, 0),
-    ("4x4", "square4", True, 0.5, False, 0), ("corner-block", "line2", False, 0.99, False, 0),
-    ("5x5", "line2", True, 0.9, True, 0), ("5x5", "line2", False, 0.9, False, 7),
-    ("4x4", "square4", True, 0.5, False, 40)])
-def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after):
+@pytest.mark.parametrize("world, shape, terminal, gamma, lowest, reset_after, reward", [
+    ("5x5", "line2", True, 0.9, False, 0, "goal"), ("5x5", "line2", False, 0.9, False, 0, "goal"),
+    ("4x4", "square4", True, 0.5, False, 0, "goal"),
+    ("corner-block", "line2", False, 0.99, False, 0, "goal"),
+    ("5x5", "line2", True, 0.9, True, 0, "goal"), ("5x5", "line2", False, 0.9, False, 7, "goal"),
+    ("4x4", "square4", True, 0.5, False, 40, "goal"),
+    ("5x5", "line2", True, 0.9, False, 30, "per-step"),
+    ("4x4", "square4", False, 0.5, False, 0, "per-step")])
+def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after, reward):
     task = _task(world, shape)
     n = task.n_agents
     seed_state = 987654321
@@ -213,12 +217,12 @@ def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after):
     since = np.zeros(1, np.int64)
     for chunk in (700, 1300):           # two calls: the carried state continues the run
         g_k = khql.hysteretic_q(
-            task.kernel(free), q_k, chunk, reset_after,
+            task.kernel(free), q_k, chunk, reset_after, reward_code(reward),
             khql.HqlParams(0.1, 0.01, gamma, 0.1, terminal, lowest), (grid, pos, since, state),
             (np.zeros(n, np.int64), np.zeros(n, np.int64)))
         g_r, pos_r, free_r, s_r, since_r = rhql.hysteretic_q(
             task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest,
-            reset_after, since_r)
+            reset_after, since_r, reward)
         assert g_k == g_r and int(since[0]) == since_r
         assert list(pos) == pos_r and list(free) == free_r and int(state[0]) == s_r
         assert np.array_equal(q_k, q_r)

@@ -67,7 +67,7 @@ def fingerprints() -> dict:
                                         counts[counts != 0].tolist(), sums.tolist()]
         q = np.zeros((n, N_OBS, N_ACTIONS))
         grid, pos, free = task.grid0.copy(), np.full(n, -1, np.int64), task.free_idx.copy()
-        goals = hql.hysteretic_q(task.kernel(free), q, 300, 7,
+        goals = hql.hysteretic_q(task.kernel(free), q, 300, 7, 1,
                                  hql.HqlParams(0.1, 0.01, 0.9, 0.2, False, False),
                                  (grid, pos, np.zeros(1, np.int64), np.array([15], np.uint64)),
                                  (np.zeros(n, np.int64), np.zeros(n, np.int64)))

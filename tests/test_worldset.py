@@ -100,7 +100,7 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
     q_k, q_r = np.zeros((2, N_OBS, N_ACTIONS)), np.zeros((2, N_OBS, N_ACTIONS))
     grid, pos, free = task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy()
-    g_k = khql.hysteretic_q(task.kernel(free), q_k, 2000, 0,
+    g_k = khql.hysteretic_q(task.kernel(free), q_k, 2000, 0, 0,
                             khql.HqlParams(0.1, 0.01, 0.9, 0.1, True, False),
                             (grid, pos, np.zeros(1, np.int64), state(5)),
                             (np.zeros(2, np.int64), np.zeros(2, np.int64)))

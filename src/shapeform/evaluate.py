@@ -12,6 +12,16 @@ blocks. Up to ``EXACT_EPISODES`` the raw results are kept and the statistics are
 beyond, the mean, std, max and censored count stay exact (running sums) while the median
 and p90 come from a histogram with unit bins below ``2**16`` steps and bins of relative
 width ``2**(1/1024) - 1`` (0.07 %) above.
+
+Formations that hold (``steps_to_hold``, ``shapeform eval --hold H``): the shape is *held
+for H steps* when the configuration is a goal at ``H + 1`` consecutive observation times
+``t_G, ..., t_G + H`` (the paper's Problem 3.2 asks ``x^t`` in ``X_G`` for every
+``t >= t_G``; ``H`` is the window that is checked). *Steps to a held formation* is that
+``t_G``, the step at which the formation that then held first appeared (so ``H = 0`` is
+steps to goal, exactly); the episode ends at ``t_G + H``. A formation appearing by the
+step cap is followed to its end; an episode with none is censored at the cap. The *share
+of first formations that hold* is, over the episodes whose shape appeared at all, the
+share whose first formation was the one that held.
 """
 
 from __future__ import annotations
@@ -24,6 +34,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from shapeform import kernels, parallel
+from shapeform.errors import ShapeformError
 from shapeform.limits import check_memory
 from shapeform.parallel import Executor, split
 from shapeform.policy import UNIFORM_CUM, Policy
@@ -65,11 +76,20 @@ def policy_arrays(policy: Policy | None, greedy: bool = False) -> tuple[np.ndarr
 
 
 def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: int,
-              max_steps: int, seed: int, finals: bool = False) -> np.ndarray:
+              max_steps: int, seed: int, finals: bool = False, hold: int = 0) -> np.ndarray:
     """Episodes of block ``block``: int64 steps, censored ones as ``-1 - max_steps``; with
     ``finals``, int64[episodes, 1 + n]: each episode's steps, then the agents' padded
-    cells where it ended (the corner report)."""
+    cells where it ended (the corner report); with ``hold > 0`` (not with ``finals``),
+    int64[episodes, 2]: each episode's steps to a formation held for ``hold`` steps, then
+    the step of its first formation (-1 if none; ``kernels.steps_to_hold``)."""
     out = np.zeros(episodes, dtype=np.int64)
+    if hold > 0:
+        if finals:
+            raise ValueError("finals are recorded by steps to goal only (hold 0)")
+        first = np.zeros(episodes, dtype=np.int64)
+        kernels.steps_to_hold(task.kernel(), cum, uniform, episodes, max_steps, hold,
+                              stream_state(seed, EVAL, block), out, first)
+        return np.stack([out, first], axis=1)
     pos = np.zeros((episodes if finals else 0, task.n_agents), dtype=np.int64)
     kernels.steps_to_goal(task.kernel(), cum, uniform, episodes, max_steps,
                           stream_state(seed, EVAL, block), out, pos)
@@ -86,16 +106,18 @@ def blocks(episodes: int, first: int = 0, stop: int | None = None) -> list[tuple
 
 def run_blocks(piece: tuple) -> list[np.ndarray]:
     """``run_block`` for each ``(block, episodes)`` of a piece of an evaluation (the unit
-    of work an executor maps: ``(task, cum, uniform, blocks, max_steps, seed, finals)``)."""
-    task, cum, uniform, todo, max_steps, seed, finals = piece
-    return [run_block(task, cum, uniform, b, k, max_steps, seed, finals) for b, k in todo]
+    of work an executor maps: ``(task, cum, uniform, blocks, max_steps, seed, finals,
+    hold)``)."""
+    task, cum, uniform, todo, max_steps, seed, finals, hold = piece
+    return [run_block(task, cum, uniform, b, k, max_steps, seed, finals, hold)
+            for b, k in todo]
 
 
 def iter_episode_steps(task: Task, policy: Policy | None, episodes: int, seed: int,
                        max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
                        on_block: Callable[[int], None] | None = None,
                        executor: Executor | None = None,
-                       finals: bool = False) -> Iterator[np.ndarray]:
+                       finals: bool = False, hold: int = 0) -> Iterator[np.ndarray]:
     """Raw per-episode results (see ``run_block``) block by block, in order; at most
     ``ROUND_BLOCKS`` blocks are in flight or held at once.
 
@@ -118,17 +140,18 @@ def iter_episode_steps(task: Task, policy: Policy | None, episodes: int, seed: i
     while b < n_blocks:
         if pool and episodes_here and _worth_workers(
                 steps_here / episodes_here * (episodes - b * EVAL_BLOCK), executor,
-                (run_blocks, (task, cum, uniform, [(0, 1)], 1, seed, finals))):
+                (run_blocks, (task, cum, uniform, [(0, 1)], 1, seed, finals, hold))):
             stop = min(b + ROUND_BLOCKS, n_blocks)
             pieces = split(blocks(episodes, b, stop), 2 * executor.workers)
             results = executor.map(run_blocks, [(task, cum, uniform, p, max_steps, seed,
-                                                 finals) for p in pieces], on_result=done)
+                                                 finals, hold) for p in pieces],
+                                   on_result=done)
             for rs in results:
                 yield from rs
             b = stop
             continue
         k = min(EVAL_BLOCK, episodes - b * EVAL_BLOCK)
-        raw = run_block(task, cum, uniform, b, k, max_steps, seed, finals)
+        raw = run_block(task, cum, uniform, b, k, max_steps, seed, finals, hold)
         steps_here += int(np.abs(raw if raw.ndim == 1 else raw[:, 0]).sum())
         episodes_here += k
         yield raw
@@ -183,6 +206,13 @@ def steps_to_goal(task: Task, policy: Policy | None, episodes: int, seed: int,
     start = time.perf_counter()
     stream = iter_episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block,
                                 executor)
+    return _statistics(stream, episodes, max_steps, start)
+
+
+def _statistics(stream: Iterator[np.ndarray], episodes: int, max_steps: int,
+                start: float) -> StepsToGoal:
+    """The statistics of a stream of raw step counts: exact up to ``EXACT_EPISODES``,
+    else folded block by block (``RunningSteps``)."""
     if episodes <= EXACT_EPISODES:
         parts = list(stream)
         raw = np.concatenate(parts) if parts else np.zeros(0, dtype=np.int64)
@@ -191,6 +221,59 @@ def steps_to_goal(task: Task, policy: Policy | None, episodes: int, seed: int,
     for raw in stream:
         running.add(raw)
     return running.summary(max_steps, time.perf_counter() - start)
+
+
+@dataclass(frozen=True)
+class HeldFormations:
+    """An evaluation of formations that hold (the module docstring's terms): ``steps``,
+    the statistics of steps to a formation held for ``hold`` steps (censored episodes at
+    the cap); ``formations``, the episodes whose shape appeared at all; ``first_held``, those
+    whose first formation held."""
+
+    hold: int
+    steps: StepsToGoal
+    formations: int
+    first_held: int
+
+    @property
+    def share_held(self) -> float:
+        """The share of first formations that held for ``hold`` steps (nan: none formed)."""
+        return self.first_held / self.formations if self.formations else math.nan
+
+    def as_dict(self) -> dict:
+        return {**self.steps.as_dict(), "hold": self.hold, "formations": self.formations,
+                "first_held": self.first_held, "share_held": self.share_held}
+
+
+def steps_to_hold(task: Task, policy: Policy | None, episodes: int, seed: int, hold: int,
+                  max_steps: int = DEFAULT_MAX_STEPS, greedy: bool = False,
+                  on_block: Callable[[int], None] | None = None,
+                  executor: Executor | None = None) -> HeldFormations:
+    """Evaluate ``policy`` (None: uniform random) on ``episodes`` random starts until its
+    shape is held for ``hold >= 0`` steps (the module docstring; kernel
+    ``kernels.steps_to_hold``), in constant memory. With ``hold = 0`` every number is
+    ``steps_to_goal``'s (the same kernel), and every formation holds."""
+    if hold < 0:
+        raise ShapeformError(f"hold must be a whole number >= 0, got {hold}")
+    if hold == 0:
+        stats = steps_to_goal(task, policy, episodes, seed, max_steps, greedy, on_block,
+                              executor)
+        formed = stats.episodes - stats.censored
+        return HeldFormations(0, stats, formed, formed)
+    start = time.perf_counter()
+    tally = [0, 0]
+
+    def steps(stream: Iterator[np.ndarray]) -> Iterator[np.ndarray]:
+        for raw in stream:
+            formed = raw[:, 1] >= 0
+            tally[0] += int(formed.sum())
+            tally[1] += int((formed & (raw[:, 0] == raw[:, 1])).sum())
+            yield raw[:, 0]
+
+    stream = iter_episode_steps(task, policy, episodes, seed, max_steps, greedy, on_block,
+                                executor, hold=hold)
+    stats = _statistics(steps(stream), episodes, max_steps, start)
+    return HeldFormations(hold, stats, tally[0], tally[1])
 
 
 EXACT_BINS = 2**16

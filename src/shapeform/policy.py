@@ -13,7 +13,8 @@ Policy files are compressed ``.npz`` archives of plain arrays, read with
 all hold the same table (the learner's shared table) stores it once (``shared`` true,
 ``theta`` 1 x 6561 x 5) and it is repeated for the ``agents`` on load, so a ring8 file is
 an eighth of its version-1 size before compression. Version 1 files (one table per agent,
-uncompressed) still load.
+uncompressed) still load. ``reward`` (a string of ``kernels.rules.REWARDS``) names the
+training reward the policy was trained with; a file without it reads as ``goal``.
 
 In memory a shared table stays one table too: ``Policy.theta`` holds one table per agent or
 a single one that every one of its ``agents`` follows, as the learner keeps it, the file
@@ -31,6 +32,7 @@ import numpy as np
 from shapeform import schema
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
+from shapeform.kernels.rules import REWARDS
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import World, load_world, parse_shape, parse_world
 
@@ -56,6 +58,7 @@ class Policy:
     epsilon: float = 0.0
     symmetric: bool = False
     agents: int = 0
+    reward: str = "goal"
 
     def __post_init__(self) -> None:
         tables = int(self.theta.shape[0])
@@ -145,6 +148,7 @@ def save_policy(path: str | Path, policy: Policy) -> None:
         "shape_name": np.array(policy.shape_name), "shape_ascii": np.array(policy.shape_ascii),
         "world_name": np.array(policy.world_name), "world_ascii": np.array(policy.world_ascii),
         "epsilon": np.array(policy.epsilon), "symmetric": np.array(policy.symmetric),
+        "reward": np.array(policy.reward),
     }
     write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
@@ -184,9 +188,11 @@ def load_policy(path: str | Path) -> Policy:
     kind = schema.text(fields.get("kind", np.array("")), source, "kind", choices=KINDS)
     epsilon = schema.real(fields.get("epsilon", np.array(0.0)), source, "epsilon", 0.0, 1.0)
     symmetric = schema.flag(fields.get("symmetric", np.array(False)), source, "symmetric")
+    reward = schema.text(fields.get("reward", np.array("goal")), source, "reward",
+                         choices=REWARDS)
     theta, agents = _table(path, fields)
     return Policy(theta=theta.astype(np.float64), kind=kind, epsilon=epsilon,
-                  symmetric=symmetric, agents=agents, **names)
+                  symmetric=symmetric, agents=agents, reward=reward, **names)
 
 
 def _table(path: Path, fields: dict[str, np.ndarray]) -> tuple[np.ndarray, int]:

@@ -18,7 +18,7 @@ from shapeform.cli.common import (
 from shapeform.env import draw_frame
 from shapeform.episode import record_episode
 from shapeform.errors import ShapeformError
-from shapeform.evaluate import DEFAULT_MAX_STEPS, steps_to_goal
+from shapeform.evaluate import DEFAULT_MAX_STEPS, HeldFormations, steps_to_goal, steps_to_hold
 from shapeform.figures import episodes as figures
 from shapeform.task import make_world_set_task
 from shapeform.world import OBSTACLE_WORLDS, PAPER_WORLDS, SHAPES, load_shape, load_world
@@ -51,17 +51,33 @@ def cmd_eval(args: argparse.Namespace) -> int:
         worlds = load_world_set(args.worlds, task.shape, training=False)
         task = make_world_set_task(worlds, task.shape, task.symmetric, name=args.worlds)
         args.world = f"{args.worlds} ({len(worlds)} worlds)"
+    held: HeldFormations | None = None
     with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
-        stats = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps,
-                              greedy=args.greedy, on_block=bar.update, executor=executor)
+        if args.hold > 0:
+            held = steps_to_hold(task, policy, args.episodes, args.seed, args.hold,
+                                 args.max_steps, greedy=args.greedy, on_block=bar.update,
+                                 executor=executor)
+            stats = held.steps
+        else:
+            stats = steps_to_goal(task, policy, args.episodes, args.seed, args.max_steps,
+                                  greedy=args.greedy, on_block=bar.update, executor=executor)
     if args.json:
-        result = stats.as_dict()
+        result = stats.as_dict() if held is None else held.as_dict()
         result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed)
         print(json.dumps(result))
     else:
         print(f"{args.shape} in {args.world}, policy {args.policy}, seed {args.seed}")
-        print(format_stats(stats))
+        print(format_stats(stats) if held is None else format_held(held))
     return 0
+
+
+def format_held(held: HeldFormations) -> str:
+    """``format_stats`` of the steps to a held formation, and the share that held."""
+    text = format_stats(held.steps).replace(
+        "steps to goal over", f"steps to a formation held for {held.hold} steps over", 1)
+    share = (f"{100 * held.share_held:.1f} %" if held.formations else "none formed")
+    return (f"{text}\nfirst formations that held for {held.hold} steps: "
+            f"{held.first_held} of {held.formations} ({share})")
 
 
 def cmd_show(args: argparse.Namespace) -> int:
@@ -97,6 +113,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-steps", type=positive_int, default=DEFAULT_MAX_STEPS,
                    help="step cap per episode (episodes reaching it are censored)")
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--hold", type=int, default=0, metavar="H",
+                   help="count an episode done when the shape has held for H steps (a goal "
+                        "at H+1 consecutive times): report the steps to a held formation "
+                        "(the step it appeared) and the share of first formations that "
+                        "held (0: steps to goal)")
     p.add_argument("--worlds", default="", metavar="SPEC",
                    help="evaluate over a world set instead, a world drawn for every start "
                         "(as train --worlds: random:KEY=VALUE,..., a folder or a comma list; "

@@ -11,12 +11,15 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
 """
 
 from shapeform.kernels.rules import (
+    REWARDS,
     KernelTask,
     Training,
     episode_outcome,
     goal_of,
     is_goal,
     near_shape,
+    reward_code,
+    training_restart,
 )
 from shapeform.kernels.simulator import (
     apply_actions,
@@ -31,6 +34,7 @@ from shapeform.kernels.simulator import (
     record_episode,
     sample_action,
     steps_to_goal,
+    steps_to_hold,
     training_start,
     training_steps,
     training_walk,
@@ -38,8 +42,10 @@ from shapeform.kernels.simulator import (
 )
 
 __all__ = [
-    "KernelTask", "Training", "apply_actions", "choose_actions", "continuing_run",
+    "REWARDS", "KernelTask", "Training", "apply_actions", "choose_actions", "continuing_run",
     "draw_world", "episode_outcome", "goal_of", "is_goal", "near_goal_start", "near_shape", "next_u64",
-    "observe", "random_start", "random_start_in", "record_episode", "sample_action",
-    "steps_to_goal", "training_start", "training_steps", "training_walk", "uniform01",
+    "observe", "random_start", "random_start_in", "record_episode", "reward_code",
+    "sample_action",
+    "steps_to_goal", "steps_to_hold", "training_restart", "training_start", "training_steps",
+    "training_walk", "uniform01",
 ]

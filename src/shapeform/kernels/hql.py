@@ -36,7 +36,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.rules import is_goal
+from shapeform.kernels.rules import REWARD_PER_STEP, is_goal, training_restart
 from shapeform.kernels.simulator import apply_actions, observe, random_start_in, uniform01
 
 HqlParams = namedtuple("HqlParams", ["alpha", "beta_h", "gamma", "epsilon", "terminal",
@@ -97,7 +97,7 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 
 @njit(cache=True)
-def hysteretic_q(task, q, n_steps, reset_after, params, run, scratch):
+def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch):
     """Take ``n_steps`` steps of the continuing HQL training run on ``task`` (a
     ``rules.KernelTask``), updating ``q`` in place with ``params`` (an ``HqlParams``).
 
@@ -110,7 +110,10 @@ def hysteretic_q(task, q, n_steps, reset_after, params, run, scratch):
     int64[n]. ``reset_after > 0``: a start short of the goal after that many steps is given
     up, unrewarded and not terminal (the step's update bootstraps from where the agents
     are), for a fresh random start. A step is rewarded, 1, iff it reaches the goal
-    (``rules.is_goal``). ``lowest_ties`` breaks greedy ties by the lowest action number
+    (``rules.is_goal``). ``reward``: a code of ``rules.REWARDS``; with the per-step reward
+    a rewarded step is neither terminal nor followed by a fresh start (the update
+    bootstraps from where the agents are) and every start lasts ``reset_after`` steps
+    (``rules.training_restart``). ``lowest_ties`` breaks greedy ties by the lowest action number
     instead of at random (an experiment, see ``learn/hql.py``). Returns the number of
     rewarded steps.
     """
@@ -130,16 +133,18 @@ def hysteretic_q(task, q, n_steps, reset_after, params, run, scratch):
         apply_actions(grid, pos, actions, moves)
         since[0] += 1
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
-        reward = 1 if reached else 0
+        r = 1.0 if reached else 0.0
+        ends = reached and reward != REWARD_PER_STEP
         if reached:
             goals += 1
+        if ends:
             random_start_in(grid, pos, free_idx, bounds, state)
             since[0] = 0
         for i in range(n):
-            y_next = 0 if (reached and terminal) else observe(grid, pos[i], nbr)
-            hysteretic_update(q, i, obs[i], actions[i], float(reward), y_next, alpha, beta_h,
-                              gamma, reached and terminal)
-        if not reached and since[0] == reset_after:
+            y_next = 0 if (ends and terminal) else observe(grid, pos[i], nbr)
+            hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h,
+                              gamma, ends and terminal)
+        if not ends and training_restart(reached, since[0], reset_after, reward):
             random_start_in(grid, pos, free_idx, bounds, state)
             since[0] = 0
     return goals

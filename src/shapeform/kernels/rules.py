@@ -28,11 +28,43 @@ value from ``Task.kernel()`` holds a fresh copy), ``bounds`` int64[K+1], ``nbr``
 ``placements`` int64[P, n], ``pbounds`` int64[K+1]; ``wp`` the padded width, ``width``
 and ``height`` the world's (all int). The number of agents is ``goal_offsets.shape[1]``."""
 
-Training = namedtuple("Training", ["reset_after", "near_goal", "slack"])
+REWARD_GOAL = 0
+REWARD_PER_STEP = 1
+REWARDS = ("goal", "per-step")
+"""The training rewards by name (``--reward``), their codes the index here:
+``goal`` (``REWARD_GOAL``, the paper's run: 1 for the step that reaches the goal, then a
+fresh start) and ``per-step`` (``REWARD_PER_STEP``, the Dec-POMDP reward of the paper's
+section III: 1 for every step that ends in the goal, and no reset there)."""
+
+Training = namedtuple("Training", ["reset_after", "near_goal", "slack", "reward"],
+                      defaults=(REWARD_GOAL,))
 Training.__doc__ = """The training run's options (ints; all 0 is the contract's run):
-``reset_after > 0`` gives up a start still short of the goal after that many steps;
+``reset_after > 0`` gives up a start still short of the goal after that many steps (with
+the per-step reward: every start lasts that many steps, ``training_restart``);
 ``near_goal > 0`` starts with that many agents displaced from a goal placement;
-``slack > 0`` also rewards all but ``slack`` agents on one goal placement."""
+``slack > 0`` also rewards all but ``slack`` agents on one goal placement; ``reward`` is a
+code of ``REWARDS`` (default ``REWARD_GOAL``)."""
+
+
+def reward_code(name: str) -> int:
+    """The kernels' code of the training reward named ``name`` (one of ``REWARDS``)."""
+    return REWARDS.index(name)
+
+
+@njit(cache=True)
+def training_restart(reached, since, reset_after, reward):
+    """Whether the training run goes to a fresh training start after a step (the
+    training reward's one rule; ``since``: the steps since the start, this one included).
+
+    ``REWARD_GOAL`` (the contract's run): after a rewarded step, or after the
+    ``reset_after``-th step of a start (``reset_after > 0``). ``REWARD_PER_STEP``: never
+    at the goal, so the group is rewarded for staying; every start lasts ``reset_after``
+    steps (``> 0``; a start that never reaches the goal is abandoned then, and one that
+    formed and held its shape is restarted so that forming is practised too), or, with
+    ``reset_after = 0``, the run never restarts."""
+    if reward == REWARD_PER_STEP:
+        return since == reset_after
+    return reached or since == reset_after
 
 
 @njit(cache=True)

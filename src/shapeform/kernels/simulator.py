@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.rules import is_goal, near_shape
+from shapeform.kernels.rules import is_goal, near_shape, training_restart
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -232,6 +232,55 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
 
 
 @njit(cache=True)
+def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_out, first_out):
+    """Run ``episodes`` episodes on ``task``, each from a fresh random start, until the
+    shape is *held*: a goal at ``hold + 1`` consecutive observation times, ``t_G`` to
+    ``t_G + hold`` (the paper's Problem 3.2, ``x^t`` in ``X_G`` for ``t >= t_G``, over a
+    window of ``hold`` steps).
+
+    ``steps_out[e]`` gets ``t_G``, the step at which the formation that then held first
+    appeared (0 if the start is a goal that holds); the episode itself ends at
+    ``t_G + hold``. A formation that appears at a step ``<= max_steps`` is followed to its
+    end (up to ``hold`` steps past the cap); an episode with no held formation appearing by
+    ``max_steps`` is censored and stored as ``-1 - max_steps``. ``first_out[e]`` gets the
+    step of the episode's first formation (-1 if none), so the first formation held iff
+    ``first_out[e] == steps_out[e]``. With ``hold = 0`` the episodes, the draws and
+    ``steps_out`` are exactly ``steps_to_goal``'s. Returns the number of censored
+    episodes.
+    """
+    grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
+    n_agents = goal_offsets.shape[1]
+    grid = grid0.copy()
+    pos = np.full(n_agents, -1, dtype=np.int64)
+    obs = np.zeros(n_agents, dtype=np.int64)
+    actions = np.zeros(n_agents, dtype=np.int64)
+    censored = 0
+    for e in range(episodes):
+        random_start_in(grid, pos, free_idx, bounds, state)
+        t = 0
+        run = 0 if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height) else -1
+        first = run
+        while (run < 0 and t < max_steps) or (run >= 0 and t - run < hold):
+            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+            apply_actions(grid, pos, actions, moves)
+            t += 1
+            if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
+                if run < 0:
+                    run = t
+                    if first < 0:
+                        first = t
+            else:
+                run = -1
+        if run >= 0:
+            steps_out[e] = run
+        else:
+            steps_out[e] = -1 - max_steps
+            censored += 1
+        first_out[e] = first
+    return censored
+
+
+@njit(cache=True)
 def training_walk(task, n_agents, near_goal, state):
     """A training run's state at its first start: ``(grid, pos, obs, actions)``, for
     ``training_steps``."""
@@ -250,7 +299,9 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     (``rules.is_goal``), or with ``slack > 0`` all but ``slack`` agents fill a goal
     placement (``rules.near_shape``); a rewarded step, or the ``reset_after``-th step of a
     start (``reset_after > 0``), is followed by a fresh training start before the next
-    observation. If ``rec_cells`` has rows, ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s
+    observation; with ``training.reward`` per-step (``rules.training_restart``) a
+    rewarded step is not followed by a fresh start, and every start lasts
+    ``reset_after`` steps. If ``rec_cells`` has rows, ``rec_cells[t, i] = 5 * y + u`` (agent ``i``'s
     observation code and action at step ``t``) and ``rec_reward[t]`` step ``t``'s reward.
     Returns ``(rewarded steps, since)``, ``since`` as it stands after the ``m`` steps.
 
@@ -258,7 +309,7 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     choice: that call cost a quarter of the run's speed, measured.)"""
     _, _, _, nbr, moves, goal_offsets, goal_info, placements, _, wp, width, height = task
     grid, pos, obs, actions = walk
-    reset_after, near_goal, slack = training
+    reset_after, near_goal, slack, reward = training
     n_agents = pos.shape[0]
     record = rec_cells.shape[0] > 0
     goals = 0
@@ -276,7 +327,7 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
             rec_reward[t] = 1 if reached else 0
         if reached:
             goals += 1
-        if reached or since == reset_after:
+        if training_restart(reached, since, reset_after, reward):
             training_start(grid, pos, task, near_goal, state)
             since = 0
     return goals, since

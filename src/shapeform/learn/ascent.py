@@ -87,7 +87,7 @@ class MaGradAscent:
                                          executor=executor,
                                          reset_after=config.reset_after,
                                          near_goal=config.near_goal,
-                                         slack=config.goal_slack)
+                                         slack=config.goal_slack, reward=config.reward)
         self._initial = initial_theta(config, self.tables)
         """the tables every ascent starts from (read once: a restart does not reread them)"""
         self.ascent = self._fresh()
@@ -188,7 +188,7 @@ class MaGradAscent:
     def policy(self) -> Policy:
         """The current point as a policy (a shared table once, for all the agents)."""
         return Policy(theta=self.theta.copy(), method="gpomdp", agents=self.task.n_agents,
-                      **task_metadata(self.task))
+                      reward=self.config.reward, **task_metadata(self.task))
 
     def converged(self) -> bool:
         """Every agent's ``g . g`` below ``grad_tol`` at the current point (Algorithm 1,

@@ -22,6 +22,7 @@ from typing import Any
 
 from shapeform import schema
 from shapeform.errors import ShapeformError
+from shapeform.kernels.rules import REWARDS
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
 
@@ -211,20 +212,21 @@ class TrainConfig:
                              "uniformly random starts, the paper's run)")
     goal_slack: int = setting(0, "training only, gpomdp, one world: also reward (and restart) "
                               "when all but this many agents fill a placement of the shape, "
-                              "an intermediate goal (0: the exact shape only, the paper's "
-                              "run)")
+                              "an intermediate goal (0: the exact shape only, the paper's)")
+    reward: str = setting("goal", "training only, both learners: goal (1 for forming the shape, "
+                          "then a fresh start: the paper's run) or per-step (1 every step in "
+                          "the shape, no fresh start there: section III's Dec-POMDP reward; "
+                          "every start lasts reset_after > 0 steps)", choices=REWARDS)
     held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a "
                             "comma list): left out of a random set, refused in a listed one")
-    symmetric: bool = setting(False, "also accept the shape's rotations and reflections as "
-                              "goals")
+    symmetric: bool = setting(False, "also accept the shape's rotations and reflections")
     method: str = setting("gpomdp", "learner: magradascent (the paper's MAGRADASCENT with "
                           "its GPOMDP estimates; stored as its old name, gpomdp) or hql "
                           "(hysteretic Q-learning)", choices=METHODS + tuple(METHOD_ALIASES))
     seed: int = setting(0, "the run's one seed; every random stream is derived from it")
     # --- budget: the run stops at the first that is reached; 0 means no limit
     iterations: int = setting(0, "stop after this many iterations (0: no limit)")
-    time_limit: float = setting(0.0, "stop after this many wall-clock seconds of training "
-                                "(0: no limit)")
+    time_limit: float = setting(0.0, "stop after this many seconds of training (0: no limit)")
     target_steps: float = setting(0.0, "stop once the evaluated steps-to-goal mean is at most "
                                   "this (0: never)")
     # --- the sections
@@ -390,6 +392,7 @@ def check(c: TrainConfig) -> None:
     _choose("backend", c.backend, BACKENDS)
     _choose("method", c.method, METHODS)
     _choose("hql_ties", h.ties, HQL_TIES)
+    _choose("reward", c.reward, REWARDS)
     _choose("schedule", g.schedule, SCHEDULES)
     _choose("select_by", e.select_by, SELECT_BY)
     _choose("step_unit", g.step_unit, STEP_UNITS)
@@ -421,6 +424,8 @@ def check(c: TrainConfig) -> None:
         if c.near_goal or c.goal_slack:
             raise ShapeformError("near_goal and goal_slack are options of policy-gradient "
                                  "training only (not hql)")
+    if c.reward == "per-step" and c.reset_after == 0:
+        raise ShapeformError("reward per-step needs reset_after > 0 (every start's length)")
     if c.goal_slack and c.worlds:
         raise ShapeformError("goal_slack trains in one world (not with worlds)")
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from shapeform import parallel
 from shapeform.kernels import gpomdp as kernel
-from shapeform.kernels.rules import KernelTask, Training
+from shapeform.kernels.rules import KernelTask, Training, reward_code
 from shapeform.parallel import Executor, Shared, split
 from shapeform.policy import cumulative, softmax
 from shapeform.seeding import TRAIN, stream_state
@@ -92,19 +92,18 @@ def _sparse(flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def run_chain(task: KernelTask, cum: np.ndarray, beta: float, seed: int,
               key: tuple[int, ...], length: int, dvec: np.ndarray, dmean: np.ndarray,
-              options: tuple[int, int, int],
+              options: Training,
               scratch: tuple[np.ndarray, np.ndarray, np.ndarray]) -> tuple[int, np.ndarray]:
     """One continuing run of ``length`` steps (see ``kernels.gpomdp.gpomdp_counts``) on
     ``task`` (the compiled task, its ``free_idx`` in row-major order: left so);
-    ``options``: the training options ``(reset_after, near_goal, slack)``; ``scratch``:
+    ``options``: the training options (a ``rules.Training``); ``scratch``:
     ``(counts, *chain_buffers(...))``, shared by a piece's chains, the counts all zero: the
     run's counts are added to them. Returns the rewarded steps and the batch sums."""
-    reset_after, near_goal, slack = options
     counts, cells_buf, rew_buf = scratch
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
         task._replace(free_idx=task.free_idx.copy()), cum, int(length),
-        Training(int(reset_after), int(near_goal), int(slack)), float(beta),
+        Training(*(int(x) for x in options)), float(beta),
         block_length(beta), stream_state(seed, TRAIN, *key), counts,
         (dvec, dmean, batch_sums), (cells_buf, rew_buf))
     return int(goals), batch_sums
@@ -170,13 +169,14 @@ class GpomdpEstimator:
     without; the compiled task is shared with the workers once, ``executor.share``).
     ``reset_after > 0`` gives up a start after that many steps without the goal,
     ``near_goal > 0`` starts every start at a goal placement with that many agents
-    displaced, ``slack > 0`` also rewards all but that many agents on a goal placement
-    (training options; 0: the contract's run)."""
+    displaced, ``slack > 0`` also rewards all but that many agents on a goal placement,
+    ``reward`` names the training reward (``rules.REWARDS``; training options; 0 and
+    ``goal``: the contract's run)."""
 
     def __init__(self, task: Task, beta: float, seed: int, shared: bool = False,
                  chains: int = 1, executor: Executor | None = None, chain_min: int = 1,
                  reset_after: int = 0, near_goal: int = 0, slack: int = 0,
-                 parallel_min: int | None = None) -> None:
+                 reward: str = "goal", parallel_min: int | None = None) -> None:
         if not 0.0 <= beta < 1.0:
             raise ValueError("beta must be in [0, 1)")
         self.task = task
@@ -187,7 +187,8 @@ class GpomdpEstimator:
         self.chain_min = int(chain_min)
         self.tables = 1 if shared else task.n_agents
         self.executor = executor
-        self.options = (int(reset_after), int(near_goal), int(slack))
+        self.options = Training(int(reset_after), int(near_goal), int(slack),
+                                reward_code(reward))
         self.parallel_min = parallel_min
         compiled = task.kernel()
         self.compiled = executor.share(compiled) if executor is not None else Shared(compiled)

@@ -29,6 +29,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.hql import HqlParams, hysteretic_q
+from shapeform.kernels.rules import reward_code
 from shapeform.learn.config import TrainConfig
 from shapeform.policy import Policy, task_metadata
 from shapeform.seeding import HQL, stream_state
@@ -77,7 +78,7 @@ class HQLLearner:
         params = HqlParams(float(h.alpha), float(h.beta), float(h.gamma), float(h.epsilon),
                            bool(h.terminal), h.ties == "lowest")
         goals = hysteretic_q(self.task.kernel(self.free_idx), self.q, n_steps,
-                             int(c.reset_after), params,
+                             int(c.reset_after), reward_code(c.reward), params,
                              (self.grid, self.pos, self.since, self.rng),
                              (self._obs, self._actions))
         self.steps_done += n_steps
@@ -99,7 +100,8 @@ class HQLLearner:
         if self.config.hql.ties == "lowest":
             theta -= TIE_BIAS * np.arange(N_ACTIONS)
         return Policy(theta=theta, method="hql", kind="q",
-                      epsilon=float(self.config.hql.epsilon), **task_metadata(self.task))
+                      epsilon=float(self.config.hql.epsilon), reward=self.config.reward,
+                      **task_metadata(self.task))
 
     def converged(self) -> bool:
         return self.steps_done >= int(self.config.hql.steps)

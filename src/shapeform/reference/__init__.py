@@ -15,9 +15,10 @@ from shapeform.reference.simulator import (
     record_episode,
     step,
     steps_to_goal,
+    steps_to_hold,
 )
 
 __all__ = [
     "SplitMix64", "cell_content", "continuing_run", "decode", "is_goal", "observe",
-    "record_episode", "step", "steps_to_goal",
+    "record_episode", "step", "steps_to_goal", "steps_to_hold",
 ]

@@ -42,11 +42,12 @@ def naive_gpomdp(theta: np.ndarray, beta: float, cells: list[list[int]],
 
 def gpomdp_counts(task: Task, cum: np.ndarray, n_steps: int, beta: float,
                   state: int, reset_after: int = 0,
-                  near_goal: int = 0, slack: int = 0) -> tuple[np.ndarray, int, int]:
+                  near_goal: int = 0, slack: int = 0,
+                  reward: str = "goal") -> tuple[np.ndarray, int, int]:
     """Twin of ``kernels.gpomdp_counts`` (no direction): ``(counts, goals, final state)``
     with ``counts[i, 5y+u] = sum of F(t) over agent i's visits of (y, u)``."""
     cells, rewards, final = continuing_run(task, cum, False, n_steps, state, reset_after,
-                                           near_goal, slack)
+                                           near_goal, slack, reward)
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
     f = 0.0
     for t in range(n_steps - 1, -1, -1):

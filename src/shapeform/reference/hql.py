@@ -39,11 +39,14 @@ def hysteretic_update(q: np.ndarray, i: int, y: int, u: int, r: float, y_next: i
 def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: float,
                  gamma: float, epsilon: float, terminal: bool, state: int,
                  pos: list[int] | None = None, free: list[int] | None = None,
-                 lowest_ties: bool = False, reset_after: int = 0, since: int = 0
-                 ) -> tuple[int, list[int], list[int], int, int]:
+                 lowest_ties: bool = False, reset_after: int = 0, since: int = 0,
+                 reward: str = "goal") -> tuple[int, list[int], list[int], int, int]:
     """The reading of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
     ``(goals, pos, free, final state, since)`` (padded cells, as the kernel's arrays);
-    pass ``pos``, ``free`` and ``since`` back to continue."""
+    pass ``pos``, ``free`` and ``since`` back to continue. ``reward="per-step"``: a
+    rewarded step ends nothing (no fresh start, no terminal update) and a fresh start comes
+    every ``reset_after`` steps of a start."""
+    per_step = reward == "per-step"
     run = _Run(task, state, free)
     if pos is None:
         run.random_start()
@@ -58,15 +61,16 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
         since += 1
         reached = run.formed()
         r = 1.0 if reached else 0.0
-        if reached:
-            goals += 1
+        goals += int(reached)
+        restarted = reached and not per_step
+        if restarted:
             run.random_start()
             since = 0
-        end = reached and terminal
+        end = restarted and terminal
         after = [0] * len(obs) if end else observe(task.world, run.cells)
         for i in range(len(obs)):
             hysteretic_update(q, i, obs[i], actions[i], r, after[i], alpha, beta_h, gamma, end)
-        if not reached and since == reset_after:
+        if not restarted and since == reset_after:
             run.random_start()
             since = 0
     return goals, run.flats(), [task.to_flat(c) for c in run.free], run.rng.state, since

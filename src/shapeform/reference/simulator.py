@@ -209,14 +209,46 @@ def steps_to_goal(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max
     return out, finals, run.rng.state
 
 
+def steps_to_hold(task: Task, cum: np.ndarray, uniform: bool, episodes: int, max_steps: int,
+                  hold: int, state: int) -> tuple[list[int], list[int], int]:
+    """The reading of ``kernels.steps_to_hold``: ``(steps, firsts, final state)``. Each
+    episode records whether the configuration is a goal at every observation time; the
+    shape is held at ``t_G`` once the times ``t_G .. t_G + hold`` are all goals (the first
+    such window found, checked at every time, starts where its run of goals began), and
+    ``steps[e] = t_G``. The episode stops there, or, censored (``-1 - max_steps``), at the
+    first time ``>= max_steps`` that is not a goal (no later run can start by the cap).
+    ``firsts[e]``: the first time that is a goal (-1 if none)."""
+    run = _Run(task, state)
+    out, firsts = [], []
+    for _ in range(episodes):
+        run.random_start()
+        formed = [run.formed()]
+        while True:
+            t = len(formed) - 1
+            if t >= hold and all(formed[t - hold:]):
+                out.append(t - hold)
+                break
+            if t >= max_steps and not formed[t]:
+                out.append(-1 - max_steps)
+                break
+            run.step(run.choose(cum, uniform)[1])
+            formed.append(run.formed())
+        firsts.append(formed.index(True) if True in formed else -1)
+    return out, firsts, run.rng.state
+
+
 def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
                    state: int, reset_after: int = 0,
                    near_goal: int = 0,
-                   slack: int = 0) -> tuple[list[list[int]], list[int], int]:
+                   slack: int = 0, reward: str = "goal"
+                   ) -> tuple[list[list[int]], list[int], int]:
     """The reading of ``kernels.continuing_run`` with recording: ``(cells, rewards, final
     state)`` where ``cells[t][i] = 5 y + u``; ``reset_after > 0`` gives up a start after
     that many steps without the goal; ``near_goal > 0`` starts near the goal; ``slack > 0``
-    also rewards the intermediate goal."""
+    also rewards the intermediate goal. ``reward="per-step"``: the group stays where it is
+    after a rewarded step, and a fresh start comes every ``reset_after`` steps of a start
+    (never with 0), whatever it reached."""
+    per_step = reward == "per-step"
     run = _Run(task, state)
     run.training_start(near_goal)
     cells, rewards = [], []
@@ -228,7 +260,7 @@ def continuing_run(task: Task, cum: np.ndarray, uniform: bool, n_steps: int,
         reached = run.rewarded(slack)
         cells.append([5 * y + u for y, u in zip(obs, actions)])
         rewards.append(int(reached))
-        if reached or since == reset_after:
+        if (since == reset_after) if per_step else (reached or since == reset_after):
             run.training_start(near_goal)
             since = 0
     return cells, rewards, run.rng.state
