@@ -232,6 +232,15 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
 
 
 @njit(cache=True)
+def group_arrays(task):
+    """A group's arrays before its first start: ``(grid, pos, obs, actions)``, the task's
+    empty grid (a copy) and the agents unplaced (``pos`` all -1)."""
+    n_agents = task.goal_offsets.shape[1]
+    return (task.grid0.copy(), np.full(n_agents, -1, dtype=np.int64),
+            np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64))
+
+
+@njit(cache=True)
 def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_out, first_out):
     """Run ``episodes`` episodes on ``task``, each from a fresh random start, until the
     shape is *held*: a goal at ``hold + 1`` consecutive observation times, ``t_G`` to
@@ -248,12 +257,8 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
     ``steps_out`` are exactly ``steps_to_goal``'s. Returns the number of censored
     episodes.
     """
-    grid0, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
-    n_agents = goal_offsets.shape[1]
-    grid = grid0.copy()
-    pos = np.full(n_agents, -1, dtype=np.int64)
-    obs = np.zeros(n_agents, dtype=np.int64)
-    actions = np.zeros(n_agents, dtype=np.int64)
+    _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
+    grid, pos, obs, actions = group_arrays(task)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
