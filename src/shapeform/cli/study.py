@@ -109,15 +109,14 @@ def cmd_table1(args: argparse.Namespace) -> int:
     print(f"settings: {table1.setting_label(changes)} (other fields: TrainConfig defaults)",
           flush=True)
     with executor_from_args(args) as executor:
-        results = table1.train_table1(
+        table1.train_table1(
             args.out, args.rows, args.seeds, changes, args.time_scale, args.before_episodes,
-            executor, runs_at_once=args.runs_at_once, log=lambda line: print(line, flush=True))
-    groups = table1.collect([args.out])
-    limits = table1.limits_for(groups, Path(args.out) / LIMITS)
+            executor, runs_at_once=args.runs_at_once, log=lambda line: print(line, flush=True),
+            limits_cache=Path(args.out) / LIMITS)
+    report = Path(args.out) / table1.REPORT
     print()
-    print(table1.report_markdown(groups, limits), end="")
-    written = table1.write_report(args.out, groups, results, limits)
-    print(f"wrote {written[0]}, {written[1]}")
+    print(report.read_text(encoding="utf-8"), end="")
+    print(f"wrote {report}, {Path(args.out) / table1.RESULTS}")
     return 0
 
 

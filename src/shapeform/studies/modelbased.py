@@ -12,8 +12,10 @@ file is given.
 
 The exact solvers (brute force, GMAA*-ICE) are not run again at a longer horizon once they
 have failed to finish (they only get slower); the approximate planners run at every horizon
-and report the best policy found in the budget. Outputs in ``--out``: ``modelbased.csv``, ``modelbased.md``, ``modelbased.png``
-and ``config.json`` (the study's configuration, ``StudyConfig``).
+and report the best policy found in the budget. The study is a ``frame.Study``
+(``ModelBased``: a job per world). Outputs in ``--out``: ``modelbased.csv``,
+``modelbased.md``, ``modelbased.png`` and ``config.json`` (the study's configuration,
+``StudyConfig``).
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +35,9 @@ from shapeform.decpomdp.planners import memoryless_value, solve
 from shapeform.errors import ShapeformError
 from shapeform.figures import comparison
 from shapeform.policy import load_policy
-from shapeform.studies.frame import check_out
-from shapeform.studies.reporting import Rendered, csv_text, write_rendered
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, Results
+from shapeform.studies.reporting import Rendered, csv_text
 from shapeform.world import load_shape, load_world
 
 WORLDS = ("3x3", "5x5")
@@ -107,43 +112,89 @@ def policy_probabilities(path: str | None, model: DecPOMDP) -> tuple[np.ndarray,
     return policy.probabilities(), f"policy {Path(path).name} ({policy.method})"
 
 
-def run_study(config: StudyConfig, log=print) -> list[Row]:
-    """Run the comparison and write its outputs; returns the table's rows."""
+@dataclass(frozen=True)
+class WorldJob:
+    """The study's job in one world: every horizon and planner there, in order (a planner
+    that gave up at one horizon is not run at the next, so a world is one job)."""
+
+    world: str
+    config: StudyConfig
+
+
+@dataclass
+class WorldOutcome:
+    rows: list[Row]
+    label: str
+    """What the ``policy`` rows evaluated (``policy_probabilities``'s label)."""
+
+
+def run_world(job: WorldJob, log: Callable[[str], None] | None = None) -> WorldOutcome:
+    """Every horizon and planner in ``job.world``; ``log`` (if given) gets a line as each
+    planner run ends (progress: a run can take ``time_limit`` seconds)."""
+    config = job.config
+    model = shape_formation_model(load_world(job.world), load_shape(SHAPE))
+    probs, label = policy_probabilities(config.policies.get(job.world), model)
+    say = log or (lambda line: None)
+    rows: list[Row] = []
+    gave_up: set[str] = set()
+    for h in config.horizons:
+        start = time.perf_counter()
+        value = memoryless_value(model, probs, h)
+        rows.append(Row(job.world, h, "policy", value, time.perf_counter() - start, "exact"))
+        for solver in config.solvers:
+            if solver in gave_up:
+                rows.append(Row(job.world, h, solver, math.nan, 0.0, "not run"))
+                continue
+            settings = GMAA_SETTINGS.get(solver, {"solver": solver})
+            options = {k: v for k, v in settings.items() if k != "solver"}
+            result = solve(model, settings["solver"], h, seed=config.seed,
+                           time_limit=config.time_limit, **options)
+            status = "finished" if result.finished else "did not finish"
+            if not result.finished and solver in EXACT:
+                gave_up.add(solver)
+            upper = result.stats.get("upper_bound", math.nan) if solver == "gmaa-ice" \
+                else math.nan
+            rows.append(Row(job.world, h, solver, result.value, result.seconds, status, upper))
+            say(f"{SHAPE} {job.world} h={h} {solver}: {result.value:.6g} "
+                f"({result.seconds:.1f} s, {status})")
+        say(f"{SHAPE} {job.world} h={h} {label}: {value:.6g}")
+    return WorldOutcome(rows, label)
+
+
+@dataclass(frozen=True)
+class ModelBased:
+    """The study as a ``frame.Study``: a job per world (``run_world``), run here with the
+    progress lines as they come; its results' data are the table's rows."""
+
+    config: StudyConfig
+    log: Callable[[str], None] | None = None
+
+    @property
+    def run_job(self) -> Callable[[WorldJob], WorldOutcome]:
+        return partial(run_world, log=self.log)
+
+    def plan(self) -> list[WorldJob]:
+        return [WorldJob(world, self.config) for world in WORLDS]
+
+    def lines(self, job: WorldJob, outcome: WorldOutcome) -> list[str]:
+        return []                           # ``run_world`` logged every planner run
+
+    def collect(self, jobs: Sequence[WorldJob], outcomes: Sequence[WorldOutcome],
+                execution: Execution) -> Results[list[Row]]:
+        labels = {job.world: o.label for job, o in zip(jobs, outcomes)}
+        rows = [row for o in outcomes for row in o.rows]
+        return Results({"labels": labels, **execution.fields()}, rows)
+
+    def render(self, results: Results[list[Row]]) -> Rendered:
+        return render(results.data, self.config, results.summary["labels"])
+
+
+def run_study(config: StudyConfig, log: Callable[[str], None] = print) -> list[Row]:
+    """Run the comparison (``ModelBased`` on ``frame.run``, in this process) and write its
+    outputs into ``config.out``; returns the table's rows."""
     for path in config.policies.values():
         load_policy(path)                     # refuse a bad file before hours of planning
-    out = Path(config.out)
-    check_out(out)
-    rows: list[Row] = []
-    labels: dict[str, str] = {}
-    for world_name in WORLDS:
-        model = shape_formation_model(load_world(world_name), load_shape(SHAPE))
-        probs, label = policy_probabilities(config.policies.get(world_name), model)
-        labels[world_name] = label
-        gave_up: set[str] = set()
-        for h in config.horizons:
-            start = time.perf_counter()
-            value = memoryless_value(model, probs, h)
-            rows.append(Row(world_name, h, "policy", value, time.perf_counter() - start, "exact"))
-            for solver in config.solvers:
-                if solver in gave_up:
-                    rows.append(Row(world_name, h, solver, math.nan, 0.0, "not run"))
-                    continue
-                settings = GMAA_SETTINGS.get(solver, {"solver": solver})
-                options = {k: v for k, v in settings.items() if k != "solver"}
-                result = solve(model, settings["solver"], h, seed=config.seed,
-                               time_limit=config.time_limit, **options)
-                status = "finished" if result.finished else "did not finish"
-                if not result.finished and solver in EXACT:
-                    gave_up.add(solver)
-                upper = result.stats.get("upper_bound", math.nan) if solver == "gmaa-ice" \
-                    else math.nan
-                rows.append(Row(world_name, h, solver, result.value, result.seconds, status,
-                                upper))
-                log(f"{SHAPE} {world_name} h={h} {solver}: {result.value:.6g} "
-                    f"({result.seconds:.1f} s, {status})")
-            log(f"{SHAPE} {world_name} h={h} {label}: {value:.6g}")
-    write_rendered(out, render(rows, config, labels))
-    return rows
+    return frame.run(ModelBased(config, log), Path(config.out), log=log).data
 
 
 def render(rows: list[Row], config: StudyConfig, labels: dict[str, str]) -> Rendered:

@@ -19,19 +19,21 @@ to goal after training, their mean and worst, the longest training time (the tim
 is checked between iterations, so a long iteration overruns it) and how soon each seed's
 per-iteration evaluation first reached the row's stretch target. Settings are described
 from the runs' own configurations, so a table cannot name settings its runs did not have.
-The command writes it as ``DIR/table1.md`` and, with this invocation's runs and their
-"before" figures, ``DIR/table1.json``.
+The study (``Table1``, a ``frame.Study``: a job per row's untrained group and per run)
+writes it as ``DIR/table1.md`` and, with this invocation's runs and their "before"
+figures, ``DIR/table1.json``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
-from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, steps_to_goal
 from shapeform.learn import rundir
@@ -39,8 +41,10 @@ from shapeform.learn.config import EXECUTION_FIELDS, PRESETS, TrainConfig, flat_
 from shapeform.learn.run import eval_seed, task_of, train_job
 from shapeform.parallel import Executor, SerialExecutor
 from shapeform.policy import uniform_policy
+from shapeform.studies import frame
+from shapeform.studies.frame import Execution, Results
 from shapeform.studies.limits import Limit, gap, limit
-from shapeform.studies.reporting import markdown_table
+from shapeform.studies.reporting import Rendered, markdown_table
 
 
 @dataclass(frozen=True)
@@ -183,18 +187,124 @@ def plan_runs(out: str | Path, rows: Sequence[str], seeds: Sequence[int],
             for shape in rows for seed in seeds}
 
 
+@dataclass(frozen=True)
+class BeforeJob:
+    """The untrained group of row ``shape`` on ``episodes`` starts (``before``)."""
+
+    shape: str
+    changes: dict[str, Any]
+    episodes: int
+
+
+@dataclass(frozen=True)
+class RunJob:
+    """One (row, seed): train it into ``folder`` (or reuse it: ``reused``, decided before
+    any work)."""
+
+    shape: str
+    seed: int
+    config: TrainConfig
+    folder: str
+    reused: bool
+
+
+def run_table1_job(job: BeforeJob | RunJob, executor: Executor | None = None
+                   ) -> dict[str, Any] | tuple[dict[str, Any], float]:
+    """A job of the study: a ``BeforeJob``'s ``StepsToGoal.as_dict``, or a ``RunJob``'s
+    ``(summary, seconds)`` (``learn.run.train_job``); ``executor`` runs the job's estimates
+    and evaluations (it changes no number)."""
+    if isinstance(job, BeforeJob):
+        return before(job.shape, job.changes, job.episodes, executor).as_dict()
+    return train_job((job.config, job.folder), executor)
+
+
+@dataclass(frozen=True)
+class Table1:
+    """Tables I and II as a ``frame.Study``: a job per row's untrained group, then per
+    (row, seed) run (``plan_runs``), trained one after another here with ``executor``
+    running each run's estimates, or, with ``runs_at_once`` on a process pool of several
+    workers, one per worker at once, each serial inside (with one chain an estimate cannot
+    be split, and runs on separate cores keep their wall-clock budgets). Its results' data
+    are this invocation's ``RunResult``s; it renders the report of every finished run under
+    ``out`` (``collect``), beside the rows' exact limits when ``limits_cache`` is given
+    (``limits_for``)."""
+
+    out: Path
+    rows: Sequence[str]
+    seeds: Sequence[int]
+    changes: dict[str, Any]
+    time_scale: float
+    before_episodes: int
+    executor: Executor
+    runs_at_once: bool = False
+    limits_cache: Path | None = None
+
+    @property
+    def at_once(self) -> bool:
+        return (self.runs_at_once and self.executor.backend == "processes"
+                and self.executor.workers > 1)
+
+    @property
+    def run_job(self) -> Callable[[BeforeJob | RunJob], Any]:
+        return run_table1_job if self.at_once else partial(run_table1_job,
+                                                           executor=self.executor)
+
+    def plan(self) -> list[BeforeJob | RunJob]:
+        execution = {"backend": self.executor.backend, "workers": self.executor.workers}
+        planned = plan_runs(self.out, self.rows, self.seeds, self.changes, self.time_scale,
+                            execution)
+        jobs: list[BeforeJob | RunJob] = [BeforeJob(shape, self.changes, self.before_episodes)
+                                          for shape in dict.fromkeys(s for s, _ in planned)]
+        for (shape, seed), (config, folder) in planned.items():
+            reused = rundir.state(config, folder) == "finished"  # refuse another run now
+            if self.at_once:
+                config = config.replace(backend="serial", workers=0)
+            jobs.append(RunJob(shape, seed, config, str(folder), reused))
+        return jobs
+
+    def lines(self, job: BeforeJob | RunJob, outcome: Any) -> list[str]:
+        if isinstance(job, BeforeJob):
+            return []
+        if self.at_once:
+            return [f"{job.shape} seed {job.seed}: "
+                    + ("reused" if job.reused else
+                       f"trained ({outcome[0]['wall_seconds']:.0f} s training)")]
+        return [run_line(self._result(job, outcome, {}))]
+
+    def _result(self, job: RunJob, outcome: tuple[dict[str, Any], float],
+                befores: dict[str, dict[str, Any]]) -> RunResult:
+        summary, seconds = outcome
+        return RunResult(job.shape, job.config.world, job.seed, setting_label(self.changes),
+                         job.folder, befores.get(job.shape) or {"mean": math.nan,
+                                                                "episodes": 0},
+                         summary, seconds, job.reused)
+
+    def collect(self, jobs: Sequence[BeforeJob | RunJob], outcomes: Sequence[Any],
+                execution: Execution) -> Results[list[RunResult]]:
+        befores = {j.shape: o for j, o in zip(jobs, outcomes) if isinstance(j, BeforeJob)}
+        results = [self._result(j, o, befores) for j, o in zip(jobs, outcomes)
+                   if isinstance(j, RunJob)]
+        groups = collect([self.out])
+        limits = limits_for(groups, self.limits_cache) if self.limits_cache else {}
+        return Results({"groups": groups, "limits": limits, **execution.fields()}, results)
+
+    def render(self, results: Results[list[RunResult]]) -> Rendered:
+        groups, limits = results.summary["groups"], results.summary["limits"]
+        return Rendered(texts={REPORT: report_markdown(groups, limits),
+                               RESULTS: report_json(groups, results.data, limits)})
+
+
 def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
                  seeds: Sequence[int] = (0,), changes: dict[str, Any] | None = None,
                  time_scale: float = 1.0, before_episodes: int = 1000,
                  executor: Executor | None = None, runs_at_once: bool = False,
-                 log: Callable[[str], None] = print) -> list[RunResult]:
-    """Train (or reuse, or resume) every (row, seed) into ``out``'s run folders and
-    evaluate each row's untrained group; ``log`` gets one line per run as it ends.
-    ``executor`` runs each run's estimates and evaluations (it changes no number). With
-    ``runs_at_once`` and a process pool of several workers, the unfinished runs are
-    trained instead one per worker at once, each serial inside (``learn.run.train_job``): with
-    one chain an estimate cannot be split, and runs on separate cores keep their
-    wall-clock budgets."""
+                 log: Callable[[str], None] = print,
+                 limits_cache: str | Path | None = None) -> list[RunResult]:
+    """Train (or reuse, or resume) every (row, seed) into ``out``'s run folders, evaluate
+    each row's untrained group and write the report of ``out``'s finished runs
+    (``out/table1.md``, ``out/table1.json``; the rows' limits from ``limits_cache``, if
+    given): the study ``Table1`` on ``frame.run``. ``log`` gets one line per run as it
+    ends; returns this invocation's runs, in the plan's order."""
     changes = setting_changes(other=changes)
     unknown = [r for r in rows if r not in ROWS]
     if unknown:
@@ -203,35 +313,13 @@ def train_table1(out: str | Path, rows: Sequence[str] = tuple(ROWS),
         raise ShapeformError(f"time scale must be greater than 0, got {time_scale}")
     if before_episodes < 1:
         raise ShapeformError(f"before episodes must be at least 1, got {before_episodes}")
-    if Path(out).exists() and not Path(out).is_dir():
-        raise ShapeformError(f"{out}: exists and is not a folder")
     executor = executor or SerialExecutor()
-    execution = {"backend": executor.backend, "workers": executor.workers}
-    plan = {key: config for key, (config, _) in
-            plan_runs(out, rows, seeds, changes, time_scale, execution).items()}
-    reused = {key: rundir.state(config, run_folder(out, changes, *key)) == "finished"
-              for key, config in plan.items()}          # refuse another run before any work
-    done: dict[tuple[str, int], tuple[dict[str, Any], float]] = {}
-    if runs_at_once and executor.backend == "processes" and executor.workers > 1:
-        todo = [key for key in plan if not reused[key]]
-        jobs = [(plan[key].replace(backend="serial", workers=0),
-                 str(run_folder(out, changes, *key))) for key in todo]
-
-        def ended(i: int, result: tuple[dict[str, Any], float]) -> None:
-            log(f"{todo[i][0]} seed {todo[i][1]}: trained ({result[0]['wall_seconds']:.0f} "
-                "s training)")
-
-        done = dict(zip(todo, executor.map(train_job, jobs, on_result=ended)))
-    results, untrained = [], {}
-    for (shape, seed), config in plan.items():
-        if shape not in untrained:
-            untrained[shape] = before(shape, changes, before_episodes, executor).as_dict()
-        folder = run_folder(out, changes, shape, seed)
-        summary, seconds = done.get((shape, seed)) or train_job((config, folder), executor)
-        result = RunResult(shape, config.world, seed, setting_label(changes), str(folder),
-                           untrained[shape], summary, seconds, reused[(shape, seed)])
-        results.append(result)
-        log(run_line(result))
+    study = Table1(Path(out), tuple(rows), tuple(seeds), changes, time_scale, before_episodes,
+                   executor, runs_at_once, None if limits_cache is None else Path(limits_cache))
+    results = frame.run(study, Path(out), executor if study.at_once else None, log).data
+    if study.at_once:
+        for result in results:
+            log(run_line(result))
     return results
 
 
@@ -394,19 +482,14 @@ def _nan_free(value: Any) -> Any:
     return value
 
 
-def write_report(out: str | Path, groups: Sequence[Group],
-                 results: Sequence[RunResult] = (),
-                 limits: Limits | None = None) -> tuple[Path, Path]:
-    """Write ``out/table1.md`` (the report) and ``out/table1.json`` (the report's groups,
-    their limits and ``results``, this invocation's runs); returns their paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def report_json(groups: Sequence[Group], results: Sequence[RunResult] = (),
+                limits: Limits | None = None) -> str:
+    """``table1.json``: the report's groups, their limits and ``results`` (an
+    invocation's runs), NaN as null."""
     limits = limits or {}
-    write_text_atomic(out / REPORT, report_markdown(groups, limits))
     data = {"groups": [{**asdict(g), "mean": sum(g.afters) / len(g.afters),
                         "worst": max(g.afters),
                         "limit": _limit_dict(limits.get((g.shape, g.shared)))}
                        for g in groups],
             "runs": [asdict(r) for r in results]}
-    write_json_atomic(out / RESULTS, _nan_free(data))
-    return out / REPORT, out / RESULTS
+    return json.dumps(_nan_free(data), indent=2, sort_keys=True) + "\n"
