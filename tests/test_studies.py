@@ -11,11 +11,14 @@ import pytest
 
 from shapeform.cli import main
 from shapeform.parallel import ProcessExecutor
-from shapeform.policy import load_policy
+from shapeform.policy import load_policy, uniform_policy
+from shapeform.studies import groups
 from shapeform.studies.consistency import run_consistency
 from shapeform.studies.groups import find_runs
 from shapeform.studies.obstacles import WORLDS, run_obstacles
 from shapeform.studies.reporting import bootstrap_ci
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
 
 TINY_PG = {"iterations": 1, "estimate_steps": 20_000, "eval_episodes": 20,
            "final_eval_episodes": 20}
@@ -146,3 +149,32 @@ def test_parallel_groups_give_the_same_numbers(consistency_out, tmp_path):
     b = run_obstacles(tmp_path / "o2", executor=ProcessExecutor(2), **kwargs)
     assert a["per_group"] == b["per_group"]
     assert json.dumps(a["groups_info"]) == json.dumps(b["groups_info"])   # NaN-safe
+
+
+def test_an_evaluation_is_read_back_from_its_cache_only_for_the_same_key(tmp_path, monkeypatch):
+    """``evaluate_group(cache=...)``: a second evaluation of the same group, world, starts
+    and cap reads the episodes back (nothing is run); changing any of them runs anew."""
+
+    task = make_task(load_world("corner-block:tr"), load_shape("square4"))
+    policy = uniform_policy(task)
+    first = groups.evaluate_group(task, policy, 12, 3, 400, tmp_path)
+    assert len(list(tmp_path.glob("*.npz"))) == 1
+    ran = []
+    real = groups.formation_episodes
+
+    def counting(*args, **kwargs):
+        ran.append(args[2:])
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(groups, "formation_episodes", counting)
+    again = groups.evaluate_group(task, policy, 12, 3, 400, tmp_path)
+    assert ran == [] and np.array_equal(again.raw, first.raw)
+    assert again.regions == first.regions and again.max_steps == 400
+    fresh = groups.evaluate_group(task, policy, 12, 3, 400)     # no cache: run, the same
+    assert np.array_equal(fresh.raw, first.raw) and fresh.regions == first.regions
+    other_world = make_task(load_world("corner-block:tl"), load_shape("square4"))
+    for args in [(task, policy, 12, 4, 400), (task, policy, 13, 3, 400),
+                 (task, policy, 12, 3, 401), (other_world, policy, 12, 3, 400),
+                 (task, None, 12, 3, 400)]:
+        groups.evaluate_group(*args, tmp_path)
+    assert len(ran) == 1 + 5 and len(list(tmp_path.glob("*.npz"))) == 1 + 5

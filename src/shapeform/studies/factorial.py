@@ -122,6 +122,9 @@ class Factorial(GroupStudy):
     arms: tuple[Arm, ...] = ()
     corner_episodes: int = 500
     reuse: dict = field(default_factory=dict)
+    cache: Path | None = None
+    """A folder of evaluations to reuse (``groups.evaluate_group``: a reused arm's groups
+    were evaluated on these starts by the obstacle study), or None."""
     run_job = staticmethod(run_group)
 
     def plan(self) -> list[FactorialJob]:
@@ -132,7 +135,8 @@ class Factorial(GroupStudy):
                 source = Path(base) / f"gpomdp-{g}"
                 member = MemberJob("gpomdp", g, str(source), group_seed(self.seed, "gpomdp", g),
                                    arm.overrides, self.episodes, self.seed, self.max_steps,
-                                   self.corner_episodes)
+                                   self.corner_episodes,
+                                   None if self.cache is None else str(self.cache))
                 jobs.append(FactorialJob(arm.name, member, self.seed + g))
         return jobs
 
@@ -172,13 +176,14 @@ def run_factorial(out: Path, arm_list: list[Arm], groups: int, episodes: int, se
                   max_steps: int, corner_episodes: int, runs_dir: Path,
                   executor: Executor | None = None,
                   log: Callable[[str], None] = print,
-                  reuse: dict[str, Path] | None = None) -> list[dict[str, Any]]:
+                  reuse: dict[str, Path] | None = None,
+                  cache: Path | None = None) -> list[dict[str, Any]]:
     """Train (or reuse) ``groups`` gradient-ascent groups per arm, evaluate each in every
     world on the same starts, measure its determinism and write ``factorial.csv`` and
-    ``factorial.md`` into ``out`` (``Factorial``). Returns one row per arm, group and
-    world."""
+    ``factorial.md`` into ``out`` (``Factorial``; ``cache``: ``Factorial.cache``). Returns
+    one row per arm, group and world."""
     study = Factorial(runs_dir, groups, episodes, seed, max_steps, tuple(arm_list),
-                      corner_episodes, dict(reuse or {}))
+                      corner_episodes, dict(reuse or {}), cache)
     return frame.run(study, out, executor, log).summary["rows"]
 
 

@@ -10,6 +10,7 @@ and where its formation ended (``shapeform.corner`` regions); its statistics are
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from shapeform.atomic import write_atomic
 from shapeform.corner import formation_episodes, regions_of
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal, summarise
@@ -69,13 +71,50 @@ class Episodes:
 
 
 def evaluate_group(task: Task, policy: Policy | None, episodes: int, seed: int,
-                   max_steps: int) -> Episodes:
+                   max_steps: int, cache: Path | None = None) -> Episodes:
     """Evaluate ``policy`` (None: untrained) on ``episodes`` random starts of ``task``
-    (the evaluation streams of ``seed``; a ``q`` policy acts epsilon-greedily)."""
+    (the evaluation streams of ``seed``; a ``q`` policy acts epsilon-greedily).
+
+    With ``cache`` (a folder), an evaluation is kept there under ``evaluation_key`` and
+    read back instead of run again: the reproduction's studies evaluate the same group in
+    the same world on the same starts more than once (the HQL and untrained groups of both
+    training levels, level (b)'s groups in the factorial), and an evaluation is a function
+    of its key alone (seeded), so the copy is the same episodes."""
+    if cache is not None:
+        path = Path(cache) / f"{evaluation_key(task, policy, episodes, seed, max_steps)}.npz"
+        if path.is_file():
+            with np.load(path, allow_pickle=False) as data:
+                return Episodes(raw=data["raw"].copy(), regions=data["regions"].tolist(),
+                                max_steps=max_steps, seconds=float(data["seconds"]))
     start = time.perf_counter()
     raw, cells = formation_episodes(task, policy, episodes, seed, max_steps)
-    return Episodes(raw=raw, regions=regions_of(task, raw, cells), max_steps=max_steps,
-                    seconds=time.perf_counter() - start)
+    ep = Episodes(raw=raw, regions=regions_of(task, raw, cells), max_steps=max_steps,
+                  seconds=time.perf_counter() - start)
+    if cache is not None:
+        Path(cache).mkdir(parents=True, exist_ok=True)
+        write_atomic(path, lambda handle: np.savez(
+            handle, raw=ep.raw, regions=np.array(ep.regions, dtype=str),
+            seconds=np.float64(ep.seconds)))
+    return ep
+
+
+def evaluation_key(task: Task, policy: Policy | None, episodes: int, seed: int,
+                   max_steps: int) -> str:
+    """A digest of everything an evaluation's episodes depend on: the world's and the
+    goal's arrays, the policy's tables and kind (None: untrained), the starts' count and
+    seed, and the step cap."""
+    digest = hashlib.sha256()
+    for array in (task.grid0, task.free_idx, task.goal_offsets, task.goal_info):
+        digest.update(np.ascontiguousarray(array).tobytes())
+        digest.update(repr(array.shape).encode())
+    if policy is None:
+        digest.update(b"untrained")
+    else:
+        digest.update(np.ascontiguousarray(policy.theta, dtype=np.float64).tobytes())
+        digest.update(repr((policy.theta.shape, policy.kind, policy.epsilon, policy.agents,
+                            policy.symmetric)).encode())
+    digest.update(repr((task.symmetric, episodes, seed, max_steps)).encode())
+    return digest.hexdigest()[:32]
 
 
 def group_stats(ep: Episodes) -> dict[str, float]:

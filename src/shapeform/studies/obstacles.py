@@ -97,13 +97,16 @@ class MemberJob:
     seed: int
     max_steps: int
     corner_episodes: int
+    cache: str | None = None
+    """A folder of evaluations to reuse (``groups.evaluate_group``), or None."""
 
 
 def plan_members(runs_dir: Path, groups: int, seed: int, runs: list[Path],
                  overrides: dict[str, dict], episodes: int, max_steps: int,
-                 corner_episodes: int) -> list[MemberJob]:
+                 corner_episodes: int, cache: str | None = None) -> list[MemberJob]:
     """``groups`` groups per method, run folders found under ``runs`` first (sorted by
-    path), then new ones to train into ``runs_dir``; and the untrained group."""
+    path), then new ones to train into ``runs_dir``; and the untrained group (``cache``:
+    ``MemberJob.cache``)."""
     found = find_runs(runs)
     jobs = []
     for method in METHODS:
@@ -113,9 +116,9 @@ def plan_members(runs_dir: Path, groups: int, seed: int, runs: list[Path],
             jobs.append(MemberJob(
                 method, g, str(mine[g] if reuse else runs_dir / f"{method}-{g}"),
                 None if reuse else group_seed(seed, method, g), overrides.get(method, {}),
-                episodes, seed, max_steps, corner_episodes))
+                episodes, seed, max_steps, corner_episodes, cache))
     jobs.append(MemberJob("random", 0, "untrained", None, {}, episodes, seed, max_steps,
-                          corner_episodes))
+                          corner_episodes, cache))
     return jobs
 
 
@@ -152,12 +155,13 @@ def run_member(job: MemberJob) -> tuple[dict, dict[str, Episodes], list[str]]:
     info = {"method": job.method, "group": job.group, "source": job.source,
             "corner": corner, "basis": basis, "in_corner": in_corner, "on_walls": on_walls}
     episodes = {}
+    cache = None if job.cache is None else Path(job.cache)
     for world in WORLDS:
         spec = world_spec(world, corner)
         start = time.perf_counter()
         task = make_task(load_world(spec), shape)
         episodes[world] = ep = evaluate_group(task, policy, job.episodes, job.seed,
-                                              job.max_steps)
+                                              job.max_steps, cache)
         s = group_stats(ep)
         lines.append(f"  {spec:<22} mean {fmt(s['mean']):>10}  max {fmt(s['max']):>10}  "
                      f"censored {s['censored']:>3}  ({time.perf_counter() - start:.0f} s)")
@@ -175,12 +179,15 @@ class Obstacles(GroupStudy):
     corner_episodes: int = 500
     overrides: dict = field(default_factory=dict)
     label: str = ""
+    cache: Path | None = None
+    """A folder of evaluations to reuse (``groups.evaluate_group``), or None."""
     run_job = staticmethod(run_member)
 
     def plan(self) -> list[MemberJob]:
         return plan_members(self.runs_dir, self.groups, self.seed, list(self.runs),
                             self.overrides, self.episodes, self.max_steps,
-                            self.corner_episodes)
+                            self.corner_episodes,
+                            None if self.cache is None else str(self.cache))
 
     def lines(self, job: MemberJob, outcome: tuple[dict, dict[str, Episodes], list[str]]
               ) -> list[str]:
@@ -230,13 +237,15 @@ def run_obstacles(out: Path, groups: int = 3, episodes: int = 100, seed: int = 0
                   max_steps: int = DEFAULT_MAX_STEPS, runs: list[Path] | None = None,
                   corner_episodes: int = 500, overrides: dict[str, dict] | None = None,
                   log=print, runs_dir: Path | None = None,
-                  executor: Executor | None = None, label: str = "") -> dict:
+                  executor: Executor | None = None, label: str = "",
+                  cache: Path | None = None) -> dict:
     """Gather the groups, evaluate them in every world, write the outputs into ``out``
     (new run folders into ``runs_dir``, default ``out/runs``); returns the summary. The
-    groups run on ``executor`` (default: one after another here)."""
+    groups run on ``executor`` (default: one after another here); ``cache``: a folder of
+    evaluations to reuse (``groups.evaluate_group``)."""
     study = Obstacles(out / "runs" if runs_dir is None else runs_dir, groups, episodes, seed,
                       max_steps, tuple(runs or ()), corner_episodes, dict(overrides or {}),
-                      label)
+                      label, cache)
     return frame.run(study, out, executor, log).summary
 
 

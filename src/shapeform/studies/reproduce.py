@@ -48,6 +48,7 @@ from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
 from shapeform.studies.reproduce_more import (
+    EVALUATIONS,
     V_C_3X3_POLICY,
     fig2_jobs,
     paper_changes,
@@ -404,7 +405,8 @@ def run_levels(out: Path, b: Budget, execution: dict, log) -> dict[str, Any]:
         fig7 = obstacles.run_obstacles(
             study / "obstacles", b.obstacle_groups, b.study_episodes, 0, b.study_max_steps,
             [runs_dir], b.corner_episodes, {"gpomdp": pg, "hql": hql}, log=log,
-            runs_dir=runs_dir, executor=make_executor(**execution), label=LEVEL_TITLES[level])
+            runs_dir=runs_dir, executor=make_executor(**execution), label=LEVEL_TITLES[level],
+            cache=out / EVALUATIONS)
         levels[level] = {"consistency": fig5, "obstacles": fig7, "overrides": pg,
                          "hql_seconds": hql_seconds, "runs_dir": str(runs_dir),
                          "pg_seconds": _longest(runs_dir, "gpomdp", b.groups),

@@ -25,6 +25,10 @@ Budget = Any
 
 V_C_3X3_POLICY = "policies/line2-3x3-seed0.npz"
 """Section V-C's line2 policy in 3x3 (trained by the reproduction; 5x5's is Table I's)."""
+EVALUATIONS = Path("runs") / "evaluations"
+"""Where the reproduction keeps its groups' obstacle-world evaluations
+(``studies.groups.evaluate_group``'s cache): both levels' obstacle studies evaluate the same
+HQL and untrained groups, and the factorial level (b)'s groups, on the same starts."""
 
 
 def paper_changes(b: Budget) -> dict[str, Any]:
@@ -81,7 +85,8 @@ def run_level_b_apart(out: Path, b: Budget, execution: dict, log,
     rows = factorial.run_factorial(
         out / "studies" / "factorial", arm_list, b.obstacle_groups, b.study_episodes, 0,
         b.study_max_steps, b.corner_episodes, out / "runs" / "factorial",
-        make_executor(**execution), log, reuse={"ours": Path(levels["plateau"]["runs_dir"])})
+        make_executor(**execution), log, reuse={"ours": Path(levels["plateau"]["runs_dir"])},
+        cache=out / EVALUATIONS)
     return {"rows": rows, "arms": [asdict(a) for a in arm_list],
             "summary": factorial.arm_summary(rows)}
 
