@@ -15,7 +15,7 @@ from shapeform.cli import main
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
 from shapeform.learn.config import ONE_CHAIN, TrainConfig
-from shapeform.learn.run import train_job
+from shapeform.learn.run import eval_seed, train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, policy_task
 from shapeform.studies import ablation, claims
@@ -113,12 +113,13 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
     assert {r["shape"] for r in rows if r["beta"] == "0.5"} == {"square4", "line4"}
     assert {r["preset"] for r in rows} == {"defaults", "paper"}       # Tables I-II at both
     assert len({r["policy"] for r in rows}) == len(rows)
-    for r in rows:          # the policies re-evaluate to the table's figures (same cap)
+    for r in rows:          # each shipped policy replays its run's final evaluation exactly
         policy = load_policy(out / r["policy"])
         assert (out / r["policy"]).stat().st_size < 300_000      # a shared table, once
-        stats = steps_to_goal(policy_task(policy), policy, 2000, 424242, int(r["max_steps"]))
-        error = math.hypot(stats.sem, float(r["after_sem"]))
-        assert abs(stats.mean - float(r["after_mean"])) < 4.5 * error + 1e-9, r["policy"]
+        stats = steps_to_goal(policy_task(policy), policy, int(r["episodes"]),
+                              eval_seed(int(r["seed"]), True), int(r["max_steps"]))
+        assert math.isclose(stats.mean, float(r["after_mean"]), rel_tol=1e-12), r["policy"]
+        assert math.isclose(stats.sem, float(r["after_sem"]), rel_tol=1e-9), r["policy"]
     for r in rows:          # the limit where the chain fits (line2 in 5x5), else empty
         assert (r["limit"] != "") == (r["shape"] == "line2" and r["preset"] == "defaults")
         if r["limit"]:
@@ -148,11 +149,15 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
         assert rundir.state(config, folder) == "finished", folder
     # resuming: the tables' stage again reuses every finished run (the reproduction is not
     # run a second time; each stage reuses its runs the same way, through ensure_trained)
-    before = (out / "runs" / "table1").stat().st_mtime
+    def run_files():        # every run folder's files (the study's own report aside)
+        return {p: p.stat().st_mtime_ns for p in (out / "runs" / "table1").rglob("*")
+                if p.parent != out / "runs" / "table1"}
+
+    before = run_files()
     lines: list[str] = []
     run_tables(out, BUDGETS["smoke"], {"backend": "serial", "workers": 0}, lines.append)
     assert any("(reused)" in line for line in lines)
-    assert (out / "runs" / "table1").stat().st_mtime == before
+    assert run_files() == before and len(before) > 20
 
 
 def test_an_unknown_budget_is_refused(tmp_path, capsys):

@@ -118,17 +118,17 @@ class Budget:
 
 
 _SMALL = {"t_min": 5_000, "t_max": 40_000, "max_brackets": 3, "eval_episodes": 20,
-          "eval_budget": 200_000, "final_eval_episodes": 200, "eval_max_steps": 20_000}
+          "eval_budget": 200_000, "final_eval_episodes": 100, "eval_max_steps": 20_000}
 BUDGETS = {
     "smoke": Budget("smoke", time_scale=0.002, seeds=(0,), train={**_SMALL, **ONE_CHAIN},
                     before_episodes=50,
                     groups=2, obstacle_groups=1, study_episodes=20, study_max_steps=20_000,
                     hql_steps=20_000, paper_iterations=1, corner_episodes=30,
-                    figure_episodes=50, ablation_seconds=0.5, ablation_seeds=(0,),
+                    figure_episodes=50, ablation_seconds=0.3, ablation_seeds=(0,),
                     ablation_shapes=("square4",), ablation_fixed_t=20_000,
                     fig2_runs=(("line4", 1, (0,)), ("ring8", 1, (0,))),
                     ablation_obstacle_episodes=5, paper_rows=("square4",),
-                    modelbased_horizons=(1, 2), modelbased_seconds=1.0,
+                    modelbased_horizons=(1, 2), modelbased_seconds=0.4,
                     line2_3x3_seconds=0.5),
     "quick": Budget("quick", time_scale=0.1, seeds=(0, 1, 2), train=dict(ONE_CHAIN),
                     before_episodes=300,
