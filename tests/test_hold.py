@@ -213,3 +213,21 @@ def test_eval_hold_prints_the_held_steps_and_the_share(capsys):
                  "--hold", "3"]) == 0
     out = capsys.readouterr().out
     assert "held for 3 steps" in out and "first formations that held for 3 steps" in out
+
+
+def test_eval_hold_makes_the_per_iteration_evaluation_count_held_formations(tmp_path, capsys):
+    """The same run (one iteration, so the same policy) evaluated per iteration as steps to
+    goal and as steps to a formation held 5 steps: the latter can only be longer, and is
+    recorded in config.json."""
+    means = []
+    for hold in (0, 5):
+        out = tmp_path / f"run{hold}"
+        assert main(["train", "--shape", "line2", "--world", "4x4", "--out", str(out),
+                     "--iterations", "1", "--estimate-steps", "2000", "--eval-hold", str(hold),
+                     "--eval-max-steps", "5000", "--final-eval-episodes", "10",
+                     "--quiet"]) == 0
+        rows = (out / "history.csv").read_text().splitlines()
+        header, last = rows[0].split(","), rows[-1].split(",")
+        means.append(float(last[header.index("eval_steps_mean")]))
+        assert json.loads((out / "config.json").read_text())["eval"]["hold"] == hold
+    assert means[1] > means[0]

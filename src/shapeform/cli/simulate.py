@@ -117,7 +117,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="count an episode done when the shape has held for H steps (a goal "
                         "at H+1 consecutive times): report the steps to a held formation "
                         "(the step it appeared) and the share of first formations that "
-                        "held (0: steps to goal)")
+                        "held (0: steps to goal); a group that never holds runs to the cap, so "
+                        "give a --max-steps")
     p.add_argument("--worlds", default="", metavar="SPEC",
                    help="evaluate over a world set instead, a world drawn for every start "
                         "(as train --worlds: random:KEY=VALUE,..., a folder or a comma list; "

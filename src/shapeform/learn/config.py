@@ -65,6 +65,8 @@ class EvalConfig:
                                   "policy at the end", flag="final_eval_episodes")
     max_steps: int = setting(1_000_000, "step cap of an evaluation episode (longer ones are "
                              "censored and counted at the cap)", flag="eval_max_steps")
+    hold: int = setting(0, "the per-iteration evaluation counts the steps to a formation held "
+                        "this many steps (eval --hold; 0: steps to goal)", flag="eval_hold")
     select_by: str = setting("train", "the best policy: the lowest per-iteration evaluation "
                              "(eval) or, for gpomdp, the lowest training steps per goal of "
                              "the estimate at the new point (train: many more goals, so "
@@ -206,10 +208,9 @@ class TrainConfig:
     reset_after: int = setting(0, "training only, both learners: give up a start that has "
                                "not reached the goal after this many steps, for a fresh "
                                "random start, unrewarded (0: never, the paper's run)")
-    near_goal: int = setting(0, "training only, gpomdp: start every training start at a "
-                             "random goal placement with this many agents, chosen at random, "
-                             "moved to random empty cells (a curriculum's easy starts; 0: "
-                             "uniformly random starts, the paper's run)")
+    near_goal: int = setting(0, "training only, gpomdp: start at a random goal placement with "
+                             "this many agents, chosen at random, moved to random empty cells "
+                             "(a curriculum's easy starts; 0: uniform starts, the paper's)")
     goal_slack: int = setting(0, "training only, gpomdp, one world: also reward (and restart) "
                               "when all but this many agents fill a placement of the shape, "
                               "an intermediate goal (0: the exact shape only, the paper's)")
@@ -217,8 +218,8 @@ class TrainConfig:
                           "then a fresh start: the paper's run) or per-step (1 every step in "
                           "the shape, no fresh start there: section III's Dec-POMDP reward; "
                           "every start lasts reset_after > 0 steps)", choices=REWARDS)
-    held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a "
-                            "comma list): left out of a random set, refused in a listed one")
+    held_out: str = setting("", "worlds never trained on besides Fig. 6's (a folder or a list): "
+                            "left out of a random set, refused in a listed one")
     symmetric: bool = setting(False, "also accept the shape's rotations and reflections")
     method: str = setting("gpomdp", "learner: magradascent (the paper's MAGRADASCENT with "
                           "its GPOMDP estimates; stored as its old name, gpomdp) or hql "
@@ -227,8 +228,8 @@ class TrainConfig:
     # --- budget: the run stops at the first that is reached; 0 means no limit
     iterations: int = setting(0, "stop after this many iterations (0: no limit)")
     time_limit: float = setting(0.0, "stop after this many seconds of training (0: no limit)")
-    target_steps: float = setting(0.0, "stop once the evaluated steps-to-goal mean is at most "
-                                  "this (0: never)")
+    target_steps: float = setting(0.0, "stop once the per-iteration mean is at most this (0: "
+                                  "never)")
     # --- the sections
     eval: EvalConfig = field(default_factory=EvalConfig)
     gpomdp: GpomdpConfig = field(default_factory=GpomdpConfig)
@@ -437,8 +438,7 @@ def check_hql(h: HqlConfig, init_policy: str) -> None:
     if not 0.0 <= h.gamma <= 1.0:
         raise ShapeformError(f"gamma must be in [0, 1], got {h.gamma}")
     if not (0.0 < h.alpha <= 1.0 and 0.0 <= h.beta <= 1.0):
-        raise ShapeformError(
-            f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {h.alpha}, {h.beta}")
+        raise ShapeformError(f"need 0 < alpha <= 1 and 0 <= beta_h <= 1, got {h.alpha}, {h.beta}")
     if h.chunk < 1:
         raise ShapeformError("hql_steps must be >= 0 and hql_chunk >= 1")
     if init_policy:

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from shapeform.errors import ShapeformError, warn
-from shapeform.evaluate import steps_to_goal
+from shapeform.evaluate import steps_to_goal, steps_to_hold
 from shapeform.learn import rundir
 from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.learner import make_learner
@@ -282,8 +282,8 @@ class Run:
             episodes = min(episodes, max(MIN_EVAL_EPISODES, int(c.budget / spg)))
         if episodes <= 0:
             return math.nan, 0, 0
-        result = steps_to_goal(self.task, policy, episodes, eval_seed(self.config.seed),
-                               c.max_steps, executor=self.executor)
+        result = steps_to_hold(self.task, policy, episodes, eval_seed(self.config.seed),
+                               c.hold, c.max_steps, executor=self.executor).steps
         return result.mean, episodes, result.censored
 
     def _at_home(self, policy: Policy) -> Policy:
