@@ -31,6 +31,8 @@ QUICK: dict[str, list[str]] = {
     "gpomdp": ["--steps", "20000", "--repeat", "1"],
     "large_groups": ["docs/large-groups/square16-6x6.npz", "--episodes", "3",
                      "--max-steps", "2000"],
+    "optimum": ["--world", "3x3", "--seeds", "0", "--iterations", "3",
+                "--out", "{tmp}/optimum"],
     "parallel": ["--steps", "20000", "--repeat", "1", "--skip-runs"],
     "peers": ["--seconds", "0.05", "--repeats", "1", "--no-pogema", "--instances", "1,64"],
     "reference_table": ["--scale", "0.0001"],

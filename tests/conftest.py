@@ -185,11 +185,12 @@ def pytest_terminal_summary(terminalreporter) -> None:
 
 @pytest.fixture(scope="session")
 def line2_limits(tmp_path_factory) -> Path:
-    """A ``limits/`` folder holding line2 in 5x5's exact limit (one shared table; 20
-    restarts of ``exact.optimize``, the costliest step of Table I's report), computed once
-    for the session and copied by every test that reports that row (``share_limits``).
+    """A ``limits/`` folder holding line2 in 5x5's exact limit (one shared table;
+    ``limits.RESTARTS`` restarts of ``exact.optimize``, the costliest step of Table I's
+    report), computed once for the session and copied by every test that reports that row
+    (``share_limits``).
     Under pytest-xdist the workers share it through a lock: the first computes it."""
-    from shapeform.studies.limits import limit
+    from shapeform.studies.limits import RESTARTS, limit
 
     root = tmp_path_factory.getbasetemp()
     if os.environ.get("PYTEST_XDIST_WORKER"):
@@ -199,7 +200,7 @@ def line2_limits(tmp_path_factory) -> Path:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (folder / "done").is_file():
             found = limit("line2", "5x5", True, folder)
-            assert found is not None and found.restarts == 20
+            assert found is not None and found.restarts == RESTARTS
             (folder / "done").write_text("")
         fcntl.flock(lock, fcntl.LOCK_UN)
     return folder

@@ -117,6 +117,33 @@ def test_a_saved_ascent_survives_the_checkpoint():
     assert empty == RestartController(c.config)
 
 
+def test_an_annealed_floor_widens_from_its_start_and_from_the_initial_tables(tmp_path):
+    """anneal_start: an ascent's range widens by anneal_rate per iteration up to
+    theta_range, never from under the initial tables' widest row; the polished ascent's
+    widens from theta_range to polish_range, from its first polished iteration (kept by
+    the checkpoint); off (0), the ranges are fixed."""
+    from shapeform.policy import Policy, save_policy
+
+    config = _config(anneal_start=0.5, anneal_rate=0.25, theta_range=4.0, polish_range=8.0)
+    task = runmod.task_of(config)
+    learner = MaGradAscent(task, config)
+    assert [learner.theta_range(n) for n in (0, 2, 14, 50)] == [0.5, 1.0, 4.0, 4.0]
+    learner.iteration, learner.restarts.polish_start = 7, 4
+    assert learner.polish_range() == 4.5
+    learner.iteration = 100
+    assert learner.polish_range() == 8.0
+    restored = RestartController(learner.restarts.config)
+    restored.load(learner.restarts.arrays())
+    assert restored.polish_start == 4
+    theta = np.ones((1, 6561, 5))
+    theta[0, 3, 2] = 3.0                                  # a row 2 wide
+    save_policy(tmp_path / "init.npz", Policy(theta=np.repeat(theta, 2, axis=0)))
+    wide = MaGradAscent(task, config.replace(init_policy=str(tmp_path / "init.npz")))
+    assert wide.theta_range(0) == 2.0 and wide.theta_range(4) == 3.0
+    fixed = MaGradAscent(task, _config(anneal_start=0.0, theta_range=5.0))
+    assert fixed.theta_range(0) == 5.0 and fixed.polish_range() == 8.0
+
+
 def test_one_conjpomdp_step_moves_the_block_and_updates_its_direction():
     config = _config(shape="line2", world="3x3", estimate_steps=20_000)
     task = runmod.task_of(config)

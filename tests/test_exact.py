@@ -22,7 +22,7 @@ from shapeform.exact import (
     exact_steps,
     optimize,
 )
-from shapeform.exact.optimize import descend_from
+from shapeform.exact.optimize import descend, descend_from, parametrisation, widening
 from shapeform.policy import Policy, load_policy, save_policy, softmax
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import load_shape, load_world, parse_shape, parse_world
@@ -196,8 +196,8 @@ def test_shared_gradient_is_sum_of_agents():
 @pytest.mark.parametrize("shared", [True, False])
 def test_optimised_policy_is_better_and_matches_simulation(shared, tmp_path):
     task = task_of("3x3")
-    result = optimize(task, restarts=3, seed=1, shared=shared)
-    assert result.values.shape == (3,) and result.value == result.values.min()
+    result = optimize(task, restarts=2, seed=1, shared=shared)
+    assert result.values.shape == (2,) and result.value == result.values.min()
     assert result.value < exact_steps(task) / 5
     path = tmp_path / "best.npz"
     save_policy(path, result.policy)
@@ -206,19 +206,38 @@ def test_optimised_policy_is_better_and_matches_simulation(shared, tmp_path):
     assert np.all(policy.theta.max(axis=-1) - policy.theta.min(axis=-1) <= 2 * result.bound)
     assert exact_steps(task, policy) == pytest.approx(result.value, rel=1e-9)
     assert_matches_simulation(task, result.value, policy, 20_000)
-    again = optimize(task, restarts=3, seed=1, shared=shared)
+    again = optimize(task, restarts=2, seed=1, shared=shared)
     assert np.array_equal(again.values, result.values)
 
 
 def test_optimised_shared_table_serves_every_agent():
     task = task_of("5x5")
-    result = optimize(task, restarts=2, seed=0, shared=True)
+    result = optimize(task, restarts=1, seed=0, shared=True)     # the continuation
     assert result.policy.shared and result.policy.theta.shape[0] == 1   # one table, kept once
     assert result.policy.n_agents == task.n_agents
     assert result.value < 4.0 < exact_steps(task)
     unseen = np.ones(N_OBS, dtype=bool)
     unseen[build_chain(task).codes] = False
     assert np.all(result.policy.theta[:, unseen] == 1.0)
+
+
+def test_the_continuation_leaves_the_basin_the_direct_descent_falls_into():
+    """From the uniform policy, the descent in the full box ends in a worse basin than the
+    continuation through widening boxes (restart 0 of ``optimize``), which reaches 10/9
+    on line2 in 3x3; ``continuation=False`` is the direct descent from random tables."""
+    assert widening(8.0) == [1.0, 2.0, 4.0, 8.0] and widening(3.0) == [1.0, 2.0, 3.0]
+    assert widening(0.5) == [0.5]
+    task = task_of("3x3")
+    chain = build_chain(task)
+    param = parametrisation(chain, True)
+    direct = descend(chain, param, np.zeros(param.size), 8.0, 1000, 1e-10, "auto")[1]
+    found = optimize(task, restarts=1, chain=chain)
+    assert found.bound == 8.0 and found.value == pytest.approx(10 / 9, rel=1e-5)
+    assert direct > found.value * 1.02
+    old = optimize(task, restarts=2, seed=0, chain=chain, continuation=False)
+    rng = np.random.default_rng(0)
+    x0 = np.clip(rng.normal(0.0, 1.0, param.size), -8.0, 8.0)
+    assert old.values[0] == descend(chain, param, x0, 8.0, 1000, 1e-10, "auto")[1]
 
 
 def test_descending_from_a_policy_finds_its_basins_optimum():

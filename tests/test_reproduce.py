@@ -158,6 +158,13 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
     run_tables(out, BUDGETS["smoke"], {"backend": "serial", "workers": 0}, lines.append)
     assert any("(reused)" in line for line in lines)
     assert run_files() == before and len(before) > 20
+    # --refresh-limits rewrites the table and the report from results.json, training nothing
+    limit_row = next(r for r in rows if r["limit"])
+    assert main(["reproduce", "--out", str(out), "--refresh-limits"]) == 0
+    again = next(r for r in _csv(out / "table1.csv") if r["policy"] == limit_row["policy"])
+    assert again["above_limit"] == limit_row["above_limit"]      # the cached limit: the same
+    assert "exact limits recomputed at commit" in (out / "report.md").read_text(encoding="utf-8")
+    assert run_files() == before
 
 
 def test_an_unknown_budget_is_refused(tmp_path, capsys):

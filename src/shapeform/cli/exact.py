@@ -3,7 +3,9 @@
 Without ``--optimize``: the exact expected steps to goal of a policy (``random`` or a
 policy file) from a uniformly random start, solved on the task's absorbing chain. With
 ``--optimize``: the best memoryless policy by exact gradient (L-BFGS-B from ``--restarts``
-random tables), written as a normal policy file (``eval`` and ``show`` take it).
+starting tables, the first the uniform policy, each descended in a widening box:
+``shapeform.exact.optimize``), written as a normal policy file (``eval`` and ``show`` take
+it).
 
 BLAS runs on one thread here: the solves are small and sparse, and on a shared 2-core
 machine BLAS threads only fight each other (about 3x slower measured).
@@ -28,6 +30,7 @@ from shapeform.cli.common import (
 )
 from shapeform.errors import ShapeformError
 from shapeform.exact import MAX_SIZE, build_chain, exact_steps, optimize
+from shapeform.exact.optimize import DEFAULT_BOUND
 from shapeform.limits import MAX_RESTARTS
 from shapeform.policy import save_policy
 
@@ -57,14 +60,15 @@ def cmd_exact(args: argparse.Namespace) -> int:
 
 def _optimize(args: argparse.Namespace, task, chain, began: float) -> int:
     found = optimize(task, restarts=args.restarts, seed=args.seed, shared=args.shared_policy,
-                     bound=args.bound, chain=chain)
+                     bound=args.bound, chain=chain, continuation=args.continuation)
     save_policy(Path(args.out), found.policy)
     values = np.sort(found.values)
     result = {"shape": args.shape, "world": args.world,
               "tables": "shared" if found.shared else "per agent", "best": found.value,
               "restarts": len(values), "median": float(np.median(values)),
               "worst": float(values[-1]), "values": [float(v) for v in found.values],
-              "bound": found.bound, "parameters": found.parameters, "seed": args.seed,
+              "bound": found.bound, "continuation": args.continuation,
+              "parameters": found.parameters, "seed": args.seed,
               "policy": str(args.out), "states": chain.n_states,
               "seconds": time.perf_counter() - began}
     if args.json:
@@ -95,12 +99,19 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="find the best memoryless policy (needs --out)")
     p.add_argument("--out", default=None, help="with --optimize: the policy file to write")
     p.add_argument("--restarts", type=bounded_int(1, MAX_RESTARTS), default=20,
-                   help="with --optimize: random starting tables (default 20; --seed seeds "
+                   help="with --optimize: starting tables (default 20; with --continuation "
+                        "the first is the uniform policy, the others random; --seed seeds "
                         "them)")
     p.add_argument("--shared-policy", action=argparse.BooleanOptionalAction, default=True,
                    help="with --optimize: one table for all agents (default) or one per "
                         "agent")
-    p.add_argument("--bound", type=positive_float, default=4.0,
+    p.add_argument("--bound", type=positive_float, default=DEFAULT_BOUND,
                    help="with --optimize: every parameter in [-bound, bound], a floor under "
-                        "every action's probability so the chain stays absorbing (default 4)")
+                        "every action's probability so the chain stays absorbing (default "
+                        f"{DEFAULT_BOUND:g})")
+    p.add_argument("--continuation", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --optimize: each restart descends in boxes 1, 2, 4, ... up to "
+                        "--bound, the first restart from the uniform policy (default); "
+                        "--no-continuation: once in the full box from random tables (the "
+                        "optimiser before 2026-12-17)")
     p.set_defaults(func=cmd_exact)

@@ -7,10 +7,13 @@ import argparse
 from pathlib import Path
 
 from shapeform.cli.common import add_executor_arguments
-from shapeform.studies.reproduce import BUDGETS, reproduce
+from shapeform.studies.reproduce import BUDGETS, refresh_limits, reproduce
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    if args.refresh_limits:
+        refresh_limits(args.out, log=lambda line: print(line, flush=True))
+        return 0
     reproduce(args.out, args.budget, args.backend, args.workers,
               log=lambda line: print(line, flush=True))
     return 0
@@ -32,5 +35,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "times, 25 minutes on 2 cores with --backend processes --workers 2 "
                         "(docs/reproduction); paper: the full budgets "
                         "(hours; or a Ray cluster with --backend ray). Default: smoke")
+    p.add_argument("--refresh-limits", action="store_true",
+                   help="recompute the exact limits of the finished reproduction in DIR with "
+                        "the current optimiser and rewrite table1.csv, results.json and the "
+                        "report from its stored results (nothing is trained)")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_reproduce)

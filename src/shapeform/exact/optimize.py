@@ -9,16 +9,26 @@ table per agent: that *this* agent observes there); every other row keeps ``thet
 
 Floor under every action's probability: each parameter is bounded to ``[-bound, bound]``
 (L-BFGS-B box bounds), so every action has probability at least
-``1 / (1 + 4 exp(2 bound))`` (``bound = 4``: about 8.4e-5). Why: the support of ``Q`` is
-then the same for every admissible policy, namely that of the uniform policy, whose chain
+``1 / (1 + 4 exp(2 bound))`` (``bound = 8``: about 2.8e-8; 4: 8.4e-5). Why: the support
+of ``Q`` is then the same for every admissible policy, namely that of the uniform policy, whose chain
 ``build_chain`` has checked to be absorbing (a goal is reachable from every placement).
 So ``I - Q`` stays invertible and ``E`` finite and smooth on the whole box: a line search
 can never step into a policy that freezes the group (all agents waiting) or cycles forever.
 The optimum over the box approaches the unconstrained infimum as ``bound`` grows.
 
-Random restarts: restart ``r`` starts from ``theta ~ Normal(0, init_scale)`` clipped to the
-box, drawn from ``numpy.random.default_rng(seed)`` in restart order, so a seed gives the
-same restarts on any machine.
+Continuation (the default): every restart descends in a widening box, ``[-b, b]`` for
+``b = 1, 2, 4, ...`` below ``bound`` and then ``bound`` itself, each stage from the last
+stage's optimum. A narrow box smooths the landscape (every policy near the uniform one), and
+its optimum moves continuously as the box widens, so the descent follows it out of the
+near-uniform policies instead of falling into whichever basin the full box's gradient points
+at first: on line2 in 5x5, the direct descent from the uniform policy at bound 4 ends at
+3.4456 steps, the continuation at 3.1691 (and at bound 8, 3.16334, where 4 of 20 direct
+random restarts got).
+
+Restarts: restart 0 starts at the uniform policy (``theta = 0``), restart ``r > 0`` from
+``theta ~ Normal(0, init_scale)`` clipped to the box, drawn from
+``numpy.random.default_rng(seed)`` in restart order, so a seed gives the same restarts on
+any machine.
 """
 
 from __future__ import annotations
@@ -34,8 +44,8 @@ from shapeform.exact.gradient import value_and_gradient
 from shapeform.policy import Policy, task_metadata
 from shapeform.task import N_ACTIONS, N_OBS, Task
 
-DEFAULT_BOUND = 4.0
-"""Box ``[-bound, bound]`` on every free parameter (probability floor about 8.4e-5)."""
+DEFAULT_BOUND = 8.0
+"""Box ``[-bound, bound]`` on every free parameter (probability floor about 2.8e-8)."""
 DEFAULT_INIT_SCALE = 1.0
 """Standard deviation of the random starting tables."""
 
@@ -137,25 +147,47 @@ def descend_from(chain: Chain, policy: Policy, shared: bool = True,
     return full_policy(chain, param.theta(x)), value, iterations
 
 
+def widening(bound: float) -> list[float]:
+    """The boxes of a continuation to ``bound``: 1, 2, 4, ... below it, then ``bound``."""
+    boxes = []
+    b = 1.0
+    while b < bound:
+        boxes.append(b)
+        b *= 2.0
+    return [*boxes, float(bound)]
+
+
 def optimize(task: Task, *, restarts: int = 20, seed: int = 0, shared: bool = True,
              bound: float = DEFAULT_BOUND, init_scale: float = DEFAULT_INIT_SCALE,
              max_iter: int = 1000, tol: float = 1e-10, chain: Chain | None = None,
-             solver: str = "auto", max_size: int = MAX_SIZE) -> OptimizeResult:
+             solver: str = "auto", max_size: int = MAX_SIZE,
+             continuation: bool = True) -> OptimizeResult:
     """The best memoryless policy found by ``restarts`` L-BFGS-B runs on the exact value.
 
     ``shared``: one table for all agents, else one per agent. ``tol``: L-BFGS-B's relative
     reduction ``ftol``. ``chain``: the task's prebuilt chain (else built, up to
-    ``max_size``). ``solver``: as ``exact_steps``. Deterministic for ``seed``."""
+    ``max_size``). ``solver``: as ``exact_steps``. ``continuation``: each restart descends
+    in the widening boxes of ``widening(bound)`` (restart 0 from the uniform policy), else
+    once in the full box from random tables only (how version 0.2 optimised).
+    Deterministic for ``seed``; ``values[r]``, ``iterations[r]``: restart ``r``'s last
+    stage's value and every stage's iterations."""
     if restarts < 1:
         raise ShapeformError(f"optimize: restarts must be at least 1, not {restarts}")
     chain = build_chain(task, max_size) if chain is None else chain
     param = parametrisation(chain, shared)
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
+    boxes = widening(bound) if continuation else [float(bound)]
     runs = []
-    for _ in range(restarts):
-        x0 = np.clip(rng.normal(0.0, init_scale, param.size), -bound, bound)
-        runs.append(descend(chain, param, x0, bound, max_iter, tol, solver))
+    for r in range(restarts):
+        x0 = rng.normal(0.0, init_scale, param.size)
+        x = np.zeros(param.size) if continuation and r == 0 else x0
+        total = 0
+        for b in boxes:
+            x, value, iterations = descend(chain, param, np.clip(x, -b, b), b, max_iter, tol,
+                                           solver)
+            total += iterations
+        runs.append((x, value, total))
     values = np.array([r[1] for r in runs])
     best = int(np.argmin(values))
     return OptimizeResult(

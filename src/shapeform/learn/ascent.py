@@ -90,6 +90,9 @@ class MaGradAscent:
                                          slack=config.goal_slack, reward=config.reward)
         self._initial = initial_theta(config, self.tables)
         """the tables every ascent starts from (read once: a restart does not reread them)"""
+        self._initial_width = float(np.max(self._initial.max(axis=-1)
+                                           - self._initial.min(axis=-1)))
+        """the widest row of the initial tables: an annealed floor never starts under it"""
         self.ascent = self._fresh()
         self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()
                              if g.init_policy else "")
@@ -125,7 +128,31 @@ class MaGradAscent:
         refresh = [block] if c.refresh == "own" else [[j] for j in range(self.tables)]
         return Search(c, self._estimate, (self.iteration, k), self.schedule.goals(n),
                       self.schedule.floor(polishing),
-                      c.polish_range if polishing else c.theta_range, refresh)
+                      self.polish_range() if polishing else self.theta_range(n), refresh)
+
+    def polish_range(self) -> float:
+        """The polished ascent's floor range: ``polish_range``; annealed, from
+        ``theta_range`` ``anneal_rate`` wider each polished iteration up to it."""
+        c = self.config.gpomdp
+        if not c.anneal_start or not c.theta_range:
+            return c.polish_range
+        done = self.iteration - self.restarts.polish_start - 1
+        return min(c.polish_range, max(c.theta_range, self._initial_width)
+                   + c.anneal_rate * max(done, 0))
+
+    def theta_range(self, n: int) -> float:
+        """The floor's range in the ``n``-th iteration (from 0) of an unpolished ascent:
+        ``theta_range``, or annealed (``anneal_start``): from ``anneal_start`` (at least
+        the initial tables' widest row), ``anneal_rate`` wider each iteration, up to
+        ``theta_range``. Annealing is a continuation: the floor's optimum moves smoothly
+        as the floor widens, and the ascent follows it from the uniform policy, where
+        ascending at the full range from the start follows the gradient into whatever
+        basin it points at first."""
+        c = self.config.gpomdp
+        if not c.anneal_start or not c.theta_range:
+            return c.theta_range
+        begin = max(c.anneal_start, self._initial_width)
+        return min(c.theta_range, begin + c.anneal_rate * max(n, 0))
 
     # --- one iteration ----------------------------------------------------------------
 

@@ -114,6 +114,14 @@ class GpomdpConfig:
                         "inside a line search")
     theta_range: float = setting(5.0, "keep every row's parameters within this of the row's "
                                  "largest (a floor under every action's probability; 0: off)")
+    anneal_start: float = setting(0.0, "an ascent starts with this theta_range (or its "
+                                  "initial tables' widest row, if wider) and widens it by "
+                                  "anneal_rate per iteration up to theta_range, and a "
+                                  "polished one from theta_range up to polish_range: a "
+                                  "continuation from the uniform policy (0: theta_range "
+                                  "and polish_range from the start)")
+    anneal_rate: float = setting(0.1, "anneal_start: how much the range widens per "
+                                 "iteration")
     init_policy: str = setting("", "start from this policy file's softmax tables instead of "
                                "all ones (a curriculum; '': ones)")
     grad_tol: float = setting(0.0, "converged when every agent's g.g is below this (0: "
@@ -177,7 +185,7 @@ SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
 
 VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
                "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0,
-               "polish_after": 0, "chain_min": 1}
+               "polish_after": 0, "chain_min": 1, "anneal_start": 0.0}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
 added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
 or one written before they were added) was made by that learner and reads as it, so its

@@ -36,6 +36,8 @@ class RestartController:
     polishing: bool = False
     best_stall: float = math.inf
     """the lowest training steps per goal at which an ascent (polished or not) stalled"""
+    polish_start: int = 0
+    """the iteration before the polished ascent's first polished one"""
     saved: AscentState | None = None
     """the ascent that stalled at ``best_stall`` while polishing had to wait
     (polish_after), to be polished later; None once polished"""
@@ -82,6 +84,7 @@ class RestartController:
                       f"(steps per goal {ascent.steps_per_goal:.4g}, best "
                       f"{self.best_stall:.4g})")
         self.polishing = True
+        self.polish_start = iteration
         self.epoch_best = math.inf  # the polished ascent's own progress from here
         self.epoch_best_iteration = iteration
         return ascent
@@ -103,7 +106,7 @@ class RestartController:
     def arrays(self) -> dict[str, np.ndarray]:
         saved = self.saved.arrays() if self.saved is not None else {}
         return {"epoch": np.array([self.epoch_start, self.epoch_best_iteration,
-                                   self.restarts], dtype=np.int64),
+                                   self.restarts, self.polish_start], dtype=np.int64),
                 "epoch_best": np.array([self.epoch_best, self.best_stall]),
                 "polishing": np.array(self.polishing),
                 **{f"saved_{k}": v for k, v in saved.items()}}
@@ -111,8 +114,10 @@ class RestartController:
     def load(self, arrays: dict[str, np.ndarray]) -> None:
         """From a checkpoint (version 0.1's has no restarts: the defaults stay)."""
         if "epoch" in arrays:
-            self.epoch_start, self.epoch_best_iteration, self.restarts = (
-                int(v) for v in arrays["epoch"])
+            epoch = [int(v) for v in arrays["epoch"]]
+            self.epoch_start, self.epoch_best_iteration, self.restarts = epoch[:3]
+            # a checkpoint from before the polished floor widened has no polish_start
+            self.polish_start = epoch[3] if len(epoch) > 3 else self.epoch_best_iteration
             self.epoch_best, self.best_stall = (float(v) for v in arrays["epoch_best"])
             self.polishing = bool(arrays["polishing"])
         self.saved = (AscentState.from_arrays(arrays, prefix="saved_")
