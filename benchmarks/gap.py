@@ -7,8 +7,8 @@ within a time limit, each result evaluated independently on fresh starts.
 
 Prints the machine, one line per run (after training: mean of ``--episodes`` new starts,
 and the trained policy's exact value), and per task the limit (best memoryless policy,
-shared table, 20 restarts) with every seed's distance above it. Run folders and the limits
-go under ``--out`` (a finished run is reused).
+shared table, ``studies.limits``) with every seed's distance above it. Run folders and the
+limits go under ``--out`` (a finished run is reused).
 """
 
 from __future__ import annotations

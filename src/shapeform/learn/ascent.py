@@ -134,25 +134,26 @@ class MaGradAscent:
         """The polished ascent's floor range: ``polish_range``; annealed, from
         ``theta_range`` ``anneal_rate`` wider each polished iteration up to it."""
         c = self.config.gpomdp
-        if not c.anneal_start or not c.theta_range:
-            return c.polish_range
-        done = self.iteration - self.restarts.polish_start - 1
-        return min(c.polish_range, max(c.theta_range, self._initial_width)
-                   + c.anneal_rate * max(done, 0))
+        return self._annealed(c.theta_range, self.iteration - self.restarts.polish_start - 1,
+                              c.polish_range)
 
     def theta_range(self, n: int) -> float:
         """The floor's range in the ``n``-th iteration (from 0) of an unpolished ascent:
-        ``theta_range``, or annealed (``anneal_start``): from ``anneal_start`` (at least
-        the initial tables' widest row), ``anneal_rate`` wider each iteration, up to
-        ``theta_range``. Annealing is a continuation: the floor's optimum moves smoothly
-        as the floor widens, and the ascent follows it from the uniform policy, where
-        ascending at the full range from the start follows the gradient into whatever
-        basin it points at first."""
+        ``theta_range``, or annealed (``anneal_start``): from ``anneal_start``,
+        ``anneal_rate`` wider each iteration, up to ``theta_range``. Annealing is a
+        continuation: the floor's optimum moves smoothly as the floor widens, and the
+        ascent follows it from the uniform policy, where ascending at the full range from
+        the start follows the gradient into whatever basin it points at first."""
+        c = self.config.gpomdp
+        return self._annealed(c.anneal_start, n, c.theta_range)
+
+    def _annealed(self, begin: float, done: int, top: float) -> float:
+        """``top``, or with ``anneal_start`` set: ``begin`` (at least the initial tables'
+        widest row) plus ``anneal_rate`` per iteration ``done``, up to ``top``."""
         c = self.config.gpomdp
         if not c.anneal_start or not c.theta_range:
-            return c.theta_range
-        begin = max(c.anneal_start, self._initial_width)
-        return min(c.theta_range, begin + c.anneal_rate * max(n, 0))
+            return top
+        return min(top, max(begin, self._initial_width) + c.anneal_rate * max(done, 0))
 
     # --- one iteration ----------------------------------------------------------------
 

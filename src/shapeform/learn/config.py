@@ -59,8 +59,7 @@ class EvalConfig:
     episodes: int = setting(200, "random starts evaluated after every iteration (for the "
                             "curve and the best policy)", flag="eval_episodes")
     budget: int = setting(2_000_000, "cap on the simulated steps of one per-iteration "
-                          "evaluation (fewer episodes if needed, at least 20)",
-                          flag="eval_budget")
+                          "evaluation (fewer episodes if needed, at least 20)", flag="eval_budget")
     final_episodes: int = setting(1000, "random starts evaluated for the returned (best) "
                                   "policy at the end", flag="final_eval_episodes")
     max_steps: int = setting(1_000_000, "step cap of an evaluation episode (longer ones are "
@@ -83,8 +82,7 @@ class GpomdpConfig:
     shared_policy: bool = setting(True, "one table for all agents, its gradient the sum of "
                                   "the agents' (--no-shared-policy: one table per agent)")
     beta: float = setting(0.9, "GPOMDP discount beta in [0, 1) (paper eq. 6)")
-    step0: float = setting(1.0, "first line-search step, as the largest change of any "
-                           "parameter")
+    step0: float = setting(1.0, "first line-search step, as the largest change of any parameter")
     step_min: float = setting(1e-3, "s_min: smallest line-search step (largest parameter "
                               "change); the halving stops there")
     step_max: float = setting(8.0, "s_max: largest line-search step (largest parameter "
@@ -114,14 +112,10 @@ class GpomdpConfig:
                         "inside a line search")
     theta_range: float = setting(5.0, "keep every row's parameters within this of the row's "
                                  "largest (a floor under every action's probability; 0: off)")
-    anneal_start: float = setting(0.0, "an ascent starts with this theta_range (or its "
-                                  "initial tables' widest row, if wider) and widens it by "
-                                  "anneal_rate per iteration up to theta_range, and a "
-                                  "polished one from theta_range up to polish_range: a "
-                                  "continuation from the uniform policy (0: theta_range "
-                                  "and polish_range from the start)")
-    anneal_rate: float = setting(0.1, "anneal_start: how much the range widens per "
-                                 "iteration")
+    anneal_start: float = setting(0.0, "an ascent's theta_range starts here (at least its "
+                                  "tables' widest row) and widens by anneal_rate an iteration "
+                                  "to theta_range (polished: to polish_range); 0: off")
+    anneal_rate: float = setting(0.1, "anneal_start: the range's widening per iteration")
     init_policy: str = setting("", "start from this policy file's softmax tables instead of "
                                "all ones (a curriculum; '': ones)")
     grad_tol: float = setting(0.0, "converged when every agent's g.g is below this (0: "
@@ -136,8 +130,7 @@ class GpomdpConfig:
                                   "theta_range (a lower floor) until it stalls again (0: "
                                   "restart at once)")
     polish_after: int = setting(1, "restarts: polish only after this many restarts (the "
-                                "first ascents explore; then the best stalled one is "
-                                "polished)")
+                                "first ascents explore; then the best stalled one is polished)")
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
                               "to this many times t_min steps, doubling while the line "
                               "search cannot tell the gradient from its noise")
@@ -172,8 +165,7 @@ class HqlConfig:
     beta: float = setting(0.01, "HQL learning rate for negative delta", flag="beta_h")
     epsilon: float = setting(0.1, "HQL epsilon-greedy exploration (training and evaluation)")
     gamma: float = setting(0.9, "HQL discount (the paper gives none)")
-    steps: int = setting(5_000_000, "HQL training steps", flag="hql_steps",
-                         aliases=("steps",))
+    steps: int = setting(5_000_000, "HQL training steps", flag="hql_steps", aliases=("steps",))
     chunk: int = setting(250_000, "HQL steps per iteration", flag="hql_chunk")
     terminal: bool = setting(True, "HQL: a rewarded step is terminal (no bootstrap from the "
                              "fresh start)", flag="hql_terminal")
