@@ -48,12 +48,12 @@ def traced_run(config: TrainConfig, folder: Path,
     try:
         while run.budget_left():
             row = run.step()
-            if steps and row.get("simulated_steps", 0) >= steps:
-                break
             with threadpool_limits(limits=1):
                 value = exact_steps(run.task, run.learner.policy(), chain=chain)
             if value < best:
                 best, best_iteration = value, run.iteration
+            if steps and row.get("simulated_steps", 0) >= steps:
+                break
         summary = run.finish()
     finally:
         run.close()

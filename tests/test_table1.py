@@ -13,6 +13,7 @@ from shapeform.cli import main
 from shapeform.exact import exact_steps
 from shapeform.learn import rundir
 from shapeform.policy import load_policy
+from shapeform.studies.limits import RESTARTS
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -78,7 +79,7 @@ def test_the_report_sets_each_run_beside_the_exact_limit(table):
     uniform policy's; the report's gap is the mean's distance above it."""
     group = json.loads((table / "table1.json").read_text())["groups"][0]
     best = group["limit"]
-    assert best["shared"] and best["restarts"] == 20 and best["value"] <= best["median"]
+    assert best["shared"] and best["restarts"] == RESTARTS and best["value"] <= best["median"]
     task = make_task(load_world("5x5"), load_shape("line2"))
     policy = load_policy(table / "limits" / "limit-line2-5x5-shared.npz")
     assert exact_steps(task, policy) == pytest.approx(best["value"], rel=1e-9)

@@ -7,7 +7,8 @@ import argparse
 from pathlib import Path
 
 from shapeform.cli.common import add_executor_arguments
-from shapeform.studies.reproduce import BUDGETS, refresh_limits, reproduce
+from shapeform.studies.reproduce import BUDGETS, reproduce
+from shapeform.studies.reproduce_limits import refresh_limits
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
