@@ -57,3 +57,24 @@ $(POGEMA_VENV)/.installed-stamp:
 	$(POGEMA_VENV)/bin/python -m pip install --quiet --upgrade pip
 	$(POGEMA_VENV)/bin/python -m pip install --quiet 'pogema==1.4.*'
 	touch $@
+
+# The deep-RL libraries of examples/ and benchmarks/deeprl.py (Stable-Baselines3 through
+# SuperSuit, PufferLib, RLlib) in a virtualenv of their own, so that the core install stays
+# light; inside .venv/ so that git ignores it and `make clean` removes it. torch is pinned to
+# the CPU build (2.13.0, the release this machine's wheel cache holds); pufferlib-core pins a
+# CUDA torch 2.9.0, so it goes in without its dependencies and they are listed by hand (its C
+# extension, built for that torch, is optional: its package imports without it)
+DEEPRL_VENV ?= $(VENV)/deeprl
+DEEPRL_TORCH ?= torch==2.13.0
+.PHONY: deeprl-venv
+deeprl-venv: $(DEEPRL_VENV)/.installed-stamp
+
+$(DEEPRL_VENV)/.installed-stamp: pyproject.toml
+	$(PYTHON) -m venv $(DEEPRL_VENV)
+	$(DEEPRL_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(DEEPRL_VENV)/bin/python -m pip install --quiet '$(DEEPRL_TORCH)'
+	$(DEEPRL_VENV)/bin/python -m pip install --quiet '$(DEEPRL_TORCH)' \
+	    'stable-baselines3==2.9.*' 'supersuit==3.11.*' 'ray[rllib]>=2.9,<3' -e .
+	$(DEEPRL_VENV)/bin/python -m pip install --quiet --no-deps 'pufferlib-core==3.0.23'
+	$(DEEPRL_VENV)/bin/python -m pip install --quiet '$(DEEPRL_TORCH)' psutil rich rich-argparse
+	touch $@
