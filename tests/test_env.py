@@ -6,9 +6,12 @@ own test suite."""
 
 from __future__ import annotations
 
+import math
+import pickle
 import types
 import warnings
 
+import gymnasium
 import matplotlib.pyplot as plt
 import numpy as np
 import pettingzoo
@@ -28,7 +31,9 @@ from pettingzoo.utils import parallel_to_aec
 from shapeform import kernels, reference
 from shapeform.env import ENV_ID, VIEWS, ShapeFormationEnv, draw_image, register_env
 from shapeform.env import env as aec_env
+from shapeform.env.observation import ONEHOTS
 from shapeform.errors import ShapeformError
+from shapeform.kernels.vector import GOAL_REDRAWS
 from shapeform.task import MOVES, NEIGHBOURS, Task
 from shapeform.world import parse_shape, placements
 
@@ -298,8 +303,8 @@ def test_every_step_follows_the_contract(task, seed, actions):
 @PROPERTY
 @given(task=tasks(max_side=4, max_agents=4), seed=st.integers(0, 2**32 - 1))
 def test_starts_are_distinct_free_cells_and_the_goal_test_is_the_placements(task, seed):
-    """A start is ``n`` distinct free cells; one step of waiting ends the episode, without
-    reward, exactly when the start is a goal."""
+    """A start is ``n`` distinct free cells, never a goal unless every start is one (a
+    single agent, say); one step of waiting then ends the episode, without reward."""
     env = env_of(task)
     env.reset(seed=seed)
     start = cells_of(env)
@@ -307,7 +312,9 @@ def test_starts_are_distinct_free_cells_and_the_goal_test_is_the_placements(task
     assert all(task.world.is_free(*c) for c in start)
     _, rewards, terms, _, _ = env.step(joint(env, [WAIT] * task.n_agents))
     assert cells_of(env) == start
-    assert set(terms.values()) == {frozenset(start) in goal_sets(task)}
+    every = len(goal_sets(task)) == math.comb(task.world.n_free, task.n_agents)
+    assert (frozenset(start) in goal_sets(task)) == every
+    assert set(terms.values()) == {every}
     assert set(rewards.values()) == {0.0}
 
 
@@ -373,14 +380,34 @@ def test_symmetric_accepts_a_rotated_shape():
         ShapeFormationEnv(shape="line2", world="1x3")
 
 
-def test_random_starts_are_uniform_over_ordered_placements():
-    env = ShapeFormationEnv(shape="line2", world="3x1")
+def test_random_starts_are_uniform_over_the_ordered_placements_that_are_no_goal():
+    """line2 in 2x2: 2 of the 6 cell pairs are goals, so a start is drawn again with
+    probability 1/3 each time (0.5 goal starts per start, reported in the infos), and the
+    starts are uniform over the 8 ordered placements of the other 4 pairs."""
+    env = ShapeFormationEnv(shape="line2", world="2x2")
+    goals = goal_sets(env.task)
     counts: dict[tuple, int] = {}
-    for seed in range(3000):
-        env.reset(seed=seed)
+    redrawn = 0
+    for seed in range(4000):
+        _, infos = env.reset(seed=seed)
+        redrawn += infos["agent_0"]["goal_starts"]
+        assert {i["goal_starts"] for i in infos.values()} == {infos["agent_0"]["goal_starts"]}
         key = tuple(cells_of(env))
+        assert frozenset(key) not in goals
         counts[key] = counts.get(key, 0) + 1
-    assert len(counts) == 6 and all(abs(v - 500) < 100 for v in counts.values())
+    assert len(counts) == 8 and all(abs(v - 500) < 100 for v in counts.values())
+    assert abs(redrawn / 4000 - 0.5) < 0.05
+
+
+def test_a_task_whose_every_start_is_a_goal_still_starts_and_ends_after_one_step():
+    """One agent: every start is a goal; after ``GOAL_REDRAWS`` draws the start is kept,
+    and the episode ends after one step without reward."""
+    env = ShapeFormationEnv(shape=parse_shape("o"), world="3x3")
+    _, infos = env.reset(seed=0)
+    assert infos["agent_0"]["goal_starts"] == GOAL_REDRAWS
+    _, rewards, terms, truncs, _ = env.step({"agent_0": WAIT})
+    assert rewards == {"agent_0": 0.0} and terms == {"agent_0": True} and env.agents == []
+    assert truncs == {"agent_0": False}
 
 
 def test_truncates_at_max_cycles():
@@ -467,3 +494,74 @@ def test_the_view_table_decodes_every_code():
     for code in range(0, 3**8, 7):
         ring = [int(VIEWS[code][1 + dr, 1 + dc]) for dr, dc in NEIGHBOURS]
         assert ring == reference.decode(code) and VIEWS[code][1, 1] == 1
+
+
+# --- what deep-RL libraries need (issue 25) ------------------------------------------------
+
+def test_onehot_observations_are_flat_boxes_of_the_codes():
+    env = ShapeFormationEnv(shape="square4", world="7x7", observation="onehot")
+    codes = ShapeFormationEnv(shape="square4", world="7x7")
+    obs, _ = env.reset(seed=4)
+    code_obs, _ = codes.reset(seed=4)
+    space = env.observation_space("agent_0")
+    assert isinstance(space, gymnasium.spaces.Box) and space.shape == (24,)
+    for a in env.possible_agents:
+        assert obs[a].dtype == np.float32 and space.contains(obs[a])
+        assert np.array_equal(obs[a], ONEHOTS[code_obs[a]])
+        assert obs[a].reshape(8, 3).sum(axis=1).tolist() == [1.0] * 8
+
+
+def test_onehot_passes_pettingzoos_parallel_api_test():
+    parallel_api_test(ShapeFormationEnv(shape="line2", world="5x5", observation="onehot"),
+                      num_cycles=200)
+
+
+def test_the_constructors_seed_serves_resets_without_a_seed():
+    """SuperSuit never passes a seed to ``reset``: the constructor's does, and the episodes
+    after it go on with the stream, as after ``reset(seed=...)``."""
+    seeded = ShapeFormationEnv(shape="square4", world="7x7", seed=8)
+    plain = ShapeFormationEnv(shape="square4", world="7x7")
+    assert seeded.reset()[0] == plain.reset(seed=8)[0]
+    for _ in range(3):
+        seeded.step({a: WAIT for a in seeded.agents})
+        plain.step({a: WAIT for a in plain.agents})
+    assert seeded.reset()[0] == plain.reset()[0]
+    with pytest.raises(ShapeformError, match="seed"):
+        ShapeFormationEnv(seed=-1)
+
+
+def test_copies_taken_before_the_first_reset_have_streams_of_their_own():
+    """SuperSuit's ``concat_vec_envs_v1`` copies the environment by pickling it: the copies
+    must differ from each other and be the same for the same seed."""
+    def copies(seed):
+        env = ShapeFormationEnv(shape="line2", world="5x5", seed=seed)
+        return [pickle.loads(pickle.dumps(env)) for _ in range(4)]
+
+    starts = [tuple(c.reset()[0].values()) + tuple(map(tuple, c.state())) for c in copies(0)]
+    again = [tuple(c.reset()[0].values()) + tuple(map(tuple, c.state())) for c in copies(0)]
+    assert starts == again and len(set(starts)) == 4
+    env = copies(1)[0]
+    env.reset()
+    env.step({a: WAIT for a in env.agents})
+    copy = pickle.loads(pickle.dumps(env))  # after a reset: the same stream goes on
+    assert copy.reset()[0] == env.reset()[0]
+
+
+def test_truncation_is_flagged_in_the_infos_as_stable_baselines_reads_it():
+    env = ShapeFormationEnv(shape="ring8", world="5x5", max_cycles=2)
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step({a: WAIT for a in env.agents})
+    assert infos == {a: {} for a in env.possible_agents}
+    _, _, _, truncs, infos = env.step({a: WAIT for a in env.agents})
+    assert all(truncs.values())
+    assert infos == {a: {"TimeLimit.truncated": True} for a in env.possible_agents}
+    env = ShapeFormationEnv(shape=parse_shape("o.o"), world="4x1")
+    start_with(env, [(0, 0), (0, 1)])
+    *_, infos = env.step(joint(env, [1, 1]))
+    assert infos == {a: {"TimeLimit.truncated": False} for a in env.possible_agents}
+
+
+def test_render_mode_is_defined_in_the_metadata_and_as_an_attribute():
+    env = ShapeFormationEnv()
+    assert env.render_mode is None and "ansi" in env.metadata["render_modes"]
+    assert ShapeFormationEnv(render_mode="ansi").render_mode == "ansi"

@@ -77,7 +77,7 @@ def fingerprints() -> dict:
     instances = vector.InstanceArrays(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
                                 np.tile(task.free_idx, (g, 1)),
                                 np.array([1, 2, 3], np.uint64), np.zeros(g, np.bool_),
-                                np.zeros(g, np.int64))
+                                np.zeros(g, np.int64), np.zeros(g, np.int64))
     obs = np.zeros((g, n), np.int64)
     vector.reset_instances(tuple(task.kernel()), tuple(instances), obs)
     seen = [obs.tolist()]
@@ -88,8 +88,32 @@ def fingerprints() -> dict:
         ended = vector.step_instances(tuple(task.kernel()), tuple(instances), actions, 6,
                                    tuple(step))
         seen.append([int(ended)] + [a.tolist() for a in step] + [instances.pos.tolist()])
-    out["vector step_instances"] = seen
+    out["vector step_instances"] = seen + [instances.goal_starts.tolist()]
+    for name, task in (("one", one), ("set", sets)):
+        out[f"{name} lockstep"] = lockstep_run(task, rng)
     return out
+
+
+def lockstep_run(task, rng: np.random.Generator) -> list:
+    """``kernels.lockstep``: three blocks of 5 episodes stepped side by side to the end."""
+    from shapeform.kernels import lockstep
+
+    g, n = 3, task.n_agents
+    slots = lockstep.Slots(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
+                           np.tile(task.free_idx, (g, 1)), np.array([4, 5, 6], np.uint64),
+                           np.zeros(g, np.int64), np.zeros(g, np.int64),
+                           np.full(g, 5, np.int64), np.zeros(g, np.bool_),
+                           np.zeros((g, 5), np.int64))
+    obs, draws = np.zeros((g, n), np.int64), np.zeros((g, n))
+    lockstep.start_slots(tuple(task.kernel()), tuple(slots), obs)
+    seen = [obs.tolist()]
+    while slots.active.any():
+        lockstep.draw_uniforms(tuple(slots), draws)
+        actions = (draws * 5).astype(np.int64) if rng.random() < 0.5 \
+            else rng.integers(0, 5, size=(g, n))
+        recorded = lockstep.advance(tuple(task.kernel()), tuple(slots), actions, 12, obs)
+        seen.append([int(recorded), obs.tolist(), draws.tolist()])
+    return seen + [slots.results.tolist(), slots.states.tolist()]
 
 
 def test_kernels_compiled_equal_their_source_interpreted():

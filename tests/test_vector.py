@@ -5,6 +5,7 @@ Gymnasium face flattens the agents of all instances."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -13,16 +14,18 @@ import gymnasium
 import numpy as np
 import pytest
 from conftest import tasks
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from shapeform.env import VIEWS, ShapeFormationEnv
+from shapeform.env.observation import ONEHOTS
 from shapeform.errors import ShapeformError
 from shapeform.reference import is_goal, observe
 from shapeform.reference import vector as twin
 from shapeform.seeding import stream_state
-from shapeform.task import Task
+from shapeform.task import Task, make_task
 from shapeform.vector import SharedPolicyVectorEnv, VectorEnv
+from shapeform.world import load_world, parse_shape, placements
 
 
 def single_run(shape, world, seed: int, actions: np.ndarray, max_cycles: int,
@@ -90,7 +93,7 @@ def same(a: list, b: list) -> bool:
 ])
 def test_each_instance_is_the_single_env_seeded_seed_plus_i_bit_for_bit(shape, world,
                                                                      observation, max_cycles):
-    instances, steps, seed = 5, 120, 40
+    instances, steps, seed = 5, 300, 40
     rng = np.random.default_rng(7)
     envs = VectorEnv(shape, world, instances, seed=seed, observation=observation,
                      max_cycles=max_cycles)
@@ -105,8 +108,9 @@ def test_each_instance_is_the_single_env_seeded_seed_plus_i_bit_for_bit(shape, w
 
 
 def twin_run(task: Task, seed: int, instances: int, actions: np.ndarray,
-             max_cycles: int) -> list[list]:
-    """The plain-Python twin, driven as ``vector_run`` drives the kernel."""
+             max_cycles: int) -> tuple[list[list], list[twin.Instance]]:
+    """The plain-Python twin, driven as ``vector_run`` drives the kernel: its records and
+    its instances."""
     states = [int(stream_state(seed + g)[0]) for g in range(instances)]
     instance_list = [twin.seeded_instance(task.world, s) for s in states]
     records = [[(twin.start(task.world, task.shape, task.symmetric, grp), list(grp.cells))]
@@ -117,13 +121,16 @@ def twin_run(task: Task, seed: int, instances: int, actions: np.ndarray,
         for g, (s, grp) in enumerate(zip(steps, instance_list)):
             records[g].append((s.obs, s.reward, s.terminated, s.truncated, s.final_obs,
                                list(grp.cells)))
-    return records
+    return records, instance_list
 
 
 @settings(max_examples=25, deadline=None)
 @given(task=tasks(max_side=4, max_agents=3), seed=st.integers(0, 2**31),
        max_cycles=st.integers(1, 6), data=st.data())
 def test_the_kernel_equals_its_plain_python_twin(task, seed, max_cycles, data):
+    """(A task whose every start is a goal draws ``GOAL_REDRAWS`` starts each time, which the
+    twin takes 0.1 s for: the next test.)"""
+    assume(not every_start_is_a_goal(task))
     instances, steps = 3, 25
     actions = np.array(data.draw(st.lists(st.integers(0, 4), min_size=steps * instances *
                                           task.n_agents, max_size=steps * instances *
@@ -131,7 +138,8 @@ def test_the_kernel_equals_its_plain_python_twin(task, seed, max_cycles, data):
     envs = VectorEnv(task.shape, task.world, instances, max_cycles=max_cycles,
                      symmetric=task.symmetric)
     fast = vector_run(envs, actions, seed=seed)
-    slow = twin_run(task, seed, instances, actions, max_cycles)
+    slow, twins = twin_run(task, seed, instances, actions, max_cycles)
+    assert envs.goal_starts.tolist() == [grp.goal_starts for grp in twins]
     for g in range(instances):
         for k, (a, b) in enumerate(zip(fast[g], slow[g])):
             cells = [tuple(c) for c in a[-1].tolist()]
@@ -139,9 +147,27 @@ def test_the_kernel_equals_its_plain_python_twin(task, seed, max_cycles, data):
             assert same(a[:-1], b[:-1]), (g, k)
 
 
+def every_start_is_a_goal(task: Task) -> bool:
+    goals = {frozenset(p) for p in placements(task.world, task.shape, task.symmetric)}
+    return len(goals) == math.comb(task.world.n_free, task.n_agents)
+
+
+def test_the_kernel_equals_its_twin_where_every_start_is_a_goal():
+    task = make_task(load_world("3x2"), parse_shape("o"), symmetric=True)
+    assert every_start_is_a_goal(task)
+    envs = VectorEnv(task.shape, task.world, 2, max_cycles=1)
+    actions = np.zeros((3, 2, 1), dtype=np.int64)
+    fast = vector_run(envs, actions, seed=5)
+    slow, twins = twin_run(task, 5, 2, actions, 1)
+    assert envs.goal_starts.tolist() == [grp.goal_starts for grp in twins] == [4000] * 2
+    for g in range(2):
+        assert same([r[:-1] for r in fast[g]], [r[:-1] for r in slow[g]])
+        assert all(r[2] and r[1] == 0.0 for r in fast[g][1:])  # ends after a step, unrewarded
+
+
 def test_autoreset_is_same_step_with_the_final_observation_in_infos():
-    """All wait for one step with ``max_cycles=1``: an instance whose start was already a goal
-    terminates (reward 0), every other one is truncated; each restarts at once, its new
+    """All wait for one step with ``max_cycles=1``: no start is a goal (goal starts are drawn
+    again and counted), so every instance is truncated; each restarts at once, its new
     start's observations returned, its last ones (its start's) in ``infos``."""
     envs = VectorEnv("line2", "5x5", 64, seed=0, max_cycles=1)
     assert envs.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.SAME_STEP
@@ -149,15 +175,18 @@ def test_autoreset_is_same_step_with_the_final_observation_in_infos():
     start, _ = envs.reset()
     formed = np.array([is_goal(world, shape, [tuple(c) for c in cells.tolist()])
                        for cells in envs.state()])
-    assert 0 < formed.sum() < 64
+    assert not formed.any() and 0 < envs.goal_starts.sum() < 64  # about 1 start in 15
     obs, rewards, terms, truncs, infos = envs.step(np.full((64, 2), 4))
-    assert np.array_equal(terms, formed) and np.array_equal(truncs, ~formed)
+    assert not terms.any() and truncs.all()
     assert np.array_equal(rewards, np.zeros(64))
     assert np.array_equal(np.stack(infos["final_obs"]), start)
     assert infos["final_info"] == {} and infos["_final_info"].all()
     for g, cells in enumerate(envs.state()):
         assert obs[g].tolist() == observe(world, [tuple(c) for c in cells.tolist()])
     assert not np.array_equal(obs, start)
+    counted = envs.goal_starts
+    envs.reset(seed=0)
+    assert envs.goal_starts.sum() < counted.sum()  # a seeded reset counts afresh
 
 
 def test_seeding_reproduces_and_reset_without_a_seed_goes_on():
@@ -218,6 +247,21 @@ def test_view_observations_are_the_views_of_the_codes():
     assert v.shape == (16, 4, 3, 3) and v.dtype == np.int8
     assert np.array_equal(v, VIEWS[c]) and views.observation_space.contains(v)
     assert codes.observation_space.contains(c) and c.dtype == np.int64
+    onehots = VectorEnv("square4", "7x7", 16, seed=5, observation="onehot")
+    o, _ = onehots.reset()
+    assert o.shape == (16, 4, 24) and o.dtype == np.float32
+    assert np.array_equal(o, ONEHOTS[c]) and onehots.observation_space.contains(o)
+    c, *_ = codes.step(np.full((16, 4), 1))
+    o, *_ = onehots.step(np.full((16, 4), 1))
+    assert np.array_equal(o, ONEHOTS[c])
+
+
+def test_the_gymnasium_face_defines_render_mode_and_takes_onehot_observations():
+    envs = SharedPolicyVectorEnv("line2", "5x5", instances=3, seed=0, observation="onehot")
+    assert envs.render_mode is None and envs.metadata["render_modes"] == []
+    assert envs.single_observation_space == gymnasium.spaces.Box(0, 1, (24,), np.float32)
+    obs, _ = envs.reset()
+    assert obs.shape == (6, 24) and envs.observation_space.contains(obs)
 
 
 @pytest.mark.parametrize("kwargs", [{"num_envs": 0}, {"num_envs": 2.0}, {"seed": -3},

@@ -22,6 +22,10 @@ steps to goal, exactly); the episode ends at ``t_G + H``. A formation appearing 
 step cap is followed to its end; an episode with none is censored at the cap. The *share
 of first formations that hold* is, over the episodes whose shape appeared at all, the
 share whose first formation was the one that held.
+
+Any policy, a trained network say, is measured the same way by ``evaluate_policy``: a
+callable from a batch of observations to actions, run on the same blocks, streams,
+starts, cap and censoring, into the same statistics (see its docstring).
 """
 
 from __future__ import annotations
@@ -34,12 +38,15 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from shapeform import kernels, parallel
+from shapeform.env.observation import observation_table
 from shapeform.errors import ShapeformError
+from shapeform.kernels.lockstep import Slots, advance, draw_uniforms, start_slots
 from shapeform.limits import check_memory
 from shapeform.parallel import Executor, split
 from shapeform.policy import UNIFORM_CUM, Policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task
+from shapeform.vector.instances import check_actions
 
 EVAL_BLOCK = 250
 DEFAULT_MAX_STEPS = 10_000_000
@@ -333,3 +340,100 @@ def _bin(steps: np.ndarray) -> np.ndarray:
         octaves = np.log2(steps[big].astype(np.float64)) - 16
         out[big] = EXACT_BINS + np.floor(octaves * LOG_BINS_PER_OCTAVE).astype(np.int64)
     return out
+
+
+ROUND_SLOTS = 4096
+"""Blocks evaluate_policy steps in lockstep at once (a round): its batches hold up to this
+many episodes' agents."""
+
+
+def evaluate_policy(task: Task, act: Callable, episodes: int, seed: int,
+                    max_steps: int = DEFAULT_MAX_STEPS, observation: str = "code",
+                    uniforms: bool = False,
+                    on_block: Callable[[int], None] | None = None) -> StepsToGoal:
+    """Steps to goal of any policy ``act``, measured exactly as ``steps_to_goal`` measures
+    a table: the same blocks of ``EVAL_BLOCK`` episodes, each from the stream ``(EVAL, b)``
+    of ``seed``, the same random starts, 0 steps for a start that already is a goal, the
+    cap ``max_steps`` with censored episodes counted at it, the same statistics.
+
+    The blocks run side by side (``kernels.lockstep``; up to ``ROUND_SLOTS`` at once), one
+    episode of each at a time. Each step ``act`` gets one batch: ``observations``, a row
+    for each agent of each episode under way (row ``j * n + i`` is agent ``i`` of the
+    ``j``-th of them, the order of ``SharedPolicyVectorEnv``), in the form
+    ``observation`` names (``"code"``: int64 codes; ``"view"``: int8[3, 3]; ``"onehot"``:
+    float32[24], as the environments give them), and returns one action per row (any
+    integer array-like of that many values, a CPU tensor too). With ``uniforms``, it is
+    called as ``act(observations, uniforms)``, ``uniforms`` a float64 per row: the draws
+    ``steps_to_goal`` makes for those agents' actions. A table's sampling from them (the
+    first action whose cumulative probability exceeds the draw) gives, draw for draw,
+    ``steps_to_goal``'s numbers for that seed; a policy that ignores them still starts its
+    episodes where a table's start as long as its episodes last as long (the draws are
+    made either way). A bad action is refused (``ShapeformError``, naming it).
+    """
+    start = time.perf_counter()
+    table = observation_table(observation)
+    todo = blocks(episodes)
+    stream = (raw for r in range(0, len(todo), ROUND_SLOTS)
+              for raw in _lockstep_round(task, act, todo[r:r + ROUND_SLOTS], seed, max_steps,
+                                         table, uniforms, on_block))
+    return _statistics(stream, episodes, max_steps, start)
+
+
+def _lockstep_round(task: Task, act: Callable, todo: list[tuple[int, int]], seed: int,
+                    max_steps: int, table: np.ndarray | None, uniforms: bool,
+                    on_block: Callable[[int], None] | None) -> list[np.ndarray]:
+    """The raw results of the blocks ``todo``, stepped side by side, in block order."""
+    g, n = len(todo), task.n_agents
+    slots = Slots(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, dtype=np.int64),
+                  np.tile(task.free_idx, (g, 1)),
+                  np.array([stream_state(seed, EVAL, b)[0] for b, _ in todo], dtype=np.uint64),
+                  np.zeros(g, dtype=np.int64), np.zeros(g, dtype=np.int64),
+                  np.array([k for _, k in todo], dtype=np.int64), np.zeros(g, dtype=np.bool_),
+                  np.zeros((g, EVAL_BLOCK), dtype=np.int64))
+    kernel_task, arrays = tuple(task.kernel()), tuple(slots)
+    obs = np.zeros((g, n), dtype=np.int64)
+    draws = np.zeros((g, n), dtype=np.float64)
+    actions = np.zeros((g, n), dtype=np.int64)
+    start_slots(kernel_task, arrays, obs)
+    finished = ~slots.active
+    while True:
+        if on_block is not None:
+            for s in np.flatnonzero(~slots.active & ~finished):
+                on_block(int(slots.sizes[s]))
+        finished = ~slots.active
+        live = np.flatnonzero(slots.active)
+        if live.size == 0:
+            break
+        draw_uniforms(arrays, draws)
+        codes = obs[live].reshape(-1)
+        batch = codes if table is None else table[codes]
+        chosen = act(batch, draws[live].reshape(-1)) if uniforms else act(batch)
+        actions[live] = _checked_actions(chosen, live.size, n)
+        advance(kernel_task, arrays, actions, max_steps, obs)
+    return [slots.results[s, :k] for s, (_, k) in enumerate(todo)]
+
+
+def _checked_actions(chosen, episodes: int, n: int) -> np.ndarray:
+    """A policy's actions for ``episodes`` episodes of ``n`` agents, as int64[episodes, n],
+    or a ``ShapeformError`` naming the first bad one."""
+    array = np.asarray(chosen)
+    if array.size != episodes * n:
+        raise ShapeformError(f"the policy gave {array.size} actions for a batch of "
+                             f"{episodes * n} observations (one action for each)")
+    return check_actions(array.reshape(episodes, n), episodes, n)
+
+
+def table_act(policy: Policy | None, n_agents: int, greedy: bool = False) -> Callable:
+    """A table (``None``: the uniform policy) as ``evaluate_policy`` calls a policy with
+    ``uniforms=True``: ``act(codes, uniforms)`` samples each row's action from its agent's
+    cumulative row as the kernels do, so ``evaluate_policy(task, table_act(policy, n),
+    ..., uniforms=True)`` is ``steps_to_goal(task, policy, ...)`` draw for draw."""
+    cum, uniform = policy_arrays(policy, greedy)
+    agent = np.zeros(1, dtype=np.int64) if cum.shape[0] == 1 else np.arange(n_agents)
+
+    def act(codes: np.ndarray, uniforms: np.ndarray) -> np.ndarray:
+        tables = np.resize(agent, codes.shape[0])
+        rows = cum[tables, 0 if uniform else codes, :-1]
+        return (uniforms[:, None] >= rows).sum(axis=1)
+
+    return act

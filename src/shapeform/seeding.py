@@ -15,6 +15,8 @@ EVAL = 1
 TRAIN = 2
 SHOW = 3
 HQL = 4
+COPY = 5
+"""A copy of an environment taken before its first reset (``shapeform.env``)."""
 
 
 def stream_state(seed: int, *key: int) -> np.ndarray:

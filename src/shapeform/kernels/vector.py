@@ -15,8 +15,19 @@ padded cells and ``m`` free cells:
 - ``free``   int64[G, m]: each instance's free cells, shuffled in place by its random starts
   (``kernels.simulator.random_start``); a seeded reset puts them back in row-major order;
 - ``states`` uint64[G]: one SplitMix64 stream per instance (its only randomness: the starts);
-- ``start_goal`` bool[G]: the instance's current start is already a goal;
-- ``cycles`` int64[G]: steps since the instance's start.
+- ``start_goal`` bool[G]: the instance's current start is already a goal (only where every
+  start is one, see below);
+- ``cycles`` int64[G]: steps since the instance's start;
+- ``goal_starts`` int64[G]: how many starts of the instance were already a goal and were
+  drawn again (the environments' episodes never start formed: ``instance_start``).
+
+A start is drawn again while it already is a goal, up to ``GOAL_REDRAWS`` times in a row:
+such a start is an episode of 0 steps (SEMANTICS.md's evaluation), which an environment
+cannot hand over (``reset`` returns no ``terminated``), so the environment counts it in
+``goal_starts`` instead and its episodes are the others, each of at least one step. Only a
+task in which (nearly) every start is a goal, a single agent say, still starts formed
+after ``GOAL_REDRAWS`` draws; then ``start_goal`` is set and that episode ends after one
+step without reward.
 
 One step of an instance (``ShapeFormationEnv``'s contract): the moves, then the observations
 and the goal test; ``done = start_goal or formed``; reward 1.0 iff formed and the start was
@@ -45,10 +56,15 @@ from shapeform.kernels.rules import KernelTask, episode_outcome, is_goal
 from shapeform.kernels.simulator import random_start
 
 InstanceArrays = namedtuple("InstanceArrays", ["grids", "pos", "free", "states",
-                                               "start_goal", "cycles"])
+                                               "start_goal", "cycles", "goal_starts"])
 InstanceArrays.__doc__ = """The ``G`` instances' state (see the module docstring): ``grids``
 int8[G, L], ``pos`` int64[G, n], ``free`` int64[G, m], ``states`` uint64[G],
-``start_goal`` bool[G], ``cycles`` int64[G]."""
+``start_goal`` bool[G], ``cycles`` int64[G], ``goal_starts`` int64[G]."""
+
+GOAL_REDRAWS = 1000
+"""Goal starts drawn again in a row before one is kept (see the module docstring): a task
+with a start that is not a goal keeps a goal start with a probability of at most about
+``(1 - 1/C(m, n)) ** 1000``."""
 
 StepOut = namedtuple("StepOut", ["obs", "rewards", "terminated", "truncated", "final_obs"])
 StepOut.__doc__ = """What a step writes: ``obs`` int64[G, n], ``rewards`` float64[G],
@@ -85,13 +101,20 @@ def observe_instance(grids, pos, g, nbr, obs):
 @njit(cache=True)
 def instance_start(task, instances, g, obs):
     """A fresh random start for instance ``g`` (of the ``InstanceArrays`` value ``instances``) from
-    its stream ``states[g]``, observed into ``obs[g]``; ``start_goal[g]`` and
-    ``cycles[g]`` are set. Returns whether the start is already a goal."""
+    its stream ``states[g]``, drawn again while it already is a goal (at most
+    ``GOAL_REDRAWS`` times; each counted in ``goal_starts[g]``), observed into ``obs[g]``;
+    ``start_goal[g]`` and ``cycles[g]`` are set. Returns whether the start is a goal."""
     grids, pos = instances.grids, instances.pos
-    random_start(grids[g], pos[g], instances.free[g], instances.states[g:g + 1])
+    redraws = 0
+    while True:
+        random_start(grids[g], pos[g], instances.free[g], instances.states[g:g + 1])
+        formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
+                         task.width, task.height)
+        if not formed or redraws == GOAL_REDRAWS:
+            break
+        redraws += 1
+    instances.goal_starts[g] += redraws
     observe_instance(grids, pos, g, task.nbr, obs)
-    formed = is_goal(grids[g], pos[g], task.goal_offsets, task.goal_info, task.wp,
-                     task.width, task.height)
     instances.start_goal[g] = formed
     instances.cycles[g] = 0
     return formed

@@ -2,7 +2,8 @@
 
 An instance is its agents' cells, its list of free cells (row-major at a seeded reset, then
 shuffled in place by its random starts), its SplitMix64 stream, whether its start is
-already a goal, and its step count. It observes, steps and tests for the goal with the
+already a goal, its step count and how many goal starts it drew again (a start that is a
+goal is drawn again, up to ``GOAL_REDRAWS`` times in a row, as in the kernel). It observes, steps and tests for the goal with the
 contract's own ``observe``, ``step`` and ``is_goal`` (``reference.simulator``), and draws
 its starts exactly as the kernel does (a partial Fisher-Yates shuffle of the free list, one
 draw per agent), so a seeded run gives the same numbers in both.
@@ -14,6 +15,9 @@ from dataclasses import dataclass, field
 
 from shapeform.reference.simulator import SplitMix64, is_goal, observe, step
 from shapeform.world import Shape, World
+
+GOAL_REDRAWS = 1000
+"""Goal starts drawn again in a row before one is kept (``kernels.vector.GOAL_REDRAWS``)."""
 
 Cell = tuple[int, int]
 
@@ -27,6 +31,7 @@ class Instance:
     cells: list[Cell] = field(default_factory=list)
     start_goal: bool = False
     cycles: int = 0
+    goal_starts: int = 0
 
 
 @dataclass(frozen=True)
@@ -46,13 +51,19 @@ def seeded_instance(world: World, state: int) -> Instance:
 
 
 def start(world: World, shape: Shape, symmetric: bool, instance: Instance) -> list[int]:
-    """A fresh random start for ``instance``; returns its observations."""
+    """A fresh random start for ``instance``, drawn again while it is a goal (at most
+    ``GOAL_REDRAWS`` times); returns its observations."""
     free, m = instance.free, len(instance.free)
-    for i in range(shape.n):
-        j = i + int(instance.rng.uniform01() * (m - i))
-        free[i], free[j] = free[j], free[i]
-    instance.cells = free[: shape.n]
-    instance.start_goal = is_goal(world, shape, instance.cells, symmetric)
+    for redraw in range(GOAL_REDRAWS + 1):
+        for i in range(shape.n):
+            j = i + int(instance.rng.uniform01() * (m - i))
+            free[i], free[j] = free[j], free[i]
+        instance.cells = free[: shape.n]
+        instance.start_goal = is_goal(world, shape, instance.cells, symmetric)
+        if not instance.start_goal:
+            break
+        if redraw < GOAL_REDRAWS:
+            instance.goal_starts += 1
     instance.cycles = 0
     return observe(world, instance.cells)
 

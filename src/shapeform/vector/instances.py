@@ -9,13 +9,16 @@ acting in agent order. All instances are stepped by one call of
 |---|---|
 | Import | ``from shapeform.vector import VectorEnv`` |
 | Actions | ``int64[num_envs, n]`` (any integer dtype), each in ``0..4`` |
-| Observations | ``int64[num_envs, n]`` codes (``observation="code"``, the default) or ``int8[num_envs, n, 3, 3]`` views (``"view"``) |
+| Observations | ``int64[num_envs, n]`` codes (``observation="code"``, the default), ``int8[num_envs, n, 3, 3]`` views (``"view"``) or ``float32[num_envs, n, 24]`` one-hot cells (``"onehot"``, the form for deep-RL libraries; ``shapeform.env.observation``) |
 | Rewards | ``float64[num_envs]``: the instance's reward (every agent of the instance receives it) |
 | Terminated, truncated | ``bool[num_envs]`` |
 | Autoreset | same-step (``gymnasium.vector.AutoresetMode.SAME_STEP``) |
 
-Autoreset: an instance that terminates (forms the shape, or started formed) or is truncated
-(``max_cycles`` steps) is put at a fresh random start in the same ``step`` call. The
+Autoreset: an instance that terminates (forms the shape) or is truncated (``max_cycles``
+steps) is put at a fresh random start in the same ``step`` call. A start is never already
+formed: as in ``ShapeFormationEnv``, such a start is drawn again, and ``goal_starts``
+(``int64[num_envs]``) counts, per instance, the goal starts drawn again since its last
+seeded reset: 0-step episodes, for a client that measures steps to goal over episodes. The
 observation returned for it is its new start's; as in Gymnasium's same-step mode,
 ``infos["final_obs"]`` (an object array, ``None`` for instances that go on) holds the last
 observation of each instance that ended, ``infos["_final_obs"]`` marks them, and
@@ -40,10 +43,16 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium.spaces import Discrete, MultiDiscrete, Space
+from gymnasium.spaces import Box, Discrete, MultiDiscrete, Space
 from gymnasium.vector import AutoresetMode
 
-from shapeform.env.observation import VIEW_SIDE, VIEWS, check_observation, observation_space
+from shapeform.env.observation import (
+    ONEHOT_SIZE,
+    VIEW_SIDE,
+    check_observation,
+    observation_space,
+    observation_table,
+)
 from shapeform.env.parallel import build_task, fresh_state, seed_state
 from shapeform.errors import ShapeformError
 from shapeform.kernels.vector import InstanceArrays, reset_instances, step_instances
@@ -81,7 +90,10 @@ def check_actions(actions: Any, num_envs: int, n_agents: int) -> np.ndarray:
 class VectorEnv:
     """``num_envs`` independent shape-formation instances (see the module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP,
+                                          "render_modes": []}
+    render_mode = None
+    """No rendering here (``ShapeFormationEnv`` renders one instance)."""
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
                  num_envs: int = 1, seed: int | None = None, observation: str = "code",
@@ -91,6 +103,7 @@ class VectorEnv:
             raise ShapeformError(f"num_envs {num_envs!r}: must be a whole number >= 1")
         self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
         self.observation = check_observation(observation)
+        self._table = observation_table(observation)
         per_instance = 8 * (2 * self.task.grid0.size + 12 * self.task.n_agents + 4)
         check_memory(float(num_envs) * per_instance,
                      f"num_envs {num_envs:,} instances of {self.task.shape.name} in "
@@ -109,20 +122,29 @@ class VectorEnv:
         self._instances = InstanceArrays(
             np.tile(t.grid0, (g, 1)), np.full((g, self.n_agents), -1, dtype=np.int64),
             np.tile(t.free_idx, (g, 1)), np.zeros(g, dtype=np.uint64),
-            np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64))
+            np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64),
+            np.zeros(g, dtype=np.int64))
         self._seeded = False
         self._pos = self._instances.pos
         self._inst_tuple = tuple(self._instances)
         self._final = np.zeros((g, self.n_agents), dtype=np.int64)
 
-    def _batched_observation_space(self) -> MultiDiscrete:
+    def _batched_observation_space(self) -> Space:
         if self.observation == "code":
             return MultiDiscrete(np.full((self.num_envs, self.n_agents), N_OBS))
+        if self.observation == "onehot":
+            return Box(0.0, 1.0, (self.num_envs, self.n_agents, ONEHOT_SIZE), dtype=np.float32)
         side = (VIEW_SIDE, VIEW_SIDE)
         return MultiDiscrete(np.full((self.num_envs, self.n_agents, *side), 3), dtype=np.int8)
 
     def _form(self, codes: np.ndarray) -> np.ndarray:
-        return codes if self.observation == "code" else VIEWS[codes]
+        return codes if self._table is None else self._table[codes]
+
+    @property
+    def goal_starts(self) -> np.ndarray:
+        """``int64[num_envs]``: each instance's goal starts drawn again since its last seeded
+        reset (see the module docstring)."""
+        return self._instances.goal_starts.copy()
 
     def reset(self, seed: int | None = None,
               options: dict | None = None) -> tuple[np.ndarray, dict]:
@@ -140,6 +162,7 @@ class VectorEnv:
             instances.grids[:] = self.task.grid0
             instances.free[:] = self.task.free_idx
             instances.pos[:] = -1
+            instances.goal_starts[:] = 0
         codes = np.empty((self.num_envs, self.n_agents), dtype=np.int64)
         reset_instances(self._kernel_task, self._inst_tuple, codes)
         return self._form(codes), {}

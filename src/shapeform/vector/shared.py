@@ -12,8 +12,12 @@ in one numba call.
 |---|---|
 | Import | ``from shapeform.vector import SharedPolicyVectorEnv`` |
 | ``single_action_space`` | ``Discrete(5)`` |
-| ``single_observation_space`` | ``Discrete(6561)`` (``observation="code"``) or ``MultiDiscrete(full((3, 3), 3), int8)`` (``"view"``) |
+| ``single_observation_space`` | ``Discrete(6561)`` (``observation="code"``), ``MultiDiscrete(full((3, 3), 3), int8)`` (``"view"``) or ``Box(0, 1, (24,), float32)`` (``"onehot"``) |
 | ``metadata["autoreset_mode"]`` | ``AutoresetMode.SAME_STEP`` |
+| ``render_mode`` | ``None`` (``metadata["render_modes"]`` is empty) |
+
+Stable-Baselines3 refuses a Gymnasium vector environment; ``shapeform.vector.sb3`` adapts
+this one to its ``VecEnv`` (seeding, truncation, ``render_mode``).
 
 In the same-step mode, the observation returned for an agent whose instance ended is its
 instance's new start; ``infos["final_obs"]`` (object array, one entry per agent, ``None``
@@ -37,7 +41,8 @@ from shapeform.world import Shape, World
 class SharedPolicyVectorEnv(gymnasium.vector.VectorEnv):
     """All agents of ``instances`` shape-formation instances as one Gymnasium vector env."""
 
-    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP}
+    metadata: ClassVar[dict[str, Any]] = {"autoreset_mode": AutoresetMode.SAME_STEP,
+                                          "render_modes": []}
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
                  instances: int = 1, seed: int | None = None, observation: str = "code",
