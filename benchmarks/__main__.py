@@ -21,6 +21,8 @@ QUICK: dict[str, list[str]] = {
     "anytime": ["--tasks", "square4", "--seeds", "0", "--seconds", "0.5", "--at", "0.5",
                 "--out", "{tmp}/anytime"],
     "chains": ["--repeat", "1", "--steps", "20000"],
+    "deeprl_throughput": ["--seconds", "0.05", "--repeats", "1", "--instances", "16",
+                          "--tasks", "line2:5x5"],
     "distribution": ["--show", "0"],
     "exact": ["--restarts", "1", "--episodes", "200", "--tasks", "1"],
     "gap": ["--tasks", "line2:3x3", "--seeds", "0", "--seconds", "0.5", "--episodes", "50",

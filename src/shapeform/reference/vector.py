@@ -13,11 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from shapeform.kernels.vector import GOAL_REDRAWS  # the one bound both sides keep
 from shapeform.reference.simulator import SplitMix64, is_goal, observe, step
 from shapeform.world import Shape, World
-
-GOAL_REDRAWS = 1000
-"""Goal starts drawn again in a row before one is kept (``kernels.vector.GOAL_REDRAWS``)."""
 
 Cell = tuple[int, int]
 
