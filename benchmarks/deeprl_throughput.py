@@ -31,6 +31,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from benchmarks.machine import describe
 from shapeform.env.observation import ONEHOTS
 from shapeform.vector import VectorEnv
 
@@ -149,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     counts = [int(x) for x in args.instances.split(",")]
     tasks = [tuple(t.split(":")) for t in args.tasks.split(",")]
+    print(describe())
     missing = [m for m, _ in LIBRARIES if not installed(m)]
     if missing:
         print(f"skipped (not installed here: {', '.join(missing)}; make deeprl-venv, then "
