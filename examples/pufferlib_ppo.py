@@ -17,15 +17,14 @@ the tables are measured.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import pufferlib.vector
 import torch
+from deeprl_common import parser_for, report
 from torch import nn
 
-from shapeform.evaluate import evaluate_policy
 from shapeform.task import N_ACTIONS
 from shapeform.vector.puffer import puffer_env
 
@@ -109,21 +108,10 @@ def acting(agent: Agent, deterministic: bool):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--shape", default="line2")
-    parser.add_argument("--world", default="5x5")
-    parser.add_argument("--seconds", type=float, default=90.0, help="training wall time")
+    parser = parser_for(__doc__)
     parser.add_argument("--instances", type=int, default=256, help="instances per env")
     parser.add_argument("--horizon", type=int, default=32, help="steps per PPO batch")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-cycles", type=int, default=200, help="training episode cap")
-    parser.add_argument("--episodes", type=int, default=2000, help="evaluation episodes")
-    parser.add_argument("--eval-seed", type=int, default=1)
-    parser.add_argument("--eval-max-steps", type=int, default=10_000)
-    parser.add_argument("--argmax-max-steps", type=int, default=200)
     args = parser.parse_args()
-
-    torch.set_num_threads(1)  # two threads on a loaded 2-core machine: 10x slower calls
     torch.manual_seed(args.seed)
     envs = pufferlib.vector.make(
         puffer_env, env_kwargs={"shape": args.shape, "world": args.world,
@@ -142,15 +130,7 @@ def main() -> None:
     print(f"{args.shape} in {args.world}: PPO on PufferLib's Serial vectorisation, "
           f"{envs.num_agents} agents, seed {args.seed}: {steps:,} agent-steps in "
           f"{seconds:.0f} s")
-    task = envs.driver_env.vector.task
-    for deterministic in (False, True):
-        cap = args.argmax_max_steps if deterministic else args.eval_max_steps
-        stats = evaluate_policy(task, acting(agent, deterministic), args.episodes,
-                                seed=args.eval_seed, max_steps=cap, observation="onehot")
-        print(f"  {'argmax' if deterministic else 'sampled'} actions: steps to goal "
-              f"{stats.mean:.3f} +- {stats.sem:.3f} (sem) over {stats.episodes} episodes, "
-              f"median {stats.median:g}, censored {stats.censored} at "
-              f"{stats.max_steps:,} ({stats.seconds:.1f} s)")
+    report(envs.driver_env.vector.task, lambda d: acting(agent, d), args)
     envs.close()
 
 

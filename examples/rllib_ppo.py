@@ -13,12 +13,12 @@ evaluator measures the module as the tables are measured.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 import ray
 import torch
+from deeprl_common import parser_for, report
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -26,7 +26,6 @@ from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 from ray.tune.registry import register_env
 
 from shapeform.env import parallel_env
-from shapeform.evaluate import evaluate_policy
 
 
 def make_env(config: dict) -> ParallelPettingZooEnv:
@@ -46,20 +45,9 @@ def acting(module, deterministic: bool):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--shape", default="line2")
-    parser.add_argument("--world", default="5x5")
-    parser.add_argument("--seconds", type=float, default=90.0, help="training wall time")
+    parser = parser_for(__doc__)
     parser.add_argument("--envs", type=int, default=8, help="environments in the runner")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-cycles", type=int, default=200, help="training episode cap")
-    parser.add_argument("--episodes", type=int, default=2000, help="evaluation episodes")
-    parser.add_argument("--eval-seed", type=int, default=1)
-    parser.add_argument("--eval-max-steps", type=int, default=10_000)
-    parser.add_argument("--argmax-max-steps", type=int, default=200)
     args = parser.parse_args()
-
-    torch.set_num_threads(1)  # two threads on a loaded 2-core machine: 10x slower calls
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     env_config = {"shape": args.shape, "world": args.world, "max_cycles": args.max_cycles,
                   "seed": args.seed}
@@ -88,14 +76,7 @@ def main() -> None:
           f"{args.envs} environments, seed {args.seed}: {steps:,} agent-steps in "
           f"{seconds:.0f} s")
     module = algo.get_module("shared")
-    for deterministic in (False, True):
-        cap = args.argmax_max_steps if deterministic else args.eval_max_steps
-        stats = evaluate_policy(task, acting(module, deterministic), args.episodes,
-                                seed=args.eval_seed, max_steps=cap, observation="onehot")
-        print(f"  {'argmax' if deterministic else 'sampled'} actions: steps to goal "
-              f"{stats.mean:.3f} +- {stats.sem:.3f} (sem) over {stats.episodes} episodes, "
-              f"median {stats.median:g}, censored {stats.censored} at "
-              f"{stats.max_steps:,} ({stats.seconds:.1f} s)")
+    report(task, lambda d: acting(module, d), args)
     algo.stop()
     ray.shutdown()
 

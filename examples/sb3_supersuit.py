@@ -25,12 +25,12 @@ import time
 import numpy as np
 import supersuit as ss
 import torch
+from deeprl_common import parser_for, report
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import set_random_seed
 
 from shapeform.env import parallel_env
-from shapeform.evaluate import evaluate_policy
 from shapeform.vector.sb3 import sb3_vec_env
 
 
@@ -67,25 +67,11 @@ def vector_env(args: argparse.Namespace):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--shape", default="line2")
-    parser.add_argument("--world", default="5x5")
-    parser.add_argument("--seconds", type=float, default=90.0, help="training wall time")
+    parser = parser_for(__doc__)
     parser.add_argument("--copies", type=int, default=8, help="environment copies")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-cycles", type=int, default=200, help="training episode cap")
-    parser.add_argument("--episodes", type=int, default=2000, help="evaluation episodes")
-    parser.add_argument("--eval-max-steps", type=int, default=10_000,
-                        help="evaluation step cap, sampled actions (censored episodes "
-                             "count at it)")
-    parser.add_argument("--argmax-max-steps", type=int, default=200,
-                        help="evaluation step cap, argmax actions (which can deadlock)")
-    parser.add_argument("--eval-seed", type=int, default=1)
     parser.add_argument("--vec", choices=("supersuit", "shapeform"), default="supersuit")
     parser.add_argument("--out", help="save the trained model here (.zip)")
     args = parser.parse_args()
-
-    torch.set_num_threads(1)  # two threads on a loaded 2-core machine: 10x slower calls
     set_random_seed(args.seed)
     venv = vector_env(args)
     model = PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, n_epochs=4, gamma=0.95,
@@ -100,14 +86,7 @@ def main() -> None:
         model.save(args.out)
     task = venv.envs.vector.task if args.vec == "shapeform" else \
         parallel_env(shape=args.shape, world=args.world).task
-    for deterministic in (False, True):
-        cap = args.argmax_max_steps if deterministic else args.eval_max_steps
-        stats = evaluate_policy(task, acting(model, deterministic), args.episodes,
-                                seed=args.eval_seed, max_steps=cap, observation="onehot")
-        print(f"  {'argmax' if deterministic else 'sampled'} actions: steps to goal "
-              f"{stats.mean:.3f} +- {stats.sem:.3f} (sem) over {stats.episodes} episodes, "
-              f"median {stats.median:g}, censored {stats.censored} at "
-              f"{stats.max_steps:,} ({stats.seconds:.1f} s)")
+    report(task, lambda d: acting(model, d), args)
 
 
 if __name__ == "__main__":
