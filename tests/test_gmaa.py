@@ -7,6 +7,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from shapeform.decpomdp.planners.bayesian_game import (
     solve_am,
     solve_exact,
 )
-from shapeform.decpomdp.planners.forward import Clock, Forward
+from shapeform.decpomdp.planners.forward import Clock, Forward, OutOfTime
 from shapeform.decpomdp.planners.gmaa import _Search
 from shapeform.decpomdp.planners.heuristics import Heuristic
 from shapeform.decpomdp.planners.partial_policy import Node
@@ -279,8 +280,47 @@ def test_time_limit_reports_a_certified_gap():
     result = gmaa(dectiger(), 5, solver="gmaa", heuristic="qmdp", time_limit=0.2)
     assert not result.finished and not result.stats["certified"]
     st_ = result.stats
-    assert st_["upper_bound"] >= 7.026450983203114 - 1e-9 >= result.value - 1e-9
+    assert st_["upper_bound"] >= OPTIMUM_TIGER_5 - 1e-9 >= result.value - 1e-9
     assert st_["gap"] == pytest.approx(st_["upper_bound"] - result.value)
+
+
+OPTIMUM_TIGER_5 = 7.026450983203114
+"""DecTiger's optimum at h = 5 (``optimal-values.txt``; ``test_known_optima`` checks it)."""
+
+
+@pytest.mark.parametrize("solver,heuristic", [("gmaa", "qmdp"), ("gmaa-ice", "qbg")])
+def test_a_stop_at_any_point_keeps_the_bounds_around_the_optimum(monkeypatch, solver,
+                                                                 heuristic):
+    """The deadline passing at the k-th clock check, for k from the root's bounding, its
+    seeding (the deepening run) to the search proper: the upper bound is never below the
+    optimum, nor the value above it (a stop while the root was being seeded once reported
+    the incumbent's value as the upper bound), and the gap is their difference."""
+    checks = {"left": 0}
+
+    class Deadline(Clock):
+        def check(self) -> None:
+            checks["left"] -= 1
+            if checks["left"] < 0:
+                raise OutOfTime
+
+    monkeypatch.setattr(gmaa_module(), "Clock", Deadline)
+    stopped = 0
+    for k in (0, 5, 30, 60, 150, 400, 900, 3000):
+        checks["left"] = k
+        result = gmaa(dectiger(), 5, solver=solver, heuristic=heuristic, time_limit=60)
+        st_ = result.stats
+        assert st_["upper_bound"] >= OPTIMUM_TIGER_5 - 1e-9, k
+        assert result.value <= OPTIMUM_TIGER_5 + 1e-9, k
+        assert st_["gap"] == pytest.approx(st_["upper_bound"] - result.value), k
+        if result.finished:
+            assert result.value == pytest.approx(OPTIMUM_TIGER_5, abs=1e-9)
+        stopped += not result.finished
+    assert stopped >= 4
+
+
+def gmaa_module():
+    """The module ``gmaa`` lives in (the package's name ``gmaa`` is the function)."""
+    return sys.modules[gmaa.__module__]
 
 
 def test_deepening_seeds_the_lower_bound_with_the_shorter_optimum():

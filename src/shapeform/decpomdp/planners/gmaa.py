@@ -161,6 +161,8 @@ class _Search:
         self.max_types = 0
         self.last_report = time.perf_counter()
         self.root_f = math.inf
+        self.searching = False
+        """The root is on the open list: until then, a stop leaves only the root's bound."""
 
     # -- the search -------------------------------------------------------------------
     def run(self) -> PlanResult:
@@ -175,6 +177,8 @@ class _Search:
             upper = max(self.lower, self.root_f)
         elif finished:
             upper = self.lower
+        elif not self.searching:      # stopped while bounding or seeding the root
+            upper = max(self.lower, self.root_f)
         else:
             upper = max(self.lower, min(self.root_f, self._upper(current)))
         found = self.best is not None or self.best_table is not None
@@ -215,6 +219,7 @@ class _Search:
             self._seed(root)
         self.seeded_lower = self.lower
         self._push(root)
+        self.searching = True
         while self.open:
             neg_f, _, _, node = heapq.heappop(self.open)
             self.current = node
