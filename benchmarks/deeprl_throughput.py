@@ -11,6 +11,9 @@ needs, one-hot observations (the form a network takes), for each task and instan
 - ``PufferLib Multiprocessing``: the same on 2 worker processes (shared memory);
 - ``SB3 VecEnv``: ``shapeform.vector.sb3_vec_env`` (``step_async``/``step_wait``, the infos
   list SB3 needs);
+- ``PufferLib PettingZoo emulation``: ``pufferlib.emulation.PettingZooPufferEnv`` of the
+  single PettingZoo environment, 64 of them under ``Serial`` (PufferLib's path for any
+  PettingZoo environment), for scale;
 - ``SuperSuit``: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(env), copies)`` of the
   single PettingZoo environment, the tutorial path, for scale.
 
@@ -97,7 +100,31 @@ def puffer_rates(shape: str, world: str, instances: int, seconds: float,
         rates[name] = best_rate(lambda t, e=envs, a=actions: e.step(a[t % POOL]), envs.num_agents,
                                 seconds, repeats)
         envs.close()
+    rates.update(emulation_rates(shape, world, instances, seconds, repeats))
     return rates
+
+
+def emulation_rates(shape: str, world: str, instances: int, seconds: float,
+                    repeats: int) -> dict[str, float]:
+    import pufferlib.emulation
+    import pufferlib.vector
+
+    from shapeform.env import parallel_env
+
+    def make(buf=None, seed=None):
+        return pufferlib.emulation.PettingZooPufferEnv(
+            env_creator=parallel_env, env_kwargs={"shape": shape, "world": world,
+                                                  "observation": "onehot", "seed": seed or 0},
+            buf=buf)
+
+    copies = min(instances, 64)  # a Python loop over copies, as SuperSuit's
+    envs = pufferlib.vector.make(make, backend=pufferlib.vector.Serial, num_envs=copies,
+                                 seed=0)
+    envs.reset(seed=0)
+    actions = pool(envs.num_agents, np.int32)
+    rate = best_rate(lambda t: envs.step(actions[t % POOL]), envs.num_agents, seconds, repeats)
+    envs.close()
+    return {f"PufferLib PettingZoo emulation ({copies} copies)": rate}
 
 
 def sb3_rates(shape: str, world: str, instances: int, seconds: float,
