@@ -161,8 +161,7 @@ class _Search:
         self.max_types = 0
         self.last_report = time.perf_counter()
         self.root_f = math.inf
-        self.searching = False
-        """The root is on the open list: until then, a stop leaves only the root's bound."""
+        self.searching = False      # the root is on the open list (before: only its bound)
 
     # -- the search -------------------------------------------------------------------
     def run(self) -> PlanResult:
@@ -173,12 +172,10 @@ class _Search:
         except OutOfTime:
             finished = False
         current = self.current
-        if self.bg_solver == "am":
+        if self.bg_solver == "am" or not self.searching:    # or stopped before the search
             upper = max(self.lower, self.root_f)
         elif finished:
             upper = self.lower
-        elif not self.searching:      # stopped while bounding or seeding the root
-            upper = max(self.lower, self.root_f)
         else:
             upper = max(self.lower, min(self.root_f, self._upper(current)))
         found = self.best is not None or self.best_table is not None
@@ -237,10 +234,8 @@ class _Search:
                 "max_types": self.max_types, "heuristic_beliefs": self.heur.beliefs_visited}
 
     def _upper(self, current: Node | None) -> float:
-        tops = [-e[0] for e in self.open]
-        if current is not None:
-            tops.append(current.f)
-        return max([self.lower, *tops]) if tops else self.lower
+        tops = [-e[0] for e in self.open] + ([] if current is None else [current.f])
+        return max([self.lower, *tops])
 
     def _report(self) -> None:
         if self.progress is None:
