@@ -36,6 +36,8 @@ QUICK: dict[str, list[str]] = {
     "optimum": ["--world", "3x3", "--seeds", "0", "--iterations", "3",
                 "--out", "{tmp}/optimum"],
     "parallel": ["--steps", "20000", "--repeat", "1", "--skip-runs"],
+    "perturbations": ["--steps", "2000", "--repeat", "1", "--baseline-src", "src",
+                      "--processes", "1"],
     "peers": ["--seconds", "0.05", "--repeats", "1", "--no-pogema", "--instances", "1,64"],
     "reference_table": ["--scale", "0.0001"],
     "runaway": ["--iterations", "1"],

@@ -24,17 +24,21 @@ from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
 
-def kernel_rate(task, cum, uniform, steps, repeats=7):
-    """Best of ``repeats`` timed runs (after a warm-up that compiles): agent-steps/s."""
+def kernel_rate(task, cum, uniform, steps, repeats=7, clock=time.perf_counter):
+    """Best of ``repeats`` timed runs (after a warm-up that compiles) under the task's
+    perturbations (``Task.perturbations``; off for a plain task): agent-steps/s, timed
+    by ``clock`` (wall time; ``time.process_time``: this process's CPU time, which a busy
+    machine's other work does not count into)."""
     empty_cells = np.zeros((0, task.n_agents), dtype=np.int64)
     empty_rewards = np.zeros(0, dtype=np.int8)
 
     def once(n):
         state = np.array([1], dtype=np.uint64)
-        start = time.perf_counter()
-        kernels.continuing_run(task.kernel(), cum, uniform, n, kernels.Training(0, 0, 0), state,
+        start = clock()
+        kernels.continuing_run(task.kernel(), cum, uniform, n,
+                               kernels.Training(0, 0, 0, 0, task.perturbations.kernel()), state,
                                empty_cells, empty_rewards)
-        return time.perf_counter() - start
+        return clock() - start
 
     once(1000)
     best = min(once(steps) for _ in range(repeats))

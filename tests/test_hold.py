@@ -53,7 +53,8 @@ def _waiting(n_agents: int) -> np.ndarray:
 def test_steps_to_hold_kernel_equals_twin(task, seed, uniform, hold, cap):
     cum = _policy(task, seed, uniform)
     out, first, s = np.zeros(6, np.int64), np.zeros(6, np.int64), state(seed)
-    censored = kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, hold, s, out, first)
+    censored = kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, hold, s, out, first,
+                                     kernels.NO_PERTURBATIONS)
     twin, twin_first, twin_state = reference.steps_to_hold(task, cum, uniform, 6, cap, hold,
                                                            seed)
     assert out.tolist() == twin and first.tolist() == twin_first
@@ -71,12 +72,14 @@ def test_hold_zero_is_steps_to_goal_and_first_formations_are_its_steps(task, see
     cum = _policy(task, seed, uniform)
     goal, s_goal = np.zeros(6, np.int64), state(seed)
     kernels.steps_to_goal(task.kernel(), cum, uniform, 6, cap, s_goal, goal,
-                          np.zeros((0, task.n_agents), np.int64))
+                          np.zeros((0, task.n_agents), np.int64), kernels.NO_PERTURBATIONS)
     zero, first0, s_zero = np.zeros(6, np.int64), np.zeros(6, np.int64), state(seed)
-    kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, 0, s_zero, zero, first0)
+    kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, 0, s_zero, zero, first0,
+                          kernels.NO_PERTURBATIONS)
     assert zero.tolist() == goal.tolist() and int(s_zero[0]) == int(s_goal[0])
     out, first = np.zeros(6, np.int64), np.zeros(6, np.int64)
-    kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, hold, state(seed), out, first)
+    kernels.steps_to_hold(task.kernel(), cum, uniform, 6, cap, hold, state(seed), out, first,
+                          kernels.NO_PERTURBATIONS)
     assert first[0] == (goal[0] if goal[0] >= 0 else -1)
     for e in range(6):
         if out[e] >= 0:

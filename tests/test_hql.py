@@ -10,7 +10,7 @@ from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps, steps_to_goal
 from shapeform.kernels import hql as khql
-from shapeform.kernels.rules import reward_code
+from shapeform.kernels.rules import NO_PERTURBATIONS, reward_code
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.hql import HQLLearner
@@ -106,8 +106,8 @@ def test_kernel_run_hand_computed(terminal):
             goals = khql.hysteretic_q(
                 task.kernel(), q, n_steps, 0, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, terminal, False),
                 (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
-                 np.array([seed], dtype=np.uint64)),
-                (np.zeros(2, np.int64), np.zeros(2, np.int64)))
+                 np.array([seed], dtype=np.uint64), np.zeros(2, np.int64)),
+                (np.zeros(2, np.int64), np.zeros(2, np.int64)), NO_PERTURBATIONS)
             assert goals == n_steps
             for i in range(2):
                 values = sorted(q[i][q[i] != 0].tolist())
@@ -127,7 +127,8 @@ def test_kernel_beta_h_on_optimistic_start():
     khql.hysteretic_q(
         task.kernel(), q, 1, 0, 0, khql.HqlParams(0.1, 0.01, 0.9, 0.0, True, False),
         (task.grid0.copy(), np.full(2, -1, dtype=np.int64), np.zeros(1, np.int64),
-         np.array([7], dtype=np.uint64)), (np.zeros(2, np.int64), np.zeros(2, np.int64)))
+         np.array([7], dtype=np.uint64), np.zeros(2, np.int64)),
+        (np.zeros(2, np.int64), np.zeros(2, np.int64)), NO_PERTURBATIONS)
     for i in range(2):
         assert np.sort(q[i].ravel())[0] == pytest.approx(4.96)
         assert np.count_nonzero(q[i] != 5.0) == 1
@@ -218,8 +219,9 @@ def test_kernel_equals_twin(world, shape, terminal, gamma, lowest, reset_after, 
     for chunk in (700, 1300):           # two calls: the carried state continues the run
         g_k = khql.hysteretic_q(
             task.kernel(free), q_k, chunk, reset_after, reward_code(reward),
-            khql.HqlParams(0.1, 0.01, gamma, 0.1, terminal, lowest), (grid, pos, since, state),
-            (np.zeros(n, np.int64), np.zeros(n, np.int64)))
+            khql.HqlParams(0.1, 0.01, gamma, 0.1, terminal, lowest),
+            (grid, pos, since, state, np.zeros(n, np.int64)),
+            (np.zeros(n, np.int64), np.zeros(n, np.int64)), NO_PERTURBATIONS)
         g_r, pos_r, free_r, s_r, since_r = rhql.hysteretic_q(
             task, q_r, chunk, 0.1, 0.01, gamma, 0.1, terminal, s_r, pos_r, free_r, lowest,
             reset_after, since_r, reward)

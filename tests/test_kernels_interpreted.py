@@ -27,6 +27,7 @@ def fingerprints() -> dict:
     from shapeform import kernels
     from shapeform.kernels import gpomdp, hql, vector
     from shapeform.learn.gpomdp import chain_buffers
+    from shapeform.perturbations import Perturbations
     from shapeform.policy import cumulative, softmax
     from shapeform.task import N_ACTIONS, N_OBS, make_task, make_world_set_task
     from shapeform.world import load_shape, load_world
@@ -35,23 +36,28 @@ def fingerprints() -> dict:
     rng = np.random.default_rng(5)
     one = make_task(load_world("4x4"), load_shape("line2"), symmetric=True)
     sets = make_world_set_task([load_world("4x4"), load_world("3x3")], load_shape("line2"))
-    for name, task in (("one", one), ("set", sets)):
+    noisy = sets.perturbed(Perturbations(slip=0.2, sensor_miss=0.2, sensor_ghost=0.1,
+                                         wall_miss=0.1, activation=0.8, stall=0.1,
+                                         stall_steps=3))
+    for name, task in (("one", one), ("set", sets), ("noisy", noisy)):
         n = task.n_agents
         cum = cumulative(softmax(rng.normal(0, 2, size=(n, N_OBS, N_ACTIONS))))
         steps, finals = np.zeros(6, np.int64), np.zeros((6, n), np.int64)
         state = np.array([11], np.uint64)
-        kernels.steps_to_goal(task.kernel(), cum, False, 6, 50, state, steps, finals)
+        noise = task.perturbations.kernel()
+        kernels.steps_to_goal(task.kernel(), cum, False, 6, 50, state, steps, finals, noise)
         out[f"{name} steps_to_goal"] = [steps.tolist(), finals.tolist(), int(state[0])]
         slack = 1 if name == "one" else 0
         cells, rewards = np.zeros((150, n), np.int64), np.zeros(150, np.int8)
         state = np.array([12], np.uint64)
         goals = kernels.continuing_run(task.kernel(), cum, False, 150,
-                                       kernels.Training(9, 1, slack), state, cells, rewards)
+                                       kernels.Training(9, 1, slack, 0, noise), state, cells,
+                                       rewards)
         out[f"{name} continuing_run"] = [int(goals), cells.tolist(), rewards.tolist(),
                                          int(state[0])]
         frames, drawn = np.zeros((41, n), np.int64), np.zeros((40, n), np.int64)
         t = kernels.record_episode(task.kernel(), cum, False, 40, np.array([13], np.uint64),
-                                   frames, drawn)
+                                   frames, drawn, noise)
         out[f"{name} record_episode"] = [frames[: int(t) + 1].tolist(),
                                          drawn[: int(t)].tolist()]
         counts = np.zeros((n, N_OBS * N_ACTIONS))
@@ -59,7 +65,7 @@ def fingerprints() -> dict:
         probs = softmax(rng.normal(size=(n, N_OBS, N_ACTIONS)))
         sums = np.zeros(4)
         goals = gpomdp.gpomdp_counts(
-            task.kernel(), cum, 300, kernels.Training(0, 0, 0), 0.8, 64,
+            task.kernel(), cum, 300, kernels.Training(0, 0, 0, 0, noise), 0.8, 64,
             np.array([14], np.uint64), counts,
             (direction.reshape(n, -1), (probs * direction).sum(axis=-1), sums),
             chain_buffers(task, 0.8, 300))
@@ -69,26 +75,30 @@ def fingerprints() -> dict:
         grid, pos, free = task.grid0.copy(), np.full(n, -1, np.int64), task.free_idx.copy()
         goals = hql.hysteretic_q(task.kernel(free), q, 300, 7, 1,
                                  hql.HqlParams(0.1, 0.01, 0.9, 0.2, False, False),
-                                 (grid, pos, np.zeros(1, np.int64), np.array([15], np.uint64)),
-                                 (np.zeros(n, np.int64), np.zeros(n, np.int64)))
+                                 (grid, pos, np.zeros(1, np.int64), np.array([15], np.uint64),
+                                  np.zeros(n, np.int64)),
+                                 (np.zeros(n, np.int64), np.zeros(n, np.int64)), noise)
         out[f"{name} hysteretic_q"] = [int(goals), np.flatnonzero(q).tolist(),
                                        q[q != 0].tolist(), pos.tolist(), free.tolist()]
-    task, g, n = one, 3, one.n_agents
-    instances = vector.InstanceArrays(np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
-                                np.tile(task.free_idx, (g, 1)),
-                                np.array([1, 2, 3], np.uint64), np.zeros(g, np.bool_),
-                                np.zeros(g, np.int64), np.zeros(g, np.int64))
-    obs = np.zeros((g, n), np.int64)
-    vector.reset_instances(tuple(task.kernel()), tuple(instances), obs)
-    seen = [obs.tolist()]
-    for k in range(40):
-        actions = rng.integers(0, 5, size=(g, n))
-        step = vector.StepOut(obs, np.zeros(g), np.zeros(g, np.bool_), np.zeros(g, np.bool_),
-                              np.zeros((g, n), np.int64))
-        ended = vector.step_instances(tuple(task.kernel()), tuple(instances), actions, 6,
-                                   tuple(step))
-        seen.append([int(ended)] + [a.tolist() for a in step] + [instances.pos.tolist()])
-    out["vector step_instances"] = seen + [instances.goal_starts.tolist()]
+    for name, task in (("one", one), ("noisy", one.perturbed(noisy.perturbations))):
+        g, n = 3, task.n_agents
+        instances = vector.InstanceArrays(
+            np.tile(task.grid0, (g, 1)), np.full((g, n), -1, np.int64),
+            np.tile(task.free_idx, (g, 1)), np.array([1, 2, 3], np.uint64),
+            np.zeros(g, np.bool_), np.zeros(g, np.int64), np.zeros(g, np.int64),
+            np.zeros((g, n), np.int64))
+        obs = np.zeros((g, n), np.int64)
+        noise = tuple(task.perturbations.kernel())
+        vector.reset_instances(vector.plain_task(task.kernel()), tuple(instances), obs, noise)
+        seen = [obs.tolist()]
+        for k in range(40):
+            actions = rng.integers(0, 5, size=(g, n))
+            step = vector.StepOut(obs, np.zeros(g), np.zeros(g, np.bool_), np.zeros(g, np.bool_),
+                                  np.zeros((g, n), np.int64))
+            ended = vector.step_instances(vector.plain_task(task.kernel()), tuple(instances),
+                                          actions, 6, tuple(step), noise)
+            seen.append([int(ended)] + [a.tolist() for a in step] + [instances.pos.tolist()])
+        out[f"{name} vector step_instances"] = seen + [instances.goal_starts.tolist()]
     for name, task in (("one", one), ("set", sets)):
         out[f"{name} lockstep"] = lockstep_run(task, rng)
     return out

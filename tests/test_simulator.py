@@ -71,7 +71,8 @@ def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
     out = np.zeros(5, dtype=np.int64)
     s = state(seed)
     finals = np.zeros((5, task.n_agents), dtype=np.int64)
-    kernels.steps_to_goal(task.kernel(), cum, uniform, 5, 40, s, out, finals)
+    kernels.steps_to_goal(task.kernel(), cum, uniform, 5, 40, s, out, finals,
+                          kernels.NO_PERTURBATIONS)
     twin, twin_finals, twin_state = reference.steps_to_goal(task, cum, uniform, 5, 40, seed)
     assert out.tolist() == twin and int(s[0]) == twin_state
     assert finals.tolist() == twin_finals
@@ -79,7 +80,7 @@ def test_steps_to_goal_and_episodes_kernel_equal_twin(task, seed, uniform):
     frames = np.zeros((41, task.n_agents), dtype=np.int64)
     drawn = np.zeros((40, task.n_agents), dtype=np.int64)
     steps = kernels.record_episode(task.kernel(), cum, uniform, 40, state(seed), frames,
-                                   drawn)
+                                   drawn, kernels.NO_PERTURBATIONS)
     twin_actions: list[list[int]] = []
     twin_frames, _ = reference.record_episode(task, cum, uniform, 40, seed, twin_actions)
     assert [[task.to_cell(p) for p in f] for f in frames[: steps + 1]] == twin_frames

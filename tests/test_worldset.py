@@ -60,7 +60,8 @@ def test_an_episode_stays_in_its_world_on_free_cells(task, seed):
     cum = random_cum(np.random.default_rng(seed % 997), task.n_agents)
     frames = np.zeros((61, task.n_agents), dtype=np.int64)
     steps = kernels.record_episode(task.kernel(), cum, False, 60, state(seed), frames,
-                                   np.zeros((60, task.n_agents), dtype=np.int64))
+                                   np.zeros((60, task.n_agents), dtype=np.int64),
+                                   kernels.NO_PERTURBATIONS)
     homes = set()
     for t in range(steps + 1):
         cells = [task.to_cell(p) for p in frames[t]]
@@ -102,8 +103,9 @@ def test_gpomdp_and_hql_kernels_equal_their_twins_on_a_set():
     grid, pos, free = task.grid0.copy(), np.full(2, -1, dtype=np.int64), task.free_idx.copy()
     g_k = khql.hysteretic_q(task.kernel(free), q_k, 2000, 0, 0,
                             khql.HqlParams(0.1, 0.01, 0.9, 0.1, True, False),
-                            (grid, pos, np.zeros(1, np.int64), state(5)),
-                            (np.zeros(2, np.int64), np.zeros(2, np.int64)))
+                            (grid, pos, np.zeros(1, np.int64), state(5), np.zeros(2, np.int64)),
+                            (np.zeros(2, np.int64), np.zeros(2, np.int64)),
+                            kernels.NO_PERTURBATIONS)
     g_r, pos_r, free_r, _, _ = rhql.hysteretic_q(task, q_r, 2000, 0.1, 0.01, 0.9, 0.1, True, 5)
     assert g_k == g_r > 0 and list(pos) == pos_r and list(free) == free_r
     assert np.array_equal(q_k, q_r)

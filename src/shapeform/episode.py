@@ -66,7 +66,8 @@ def record_episode(task: Task, policy: Policy | None, seed: int, max_steps: int,
     drawn = np.zeros((max_steps, task.n_agents), dtype=np.int64)
     kernel_task = task.kernel()
     steps = int(kernels.record_episode(kernel_task, cum, uniform, max_steps,
-                                       stream_state(seed, SHOW), out, drawn))
+                                       stream_state(seed, SHOW), out, drawn,
+                                       task.perturbations.kernel()))
     positions = out[: steps + 1].copy()
     actions = drawn[:steps].copy()
     grid = task.grid0.copy()

@@ -95,11 +95,12 @@ def run_block(task: Task, cum: np.ndarray, uniform: bool, block: int, episodes: 
             raise ValueError("finals are recorded by steps to goal only (hold 0)")
         first = np.zeros(episodes, dtype=np.int64)
         kernels.steps_to_hold(task.kernel(), cum, uniform, episodes, max_steps, hold,
-                              stream_state(seed, EVAL, block), out, first)
+                              stream_state(seed, EVAL, block), out, first,
+                              task.perturbations.kernel())
         return np.stack([out, first], axis=1)
     pos = np.zeros((episodes if finals else 0, task.n_agents), dtype=np.int64)
     kernels.steps_to_goal(task.kernel(), cum, uniform, episodes, max_steps,
-                          stream_state(seed, EVAL, block), out, pos)
+                          stream_state(seed, EVAL, block), out, pos, task.perturbations.kernel())
     return np.concatenate([out[:, None], pos], axis=1) if finals else out
 
 

@@ -9,7 +9,9 @@ Policy files are compressed ``.npz`` archives of plain arrays, read with
 ``allow_pickle=False``: ``theta`` (float64, tables x 6561 x 5), and metadata strings
 ``format`` (``shapeform-policy``), ``version``, ``method`` (``gpomdp``, ``hql``, ``random``),
 ``kind`` (``softmax`` or ``q``), ``shape`` and ``world`` (names and ASCII art), ``epsilon``
-(for ``q``), ``symmetric``. Version 2 adds ``agents`` and ``shared``: a group whose agents
+(for ``q``), ``symmetric``, ``perturbations`` (what the policy was trained under,
+``shapeform.perturbations.Perturbations.spec``'s text; a file without it was trained
+without any). Version 2 adds ``agents`` and ``shared``: a group whose agents
 all hold the same table (the learner's shared table) stores it once (``shared`` true,
 ``theta`` 1 x 6561 x 5) and it is repeated for the ``agents`` on load, so a ring8 file is
 an eighth of its version-1 size before compression. Version 1 files (one table per agent,
@@ -33,6 +35,7 @@ from shapeform import schema
 from shapeform.atomic import write_atomic
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
+from shapeform.perturbations import OFF, Perturbations
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
 from shapeform.world import World, load_world, parse_shape, parse_world
 
@@ -59,6 +62,8 @@ class Policy:
     symmetric: bool = False
     agents: int = 0
     reward: str = "goal"
+    perturbations: Perturbations = OFF
+    """what the policy was trained under (off for an untrained or pre-perturbation one)"""
 
     def __post_init__(self) -> None:
         tables = int(self.theta.shape[0])
@@ -122,13 +127,13 @@ UNIFORM_CUM = cumulative(softmax(np.ones((1, 1, N_ACTIONS))))
 def uniform_policy(task: Task) -> Policy:
     """The untrained group: every agent's ``theta`` all ones."""
     return Policy(theta=np.ones((task.n_agents, N_OBS, N_ACTIONS)), method="random",
-                  **task_metadata(task))
+                  **{**task_metadata(task), "perturbations": OFF})
 
 
 def task_metadata(task: Task) -> dict:
     return {"shape_name": task.shape.name, "shape_ascii": task.shape.to_ascii(),
             "world_name": task.world.name, "world_ascii": task.world.to_ascii(),
-            "symmetric": task.symmetric}
+            "symmetric": task.symmetric, "perturbations": task.perturbations}
 
 
 def is_shared(theta: np.ndarray) -> bool:
@@ -149,6 +154,7 @@ def save_policy(path: str | Path, policy: Policy) -> None:
         "world_name": np.array(policy.world_name), "world_ascii": np.array(policy.world_ascii),
         "epsilon": np.array(policy.epsilon), "symmetric": np.array(policy.symmetric),
         "reward": np.array(policy.reward),
+        "perturbations": np.array(policy.perturbations.spec()),
     }
     write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
@@ -190,9 +196,12 @@ def load_policy(path: str | Path) -> Policy:
     symmetric = schema.flag(fields.get("symmetric", np.array(False)), source, "symmetric")
     reward = schema.text(fields.get("reward", np.array("goal")), source, "reward",
                          choices=REWARDS)
+    spec = schema.text(fields.get("perturbations", np.array("")), source, "perturbations")
+    perturbations = Perturbations.from_spec(spec, f"{source}: perturbations")
     theta, agents = _table(path, fields)
     return Policy(theta=theta.astype(np.float64), kind=kind, epsilon=epsilon,
-                  symmetric=symmetric, agents=agents, reward=reward, **names)
+                  symmetric=symmetric, agents=agents, reward=reward,
+                  perturbations=perturbations, **names)
 
 
 def _table(path: Path, fields: dict[str, np.ndarray]) -> tuple[np.ndarray, int]:

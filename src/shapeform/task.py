@@ -30,6 +30,7 @@ import numpy as np
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import KernelTask
+from shapeform.perturbations import OFF, Perturbations
 from shapeform.world import Shape, World, check_task, placements
 
 N_OBS = 3**8
@@ -62,6 +63,9 @@ class Task:
                   pbounds[w+1]]``.
     worlds:       the ``K`` worlds of a world set (empty for one world, the task's
                   ``world``; for a set, ``world`` is the canvas).
+    perturbations: the run's transition and observation noise (``shapeform.perturbations``;
+                  off by default); the kernels take it as its own argument,
+                  ``perturbations.kernel()``.
     """
 
     world: World
@@ -77,6 +81,11 @@ class Task:
     placements: np.ndarray
     pbounds: np.ndarray
     worlds: tuple[World, ...] = ()
+    perturbations: Perturbations = OFF
+
+    def perturbed(self, perturbations: Perturbations) -> Task:
+        """The same task under ``perturbations``."""
+        return dataclasses.replace(self, perturbations=perturbations)
 
     @property
     def n_worlds(self) -> int:

@@ -12,6 +12,9 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import StepsToGoal
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel import BACKENDS, Executor, make_executor
+from shapeform.perturbations import FLAGS as PERTURBATION_FLAGS
+from shapeform.perturbations import HELP as PERTURBATION_HELP
+from shapeform.perturbations import Perturbations, from_options
 from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task, policy_world
 from shapeform.task import Task, make_task
 from shapeform.world import load_shape, load_world
@@ -121,6 +124,27 @@ def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
         check_policy_fits(policy, task, args.policy)
     args.shape, args.world = task.shape.name, task.world.name
     return task, policy
+
+
+# --- perturbations ----------------------------------------------------------------------
+
+def add_perturbation_arguments(parser: argparse.ArgumentParser, what: str = "run") -> None:
+    """``--slip --sensor-miss --sensor-ghost --wall-miss --activation --stall`` (the
+    perturbations the ``what`` runs under; read, and refused in one line, by
+    ``perturbations_from_args``)."""
+    defaults = Perturbations()
+    for name, flag in PERTURBATION_FLAGS.items():
+        default = getattr(defaults, name) if name != "stall" else ""
+        parser.add_argument(flag, dest=name, default=str(default),
+                            metavar="P,D" if name == "stall" else "P",
+                            help=f"{what}: {PERTURBATION_HELP[name]} (default: "
+                                 f"{default if name != 'stall' else 'off'})")
+
+
+def perturbations_from_args(args: argparse.Namespace) -> Perturbations:
+    """The perturbations of ``add_perturbation_arguments``' flags (``ShapeformError``, one
+    line naming the flag, for a bad value)."""
+    return from_options(*(getattr(args, name) for name in PERTURBATION_FLAGS))
 
 
 # --- execution --------------------------------------------------------------------------

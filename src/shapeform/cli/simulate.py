@@ -8,9 +8,11 @@ from pathlib import Path
 
 from shapeform.cli.common import (
     add_executor_arguments,
+    add_perturbation_arguments,
     add_task_arguments,
     executor_from_args,
     format_stats,
+    perturbations_from_args,
     positive_int,
     progress_bar,
     task_and_policy,
@@ -46,12 +48,15 @@ def cmd_worlds(args: argparse.Namespace) -> int:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    noise = perturbations_from_args(args)
     task, policy = task_and_policy(args)
     if args.worlds:
         worlds = load_world_set(args.worlds, task.shape, training=False)
         task = make_world_set_task(worlds, task.shape, task.symmetric, name=args.worlds)
         args.world = f"{args.worlds} ({len(worlds)} worlds)"
     held: HeldFormations | None = None
+    task = task.perturbed(noise)
+    trained = policy.perturbations if policy is not None else None
     with executor_from_args(args) as executor, progress_bar(args.episodes, "eval") as bar:
         if args.hold > 0:
             held = steps_to_hold(task, policy, args.episodes, args.seed, args.hold,
@@ -63,10 +68,15 @@ def cmd_eval(args: argparse.Namespace) -> int:
                                   greedy=args.greedy, on_block=bar.update, executor=executor)
     if args.json:
         result = stats.as_dict() if held is None else held.as_dict()
-        result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed)
+        result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed,
+                      perturbations=noise.as_dict(),
+                      trained_with=None if trained is None else trained.as_dict())
         print(json.dumps(result))
     else:
         print(f"{args.shape} in {args.world}, policy {args.policy}, seed {args.seed}")
+        if trained is not None:
+            print(f"trained with perturbations: {trained.label()}")
+        print(f"evaluated with perturbations: {noise.label()}")
         print(format_stats(stats) if held is None else format_held(held))
     return 0
 
@@ -83,7 +93,9 @@ def format_held(held: HeldFormations) -> str:
 def cmd_show(args: argparse.Namespace) -> int:
     if args.out is not None and args.out.suffix not in figures.ANIMATION_SUFFIXES:
         raise ShapeformError(f"{args.out}: --out writes an animation, .gif or .mp4")
+    noise = perturbations_from_args(args)
     task, policy = task_and_policy(args)
+    task = task.perturbed(noise)
     episode = record_episode(task, policy, args.seed, args.max_steps, args.greedy)
     if args.out is not None:
         figures.animate_episode(args.out, task, episode, args.fps)
@@ -124,6 +136,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                         "(as train --worlds: random:KEY=VALUE,..., a folder or a comma list; "
                         "here held-out worlds may be named, and a random set may draw "
                         "them)")
+    add_perturbation_arguments(p, "the evaluation")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_eval)
 
@@ -134,4 +147,5 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="write the episode as an animation instead (.gif; .mp4 needs "
                         "ffmpeg), each frame with the agents' chosen actions")
     p.add_argument("--fps", type=positive_int, default=4, help="animation frames per second")
+    add_perturbation_arguments(p, "the episode")
     p.set_defaults(func=cmd_show)

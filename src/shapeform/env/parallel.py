@@ -19,9 +19,11 @@ the contract's plain-Python reading (``shapeform.reference``).
 Arguments: ``shape`` (a built-in name, an ASCII file or a ``Shape``), ``world`` (``WxH``,
 a built-in name, an ASCII file or a ``World``), ``max_cycles`` (at least 1),
 ``symmetric`` (rotations and reflections of the shape also count as the goal),
-``observation`` (``"code"``, ``"view"`` or ``"onehot"``), ``render_mode`` and ``seed`` (see
-Seeding). Bad arguments raise ``shapeform.errors.ShapeformError``, a ``ValueError``, in one
-line.
+``observation`` (``"code"``, ``"view"`` or ``"onehot"``), ``render_mode``, ``seed`` (see
+Seeding) and ``perturbations`` (slips, sensor errors, asynchrony, stalls: a
+``shapeform.perturbations.Perturbations``, a dict of its fields such as ``{"slip": 0.1}``,
+or its ``spec`` text; off by default). Bad arguments raise
+``shapeform.errors.ShapeformError``, a ``ValueError``, in one line.
 
 Actions: 0 up, 1 right, 2 down, 3 left, 4 wait, carried out one agent at a time in agent
 order (agent ``i`` ``i``-th). ``step`` takes a dict holding exactly the live agents, each
@@ -54,6 +56,10 @@ as 0-step episodes (steps to goal over the environment's episodes, with those ze
 then the metric ``shapeform.evaluate`` measures). Only a task in which (nearly) every
 start is a goal (one agent, say) starts formed after ``kernels.vector.GOAL_REDRAWS``
 draws; that episode ends after one step, without reward.
+
+Perturbations: a chosen move may fail, an agent may wait or freeze, and every observation
+returned is a sensor's reading (each cell misread independently); the stream below draws
+them, in the order ``kernels.vector``'s module docstring lists.
 
 Seeding: the one source of randomness, the random start, draws from a SplitMix64 stream.
 ``reset(seed=s)`` (``s`` a whole number >= 0) starts it at ``shapeform.seeding.
@@ -96,7 +102,14 @@ from shapeform.env.render import draw_frame, draw_image
 from shapeform.env.window import Window
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import goal_of
-from shapeform.kernels.vector import InstanceArrays, compiled, start_instance, step_instance
+from shapeform.kernels.vector import (
+    InstanceArrays,
+    compiled,
+    plain_task,
+    start_instance,
+    step_instance,
+)
+from shapeform.perturbations import Perturbations, as_perturbations
 from shapeform.seeding import COPY, stream_state
 from shapeform.task import N_ACTIONS, make_task
 from shapeform.world import Shape, World, load_shape, load_world, validate_world
@@ -124,14 +137,17 @@ def fresh_state() -> np.ndarray:
     return np.random.SeedSequence().generate_state(1, dtype=np.uint64)
 
 
-def build_task(shape: str | Shape, world: str | World, symmetric: bool, max_cycles: Any):
-    """The checked task of an environment's arguments, and ``max_cycles`` as an int."""
+def build_task(shape: str | Shape, world: str | World, symmetric: bool, max_cycles: Any,
+               perturbations: Any = None):
+    """The checked task of an environment's arguments (under ``perturbations``: see
+    ``perturbations.as_perturbations``), and ``max_cycles`` as an int."""
     if isinstance(max_cycles, bool) or not isinstance(max_cycles, (int, np.integer)) \
             or max_cycles < 1:
         raise ShapeformError(f"max_cycles {max_cycles!r}: must be a whole number >= 1")
     world = validate_world(world) if isinstance(world, World) else load_world(world)
     shape = shape if isinstance(shape, Shape) else load_shape(shape)
-    return make_task(world, shape, bool(symmetric)), int(max_cycles)
+    noise = as_perturbations(perturbations, "perturbations")
+    return make_task(world, shape, bool(symmetric)).perturbed(noise), int(max_cycles)
 
 
 class ShapeFormationEnv(ParallelEnv):
@@ -144,10 +160,13 @@ class ShapeFormationEnv(ParallelEnv):
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
                  max_cycles: int = 1000, symmetric: bool = False, observation: str = "code",
-                 render_mode: str | None = None, seed: int | None = None) -> None:
+                 render_mode: str | None = None, seed: int | None = None,
+                 perturbations: Perturbations | dict | str | None = None) -> None:
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ShapeformError(f"render_mode {render_mode!r}: use one of {RENDER_MODES}")
-        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
+        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles,
+                                                perturbations)
+        self.perturbations = self.task.perturbations
         self.world, self.shape, self.symmetric = self.task.world, self.task.shape, bool(symmetric)
         self.observation = check_observation(observation)
         self._form = observation_table(observation)
@@ -163,14 +182,15 @@ class ShapeFormationEnv(ParallelEnv):
         self.cycles = 0
         t = self.task
         self._kernel_task = t.kernel()
-        self._task_tuple = tuple(self._kernel_task)  # kernels.vector: plain tuples
+        self._task_tuple = plain_task(self._kernel_task)  # kernels.vector: plain tuples
+        self._perturb = tuple(t.perturbations.kernel())
         # the environment as the vector kernels' one instance: [1, ...] arrays
         n = self.shape.n
         self._instance = InstanceArrays(
             t.grid0.copy()[None, :], np.full((1, n), -1, dtype=np.int64),
             t.free_idx.copy()[None, :], np.zeros(1, dtype=np.uint64),
             np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64))
+            np.zeros(1, dtype=np.int64), np.zeros((1, n), dtype=np.int64))
         self._pos = self._instance.pos
         self._obs = np.zeros((1, n), dtype=np.int64)
         self._joint = np.zeros((1, n), dtype=np.int64)
@@ -181,7 +201,7 @@ class ShapeFormationEnv(ParallelEnv):
     def _bind(self) -> None:
         """The compiled step and the window: what a copy builds again (they do not pickle)."""
         self._step = compiled(step_instance, self._task_tuple, self._inst_tuple, self._joint, 0,
-                              self.max_cycles, self._obs)
+                              self.max_cycles, self._obs, self._perturb)
         self._window = Window(RENDER_FPS, "shapeform") if self.render_mode == "human" else None
 
     def __getstate__(self) -> dict[str, Any]:
@@ -236,7 +256,7 @@ class ShapeFormationEnv(ParallelEnv):
             instance.pos[:] = -1
             self._seeded = True
         before = int(instance.goal_starts[0])
-        start_instance(self._task_tuple, self._inst_tuple, 0, self._obs)
+        start_instance(self._task_tuple, self._inst_tuple, 0, self._obs, self._perturb)
         self.agents = list(self.possible_agents)
         self.cycles = 0
         goal_starts = int(instance.goal_starts[0]) - before
@@ -247,7 +267,7 @@ class ShapeFormationEnv(ParallelEnv):
             return {}, {}, {}, {}, {}
         self._joint[0] = joint_action(actions, self.agents)
         reward, done, truncated = self._step(self._task_tuple, self._inst_tuple, self._joint, 0,
-                                             self.max_cycles, self._obs)
+                                             self.max_cycles, self._obs, self._perturb)
         self.cycles += 1
         live = self.agents
         if done or truncated:

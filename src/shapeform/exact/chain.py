@@ -126,7 +126,11 @@ def chain_size(task: Task) -> ChainSize:
 
 
 def check_size(task: Task, max_size: int = MAX_SIZE) -> ChainSize:
-    """The chain's size; a ShapeformError (one line, with the size) if over ``max_size``."""
+    """The chain's size; a ShapeformError (one line, with the size) if over ``max_size``,
+    or if the task is perturbed (the chain is the contract's run)."""
+    if not task.perturbations.off:
+        raise ShapeformError(f"the exact chain models the run without perturbations, not "
+                             f"under {task.perturbations.label()}")
     size = chain_size(task)
     if size.size > max_size:
         raise ShapeformError(

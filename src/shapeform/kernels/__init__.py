@@ -3,7 +3,8 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
 
 - ``rules``: the task as one value (``KernelTask``), the goal test, the training run's
   reward, an episode's reward and termination: the rules every kernel calls.
-- ``simulator``: the random stream, observe, step, random starts, rollouts.
+- ``simulator``: the random stream, observe, step, random starts, rollouts; the
+  perturbations' two helpers every kernel calls (``step_agents``, ``sense``).
 - ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
 - ``hql``: hysteretic Q-learning.
 - ``vector``: the environments' steps: one group (``ShapeFormationEnv``) or many in one
@@ -11,8 +12,10 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
 """
 
 from shapeform.kernels.rules import (
+    NO_PERTURBATIONS,
     REWARDS,
     KernelTask,
+    Perturbations,
     Training,
     episode_outcome,
     goal_of,
@@ -33,6 +36,8 @@ from shapeform.kernels.simulator import (
     random_start_in,
     record_episode,
     sample_action,
+    sense,
+    step_agents,
     steps_to_goal,
     steps_to_hold,
     training_start,
@@ -42,10 +47,10 @@ from shapeform.kernels.simulator import (
 )
 
 __all__ = [
-    "REWARDS", "KernelTask", "Training", "apply_actions", "choose_actions", "continuing_run",
-    "draw_world", "episode_outcome", "goal_of", "is_goal", "near_goal_start", "near_shape", "next_u64",
-    "observe", "random_start", "random_start_in", "record_episode", "reward_code",
-    "sample_action",
-    "steps_to_goal", "steps_to_hold", "training_restart", "training_start", "training_steps",
-    "training_walk", "uniform01",
+    "NO_PERTURBATIONS", "REWARDS", "KernelTask", "Perturbations", "Training", "apply_actions",
+    "choose_actions", "continuing_run", "draw_world", "episode_outcome", "goal_of", "is_goal",
+    "near_goal_start", "near_shape", "next_u64", "observe", "random_start", "random_start_in",
+    "record_episode", "reward_code", "sample_action", "sense", "step_agents", "steps_to_goal",
+    "steps_to_hold", "training_restart", "training_start", "training_steps", "training_walk",
+    "uniform01",
 ]

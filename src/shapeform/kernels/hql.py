@@ -36,8 +36,21 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.rules import REWARD_PER_STEP, is_goal, training_restart
-from shapeform.kernels.simulator import apply_actions, observe, random_start_in, uniform01
+from shapeform.kernels.rules import (
+    REWARD_PER_STEP,
+    acts_noise,
+    is_goal,
+    senses_noise,
+    training_restart,
+)
+from shapeform.kernels.simulator import (
+    apply_actions,
+    observe,
+    random_start_in,
+    sense,
+    step_agents,
+    uniform01,
+)
 
 HqlParams = namedtuple("HqlParams", ["alpha", "beta_h", "gamma", "epsilon", "terminal",
                                      "lowest_ties"])
@@ -97,15 +110,16 @@ def hysteretic_update(q, i, y, u, r, y_next, alpha, beta_h, gamma, terminal):
 
 
 @njit(cache=True)
-def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch):
+def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch, perturb):
     """Take ``n_steps`` steps of the continuing HQL training run on ``task`` (a
     ``rules.KernelTask``), updating ``q`` in place with ``params`` (an ``HqlParams``).
 
     The run's state is carried in arrays so that consecutive calls continue one run:
-    ``run = (grid, pos, since, state)``: ``grid`` (padded, with the agents marked), ``pos``
-    (the agents' padded cells; if ``pos[0] < 0`` the run first goes to a random start),
-    ``since`` (int64[1]: steps since the last start) and ``state`` (the SplitMix64
-    stream); and ``task.free_idx`` (its order is the random-start shuffle's state: pass
+    ``run = (grid, pos, since, state, frozen)``: ``grid`` (padded, with the agents marked),
+    ``pos`` (the agents' padded cells; if ``pos[0] < 0`` the run first goes to a random
+    start), ``since`` (int64[1]: steps since the last start), ``state`` (the SplitMix64
+    stream) and ``frozen`` (int64[n], the stall counters of ``perturb``, zeroed at
+    every start); and ``task.free_idx`` (its order is the random-start shuffle's state: pass
     the run's own array, ``Task.kernel(free_idx)``). ``scratch``: ``(obs, actions)``,
     int64[n]. ``reset_after > 0``: a start short of the goal after that many steps is given
     up, unrewarded and not terminal (the step's update bootstraps from where the agents
@@ -114,23 +128,32 @@ def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch):
     a rewarded step is neither terminal nor followed by a fresh start (the update
     bootstraps from where the agents are) and every start lasts ``reset_after`` steps
     (``rules.training_restart``). ``lowest_ties`` breaks greedy ties by the lowest action number
-    instead of at random (an experiment, see ``learn/hql.py``). Returns the number of
-    rewarded steps.
+    instead of at random (an experiment, see ``learn/hql.py``). Under ``perturb`` (a
+    ``rules.Perturbations``) the
+    moves are ``simulator.step_agents``'s and every observation (the one acted on and the
+    one bootstrapped from, each a reading of its own) is ``simulator.sense``'s, agent after
+    agent: an agent's reading, then its action's draw. Returns the number of rewarded steps.
     """
-    grid, pos, since, state = run
+    grid, pos, since, state, frozen = run
     obs, actions = scratch
     alpha, beta_h, gamma, epsilon, terminal, lowest_ties = params
     _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
+    noisy = senses_noise(perturb)
+    acting = acts_noise(perturb)
     n = pos.shape[0]
     if pos[0] < 0:
         random_start_in(grid, pos, free_idx, bounds, state)
+        frozen[:] = 0
     goals = 0
     for _ in range(n_steps):
         for i in range(n):
-            y = observe(grid, pos[i], nbr)
+            y = sense(grid, pos[i], nbr, perturb, state) if noisy else observe(grid, pos[i], nbr)
             obs[i] = y
             actions[i] = epsilon_greedy(q, i, y, epsilon, uniform01(state), lowest_ties)
-        apply_actions(grid, pos, actions, moves)
+        if acting:
+            step_agents(grid, pos, actions, moves, perturb, frozen, state)
+        else:
+            apply_actions(grid, pos, actions, moves)
         since[0] += 1
         reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         r = 1.0 if reached else 0.0
@@ -139,12 +162,19 @@ def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch):
             goals += 1
         if ends:
             random_start_in(grid, pos, free_idx, bounds, state)
+            frozen[:] = 0
             since[0] = 0
         for i in range(n):
-            y_next = 0 if (ends and terminal) else observe(grid, pos[i], nbr)
+            if ends and terminal:
+                y_next = 0
+            elif noisy:
+                y_next = sense(grid, pos[i], nbr, perturb, state)
+            else:
+                y_next = observe(grid, pos[i], nbr)
             hysteretic_update(q, i, obs[i], actions[i], r, y_next, alpha, beta_h,
                               gamma, ends and terminal)
         if not ends and training_restart(reached, since[0], reset_after, reward):
             random_start_in(grid, pos, free_idx, bounds, state)
+            frozen[:] = 0
             since[0] = 0
     return goals

@@ -1,5 +1,5 @@
 """The simulation's rules, in one place for every kernel: the task value, the goal test,
-the training run's goal, and the episode's reward and termination.
+the training run's goal, the episode's reward and termination, and the perturbations.
 
 ``KernelTask`` is a compiled task (``shapeform.task.Task.kernel()``) as one value: a
 namedtuple of its arrays and sizes, which numba passes to a kernel as one argument (a
@@ -10,12 +10,22 @@ ends with ``episode_outcome``, and every training run steps through
 ``simulator.training_steps``, the training reward's one place. A new goal or episode
 reward is written here, a new training reward there (their independent oracle:
 ``shapeform.reference``).
+
+Perturbations (slips, sensor errors, asynchrony, stalls; issue 23) travel as one value, a
+``Perturbations``: a kernel's own argument (``perturb``), or for the training run a field
+of ``Training``; it is not part of ``KernelTask`` (a nested tuple in the task value cost
+the unperturbed rollout a quarter of its speed, measured). What they are and how a cell is
+misread (``misread``) is here; the draws that carry them out are
+``simulator.step_agents`` and ``simulator.sense`` (through ``choose_perturbed``), which
+every kernel that steps agents calls under perturbations (their order:
+``kernels.simulator``'s module docstring).
 """
 
 from __future__ import annotations
 
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 KernelTask = namedtuple("KernelTask", [
@@ -28,6 +38,78 @@ value from ``Task.kernel()`` holds a fresh copy), ``bounds`` int64[K+1], ``nbr``
 ``placements`` int64[P, n], ``pbounds`` int64[K+1]; ``wp`` the padded width, ``width``
 and ``height`` the world's (all int). The number of agents is ``goal_offsets.shape[1]``."""
 
+Perturbations = namedtuple("Perturbations", [
+    "slip", "miss", "ghost", "wall_miss", "activation", "stall", "stall_steps"])
+Perturbations.__doc__ = """The run's perturbations (``shapeform.perturbations`` builds and
+checks them; all off is ``NO_PERTURBATIONS``): ``slip`` the probability that a chosen move
+fails (the agent stays); ``miss``, ``ghost``, ``wall_miss`` the probabilities that an
+observed cell holding an agent is read as empty, an empty one as holding an agent, a
+blocked one as empty (each of the 8 cells, independently per agent and step);
+``activation`` the probability that an agent acts at a step (else it waits); ``stall`` the
+probability per step that an agent not frozen freezes, for ``stall_steps`` steps (this one
+included; it is still seen by the others). Six floats and an int: always built through
+``perturbations`` below, so that numba compiles one type. The random draws they take are
+listed in ``kernels.simulator``'s module docstring."""
+
+
+def perturbations(slip=0.0, miss=0.0, ghost=0.0, wall_miss=0.0, activation=1.0, stall=0.0,
+                  stall_steps=1):
+    """A ``Perturbations`` of exactly the kernels' types (unchecked: see
+    ``shapeform.perturbations`` for the checked value)."""
+    return Perturbations(float(slip), float(miss), float(ghost), float(wall_miss),
+                         float(activation), float(stall), int(stall_steps))
+
+
+NO_PERTURBATIONS = perturbations()
+
+
+@njit(cache=True)
+def senses_noise(perturb):
+    """True if an observation takes random draws (a sensor error is possible)."""
+    return perturb[1] > 0.0 or perturb[2] > 0.0 or perturb[3] > 0.0
+
+
+@njit(cache=True)
+def acts_noise(perturb):
+    """True if carrying out the actions takes random draws (slips, activation, stalls)."""
+    return perturb[0] > 0.0 or perturb[4] < 1.0 or perturb[5] > 0.0
+
+
+@njit(cache=True)
+def perturbed(perturb):
+    """True if any perturbation is on (the kernels then step through
+    ``simulator.choose_perturbed`` and ``simulator.step_agents``)."""
+    return senses_noise(perturb) or acts_noise(perturb)
+
+
+SENSOR_LEVELS = 65536
+"""A sensor error's probability is applied in steps of ``1 / SENSOR_LEVELS`` (the kernels
+draw 16 random bits per cell: 0.1 acts as 6554 / 65536 = 0.1000061)."""
+
+
+@njit(cache=True)
+def sensor_thresholds(perturb):
+    """``(ghost, miss, wall_miss)`` as thresholds on a cell's 16 random bits (a cell of
+    content ``c`` is misread iff its number is below ``thresholds[c]``): each probability
+    times ``SENSOR_LEVELS``, rounded to the nearest whole number."""
+    return (np.int64(perturb[2] * SENSOR_LEVELS + 0.5), np.int64(perturb[1] * SENSOR_LEVELS + 0.5),
+            np.int64(perturb[3] * SENSOR_LEVELS + 0.5))
+
+
+@njit(cache=True, inline="always")
+def misread(content, number, thresholds):
+    """What a sensor reads of a cell of ``content`` (0 empty, 1 agent, 2 blocked) for its
+    16-bit random ``number``: if ``number < thresholds[content]`` (``sensor_thresholds``)
+    the cell is misread, an empty cell as an agent (a ghost), an agent or a wall as empty
+    (a miss), else it is read as it is. Branch-free: the draws make branches
+    unpredictable."""
+    c = np.int64(content)
+    limit = (thresholds[0] * np.int64(c == 0) + thresholds[1] * np.int64(c == 1)
+             + thresholds[2] * np.int64(c == 2))
+    flip = np.int64(number < limit)
+    return c + flip * (np.int64(c == 0) - c)
+
+
 REWARD_GOAL = 0
 REWARD_PER_STEP = 1
 REWARDS = ("goal", "per-step")
@@ -36,14 +118,15 @@ REWARDS = ("goal", "per-step")
 fresh start) and ``per-step`` (``REWARD_PER_STEP``, the Dec-POMDP reward of the paper's
 section III: 1 for every step that ends in the goal, and no reset there)."""
 
-Training = namedtuple("Training", ["reset_after", "near_goal", "slack", "reward"],
-                      defaults=(REWARD_GOAL,))
+Training = namedtuple("Training", ["reset_after", "near_goal", "slack", "reward", "perturb"],
+                      defaults=(REWARD_GOAL, NO_PERTURBATIONS))
 Training.__doc__ = """The training run's options (ints; all 0 is the contract's run):
 ``reset_after > 0`` gives up a start still short of the goal after that many steps (with
 the per-step reward: every start lasts that many steps, ``training_restart``);
 ``near_goal > 0`` starts with that many agents displaced from a goal placement;
 ``slack > 0`` also rewards all but ``slack`` agents on one goal placement; ``reward`` is a
-code of ``REWARDS`` (default ``REWARD_GOAL``)."""
+code of ``REWARDS`` (default ``REWARD_GOAL``); ``perturb`` the run's ``Perturbations``
+(default ``NO_PERTURBATIONS``)."""
 
 
 def reward_code(name: str) -> int:

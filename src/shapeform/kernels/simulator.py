@@ -19,6 +19,25 @@ Random draws, in order, per call:
   until one is empty (rejection);
 - a time step: one draw ``u`` per agent, in agent order, mapped to an action through the
   cumulative policy row of that agent's observation.
+
+Under perturbations (a ``rules.Perturbations``: the ``perturb`` argument of the rollouts,
+``Training.perturb`` of the training run) a time step draws, in this order, each only when
+its perturbation is on (all off: no draw more, so a seeded run is today's, bit for bit):
+
+1. step 1, agent after agent: with sensor errors and a policy that reads observations, 2
+   draws of 64 bits for its reading, cut into 16-bit numbers, the lowest first, one per
+   cell ``k = 0..7`` (``sense``: misread iff below ``rules.sensor_thresholds``), then its
+   action draw ``u`` as above;
+2. step 2, agent after agent (``step_agents``, ``waits``): a frozen agent waits, no draw;
+   else one draw if ``stall > 0`` (below ``stall``: it freezes for ``stall_steps`` steps,
+   this one included), then one if ``activation < 1`` (at or above: it waits), then, for a
+   move, one if ``slip > 0`` (below: the move fails); then the contract's move. The stall
+   counters are zero at every start.
+
+The GPOMDP counts and HQL's update see the action the agent chose, also when it had to
+wait: the perturbation is the environment's noise. Under perturbations every kernel steps
+through ``choose_perturbed`` and ``step_agents``; without, through ``choose_actions`` and
+``apply_actions``: the loop as it was before perturbations existed.
 """
 
 from __future__ import annotations
@@ -26,7 +45,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shapeform.kernels.rules import is_goal, near_shape, training_restart
+from shapeform.kernels.rules import (
+    acts_noise,
+    is_goal,
+    misread,
+    near_shape,
+    perturbed,
+    senses_noise,
+    sensor_thresholds,
+    training_restart,
+)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -35,6 +63,8 @@ _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S11 = np.uint64(11)
+_S16 = np.uint64(16)
+_LOW16 = np.uint64(0xFFFF)
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
 
@@ -159,18 +189,70 @@ def training_start(grid, pos, task, near_goal, state):
     else:
         random_start_in(grid, pos, task.free_idx, task.bounds, state)
 
+@njit(cache=True, inline="always")
+def move_agent(grid, pos, i, q):
+    """Agent ``i`` moves to padded cell ``q`` iff it is empty (branch-free)."""
+    p = pos[i]
+    free = np.int8(grid[q] == 0)
+    grid[p] = 1 - free
+    grid[q] = grid[q] | free
+    pos[i] = p + free * (q - p)
+
+
 @njit(cache=True)
 def apply_actions(grid, pos, actions, moves):
     """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
-    an agent moves iff its target cell is empty at that moment. Written without branches
-    (``wait`` is the move to the agent's own, occupied, cell)."""
+    an agent moves iff its target cell is empty at that moment."""
     for i in range(pos.shape[0]):
-        p = pos[i]
-        q = p + moves[actions[i]]
-        free = np.int8(grid[q] == 0)
-        grid[p] = 1 - free
-        grid[q] = grid[q] | free
-        pos[i] = p + free * (q - p)
+        move_agent(grid, pos, i, pos[i] + moves[actions[i]])
+
+
+@njit(cache=True, inline="always")
+def waits(action, frozen, i, slip, activation, stall, stall_steps, state):
+    """Whether agent ``i`` waits instead of carrying out ``action``, with its stall counter
+    ``frozen[i]`` (steps it stays frozen after this one; updated): step 2's draws above."""
+    if frozen[i] > 0:
+        frozen[i] -= 1
+        return True
+    if stall > 0.0 and uniform01(state) < stall:
+        frozen[i] = stall_steps - 1
+        return True
+    if activation < 1.0 and uniform01(state) >= activation:
+        return True
+    return action != 4 and slip > 0.0 and uniform01(state) < slip
+
+
+@njit(cache=True)
+def step_agents(grid, pos, actions, moves, perturb, frozen, state):
+    """Step 2 under perturbations: ``apply_actions`` if none acts on moves, else agent after
+    agent ``waits`` decides and the agent moves or waits (``frozen``: int64[n], the stall
+    counters)."""
+    if not acts_noise(perturb):
+        apply_actions(grid, pos, actions, moves)
+        return
+    slip, _, _, _, activation, stall, stall_steps = perturb
+    for i in range(pos.shape[0]):
+        a = actions[i]
+        if waits(a, frozen, i, slip, activation, stall, stall_steps, state):
+            a = 4
+        move_agent(grid, pos, i, pos[i] + moves[a])
+
+
+@njit(cache=True)
+def sense(grid, p, nbr, perturb, state):
+    """The observation code an agent at padded cell ``p`` reads with sensor errors: cell
+    ``k`` as ``rules.misread`` of its content and its 16-bit number (step 1 above)."""
+    thresholds = sensor_thresholds(perturb)
+    code = 0
+    weight = 1
+    bits = next_u64(state)
+    for k in range(8):
+        if k == 4:
+            bits = next_u64(state)
+        code += misread(grid[p + nbr[k]], np.int64(bits & _LOW16), thresholds) * weight
+        bits >>= _S16
+        weight *= 3
+    return code
 
 
 @njit(cache=True)
@@ -193,7 +275,24 @@ def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
 
 
 @njit(cache=True)
-def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, final_out):
+def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb):
+    """``choose_actions`` under perturbations (step 1 above; the uniform policy reads
+    nothing). Only perturbed loops call it: taking ``perturb`` in the unperturbed loop
+    cost that loop a third of its speed, measured."""
+    shared = cum.shape[0] == 1
+    noisy = senses_noise(perturb)
+    for i in range(pos.shape[0]):
+        if uniform:
+            actions[i] = sample_action(cum, 0, 0, uniform01(state))
+        else:
+            y = sense(grid, pos[i], nbr, perturb, state) if noisy else observe(grid, pos[i], nbr)
+            obs[i] = y
+            actions[i] = sample_action(cum, 0 if shared else i, y, uniform01(state))
+
+
+@njit(cache=True)
+def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, final_out,
+                  perturb):
     """Run ``episodes`` episodes on ``task`` (a ``rules.KernelTask``), each from a fresh
     random start.
 
@@ -210,14 +309,21 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
+    frozen = np.zeros(n_agents, dtype=np.int64)
+    noisy = perturbed(perturb)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
+        frozen[:] = 0
         t = 0
         done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         while not done and t < max_steps:
-            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
-            apply_actions(grid, pos, actions, moves)
+            if noisy:
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
+                step_agents(grid, pos, actions, moves, perturb, frozen, state)
+            else:
+                choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+                apply_actions(grid, pos, actions, moves)
             t += 1
             done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         if done:
@@ -233,15 +339,18 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
 
 @njit(cache=True)
 def group_arrays(task):
-    """A group's arrays before its first start: ``(grid, pos, obs, actions)``, the task's
-    empty grid (a copy) and the agents unplaced (``pos`` all -1)."""
+    """A group's arrays before its first start: ``(grid, pos, obs, actions, frozen)``, the
+    task's empty grid (a copy), the agents unplaced (``pos`` all -1) and their stall
+    counters zero."""
     n_agents = task.goal_offsets.shape[1]
     return (task.grid0.copy(), np.full(n_agents, -1, dtype=np.int64),
-            np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64))
+            np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64),
+            np.zeros(n_agents, dtype=np.int64))
 
 
 @njit(cache=True)
-def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_out, first_out):
+def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_out, first_out,
+                  perturb):
     """Run ``episodes`` episodes on ``task``, each from a fresh random start, until the
     shape is *held*: a goal at ``hold + 1`` consecutive observation times, ``t_G`` to
     ``t_G + hold`` (the paper's Problem 3.2, ``x^t`` in ``X_G`` for ``t >= t_G``, over a
@@ -258,16 +367,22 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
     episodes.
     """
     _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
-    grid, pos, obs, actions = group_arrays(task)
+    grid, pos, obs, actions, frozen = group_arrays(task)
+    noisy = perturbed(perturb)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
+        frozen[:] = 0
         t = 0
         run = 0 if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height) else -1
         first = run
         while (run < 0 and t < max_steps) or (run >= 0 and t - run < hold):
-            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
-            apply_actions(grid, pos, actions, moves)
+            if noisy:
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
+                step_agents(grid, pos, actions, moves, perturb, frozen, state)
+            else:
+                choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+                apply_actions(grid, pos, actions, moves)
             t += 1
             if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
                 if run < 0:
@@ -287,12 +402,12 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
 
 @njit(cache=True)
 def training_walk(task, n_agents, near_goal, state):
-    """A training run's state at its first start: ``(grid, pos, obs, actions)``, for
-    ``training_steps``."""
+    """A training run's first state, ``(grid, pos, obs, actions, frozen)``: a start."""
     grid = task.grid0.copy()
     pos = np.full(n_agents, -1, dtype=np.int64)
     training_start(grid, pos, task, near_goal, state)
-    return grid, pos, np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64)
+    return (grid, pos, np.zeros(n_agents, dtype=np.int64), np.zeros(n_agents, dtype=np.int64),
+            np.zeros(n_agents, dtype=np.int64))
 
 
 @njit(cache=True)
@@ -313,14 +428,19 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     (The goal is chosen here, at the call, rather than through one function that holds the
     choice: that call cost a quarter of the run's speed, measured.)"""
     _, _, _, nbr, moves, goal_offsets, goal_info, placements, _, wp, width, height = task
-    grid, pos, obs, actions = walk
-    reset_after, near_goal, slack, reward = training
+    grid, pos, obs, actions, frozen = walk
+    reset_after, near_goal, slack, reward, perturb = training
+    noisy = perturbed(perturb)
     n_agents = pos.shape[0]
     record = rec_cells.shape[0] > 0
     goals = 0
     for t in range(m):
-        choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
-        apply_actions(grid, pos, actions, moves)
+        if noisy:
+            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
+            step_agents(grid, pos, actions, moves, perturb, frozen, state)
+        else:
+            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+            apply_actions(grid, pos, actions, moves)
         since += 1
         if slack > 0:
             reached = near_shape(grid, placements, slack)
@@ -334,6 +454,7 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
             goals += 1
         if training_restart(reached, since, reset_after, reward):
             training_start(grid, pos, task, near_goal, state)
+            frozen[:] = 0
             since = 0
     return goals, since
 
@@ -351,7 +472,7 @@ def continuing_run(task, cum, uniform, n_steps, training, state, rec_cells, rec_
 
 
 @njit(cache=True)
-def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out):
+def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out, perturb):
     """One episode on ``task`` from a random start; ``pos_out[t]`` (int64[max_steps + 1,
     n]) gets the positions after ``t`` steps and ``act_out[t]`` (int64[max_steps, n]) the
     actions the agents drew at step ``t`` (from frame ``t`` to frame ``t + 1``). Returns
@@ -362,13 +483,18 @@ def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out):
     pos = np.full(n_agents, -1, dtype=np.int64)
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
+    frozen = np.zeros(n_agents, dtype=np.int64)
+    noisy = perturbed(perturb)
     random_start_in(grid, pos, free_idx, bounds, state)
     pos_out[0] = pos
     t = 0
     while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
-        choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+        if noisy:
+            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
+        else:
+            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         act_out[t] = actions
-        apply_actions(grid, pos, actions, moves)
+        step_agents(grid, pos, actions, moves, perturb, frozen, state)
         t += 1
         pos_out[t] = pos
     return t

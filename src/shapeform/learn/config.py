@@ -2,10 +2,9 @@
 
 Frozen dataclasses, CleanRL style, nested by owner: the fields common to every run (task,
 seed, budget, execution), then a section each for the per-iteration evaluation
-(``EvalConfig``), the paper's learner (``GpomdpConfig``) and hysteretic Q-learning
-(``HqlConfig``). Every leaf field is declared with ``setting(default, help, flag=...)``: its
-one-line help and its command-line flag live in the field's metadata, so the flags of
-``shapeform train`` are generated from the declarations and cannot drift from them.
+(``EvalConfig``), the learners (``GpomdpConfig``, ``HqlConfig``) and the perturbations
+(``Noise``). Each leaf is declared with ``setting(default, help, flag=...)``: help and flag
+in its metadata, so ``shapeform train``'s flags come from the declarations and never drift.
 
 Each leaf also has a *flat name*, the flag without its dashes (``beta`` for
 ``gpomdp.beta``, ``beta_h`` for ``hql.beta``). Flat names are the keys of the command line,
@@ -25,6 +24,7 @@ from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
+from shapeform.perturbations import PerturbationSettings as Noise
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
@@ -173,11 +173,11 @@ class HqlConfig:
                         "lowest (the lowest action number)", flag="hql_ties", choices=HQL_TIES)
 
 
-SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig}
+SECTIONS = {"eval": EvalConfig, "gpomdp": GpomdpConfig, "hql": HqlConfig, "perturbations": Noise}
 
-VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0,
-               "goals_start": 0.0, "shrink_probes": False, "polish_t": 1.0,
-               "polish_after": 0, "chain_min": 1, "anneal_start": 0.0}
+VERSION_0_1 = {"select_by": "eval", "restart_patience": 0, "polish_range": 0.0, "goals_start": 0.0,
+               "shrink_probes": False, "polish_t": 1.0, "polish_after": 0, "chain_min": 1,
+               "anneal_start": 0.0}
 """The learner as version 0.1 ran it (and as the paper describes it), by flat name: fields
 added since, set to what 0.1 did. A saved ``config.json`` that lacks them (version 0.1's,
 or one written before they were added) was made by that learner and reads as it, so its
@@ -189,7 +189,6 @@ continuing run per estimate (the paper's). The studies, the reproduction and the
 benchmarks behind the committed figures keep it, so that those figures rerun from their
 commands; they run their groups in parallel, one per worker, so chains would not speed
 them up."""
-"""The nested sections of ``TrainConfig``, by attribute name."""
 
 
 @dataclass(frozen=True)
@@ -234,6 +233,7 @@ class TrainConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
     gpomdp: GpomdpConfig = field(default_factory=GpomdpConfig)
     hql: HqlConfig = field(default_factory=HqlConfig)
+    perturbations: Noise = field(default_factory=Noise)
     # --- the preset it started from: a label (its values are the fields above)
     preset: str = setting("", "start from a named preset's values (defaults, paper, v0.1, "
                           "one-chain; explicit flags override them): learn.config.PRESETS",
@@ -456,9 +456,9 @@ PAPER_FIXED_T = 300_000
 """The paper preset's fixed ``T``: the paper's "about 12,000,000 computations toward
 gradient estimates" over "about 40" updates per agent is about 300,000 steps an estimate."""
 PAPER = {**VERSION_0_1, **ONE_CHAIN, "schedule": "per-agent", "shared_policy": False,
-         "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0,
-         "crn": False, "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60,
-         "step_reuse": False, "refresh": "all", "sign_z": 3.0}
+         "estimate_steps": PAPER_FIXED_T, "theta_range": 0.0, "rate_guard": 0.0, "crn": False,
+         "step_min": 1e-6, "step_max": 1e6, "max_brackets": 60, "step_reuse": False,
+         "refresh": "all", "sign_z": 3.0}
 """The paper's Algorithm 1, by flat name: the per-agent schedule, one table per agent, a
 fixed ``T``, no floor under any action's probability, no goal-rate guard, an independent
 simulation per estimate, line searches free to halve and double (60 brackets), each

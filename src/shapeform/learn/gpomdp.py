@@ -25,7 +25,7 @@ import numpy as np
 
 from shapeform import parallel
 from shapeform.kernels import gpomdp as kernel
-from shapeform.kernels.rules import KernelTask, Training, reward_code
+from shapeform.kernels.rules import KernelTask, Training, perturbations, reward_code
 from shapeform.parallel import Executor, Shared, split
 from shapeform.policy import cumulative, softmax
 from shapeform.seeding import TRAIN, stream_state
@@ -103,7 +103,7 @@ def run_chain(task: KernelTask, cum: np.ndarray, beta: float, seed: int,
     batch_sums = np.zeros(BATCHES if dvec.shape[0] else 1)
     goals = kernel.gpomdp_counts(
         task._replace(free_idx=task.free_idx.copy()), cum, int(length),
-        Training(*(int(x) for x in options)), float(beta),
+        Training(*(int(x) for x in options[:4]), perturbations(*options.perturb)), float(beta),
         block_length(beta), stream_state(seed, TRAIN, *key), counts,
         (dvec, dmean, batch_sums), (cells_buf, rew_buf))
     return int(goals), batch_sums
@@ -188,7 +188,7 @@ class GpomdpEstimator:
         self.tables = 1 if shared else task.n_agents
         self.executor = executor
         self.options = Training(int(reset_after), int(near_goal), int(slack),
-                                reward_code(reward))
+                                reward_code(reward), task.perturbations.kernel())
         self.parallel_min = parallel_min
         compiled = task.kernel()
         self.compiled = executor.share(compiled) if executor is not None else Shared(compiled)

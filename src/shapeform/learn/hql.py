@@ -57,6 +57,7 @@ class HQLLearner:
         self.pos = np.full(n, -1, dtype=np.int64)
         self.free_idx = task.free_idx.copy()
         self.since = np.zeros(1, dtype=np.int64)
+        self.frozen = np.zeros(n, dtype=np.int64)
         self.steps_done = 0
         self.goals = 0
         self._obs = np.zeros(n, dtype=np.int64)
@@ -79,8 +80,8 @@ class HQLLearner:
                            bool(h.terminal), h.ties == "lowest")
         goals = hysteretic_q(self.task.kernel(self.free_idx), self.q, n_steps,
                              int(c.reset_after), reward_code(c.reward), params,
-                             (self.grid, self.pos, self.since, self.rng),
-                             (self._obs, self._actions))
+                             (self.grid, self.pos, self.since, self.rng, self.frozen),
+                             (self._obs, self._actions), self.task.perturbations.kernel())
         self.steps_done += n_steps
         self.goals += int(goals)
         return self._row(n_steps, int(goals))
@@ -113,6 +114,7 @@ class HQLLearner:
             "pos": self.pos.copy(),
             "free_idx": self.free_idx.copy(),
             "since": self.since.copy(),
+            "frozen": self.frozen.copy(),
             "steps_done": np.array(self.steps_done, dtype=np.int64),
             "goals": np.array(self.goals, dtype=np.int64),
         }
@@ -127,6 +129,8 @@ class HQLLearner:
         self.pos = np.asarray(arrays["pos"], dtype=np.int64).copy()
         self.free_idx = np.asarray(arrays["free_idx"], dtype=np.int64).copy()
         self.since = np.asarray(arrays.get("since", 0), dtype=np.int64).reshape(1).copy()
+        frozen = arrays.get("frozen", np.zeros(self.task.n_agents, dtype=np.int64))
+        self.frozen = np.asarray(frozen, dtype=np.int64).reshape(self.task.n_agents).copy()
         self.steps_done = int(arrays["steps_done"])
         self.goals = int(arrays["goals"])
         self.grid = self.task.grid0.copy()

@@ -58,7 +58,7 @@ def task_of(config: TrainConfig, sources: dict[str, str] | None = None) -> Task:
              if "shape_ascii" in sources else load_shape(config.shape))
     world = (parse_world(sources["world_ascii"], source=config.world)
              if "world_ascii" in sources else load_world(config.world))
-    return make_task(world, shape, config.symmetric)
+    return make_task(world, shape, config.symmetric).perturbed(config.perturbations.value())
 
 
 def file_digest(path: str | Path) -> str:
@@ -111,7 +111,8 @@ def training_task_of(config: TrainConfig, task: Task,
         worlds = [parse_world(art, source=name) for name, art in json.loads(sources["worlds"])]
     else:
         worlds = load_world_set(config.worlds, task.shape, config.held_out)
-    return make_world_set_task(worlds, task.shape, config.symmetric, name=config.worlds)
+    return make_world_set_task(worlds, task.shape, config.symmetric,
+                               name=config.worlds).perturbed(task.perturbations)
 
 
 class Run:

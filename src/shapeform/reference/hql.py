@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from shapeform.reference.simulator import _Run, observe
+from shapeform.reference.simulator import _Run
 from shapeform.task import N_ACTIONS, Task
 
 
@@ -40,23 +40,31 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
                  gamma: float, epsilon: float, terminal: bool, state: int,
                  pos: list[int] | None = None, free: list[int] | None = None,
                  lowest_ties: bool = False, reset_after: int = 0, since: int = 0,
-                 reward: str = "goal") -> tuple[int, list[int], list[int], int, int]:
+                 reward: str = "goal", frozen: list[int] | None = None
+                 ) -> tuple[int, list[int], list[int], int, int]:
     """The reading of ``kernels.hql.hysteretic_q``: updates ``q`` in place and returns
     ``(goals, pos, free, final state, since)`` (padded cells, as the kernel's arrays);
-    pass ``pos``, ``free`` and ``since`` back to continue. ``reward="per-step"``: a
-    rewarded step ends nothing (no fresh start, no terminal update) and a fresh start comes
-    every ``reset_after`` steps of a start."""
+    pass ``pos``, ``free`` and ``since`` back to continue, and ``frozen`` (the stall
+    counters, a list updated in place) under ``task.perturbations``. ``reward="per-step"``:
+    a rewarded step ends nothing (no fresh start, no terminal update) and a fresh start
+    comes every ``reset_after`` steps of a start. Each observation is a reading of the
+    agent's sensor, the one acted on and the one bootstrapped from."""
     per_step = reward == "per-step"
     run = _Run(task, state, free)
+    if frozen is not None:
+        run.frozen = frozen
     if pos is None:
         run.random_start()
     else:
         run.cells = [task.to_cell(int(p)) for p in pos]
     goals = 0
+    n = task.n_agents
     for _ in range(n_steps):
-        obs = observe(task.world, run.cells)
-        actions = [epsilon_greedy(q[i, obs[i]], epsilon, run.rng.uniform01(), lowest_ties)
-                   for i in range(len(obs))]
+        obs, actions = [], []
+        for i in range(n):
+            obs.append(run.read(i))
+            actions.append(epsilon_greedy(q[i, obs[i]], epsilon, run.rng.uniform01(),
+                                          lowest_ties))
         run.step(actions)
         since += 1
         reached = run.formed()
@@ -67,7 +75,7 @@ def hysteretic_q(task: Task, q: np.ndarray, n_steps: int, alpha: float, beta_h: 
             run.random_start()
             since = 0
         end = restarted and terminal
-        after = [0] * len(obs) if end else observe(task.world, run.cells)
+        after = [0] * n if end else [run.read(i) for i in range(n)]
         for i in range(len(obs)):
             hysteretic_update(q, i, obs[i], actions[i], r, after[i], alpha, beta_h, gamma, end)
         if not restarted and since == reset_after:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from shapeform.perturbations import Perturbations
 from shapeform.task import AGENT, BLOCKED, EMPTY, MOVES, NEIGHBOURS, Task
 from shapeform.world import Shape, World
 
@@ -97,6 +98,64 @@ def is_goal(world: World, shape: Shape, positions: Sequence[Cell], symmetric: bo
     return False
 
 
+# --- perturbations: the contract's step and observation under noise ---------------------
+
+def senses(noise: Perturbations) -> bool:
+    return noise.sensor_miss > 0 or noise.sensor_ghost > 0 or noise.wall_miss > 0
+
+
+def acts(noise: Perturbations) -> bool:
+    return noise.slip > 0 or noise.activation < 1 or noise.stall > 0
+
+
+def read(world: World, positions: Sequence[Cell], i: int, noise: Perturbations,
+         rng: SplitMix64) -> int:
+    """Agent ``i``'s observation code as its sensor reads it: with sensor errors on, two
+    64-bit draws give a 16-bit number per cell in observation order (the first draw's
+    lowest 16 bits for NW, ...); an agent is missed (read empty) if its number is below
+    ``sensor_miss * 2**16`` (rounded), an empty cell holds a ghost below
+    ``sensor_ghost * 2**16``, a blocked cell is read empty below ``wall_miss * 2**16``."""
+    if not senses(noise):
+        return observe(world, positions)[i]
+    below = {EMPTY: int(noise.sensor_ghost * 65536 + 0.5),
+             AGENT: int(noise.sensor_miss * 65536 + 0.5),
+             BLOCKED: int(noise.wall_miss * 65536 + 0.5)}
+    misread = {EMPTY: AGENT, AGENT: EMPTY, BLOCKED: EMPTY}
+    bits = rng.next_u64() | rng.next_u64() << 64
+    r, c = positions[i]
+    code = 0
+    for k, (dr, dc) in enumerate(NEIGHBOURS):
+        content = cell_content(world, positions, (r + dr, c + dc))
+        number = (bits >> (16 * k)) & 0xFFFF
+        code += (misread[content] if number < below[content] else content) * 3**k
+    return code
+
+
+def executed(actions: Sequence[int], frozen: list[int], noise: Perturbations,
+             rng: SplitMix64) -> list[int]:
+    """The actions the agents carry out: a frozen agent waits and counts down; else it may
+    freeze (below ``stall``: frozen for ``stall_steps`` steps, this one included), then
+    sit the step out (at or above ``activation``), then, for a move, slip (below
+    ``slip``); each test one draw, taken only when its perturbation is on, agent after
+    agent."""
+    if not acts(noise):
+        return list(actions)
+    out = []
+    for i, a in enumerate(actions):
+        if frozen[i] > 0:
+            frozen[i] -= 1
+            a = 4
+        elif noise.stall > 0 and rng.uniform01() < noise.stall:
+            frozen[i] = noise.stall_steps - 1
+            a = 4
+        elif noise.activation < 1 and rng.uniform01() >= noise.activation:
+            a = 4  # the agent sits this step out
+        elif a != 4 and noise.slip > 0 and rng.uniform01() < noise.slip:
+            a = 4  # the move slips
+        out.append(a)
+    return out
+
+
 # --- the runs: a second derivation of the kernels' rollouts ---------------------------
 
 class _Run:
@@ -111,6 +170,8 @@ class _Run:
         self.free = [task.to_cell(int(p)) for p in flats]
         self.cells: list[Cell] = []
         self.variants = task.shape.variants(task.symmetric)
+        self.noise = task.perturbations
+        self.frozen = [0] * task.n_agents
 
     def draw_world(self) -> int:
         """One draw ``floor(u K)`` on a set of ``K > 1`` worlds, else world 0, no draw."""
@@ -127,6 +188,7 @@ class _Run:
             j = i + int(self.rng.uniform01() * (m - i))
             free[lo + i], free[lo + j] = free[lo + j], free[lo + i]
         self.cells = free[lo:lo + self.task.n_agents]
+        self.frozen[:] = [0] * self.task.n_agents
 
     def near_goal_start(self, displaced: int) -> None:
         """A goal placement of a random world, then ``displaced`` agents, chosen by a partial
@@ -148,6 +210,7 @@ class _Run:
                 cell = self.free[f0 + int(rng.uniform01() * m)]
             cells[i] = cell
         self.cells = cells
+        self.frozen[:] = [0] * self.task.n_agents
 
     def training_start(self, near_goal: int) -> None:
         if near_goal > 0:
@@ -168,12 +231,18 @@ class _Run:
         return any(sum(self.task.to_cell(int(c)) not in held for c in row) <= slack
                    for row in self.task.placements)
 
+    def read(self, i: int) -> int:
+        """Agent ``i``'s observation as its sensor reads it (``read``)."""
+        return read(self.task.world, self.cells, i, self.noise, self.rng)
+
     def choose(self, cum: np.ndarray, uniform: bool) -> tuple[list[int], list[int]]:
         """Every agent's observation code (0 for the uniform policy, which reads none) and
-        action: one draw each, in agent order, through its table's cumulative row."""
-        codes = [0] * len(self.cells) if uniform else observe(self.task.world, self.cells)
-        actions = []
-        for i, y in enumerate(codes):
+        action, agent after agent: its reading, then one draw through its table's
+        cumulative row."""
+        codes, actions = [], []
+        for i in range(len(self.cells)):
+            y = 0 if uniform else self.read(i)
+            codes.append(y)
             u = self.rng.uniform01()
             row = cum[0, 0] if uniform else cum[0 if cum.shape[0] == 1 else i, y]
             a = 0
@@ -183,7 +252,9 @@ class _Run:
         return codes, actions
 
     def step(self, actions: Sequence[int]) -> None:
-        self.cells = step(self.task.world, self.cells, actions)
+        """The contract's step of the actions the agents carry out (``executed``)."""
+        done = executed(actions, self.frozen, self.noise, self.rng)
+        self.cells = step(self.task.world, self.cells, done)
 
     def flats(self) -> list[int]:
         return [self.task.to_flat(c) for c in self.cells]

@@ -14,7 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from shapeform.kernels.vector import GOAL_REDRAWS  # the one bound both sides keep
-from shapeform.reference.simulator import SplitMix64, is_goal, observe, step
+from shapeform.perturbations import OFF, Perturbations
+from shapeform.reference.simulator import SplitMix64, executed, is_goal, read, step
 from shapeform.world import Shape, World
 
 Cell = tuple[int, int]
@@ -30,6 +31,12 @@ class Instance:
     start_goal: bool = False
     cycles: int = 0
     goal_starts: int = 0
+    noise: Perturbations = OFF
+    frozen: list[int] = field(default_factory=list)
+
+    def observe(self, world: World) -> list[int]:
+        """Every agent's reading, agent after agent (``reference.simulator.read``)."""
+        return [read(world, self.cells, i, self.noise, self.rng) for i in range(len(self.cells))]
 
 
 @dataclass(frozen=True)
@@ -43,9 +50,11 @@ class InstanceStep:
     final_obs: list[int] | None
 
 
-def seeded_instance(world: World, state: int) -> Instance:
-    """An instance at a seeded reset: the stream at ``state``, the free cells row-major."""
-    return Instance(rng=SplitMix64(state), free=world.free_cells())
+def seeded_instance(world: World, state: int,
+                    noise: Perturbations = OFF) -> Instance:
+    """An instance at a seeded reset: the stream at ``state``, the free cells row-major,
+    under ``noise``."""
+    return Instance(rng=SplitMix64(state), free=world.free_cells(), noise=noise)
 
 
 def start(world: World, shape: Shape, symmetric: bool, instance: Instance) -> list[int]:
@@ -62,20 +71,22 @@ def start(world: World, shape: Shape, symmetric: bool, instance: Instance) -> li
             break
         if redraw < GOAL_REDRAWS:
             instance.goal_starts += 1
+    instance.frozen = [0] * shape.n
     instance.cycles = 0
-    return observe(world, instance.cells)
+    return instance.observe(world)
 
 
 def step_instance(world: World, shape: Shape, symmetric: bool, max_cycles: int,
                   instance: Instance, actions: list[int]) -> InstanceStep:
     """One step of ``instance``, restarting it at once if it ends (the same-step autoreset)."""
-    instance.cells = step(world, instance.cells, actions)
+    done_actions = executed(actions, instance.frozen, instance.noise, instance.rng)
+    instance.cells = step(world, instance.cells, done_actions)
     instance.cycles += 1
     formed = is_goal(world, shape, instance.cells, symmetric)
     done = instance.start_goal or formed
     reward = 1.0 if formed and not instance.start_goal else 0.0
     truncated = not done and instance.cycles >= max_cycles
-    obs = observe(world, instance.cells)
+    obs = instance.observe(world)
     if not (done or truncated):
         return InstanceStep(obs, reward, done, truncated, None)
     return InstanceStep(start(world, shape, symmetric, instance), reward, done, truncated, obs)

@@ -32,6 +32,9 @@ sub-environment ``i`` with ``s + i``). ``reset()`` without a seed goes on with e
 instance's stream, as ``ShapeFormationEnv.reset()`` does; the constructor's ``seed`` serves
 the first ``reset()``; with no seed at all the streams come from the operating system.
 
+Perturbations: ``VectorEnv(..., perturbations=...)`` as ``ShapeFormationEnv``'s (each
+instance draws them from its own stream, so instance ``i`` is still that environment).
+
 Actions are checked in one vectorised pass before anything moves: a shape other than
 ``(num_envs, n)`` (an agent missing or unknown), a non-integer dtype or a value outside
 ``0..4`` raises ``ShapeformError`` (a ``ValueError``) naming the instance, the agent and the
@@ -55,8 +58,9 @@ from shapeform.env.observation import (
 )
 from shapeform.env.parallel import build_task, fresh_state, seed_state
 from shapeform.errors import ShapeformError
-from shapeform.kernels.vector import InstanceArrays, reset_instances, step_instances
+from shapeform.kernels.vector import InstanceArrays, plain_task, reset_instances, step_instances
 from shapeform.limits import check_memory
+from shapeform.perturbations import Perturbations
 from shapeform.task import N_ACTIONS, N_OBS
 from shapeform.world import Shape, World
 
@@ -97,14 +101,17 @@ class VectorEnv:
 
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
                  num_envs: int = 1, seed: int | None = None, observation: str = "code",
-                 max_cycles: int = 1000, symmetric: bool = False) -> None:
+                 max_cycles: int = 1000, symmetric: bool = False,
+                 perturbations: Perturbations | dict | str | None = None) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
                 or num_envs < 1:
             raise ShapeformError(f"num_envs {num_envs!r}: must be a whole number >= 1")
-        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles)
+        self.task, self.max_cycles = build_task(shape, world, symmetric, max_cycles,
+                                                perturbations)
+        self.perturbations = self.task.perturbations
         self.observation = check_observation(observation)
         self._table = observation_table(observation)
-        per_instance = 8 * (2 * self.task.grid0.size + 12 * self.task.n_agents + 4)
+        per_instance = 8 * (2 * self.task.grid0.size + 13 * self.task.n_agents + 4)
         check_memory(float(num_envs) * per_instance,
                      f"num_envs {num_envs:,} instances of {self.task.shape.name} in "
                      f"{self.task.world.name}")
@@ -118,12 +125,13 @@ class VectorEnv:
         self.observation_space = self._batched_observation_space()
         self.action_space = MultiDiscrete(np.full((self.num_envs, self.n_agents), N_ACTIONS))
         t, g = self.task, self.num_envs
-        self._kernel_task = tuple(t.kernel())  # kernels.vector takes plain tuples
+        self._kernel_task = plain_task(t.kernel())  # kernels.vector takes plain tuples
+        self._perturb = tuple(t.perturbations.kernel())
         self._instances = InstanceArrays(
             np.tile(t.grid0, (g, 1)), np.full((g, self.n_agents), -1, dtype=np.int64),
             np.tile(t.free_idx, (g, 1)), np.zeros(g, dtype=np.uint64),
             np.zeros(g, dtype=np.bool_), np.zeros(g, dtype=np.int64),
-            np.zeros(g, dtype=np.int64))
+            np.zeros(g, dtype=np.int64), np.zeros((g, self.n_agents), dtype=np.int64))
         self._seeded = False
         self._pos = self._instances.pos
         self._inst_tuple = tuple(self._instances)
@@ -164,7 +172,7 @@ class VectorEnv:
             instances.pos[:] = -1
             instances.goal_starts[:] = 0
         codes = np.empty((self.num_envs, self.n_agents), dtype=np.int64)
-        reset_instances(self._kernel_task, self._inst_tuple, codes)
+        reset_instances(self._kernel_task, self._inst_tuple, codes, self._perturb)
         return self._form(codes), {}
 
     def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -180,7 +188,8 @@ class VectorEnv:
         terminated = np.empty(g, dtype=np.bool_)
         truncated = np.empty(g, dtype=np.bool_)
         out = (codes, rewards, terminated, truncated, self._final)  # a StepOut's fields
-        ended = step_instances(self._kernel_task, self._inst_tuple, joint, self.max_cycles, out)
+        ended = step_instances(self._kernel_task, self._inst_tuple, joint, self.max_cycles, out,
+                               self._perturb)
         infos = self._final_infos(terminated | truncated) if ended else {}
         return self._form(codes), rewards, terminated, truncated, infos
 
