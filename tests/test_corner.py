@@ -16,6 +16,7 @@ from shapeform.corner import (
     preferred_corner,
 )
 from shapeform.evaluate import episode_steps
+from shapeform.kernels.rules import NO_PERTURBATIONS
 from shapeform.kernels.simulator import steps_to_goal
 from shapeform.policy import Policy, cumulative, policy_task, save_policy, softmax, task_metadata
 from shapeform.reference.simulator import steps_to_goal as steps_to_goal_twin
@@ -103,7 +104,7 @@ def test_final_positions_kernel_equals_twin():
     steps = np.zeros(12, dtype=np.int64)
     pos = np.zeros((12, 4), dtype=np.int64)
     state = np.array([2024], dtype=np.uint64)
-    steps_to_goal(task.kernel(), cum, False, 12, 3000, state, steps, pos)
+    steps_to_goal(task.kernel(), cum, False, 12, 3000, state, steps, pos, NO_PERTURBATIONS)
     t_steps, t_pos, t_state = steps_to_goal_twin(task, cum, False, 12, 3000, 2024)
     assert steps.tolist() == t_steps and pos.tolist() == t_pos and int(state[0]) == t_state
     assert min(t_steps) < 0 <= max(t_steps)          # both censored and finished ones
