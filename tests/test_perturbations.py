@@ -34,7 +34,7 @@ from shapeform.reference import hql as rhql
 from shapeform.reference import vector as rvector
 from shapeform.seeding import stream_state
 from shapeform.task import N_ACTIONS, N_OBS, make_task
-from shapeform.vector import VectorEnv
+from shapeform.vector import SharedPolicyVectorEnv, VectorEnv
 from shapeform.world import load_shape, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -161,6 +161,12 @@ def test_vector_env_under_perturbations_equals_twin_and_the_single_env():
             ended += 1
             assert list(single.reset()[0].values()) == obs[0].tolist()
     assert ended > 0
+
+
+def test_the_shared_policy_vector_env_takes_the_perturbations():
+    envs = SharedPolicyVectorEnv("square4", "5x5", instances=2, seed=1, perturbations=ALL_ON)
+    assert envs.vector.perturbations == ALL_ON
+    assert SharedPolicyVectorEnv("square4", "5x5").vector.perturbations.off
 
 
 # --- the contract's invariants under perturbations ---------------------------------------

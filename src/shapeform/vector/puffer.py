@@ -36,10 +36,11 @@ from shapeform.world import Shape, World
 
 def puffer_env(shape: str | Shape = "line2", world: str | World = "5x5", instances: int = 1,
                seed: int | None = None, max_cycles: int = 1000, symmetric: bool = False,
-               buf: dict | None = None) -> Any:
+               buf: dict | None = None, perturbations: Any = None) -> Any:
     """A native PufferLib environment of ``instances`` instances (see the module
     docstring); ``buf`` is the buffers PufferLib passes (``None``: its own)."""
-    vector = VectorEnv(shape, world, instances, max_cycles=max_cycles, symmetric=symmetric)
+    vector = VectorEnv(shape, world, instances, max_cycles=max_cycles, symmetric=symmetric,
+                       perturbations=perturbations)
     return _adapter()(vector, seed, buf)
 
 

@@ -47,13 +47,14 @@ class SharedPolicyVectorEnv(gymnasium.vector.VectorEnv):
     def __init__(self, shape: str | Shape = "line2", world: str | World = "5x5",
                  instances: int = 1, seed: int | None = None, observation: str = "code",
                  max_cycles: int = 1000, symmetric: bool = False,
-                 groups: int | None = None) -> None:
+                 groups: int | None = None, perturbations: Any = None) -> None:
         if groups is not None:  # version 0.2's name for the instances
             warnings.warn("SharedPolicyVectorEnv(groups=...) is now instances=...",
                           DeprecationWarning, stacklevel=2)
             instances = groups
         self.vector = VectorEnv(shape, world, instances, seed=seed, observation=observation,
-                                max_cycles=max_cycles, symmetric=symmetric)
+                                max_cycles=max_cycles, symmetric=symmetric,
+                                perturbations=perturbations)
         self.n_agents = self.vector.n_agents
         self.num_envs = self.vector.num_envs * self.n_agents
         self.single_observation_space = self.vector.single_observation_space
