@@ -8,6 +8,7 @@ import json
 import math
 import re
 from dataclasses import fields
+from pathlib import Path
 
 from conftest import share_limits
 
@@ -18,7 +19,7 @@ from shapeform.learn.config import ONE_CHAIN, TrainConfig
 from shapeform.learn.run import eval_seed, train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, policy_task
-from shapeform.studies import ablation, claims
+from shapeform.studies import ablation, claims, reproduce_report
 from shapeform.studies.reporting import to_html
 from shapeform.studies.reproduce import (
     BUDGETS,
@@ -126,7 +127,9 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
             limit, exact = float(r["limit"]), float(r["exact_after"])
             assert math.isclose(float(r["above_limit"]), exact / limit - 1)
             assert exact >= limit * (1 - 1e-6)      # no policy beats the best found by much
-    assert "limit (exact)" in (out / "report.md").read_text(encoding="utf-8")
+    report = (out / "report.md").read_text(encoding="utf-8")
+    assert "limit (exact)" in report
+    assert "## Studies beyond the paper" in report and "(docs/requirements.md)" in report
     verdicts = {r["verdict"] for r in _csv(out / "claims.csv")}
     assert verdicts <= {claims.HOLDS, claims.PARTLY, claims.FAILS, claims.UNMEASURED}
     ids = {r["id"] for r in _csv(out / "claims.csv")}
@@ -165,6 +168,15 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
     assert again["above_limit"] == limit_row["above_limit"]      # the cached limit: the same
     assert "exact limits recomputed at commit" in (out / "report.md").read_text(encoding="utf-8")
     assert run_files() == before
+
+
+def test_the_studies_beyond_the_paper_are_committed():
+    root = Path(__file__).resolve().parents[1]
+    for _, page, command, _ in reproduce_report.BEYOND:
+        assert (root / page).is_file(), page
+        assert command.startswith("shapeform study ")
+    assert any("[docs/requirements.md](docs/requirements.md)" in line
+               for line in reproduce_report.beyond_section())
 
 
 def test_an_unknown_budget_is_refused(tmp_path, capsys):

@@ -1,18 +1,21 @@
 """The comparison studies, end to end on tiny budgets: consistency (Fig. 5) trains and
-evaluates groups; obstacles (Fig. 7) reuses those run folders."""
+evaluates groups; obstacles (Fig. 7) reuses those run folders; requirements (issue 23)
+measures the committed groups under a perturbation."""
 
 from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from shapeform.cli import main
+from shapeform.evaluate import episode_steps
 from shapeform.parallel import ProcessExecutor
 from shapeform.policy import load_policy, uniform_policy
-from shapeform.studies import groups
+from shapeform.studies import groups, requirements
 from shapeform.studies.consistency import run_consistency
 from shapeform.studies.groups import find_runs
 from shapeform.studies.obstacles import WORLDS, run_obstacles
@@ -178,3 +181,86 @@ def test_an_evaluation_is_read_back_from_its_cache_only_for_the_same_key(tmp_pat
                  (task, None, 12, 3, 400)]:
         groups.evaluate_group(*args, tmp_path)
     assert len(ran) == 1 + 5 and len(list(tmp_path.glob("*.npz"))) == 1 + 5
+
+
+# --- the requirements study (issue 23) ----------------------------------------------------
+
+DOCS = Path(__file__).resolve().parents[1] / "docs"
+
+
+def _works_up_to(rows, randoms):
+    """The table's rule, recomputed from the rows: the largest level up to which the group
+    stays within 2x its level-0 steps, uncensored and below the untrained group."""
+    rows = sorted(rows, key=lambda r: float(r["level"]))
+    base = float(rows[0]["mean"])
+    best = ""
+    for r in rows:
+        random_mean = float(randoms[r["level"]]["mean"])
+        if int(r["censored"]) or float(r["mean"]) > 2 * base or \
+                not float(r["mean"]) < random_mean:
+            break
+        best = r["level"]
+    return best
+
+
+def test_requirements_command_end_to_end(tmp_path, capsys):
+    out = tmp_path / "req"
+    assert main(["study", "requirements", "--out", str(out), "--docs", str(DOCS),
+                 "--quick"]) == 0
+    printed = capsys.readouterr().out
+    assert "works up to" in printed and "square4 trained at 20 %" in printed
+    for name in ("levels.csv", "table.csv", "summary.json", "study.md"):
+        assert (out / name).is_file()
+    assert (out / "slip.png").read_bytes()[:4] == b"\x89PNG"
+    rows = _rows(out / "levels.csv")
+    names = {r["group"] for r in rows}
+    assert {"square4", "plus5", "ring8", "square4 robust", "square4 HQL", "square4 control",
+            "square4 trained at 20 %", "square4 untrained"} <= names
+    assert {(r["group"], r["level"]) for r in rows} == {(g, x) for g in names
+                                                        for x in ("0.0", "0.2")}
+    for r in rows:
+        assert 0 < float(r["mean"]) <= 20_000 and r["perturbation"] == "slip"
+        held = float(r["share_held"])
+        assert (r["kind"] == "random") == np.isnan(held)
+        assert np.isnan(held) or 0.0 <= held <= 1.0
+    table = _rows(out / "table.csv")
+    assert {t["group"] for t in table} == names - {f"{s} untrained" for s in
+                                                    ("square4", "plus5", "ring8")}
+    for t in table:
+        mine = [r for r in rows if r["group"] == t["group"]]
+        randoms = {r["level"]: r for r in rows
+                   if r["kind"] == "random" and r["shape"] == t["shape"]}
+        assert t["largest_level"] == _works_up_to(mine, randoms)
+        held = [r["level"] for r in sorted(mine, key=lambda r: float(r["level"]))]
+        holding = [float(r["share_held"]) >= 0.95 for r in
+                   sorted(mine, key=lambda r: float(r["level"]))]
+        expect = held[holding.index(False) - 1] if False in holding else held[-1]
+        assert t["holds_up_to"] == ("" if not holding[0] else expect)
+        assert float(t["steps_at_0"]) == float(mine[0]["mean"])
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["levels"] == [0.0, 0.2] and summary["hold"] == 100
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--perturbations", "wheel-fire"], "unknown perturbation"),
+    (["--levels", "0", "1.5"], "outside [0, 1]"),
+    (["--levels", "0.1"], "must include 0"),
+])
+def test_requirements_bad_input(tmp_path, capsys, args, words):
+    code = main(["study", "requirements", "--out", str(tmp_path / "x"), "--docs",
+                 str(DOCS), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and words in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_an_untrained_group_reads_no_sensor():
+    """The requirements study measures the untrained groups once under the sensing
+    perturbations (``requirements.SENSING``): their episodes are the unperturbed ones."""
+    task = make_task(load_world("5x5"), load_shape("square4"))
+    off = episode_steps(task, None, 30, 3, 5000)
+    for name in requirements.SENSING:
+        noisy = task.perturbed(requirements.perturbation_at(name, 0.3))
+        assert np.array_equal(episode_steps(noisy, None, 30, 3, 5000), off)
+    slipping = task.perturbed(requirements.perturbation_at("slip", 0.3))
+    assert not np.array_equal(episode_steps(slipping, None, 30, 3, 5000), off)

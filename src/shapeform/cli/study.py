@@ -1,4 +1,4 @@
-"""``shapeform study table1|consistency|obstacles|robust|modelbased``: the paper's experiments
+"""``shapeform study table1|consistency|obstacles|robust|modelbased|requirements``: the paper's experiments
 (``shapeform.studies``). Thin: parse, call the study, print."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from shapeform.cli.common import (
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import DEFAULT_MAX_STEPS
 from shapeform.learn.config import SCHEDULES, coerce, field_types, preset_changes
-from shapeform.studies import consistency, modelbased, obstacles, robust, table1
+from shapeform.studies import consistency, modelbased, obstacles, requirements, robust, table1
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -29,6 +29,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     add_obstacles(study_sub)
     add_robust(study_sub)
     add_modelbased(study_sub)
+    add_requirements(study_sub)
 
 
 # --- table1 -----------------------------------------------------------------------------
@@ -271,4 +272,83 @@ def cmd_modelbased(args: argparse.Namespace) -> int:
         horizons=modelbased.parse_horizons(args.horizons), seed=args.seed, policies=policies)
     modelbased.run_study(config, log=lambda line: print(line, flush=True))
     print(f"wrote {args.out}/{', '.join(modelbased.OUTPUTS)}")
+    return 0
+
+
+# --- requirements -----------------------------------------------------------------------
+
+def level(text: str) -> float:
+    """A perturbation level: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"level {text!r} is outside [0, 1]")
+    return value
+
+
+def add_requirements(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "requirements", help="what a robot must guarantee: trained groups under perturbations",
+        description="Evaluate Table I's trained groups (square4, plus5, ring8), the robust "
+                    "square4 group, an HQL square4 group, the hold-trained groups that exist "
+                    "and the untrained ones under each perturbation at each level; train "
+                    "square4 groups with each perturbation (and a control without) into "
+                    "OUT/runs; write a figure per perturbation, the table of the largest "
+                    "level each group works at, and the rows (levels.csv).")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    p.add_argument("--docs", type=Path, default=Path("docs"), metavar="DIR",
+                   help="the repository's docs folder, where the committed groups are read "
+                        "(default: docs)")
+    p.add_argument("--runs-dir", type=Path, default=None, metavar="DIR",
+                   help="where groups trained here go (default: OUT/runs)")
+    p.add_argument("--perturbations", nargs="+", default=list(requirements.PERTURBATIONS),
+                   metavar="NAME", help="perturbations to vary, one at a time (default: all: "
+                                        f"{' '.join(requirements.PERTURBATIONS)})")
+    p.add_argument("--levels", nargs="+", type=level, default=list(requirements.LEVELS),
+                   metavar="P", help="levels, in [0, 1], including 0 (default: "
+                                     f"{' '.join(f'{x:g}' for x in requirements.LEVELS)})")
+    p.add_argument("--train-levels", nargs="*", type=level,
+                   default=list(requirements.TRAIN_LEVELS), metavar="P",
+                   help="levels at which square4 groups are trained with each perturbation "
+                        f"({' '.join(f'{x:g}' for x in requirements.TRAIN_LEVELS)})")
+    p.add_argument("--pg-iterations", type=positive_int, default=150,
+                   help="iterations of every group trained here (150)")
+    p.add_argument("--episodes", type=positive_int, default=200,
+                   help="random starts per group and level (200)")
+    p.add_argument("--random-episodes", type=positive_int, default=100,
+                   help="random starts per untrained group and level (100)")
+    p.add_argument("--seed", type=int, default=0, help="study seed (0)")
+    p.add_argument("--max-steps", type=positive_int, default=requirements.MAX_STEPS,
+                   help=f"step cap to goal ({requirements.MAX_STEPS:,}; longer: censored)")
+    p.add_argument("--hold", type=int, default=requirements.HOLD, metavar="H",
+                   help=f"steps a formation must hold ({requirements.HOLD}; 0: not measured)")
+    p.add_argument("--hold-max-steps", type=positive_int, default=requirements.HOLD_MAX_STEPS,
+                   help=f"step cap to a held formation ({requirements.HOLD_MAX_STEPS:,})")
+    p.add_argument("--quick", action="store_true",
+                   help="a smoke run: slip only, levels 0 and 0.2, trained at 0.2, 3 "
+                        "iterations, 10 starts, caps 20,000 and 500")
+    add_executor_arguments(p)
+    p.set_defaults(func=cmd_requirements)
+
+
+def cmd_requirements(args: argparse.Namespace) -> int:
+    if args.hold < 0:
+        raise ShapeformError(f"--hold {args.hold}: must be a whole number >= 0")
+    settings: dict[str, Any] = {
+        "perturbations": tuple(p.replace("-", "_") for p in args.perturbations),
+        "levels": tuple(args.levels), "train_levels": tuple(args.train_levels),
+        "pg_iterations": args.pg_iterations, "episodes": args.episodes,
+        "random_episodes": args.random_episodes, "seed": args.seed,
+        "max_steps": args.max_steps, "hold": args.hold, "hold_max_steps": args.hold_max_steps}
+    if args.quick:
+        settings.update(perturbations=("slip",), levels=(0.0, 0.2), train_levels=(0.2,),
+                        pg_iterations=3, episodes=10, random_episodes=10, max_steps=20_000,
+                        hold_max_steps=500)
+    summary = requirements.run_requirements(
+        args.out, args.docs, runs_dir=args.runs_dir, executor=executor_from_args(args),
+        log=lambda line: print(line, flush=True), **settings)
+    print(requirements.study_markdown(summary))
+    print(f"wrote {args.out}/{', '.join(requirements.outputs(summary))}")
     return 0

@@ -4,6 +4,7 @@
 - ``fig7_worlds``: Fig. 7, the obstacle study's group means per world;
 - ``robust_groups``: the robust study's group means per world;
 - ``ablation_steps``: the ablation's final steps to goal per step;
+- ``requirement_levels``: the requirements study's steps against a perturbation's level;
 - ``planner_values``: section V-C, the planners' values against the horizon.
 
 The studies' own words (worlds, steps, planners) come in as arguments: this module
@@ -225,3 +226,45 @@ def planner_values(path: str | Path, rows: Sequence, shape: str, worlds: Sequenc
         ax.legend(fontsize=8)
     fig.suptitle("Model-based planners vs a memoryless policy (hollow: did not finish)")
     save_figure(fig, path, dpi=110)
+
+
+def requirement_levels(path: str | Path, rows: Sequence[Mapping], title: str,
+                       hold: int) -> None:
+    """The requirements study, one perturbation: each group's mean steps to goal against
+    the level (``rows``: the study's rows of that perturbation, each with ``group``,
+    ``kind``, ``level``, ``mean``, ``censored`` and ``share_held``), log y, the untrained
+    groups dashed, a censored mean (a lower bound) hollow; beside it, each trained group's
+    share of first formations that held for ``hold`` steps."""
+    plt = pyplot()
+
+    levels = sorted({r["level"] for r in rows})
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(13, 4.8), width_ratios=(3, 2))
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    colours = plt.get_cmap("tab20")
+    dashes = iter(("--", ":", "-.") * len(groups))
+    for k, group in enumerate(groups):
+        mine = sorted((r for r in rows if r["group"] == group), key=lambda r: r["level"])
+        untrained = mine[0]["kind"] == "random"
+        colour = "0.45" if untrained else colours(k % 20)
+        xs = [levels.index(r["level"]) for r in mine]
+        ax.plot(xs, [r["mean"] for r in mine], next(dashes) if untrained else "-", color=colour,
+                label=group, linewidth=1.2)
+        for x, r in zip(xs, mine):
+            ax.plot(x, r["mean"], "o", color=colour, markersize=4,
+                    markerfacecolor="none" if r["censored"] else colour)
+        if not untrained:
+            bx.plot(xs, [r["share_held"] for r in mine], "-o", color=colour, markersize=3,
+                    label=group, linewidth=1.0)
+    for a in (ax, bx):
+        a.set_xticks(range(len(levels)))
+        a.set_xticklabels([f"{100 * x:g} %" for x in levels])
+        a.set_xlabel("level")
+        a.grid(which="both", alpha=0.3)
+    ax.set_yscale("log")
+    ax.set_ylabel("mean steps to goal (log; hollow: censored, a lower bound)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=6, loc="center right", ncol=2)
+    bx.set_ylim(-0.03, 1.03)
+    bx.set_ylabel(f"share of first formations held {hold} steps")
+    bx.set_title("formations that hold", fontsize=9)
+    save_figure(fig, path)

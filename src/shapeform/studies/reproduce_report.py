@@ -267,6 +267,30 @@ def differences(items: list[claims.Claim], results: dict[str, Any]) -> list[str]
     return out + [""]
 
 
+BEYOND = (
+    ("What real robots need", "docs/requirements.md",
+     "shapeform study requirements --out docs/requirements/study --backend processes",
+     ("Table I's trained groups, the robust and the HQL square4 groups, and square4 groups "
+      "trained with each perturbation, under slips, sensor misses and ghosts, wall misses, "
+      "asynchrony and stalls at 0-20 %: the largest level each still works at, and what a "
+      "robot builder must guarantee")),
+)
+"""Studies beyond the paper: (title, the committed page in the repository, the command
+that made it, what it measures). The report links to them; the reproduction does not
+rerun them."""
+
+
+def beyond_section() -> list[str]:
+    """The studies beyond the paper, each a link to its committed page."""
+    out = ["## Studies beyond the paper", "",
+           ("Not part of the reproduction and not rerun by it: each is committed in the "
+            "repository with the command that made it."), ""]
+    for title, page, command, what in BEYOND:
+        out.append(f"- **{title}**: [{page}]({page}) (in the repository; `{command}`): "
+                   f"{what}.")
+    return out + [""]
+
+
 def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim]) -> str:
     c, t = results["config"], results["seconds"]
     ep = results["figures"]["episode"]
@@ -314,6 +338,7 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
                 if abl.get("changes") else []),
               "![ablation](figures/ablation.png)", "",
               *([ablation.obstacle_markdown(abl["obstacles"])] if abl.get("obstacles") else []),
+              *beyond_section(),
               "## Time per stage", "",
               markdown_table(("stage", "seconds"),
                              [(k, f"{v:,.0f}") for k, v in t.items()]), ""]
