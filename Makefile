@@ -18,11 +18,13 @@ demo: $(STAMP)
 	$(BIN)/shapeform demo
 
 # CI: every tier but slow, hypothesis derandomised (tests/conftest.py's tiers and profiles),
-# on TEST_WORKERS pytest-xdist processes, a test file to a process (its module fixtures
-# built once); TEST_WORKERS=0 runs it in this process
+# on TEST_WORKERS pytest-xdist processes that steal tests from each other when idle (a
+# module fixture is built on each process that runs one of its tests: cheaper here than
+# one process idling while the other finishes a long module); TEST_WORKERS=0 runs it in
+# this process
 TEST_WORKERS ?= 2
 test: $(STAMP)
-	HYPOTHESIS_PROFILE=ci $(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile
+	HYPOTHESIS_PROFILE=ci $(BIN)/pytest -n $(TEST_WORKERS) --dist worksteal
 
 # the edit-test loop: the unit tier only
 check: $(STAMP)

@@ -102,8 +102,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(tier)
         elif not own:
             missing.append(item.nodeid)
-    # the longest module first: under pytest-xdist's --dist loadfile (make test) it then
-    # runs beside the others instead of after them (a stable sort: the rest keep their order)
+    # the longest module first: under pytest-xdist (make test) it then runs beside the
+    # others instead of after them (a stable sort: the rest keep their order)
     items.sort(key=lambda item: item.path.name not in LONGEST_MODULES)
     if missing:
         raise pytest.UsageError(
