@@ -6,12 +6,10 @@ STAMP = $(VENV)/.installed-stamp
 
 .PHONY: demo test check test-slow fuzz bench lint clean
 
-# --no-compile: modules are byte-compiled as they are first imported, not all of ray's at
-# install (a quarter of the venv's set-up time, measured)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,ray]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
 	touch $(STAMP)
 
 demo: $(STAMP)
