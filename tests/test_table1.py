@@ -96,6 +96,8 @@ def test_running_again_reuses_the_runs(table, capsys):
     assert _summaries(table) == before
     printed = capsys.readouterr().out
     assert printed.count("(reused)") == 2
+    untrained = json.loads((table / "table1.json").read_text())["runs"][0]["before"]
+    assert f"before {untrained['mean']:,.1f} (20 starts)" in printed   # each run's line
     runs = json.loads((table / "table1.json").read_text())["runs"]
     assert all(r["reused"] for r in runs)
 

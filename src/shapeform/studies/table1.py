@@ -238,6 +238,9 @@ class Table1:
     executor: Executor
     runs_at_once: bool = False
     limits_cache: Path | None = None
+    logged: dict[str, dict[str, Any]] = field(default_factory=dict, compare=False)
+    """The untrained groups' figures as their jobs end (``lines``): a row's runs end after
+    it (the plan lists them first, run in order here), so their lines give its figure."""
 
     @property
     def at_once(self) -> bool:
@@ -264,12 +267,13 @@ class Table1:
 
     def lines(self, job: BeforeJob | RunJob, outcome: Any) -> list[str]:
         if isinstance(job, BeforeJob):
+            self.logged[job.shape] = outcome
             return []
         if self.at_once:
             return [f"{job.shape} seed {job.seed}: "
                     + ("reused" if job.reused else
                        f"trained ({outcome[0]['wall_seconds']:.0f} s training)")]
-        return [run_line(self._result(job, outcome, {}))]
+        return [run_line(self._result(job, outcome, self.logged))]
 
     def _result(self, job: RunJob, outcome: tuple[dict[str, Any], float],
                 befores: dict[str, dict[str, Any]]) -> RunResult:
