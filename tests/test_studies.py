@@ -14,6 +14,7 @@ import pytest
 from shapeform.cli import main
 from shapeform.evaluate import episode_steps
 from shapeform.parallel import ProcessExecutor
+from shapeform.perturbations import Perturbations
 from shapeform.policy import load_policy, uniform_policy
 from shapeform.studies import groups, requirements
 from shapeform.studies.consistency import run_consistency
@@ -178,9 +179,10 @@ def test_an_evaluation_is_read_back_from_its_cache_only_for_the_same_key(tmp_pat
     other_world = make_task(load_world("corner-block:tl"), load_shape("square4"))
     for args in [(task, policy, 12, 4, 400), (task, policy, 13, 3, 400),
                  (task, policy, 12, 3, 401), (other_world, policy, 12, 3, 400),
-                 (task, None, 12, 3, 400)]:
+                 (task, None, 12, 3, 400),
+                 (task.perturbed(Perturbations(slip=0.1)), policy, 12, 3, 400)]:
         groups.evaluate_group(*args, tmp_path)
-    assert len(ran) == 1 + 5 and len(list(tmp_path.glob("*.npz"))) == 1 + 5
+    assert len(ran) == 1 + 6 and len(list(tmp_path.glob("*.npz"))) == 1 + 6
 
 
 # --- the requirements study (issue 23) ----------------------------------------------------

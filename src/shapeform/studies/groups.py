@@ -101,8 +101,8 @@ def evaluate_group(task: Task, policy: Policy | None, episodes: int, seed: int,
 def evaluation_key(task: Task, policy: Policy | None, episodes: int, seed: int,
                    max_steps: int) -> str:
     """A digest of everything an evaluation's episodes depend on: the world's and the
-    goal's arrays, the policy's tables and kind (None: untrained), the starts' count and
-    seed, and the step cap."""
+    goal's arrays, the task's perturbations, the policy's tables and kind (None:
+    untrained), the starts' count and seed, and the step cap."""
     digest = hashlib.sha256()
     for array in (task.grid0, task.free_idx, task.goal_offsets, task.goal_info):
         digest.update(np.ascontiguousarray(array).tobytes())
@@ -113,7 +113,7 @@ def evaluation_key(task: Task, policy: Policy | None, episodes: int, seed: int,
         digest.update(np.ascontiguousarray(policy.theta, dtype=np.float64).tobytes())
         digest.update(repr((policy.theta.shape, policy.kind, policy.epsilon, policy.agents,
                             policy.symmetric)).encode())
-    digest.update(repr((task.symmetric, episodes, seed, max_steps)).encode())
+    digest.update(repr((task.symmetric, task.perturbations, episodes, seed, max_steps)).encode())
     return digest.hexdigest()[:32]
 
 
