@@ -56,7 +56,7 @@ INTEGRATION_MODULES = {
 }
 UNIT_MODULES = {
     "test_architecture", "test_ascent", "test_corner", "test_dpomdp_file", "test_dpomdp_model",
-    "test_env", "test_evaluate_policy", "test_gmaa", "test_roles", "test_episode", "test_evaluate", "test_exact", "test_gpomdp", "test_gsearch", "test_hold", "test_hql",
+    "test_continuous", "test_env", "test_evaluate_policy", "test_gmaa", "test_roles", "test_episode", "test_evaluate", "test_exact", "test_gpomdp", "test_gsearch", "test_hold", "test_hql",
     "test_near_goal", "test_perturbations", "test_planners", "test_policy", "test_simulator",
     "test_vector",
     "test_world", "test_worldset",

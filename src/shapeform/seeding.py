@@ -17,6 +17,8 @@ SHOW = 3
 HQL = 4
 COPY = 5
 """A copy of an environment taken before its first reset (``shapeform.env``)."""
+CONTINUOUS = 6
+"""Continuous execution's episodes (``shapeform.continuous``)."""
 
 
 def stream_state(seed: int, *key: int) -> np.ndarray:

@@ -10,7 +10,9 @@ One module per command family, each with an ``add_commands(subparsers)``:
 - ``study``: ``study table1|consistency|obstacles|modelbased`` (the paper's experiments);
 - ``reproduce``: ``reproduce`` (all of them, one report);
 - ``tools``: ``reevaluate``, ``current-policy``, ``replay-curriculum`` (a finished
-  reproduction, run or curriculum, read back).
+  reproduction, run or curriculum, read back);
+- ``continuous``: ``continuous`` (grid policies run by robots in the plane, against
+  actuation noise).
 
 Every command that can fail on the user's input raises ``ShapeformError``; ``main`` prints
 its one line on stderr and returns 2. Before any command runs, ``main`` checks its ``--out``
@@ -30,7 +32,17 @@ import traceback
 from collections.abc import Sequence
 
 from shapeform import __version__
-from shapeform.cli import corner, dpomdp, exact, reproduce, simulate, study, tools, train
+from shapeform.cli import (
+    continuous,
+    corner,
+    dpomdp,
+    exact,
+    reproduce,
+    simulate,
+    study,
+    tools,
+    train,
+)
 from shapeform.cli.common import Parser
 from shapeform.errors import ShapeformError, Terminated
 from shapeform.output import Kind, check_output
@@ -38,6 +50,7 @@ from shapeform.output import Kind, check_output
 OUTPUTS: dict[str, Kind] = {
     "train": "folder", "sweep": "folder", "reproduce": "folder", "study": "folder",
     "plot": "figure", "show": "animation", "exact": "file", "dpomdp export": "file",
+    "continuous": "folder",
 }
 """What each command's ``--out`` names (commands are named as typed, without flags)."""
 
@@ -55,6 +68,7 @@ def build_parser() -> Parser:
     study.add_commands(sub)
     reproduce.add_commands(sub)
     tools.add_commands(sub)
+    continuous.add_commands(sub)
     return parser
 
 
@@ -67,7 +81,7 @@ def check_out(args: argparse.Namespace) -> None:
     if kind is None or not hasattr(args, "out"):
         return
     if args.out is None:
-        if command in ("show", "exact", "study"):  # optional there
+        if command in ("show", "exact", "study", "continuous"):  # optional there
             return
     elif command == "exact" and not getattr(args, "optimize", False):
         return
