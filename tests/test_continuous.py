@@ -196,6 +196,7 @@ def test_bad_noise_levels_are_refused():
 @pytest.mark.parametrize("flags, words", [
     (["--noise", "0,-1"], "--noise"), (["--noise", ","], "--noise"),
     (["--radius", "0.7"], "radius"), (["--eps", "0.5"], "eps"),
+    (["--episodes", str(10**12)], "memory"), (["--period", "0"], "period"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, flags, words):
     policy = tmp_path / "p.npz"

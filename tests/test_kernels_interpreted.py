@@ -101,7 +101,24 @@ def fingerprints() -> dict:
         out[f"{name} vector step_instances"] = seen + [instances.goal_starts.tolist()]
     for name, task in (("one", one), ("set", sets)):
         out[f"{name} lockstep"] = lockstep_run(task, rng)
+    out["continuous_episodes"] = continuous_run(one, rng)
     return out
+
+
+def continuous_run(task, rng: np.random.Generator) -> list:
+    """``kernels.continuous``: four noisy episodes and the first one's positions."""
+    from shapeform.kernels import continuous
+    from shapeform.policy import cumulative, softmax
+    from shapeform.task import N_ACTIONS, N_OBS
+
+    n = task.n_agents
+    cum = cumulative(softmax(rng.normal(0, 2, size=(n, N_OBS, N_ACTIONS))))
+    out, trace = np.zeros((4, 4), np.int64), np.zeros((60, n, 2))
+    state = np.array([16], np.uint64)
+    censored = continuous.continuous_episodes(
+        task.kernel(), cum, False, continuous.motion(0.3, 2.0, 0.25, 0.3, 10, 20), 4, state,
+        out, trace)
+    return [int(censored), out.tolist(), trace.tolist(), int(state[0])]
 
 
 def lockstep_run(task, rng: np.random.Generator) -> list:

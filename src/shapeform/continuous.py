@@ -76,6 +76,7 @@ from shapeform import schema
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import episode_steps, policy_arrays
 from shapeform.kernels.continuous import continuous_episodes, motion
+from shapeform.limits import check_memory
 from shapeform.policy import Policy
 from shapeform.seeding import CONTINUOUS, stream_state
 from shapeform.task import Task
@@ -166,6 +167,7 @@ def raw_episodes(task: Task, policy: Policy | None, model: Model, sigma: float,
     ``episodes`` episodes at noise ``sigma``, block ``b`` on stream ``(CONTINUOUS, b)``."""
     if task.n_worlds > 1:
         raise ShapeformError("continuous execution runs in one world, not a world set")
+    check_memory(32.0 * episodes, f"the raw results of {episodes:,} continuous episodes")
     cum, uniform = policy_arrays(policy, greedy)
     parts = []
     trace = np.zeros((0, task.n_agents, 2))
