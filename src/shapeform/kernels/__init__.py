@@ -8,7 +8,9 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
 - ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
 - ``hql``: hysteretic Q-learning.
 - ``vector``: the environments' steps: one group (``ShapeFormationEnv``) or many in one
-  call (``VectorEnv``), with the same-step autoreset.
+  call (``VectorEnv``), with the same-step autoreset;
+- ``continuous``: continuous execution, robots in R² running a grid policy through a
+  lattice controller (``shapeform.continuous``).
 """
 
 from shapeform.kernels.rules import (

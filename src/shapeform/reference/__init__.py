@@ -2,7 +2,8 @@
 
 ``shapeform.reference`` itself re-exports the simulator layer (``observe``, ``step``,
 ``is_goal``, ...); the learners' twins live in ``reference.gpomdp`` and ``reference.hql``,
-the vector environment's in ``reference.vector``.
+the vector environment's in ``reference.vector``, continuous execution's in
+``reference.continuous``.
 """
 
 from shapeform.reference.simulator import (
