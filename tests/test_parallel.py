@@ -4,6 +4,7 @@ gives the same policy table and history with any backend and any number of worke
 from __future__ import annotations
 
 import itertools
+import operator
 import time
 
 import numpy as np
@@ -84,6 +85,11 @@ def test_every_backend_maps_in_order(processes, local_ray):
             [abs(x) for x in items]
         assert sorted(seen) == list(range(len(items)))
         assert executor.map(abs, []) == []
+        # arrays arrive, and come back, writable: numba compiles every kernel anew for
+        # read-only arrays (Ray's own transport hands them over read-only)
+        arrays = [np.zeros(3), np.ones((2, 2))]
+        assert executor.map(operator.attrgetter("flags.writeable"), arrays) == [True, True]
+        assert all(a.flags.writeable for a in executor.map(np.copy, arrays))
 
 
 def test_evaluation_blocks_do_not_depend_on_the_workers(processes):

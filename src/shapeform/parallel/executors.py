@@ -322,8 +322,9 @@ def _import_ray() -> Any:
     return ray
 
 
-def _call(fn: Callable[[T], R], item: T) -> R:
-    return fn(item)
+def _call(fn: Callable[[T], R], item: bytes) -> bytes:
+    """A Ray task: the item and its result travel pickled (see ``RayExecutor``)."""
+    return pickle.dumps(fn(pickle.loads(item)), protocol=5)
 
 
 class RayExecutor(_Closing):
@@ -332,6 +333,11 @@ class RayExecutor(_Closing):
 
     One Ray task per item, one CPU each; Ray keeps its worker processes alive between
     tasks, so the kernels are compiled (or loaded) once per worker process.
+
+    Items and results travel as pickled bytes rather than as Ray objects: Ray hands numpy
+    arrays over as read-only views of its object store, and numba compiles a kernel anew
+    for read-only arrays (every kernel twice, about 20 s of CPU per worker for a training
+    run's kernels). Unpickled, they are ordinary writable arrays, as a process pool's are.
     """
 
     backend = "ray"
@@ -367,7 +373,7 @@ class RayExecutor(_Closing):
         if self._remote is None:
             self._remote = ray.remote(num_cpus=1)(_call)
         fn_ref = ray.put(fn)
-        refs = [self._remote.remote(fn_ref, item) for item in items]
+        refs = [self._remote.remote(fn_ref, pickle.dumps(item, protocol=5)) for item in items]
         index = {ref.hex(): i for i, ref in enumerate(refs)}
         out: list[Any] = [None] * len(items)
         pending = list(refs)
@@ -376,7 +382,7 @@ class RayExecutor(_Closing):
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
                     i = index[ref.hex()]
-                    out[i] = ray.get(ref)
+                    out[i] = pickle.loads(ray.get(ref))
                     if on_result is not None:
                         on_result(i, out[i])
         except BaseException:
