@@ -17,7 +17,7 @@ from shapeform.parallel import ProcessExecutor
 from shapeform.perturbations import Perturbations
 from shapeform.policy import load_policy, uniform_policy
 from shapeform.studies import groups, requirements
-from shapeform.studies.consistency import run_consistency
+from shapeform.studies.consistency import group_cv_ci, run_consistency
 from shapeform.studies.groups import find_runs
 from shapeform.studies.obstacles import WORLDS, run_obstacles
 from shapeform.studies.reporting import bootstrap_ci
@@ -136,6 +136,24 @@ def test_bootstrap_interval_covers_the_statistic():
     groups = [rng.geometric(1 / 30, 100) for _ in range(5)]
     lo, hi = bootstrap_ci(groups, np.median, rounds=300)
     assert lo <= np.median(np.concatenate(groups)) <= hi
+
+
+def test_the_two_level_resamples_are_rng_choice_per_picked_group():
+    """The intervals in docs/ were drawn with ``rng.choice``: the faster index draws give
+    them exactly (and the group-CV interval draws the same resamples)."""
+    rng = np.random.default_rng(1)
+    groups = [rng.geometric(1 / 30, size).astype(float) for size in (40, 7, 100, 1)]
+    draw = np.random.default_rng(3)
+    values, cvs = [], []
+    for _ in range(50):             # the resampling as it was written before
+        picked = draw.integers(0, len(groups), len(groups))
+        sample = [draw.choice(groups[g], len(groups[g])) for g in picked]
+        values.append(np.percentile(np.concatenate(sample), 90))
+        means = np.array([s.mean() for s in sample])
+        cvs.append(means.std(ddof=1) / means.mean())
+    expected = tuple(float(x) for x in np.percentile(values, [2.5, 97.5]))
+    assert bootstrap_ci(groups, lambda x: np.percentile(x, 90), 50, 3) == expected
+    assert group_cv_ci(groups, 50, 3) == tuple(float(x) for x in np.percentile(cvs, [2.5, 97.5]))
 
 
 def test_parallel_groups_give_the_same_numbers(consistency_out, tmp_path):

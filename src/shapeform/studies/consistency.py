@@ -48,7 +48,13 @@ from shapeform.studies.groups import (
     group_stats,
     train_group,
 )
-from shapeform.studies.reporting import Rendered, bootstrap_ci, fmt, markdown_table
+from shapeform.studies.reporting import (
+    Rendered,
+    bootstrap_ci,
+    fmt,
+    markdown_table,
+    two_level_resamples,
+)
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -162,11 +168,9 @@ def group_cv_ci(samples: list[np.ndarray], rounds: int = 2000,
     the groups, then the episodes within each (``report.bootstrap_ci``'s two levels)."""
     if len(samples) < 2:
         return (0.0, 0.0)
-    rng = np.random.default_rng(seed)
     values = []
-    for _ in range(rounds):
-        picked = rng.integers(0, len(samples), len(samples))
-        means = np.array([rng.choice(samples[g], len(samples[g])).mean() for g in picked])
+    for sample in two_level_resamples(samples, rounds, seed):
+        means = np.array([group.mean() for group in sample])
         values.append(means.std(ddof=1) / means.mean() if means.mean() > 0 else 0.0)
     lo, hi = np.percentile(values, [2.5, 97.5])
     return float(lo), float(hi)

@@ -14,7 +14,7 @@ import base64
 import csv
 import html
 import io
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -87,17 +87,26 @@ def markdown_table(header: Sequence[str], rows: Iterable[Sequence]) -> str:
     return "\n".join(lines)
 
 
+def two_level_resamples(groups: Sequence[np.ndarray], rounds: int = 2000,
+                        seed: int = 0) -> Iterator[list[np.ndarray]]:
+    """``rounds`` two-level bootstrap resamples of ``groups``: each resamples the groups
+    (with replacement), then the episodes within each picked group, and is the list of
+    resampled groups. The draws are those of ``rng.choice(group, len(group))`` per picked
+    group (the same stream, drawn as indices, which is faster)."""
+    rng = np.random.default_rng(seed)
+    sizes = [len(g) for g in groups]
+    for _ in range(rounds):
+        picked = rng.integers(0, len(groups), len(groups))
+        yield [groups[g][rng.integers(0, sizes[g], sizes[g])] for g in picked]
+
+
 def bootstrap_ci(groups: Sequence[np.ndarray], statistic: Callable[[np.ndarray], float],
                  rounds: int = 2000, seed: int = 0) -> tuple[float, float]:
     """95 % interval of ``statistic(pooled episodes)`` under a two-level bootstrap:
     resample the groups, then the episodes within each (groups differ, so the between-group
-    spread is part of the uncertainty)."""
-    rng = np.random.default_rng(seed)
-    values = []
-    for _ in range(rounds):
-        picked = rng.integers(0, len(groups), len(groups))
-        pooled = np.concatenate([rng.choice(groups[g], len(groups[g])) for g in picked])
-        values.append(statistic(pooled))
+    spread is part of the uncertainty; ``two_level_resamples``)."""
+    values = [statistic(np.concatenate(sample))
+              for sample in two_level_resamples(groups, rounds, seed)]
     lo, hi = np.percentile(values, [2.5, 97.5])
     return float(lo), float(hi)
 
