@@ -4,12 +4,20 @@ VENV ?= .venv
 BIN = $(VENV)/bin
 STAMP = $(VENV)/.installed-stamp
 
+# Python keeps compiled modules (.pyc) even where the environment says not to
+# (PYTHONDONTWRITEBYTECODE=1, as on this machine): the test suite starts dozens of Python
+# processes (pytest-xdist, process pools, Ray workers, the CLI in subprocesses), and each
+# would otherwise compile again every module it imports. So the install need not
+# byte-compile every installed file (pip --no-compile): a module is compiled, once, when
+# it is first imported
+export PYTHONDONTWRITEBYTECODE :=
+
 .PHONY: demo test check test-slow fuzz bench lint clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,ray]'
+	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,ray]'
 	touch $(STAMP)
 
 demo: $(STAMP)
