@@ -32,9 +32,9 @@ TEST_WORKERS ?= 2
 test: $(STAMP)
 	HYPOTHESIS_PROFILE=ci $(BIN)/pytest -n $(TEST_WORKERS) --dist worksteal
 
-# the edit-test loop: the unit tier only
+# the edit-test loop: the unit tier only, on the same TEST_WORKERS processes
 check: $(STAMP)
-	HYPOTHESIS_PROFILE=dev $(BIN)/pytest -m unit -q
+	HYPOTHESIS_PROFILE=dev $(BIN)/pytest -m unit -q -n $(TEST_WORKERS) --dist worksteal
 
 test-slow: $(STAMP)
 	$(BIN)/pytest -m slow

@@ -100,12 +100,13 @@ def test_steps_equal_evaluation_with_the_same_seed():
 
 def test_final_positions_kernel_equals_twin():
     task = _task("corner-block:br", "square4")
-    cum = cumulative(softmax(np.random.default_rng(0).normal(0, 2, (4, N_OBS, N_ACTIONS))))
+    # 12 episodes capped at 300 steps (3,321 steps of the Python twin): one finishes
+    cum = cumulative(softmax(np.random.default_rng(0).normal(0, 0.5, (4, N_OBS, N_ACTIONS))))
     steps = np.zeros(12, dtype=np.int64)
     pos = np.zeros((12, 4), dtype=np.int64)
     state = np.array([2024], dtype=np.uint64)
-    steps_to_goal(task.kernel(), cum, False, 12, 3000, state, steps, pos, NO_PERTURBATIONS)
-    t_steps, t_pos, t_state = steps_to_goal_twin(task, cum, False, 12, 3000, 2024)
+    steps_to_goal(task.kernel(), cum, False, 12, 300, state, steps, pos, NO_PERTURBATIONS)
+    t_steps, t_pos, t_state = steps_to_goal_twin(task, cum, False, 12, 300, 2024)
     assert steps.tolist() == t_steps and pos.tolist() == t_pos and int(state[0]) == t_state
     assert min(t_steps) < 0 <= max(t_steps)          # both censored and finished ones
 

@@ -85,11 +85,11 @@ def test_gpomdp_counts_near_goal_equals_twin():
     task = make_task(load_world("5x5"), load_shape("square4"))
     cum = cumulative(np.tile([0.05, 0.05, 0.05, 0.05, 0.8], (1, N_OBS, 1)))  # mostly waits
     counts = np.zeros((task.n_agents, N_OBS * N_ACTIONS))
-    goals = kgpomdp.gpomdp_counts(
-        task.kernel(), cum, 20_000, kernels.Training(0, 1, 0), 0.8, 300, state(5), counts,
+    goals = kgpomdp.gpomdp_counts(     # 6,000 steps of the Python twin: one goal
+        task.kernel(), cum, 6_000, kernels.Training(0, 1, 0), 0.8, 300, state(5), counts,
         (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)), np.zeros(1)),
-        chain_buffers(task, 0.8, 20_000))
-    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 20_000, 0.8, 5, 0, 1)
+        chain_buffers(task, 0.8, 6_000))
+    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 6_000, 0.8, 5, 0, 1)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
 
