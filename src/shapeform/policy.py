@@ -17,6 +17,9 @@ all hold the same table (the learner's shared table) stores it once (``shared`` 
 an eighth of its version-1 size before compression. Version 1 files (one table per agent,
 uncompressed) still load. ``reward`` (a string of ``kernels.rules.REWARDS``) names the
 training reward the policy was trained with; a file without it reads as ``goal``.
+``off_goal_mix`` and ``goal_mix`` (floats in [0, 1]) record a table softened after
+training (``shapeform.soften``: the uniform policy's share mixed into the rows that are not
+views of the formed shape, and into those that are); a file without them reads as 0, none.
 
 In memory a shared table stays one table too: ``Policy.theta`` holds one table per agent or
 a single one that every one of its ``agents`` follows, as the learner keeps it, the file
@@ -64,6 +67,11 @@ class Policy:
     reward: str = "goal"
     perturbations: Perturbations = OFF
     """what the policy was trained under (off for an untrained or pre-perturbation one)"""
+    off_goal_mix: float = 0.0
+    """the uniform policy's share mixed into the rows off the shape's views after training
+    (``shapeform.soften``; 0: none)"""
+    goal_mix: float = 0.0
+    """the same for the rows of the shape's views (0: none)"""
 
     def __post_init__(self) -> None:
         tables = int(self.theta.shape[0])
@@ -155,6 +163,8 @@ def save_policy(path: str | Path, policy: Policy) -> None:
         "epsilon": np.array(policy.epsilon), "symmetric": np.array(policy.symmetric),
         "reward": np.array(policy.reward),
         "perturbations": np.array(policy.perturbations.spec()),
+        "off_goal_mix": np.array(float(policy.off_goal_mix)),
+        "goal_mix": np.array(float(policy.goal_mix)),
     }
     write_atomic(path, lambda handle: np.savez_compressed(handle, **arrays))
 
@@ -198,10 +208,12 @@ def load_policy(path: str | Path) -> Policy:
                          choices=REWARDS)
     spec = schema.text(fields.get("perturbations", np.array("")), source, "perturbations")
     perturbations = Perturbations.from_spec(spec, f"{source}: perturbations")
+    mixes = {key: schema.real(fields.get(key, np.array(0.0)), source, key, 0.0, 1.0)
+             for key in ("off_goal_mix", "goal_mix")}
     theta, agents = _table(path, fields)
     return Policy(theta=theta.astype(np.float64), kind=kind, epsilon=epsilon,
                   symmetric=symmetric, agents=agents, reward=reward,
-                  perturbations=perturbations, **names)
+                  perturbations=perturbations, **mixes, **names)
 
 
 def _table(path: Path, fields: dict[str, np.ndarray]) -> tuple[np.ndarray, int]:

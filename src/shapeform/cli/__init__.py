@@ -10,7 +10,7 @@ One module per command family, each with an ``add_commands(subparsers)``:
 - ``study``: ``study table1|consistency|obstacles|modelbased`` (the paper's experiments);
 - ``reproduce``: ``reproduce`` (all of them, one report);
 - ``tools``: ``reevaluate``, ``current-policy``, ``replay-curriculum`` (a finished
-  reproduction, run or curriculum, read back);
+  reproduction, run or curriculum, read back), ``soften`` (a table mixed off the shape);
 - ``continuous``: ``continuous`` (grid policies run by robots in the plane, against
   actuation noise).
 
@@ -51,6 +51,7 @@ OUTPUTS: dict[str, Kind] = {
     "train": "folder", "sweep": "folder", "reproduce": "folder", "study": "folder",
     "plot": "figure", "show": "animation", "exact": "file", "dpomdp export": "file",
     "continuous": "folder",
+    "soften": "file",
 }
 """What each command's ``--out`` names (commands are named as typed, without flags)."""
 

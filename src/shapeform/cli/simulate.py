@@ -71,11 +71,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
         result.update(shape=args.shape, world=args.world, policy=args.policy, seed=args.seed,
                       perturbations=noise.as_dict(),
                       trained_with=None if trained is None else trained.as_dict())
+        if policy is not None:
+            result.update(off_goal_mix=policy.off_goal_mix, goal_mix=policy.goal_mix)
         print(json.dumps(result))
     else:
         print(f"{args.shape} in {args.world}, policy {args.policy}, seed {args.seed}")
         if trained is not None:
             print(f"trained with perturbations: {trained.label()}")
+        if policy is not None and (policy.off_goal_mix or policy.goal_mix):
+            print(f"softened: {policy.off_goal_mix:g} uniform off the shape's views, "
+                  f"{policy.goal_mix:g} on them")
         print(f"evaluated with perturbations: {noise.label()}")
         print(format_stats(stats) if held is None else format_held(held))
     return 0

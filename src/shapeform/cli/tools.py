@@ -1,5 +1,6 @@
 """``shapeform reevaluate``, ``current-policy``, ``replay-curriculum``: a finished
-reproduction, run or curriculum, read back."""
+reproduction, run or curriculum, read back; ``soften``: a trained table's rows off the
+shape's views mixed with the uniform policy (``shapeform.soften``)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ from pathlib import Path
 from shapeform.atomic import write_text_atomic
 from shapeform.cli.common import positive_int
 from shapeform.learn.replay import current_policy, replay_curriculum
-from shapeform.policy import save_policy
+from shapeform.policy import load_policy, policy_task, save_policy
+from shapeform.soften import goal_views, soften
 from shapeform.studies.reevaluate import reevaluate
+from shapeform.task import N_OBS
 
 
 def cmd_reevaluate(args: argparse.Namespace) -> int:
@@ -38,8 +41,20 @@ def cmd_replay_curriculum(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_soften(args: argparse.Namespace) -> int:
+    policy = load_policy(args.policy)
+    task = policy_task(policy, args.world, source=str(args.policy))
+    softened = soften(policy, task, args.mix, args.goal_mix)
+    save_policy(args.out, softened)
+    spared = len(goal_views(task))
+    print(f"wrote {args.out}: {args.mix:g} of the uniform policy mixed into the "
+          f"{N_OBS - spared} rows that are not views of {task.shape.name} in "
+          f"{task.world.name}, {args.goal_mix:g} into its {spared} views' rows")
+    return 0
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """Add ``reevaluate``, ``current-policy`` and ``replay-curriculum``."""
+    """Add ``reevaluate``, ``current-policy``, ``replay-curriculum`` and ``soften``."""
     p = sub.add_parser(
         "reevaluate", help="re-evaluate a reproduction's policies on new random starts",
         description="Evaluate every policy of a reproduction's table1.csv on new random "
@@ -63,3 +78,19 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("folder", help="a finished train --curriculum folder")
     p.add_argument("out", help="the curriculum file to write (.toml)")
     p.set_defaults(func=cmd_replay_curriculum)
+    p = sub.add_parser(
+        "soften", help="mix the uniform policy into a table's rows off the shape's views",
+        description="Write a softmax policy whose rows for the observations that are not "
+                    "views of the formed shape (every agent of every placement of the shape "
+                    "in the world) are (1 - mix) of the table's and mix of the uniform "
+                    "policy's: a group that holds its shape keeps it, and a deadlock "
+                    "elsewhere is left (docs/requirements/hold.md).")
+    p.add_argument("--policy", type=Path, required=True, help="the softmax policy file")
+    p.add_argument("--out", type=Path, required=True, help="the policy file to write (.npz)")
+    p.add_argument("--mix", type=float, required=True,
+                   help="share of the uniform policy in the rows off the shape's views")
+    p.add_argument("--goal-mix", type=float, default=0.0,
+                   help="the same for the rows of the shape's views (default 0: unchanged)")
+    p.add_argument("--world", default=None,
+                   help="the world whose placements give the views (default: the policy's)")
+    p.set_defaults(func=cmd_soften)
