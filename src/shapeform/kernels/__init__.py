@@ -3,8 +3,10 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
 
 - ``rules``: the task as one value (``KernelTask``), the goal test, the training run's
   reward, an episode's reward and termination: the rules every kernel calls.
-- ``simulator``: the random stream, observe, step, random starts, rollouts; the
-  perturbations' two helpers every kernel calls (``step_agents``, ``sense``).
+- ``agents``: the random stream, an observation, an action draw, a move: the agents' step.
+- ``noise``: the perturbed step (sensor errors, stalls, asynchrony, slips); for a kernel
+  stepping one group at a time, ``sense`` and ``step_agents``.
+- ``simulator``: random starts, rollouts, the training run.
 - ``gpomdp``: the all-agents GPOMDP gradient estimate (paper eq. 5-6).
 - ``hql``: hysteretic Q-learning.
 - ``vector``: the environments' steps: one group (``ShapeFormationEnv``) or many in one
@@ -13,6 +15,15 @@ independent reading in ``shapeform.reference`` (see docs/architecture.md, "Twins
   lattice controller (``shapeform.continuous``).
 """
 
+from shapeform.kernels.agents import (
+    apply_actions,
+    choose_actions,
+    next_u64,
+    observe,
+    sample_action,
+    uniform01,
+)
+from shapeform.kernels.noise import sense, step_agents
 from shapeform.kernels.rules import (
     NO_PERTURBATIONS,
     REWARDS,
@@ -27,25 +38,17 @@ from shapeform.kernels.rules import (
     training_restart,
 )
 from shapeform.kernels.simulator import (
-    apply_actions,
-    choose_actions,
     continuing_run,
     draw_world,
     near_goal_start,
-    next_u64,
-    observe,
     random_start,
     random_start_in,
     record_episode,
-    sample_action,
-    sense,
-    step_agents,
     steps_to_goal,
     steps_to_hold,
     training_start,
     training_steps,
     training_walk,
-    uniform01,
 )
 
 __all__ = [

@@ -17,7 +17,7 @@ an episode and ``delta = r - q[i, y, u]``; without, ``y'`` is the agent's observ
 the fresh start.
 
 Action choice: epsilon-greedy from one random draw ``u`` per agent, in agent order (the
-same count and order of draws as ``simulator.choose_actions``): if ``u < epsilon`` the
+same count and order of draws as ``agents.choose_actions``): if ``u < epsilon`` the
 action is ``floor(5 u / epsilon)`` (uniform over the 5 actions), otherwise it is uniform
 among the actions tied at the row's maximum, the ``floor(k v)``-th of the ``k`` tied ones
 with ``v = (u - epsilon) / (1 - epsilon)``. So an action is taken with probability
@@ -36,6 +36,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from shapeform.kernels.agents import apply_actions, observe, uniform01
+from shapeform.kernels.noise import sense, step_agents
 from shapeform.kernels.rules import (
     REWARD_PER_STEP,
     acts_noise,
@@ -43,14 +45,7 @@ from shapeform.kernels.rules import (
     senses_noise,
     training_restart,
 )
-from shapeform.kernels.simulator import (
-    apply_actions,
-    observe,
-    random_start_in,
-    sense,
-    step_agents,
-    uniform01,
-)
+from shapeform.kernels.simulator import random_start_in
 
 HqlParams = namedtuple("HqlParams", ["alpha", "beta_h", "gamma", "epsilon", "terminal",
                                      "lowest_ties"])
@@ -130,8 +125,8 @@ def hysteretic_q(task, q, n_steps, reset_after, reward, params, run, scratch, pe
     (``rules.training_restart``). ``lowest_ties`` breaks greedy ties by the lowest action number
     instead of at random (an experiment, see ``learn/hql.py``). Under ``perturb`` (a
     ``rules.Perturbations``) the
-    moves are ``simulator.step_agents``'s and every observation (the one acted on and the
-    one bootstrapped from, each a reading of its own) is ``simulator.sense``'s, agent after
+    moves are ``noise.step_agents``'s and every observation (the one acted on and the
+    one bootstrapped from, each a reading of its own) is ``noise.sense``'s, agent after
     agent: an agent's reading, then its action's draw. Returns the number of rewarded steps.
     """
     grid, pos, since, state, frozen = run

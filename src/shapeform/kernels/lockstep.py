@@ -5,7 +5,7 @@
 block one after another, from the block's own stream, with the same random starts
 (``random_start_in`` on the slot's own copy of the free cells), the same goal test, cap
 and censoring, and the same draws: before each step, one uniform per agent, in agent
-order, exactly the draws ``simulator.choose_actions`` makes. They are handed out
+order, exactly the draws ``agents.choose_actions`` makes. They are handed out
 (``draw_uniforms``), so a policy that samples with them reproduces a table draw for draw,
 and a policy that ignores them still sees the table's starts whenever its episodes last
 as long. The actions come back from Python; ``advance`` carries them out in every active
@@ -31,8 +31,9 @@ from collections import namedtuple
 
 from numba import njit
 
+from shapeform.kernels.agents import apply_actions, observe, uniform01
 from shapeform.kernels.rules import KernelTask, is_goal
-from shapeform.kernels.simulator import apply_actions, observe, random_start_in, uniform01
+from shapeform.kernels.simulator import random_start_in
 
 Slots = namedtuple("Slots", ["grids", "pos", "free", "states", "steps", "done", "sizes",
                              "active", "results"])

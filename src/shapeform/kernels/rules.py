@@ -16,7 +16,7 @@ Perturbations (slips, sensor errors, asynchrony, stalls; issue 23) travel as one
 of ``Training``; it is not part of ``KernelTask`` (a nested tuple in the task value cost
 the unperturbed rollout a quarter of its speed, measured). What they are and how a cell is
 misread (``misread``) is here; the draws that carry them out are
-``simulator.step_agents`` and ``simulator.sense`` (through ``choose_perturbed``), which
+``noise.step_agents`` and ``noise.sense`` (through ``choose_perturbed``), which
 every kernel that steps agents calls under perturbations (their order:
 ``kernels.simulator``'s module docstring).
 """
@@ -78,7 +78,7 @@ def acts_noise(perturb):
 @njit(cache=True)
 def perturbed(perturb):
     """True if any perturbation is on (the kernels then step through
-    ``simulator.choose_perturbed`` and ``simulator.step_agents``)."""
+    ``noise.choose_perturbed`` and ``noise.step_agents``)."""
     return senses_noise(perturb) or acts_noise(perturb)
 
 

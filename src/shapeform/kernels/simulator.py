@@ -45,63 +45,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from shapeform.kernels.agents import (
+    apply_actions,
+    choose_actions,
+    uniform01,
+)
+from shapeform.kernels.noise import (
+    act_agents,
+    act_setting,
+    choose_perturbed,
+    sensor_setting,
+)
 from shapeform.kernels.rules import (
-    acts_noise,
     is_goal,
-    misread,
     near_shape,
     perturbed,
-    senses_noise,
-    sensor_thresholds,
     training_restart,
 )
-
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_MIX1 = np.uint64(0xBF58476D1CE4E5B9)
-_MIX2 = np.uint64(0x94D049BB133111EB)
-_S30 = np.uint64(30)
-_S27 = np.uint64(27)
-_S31 = np.uint64(31)
-_S11 = np.uint64(11)
-_S16 = np.uint64(16)
-_LOW16 = np.uint64(0xFFFF)
-_TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
-
-
-@njit(cache=True)
-def next_u64(state):
-    """Advance the SplitMix64 stream ``state`` (uint64[1]) and return its next output."""
-    s = state[0] + _GOLDEN
-    state[0] = s
-    z = (s ^ (s >> _S30)) * _MIX1
-    z = (z ^ (z >> _S27)) * _MIX2
-    return z ^ (z >> _S31)
-
-
-@njit(cache=True)
-def uniform01(state):
-    """A float in [0, 1) with 53 random bits (via int64: a cheaper conversion)."""
-    return np.float64(np.int64(next_u64(state) >> _S11)) * _TO_UNIT
-
-
-@njit(cache=True)
-def observe(grid, p, nbr):
-    """Observation code of an agent at padded cell ``p``: ``sum_k grid[p+nbr[k]] 3**k``."""
-    code = 0
-    weight = 1
-    for k in range(8):
-        code += np.int64(grid[p + nbr[k]]) * weight
-        weight *= 3
-    return code
-
-
-@njit(cache=True)
-def sample_action(cum, table, y, u):
-    """The action whose cumulative probability interval in ``cum[table, y]`` holds ``u``:
-    the first ``a`` with ``u < cum[table, y, a]``, counted without branches (the rows are
-    non-decreasing), since random actions make branches unpredictable."""
-    return (np.int64(u >= cum[table, y, 0]) + np.int64(u >= cum[table, y, 1])
-            + np.int64(u >= cum[table, y, 2]) + np.int64(u >= cum[table, y, 3]))
 
 
 @njit(cache=True)
@@ -189,107 +149,6 @@ def training_start(grid, pos, task, near_goal, state):
     else:
         random_start_in(grid, pos, task.free_idx, task.bounds, state)
 
-@njit(cache=True, inline="always")
-def move_agent(grid, pos, i, q):
-    """Agent ``i`` moves to padded cell ``q`` iff it is empty (branch-free)."""
-    p = pos[i]
-    free = np.int8(grid[q] == 0)
-    grid[p] = 1 - free
-    grid[q] = grid[q] | free
-    pos[i] = p + free * (q - p)
-
-
-@njit(cache=True)
-def apply_actions(grid, pos, actions, moves):
-    """Carry out ``actions`` one agent at a time, in agent order (SEMANTICS.md, step 2):
-    an agent moves iff its target cell is empty at that moment."""
-    for i in range(pos.shape[0]):
-        move_agent(grid, pos, i, pos[i] + moves[actions[i]])
-
-
-@njit(cache=True, inline="always")
-def waits(action, frozen, i, slip, activation, stall, stall_steps, state):
-    """Whether agent ``i`` waits instead of carrying out ``action``, with its stall counter
-    ``frozen[i]`` (steps it stays frozen after this one; updated): step 2's draws above."""
-    if frozen[i] > 0:
-        frozen[i] -= 1
-        return True
-    if stall > 0.0 and uniform01(state) < stall:
-        frozen[i] = stall_steps - 1
-        return True
-    if activation < 1.0 and uniform01(state) >= activation:
-        return True
-    return action != 4 and slip > 0.0 and uniform01(state) < slip
-
-
-@njit(cache=True)
-def step_agents(grid, pos, actions, moves, perturb, frozen, state):
-    """Step 2 under perturbations: ``apply_actions`` if none acts on moves, else agent after
-    agent ``waits`` decides and the agent moves or waits (``frozen``: int64[n], the stall
-    counters)."""
-    if not acts_noise(perturb):
-        apply_actions(grid, pos, actions, moves)
-        return
-    slip, _, _, _, activation, stall, stall_steps = perturb
-    for i in range(pos.shape[0]):
-        a = actions[i]
-        if waits(a, frozen, i, slip, activation, stall, stall_steps, state):
-            a = 4
-        move_agent(grid, pos, i, pos[i] + moves[a])
-
-
-@njit(cache=True)
-def sense(grid, p, nbr, perturb, state):
-    """The observation code an agent at padded cell ``p`` reads with sensor errors: cell
-    ``k`` as ``rules.misread`` of its content and its 16-bit number (step 1 above)."""
-    thresholds = sensor_thresholds(perturb)
-    code = 0
-    weight = 1
-    bits = next_u64(state)
-    for k in range(8):
-        if k == 4:
-            bits = next_u64(state)
-        code += misread(grid[p + nbr[k]], np.int64(bits & _LOW16), thresholds) * weight
-        bits >>= _S16
-        weight *= 3
-    return code
-
-
-@njit(cache=True)
-def choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions):
-    """Every agent observes and draws its action from the same state (step 1).
-
-    ``uniform``: the policy ignores observations; ``cum[0, 0]`` is its cumulative row and
-    ``obs`` is left as it is. Otherwise agent ``i`` uses table ``i`` of ``cum``
-    (``cum[0]`` for all agents when ``cum`` holds a single shared table).
-    """
-    shared = cum.shape[0] == 1
-    for i in range(pos.shape[0]):
-        u = uniform01(state)
-        if uniform:
-            actions[i] = sample_action(cum, 0, 0, u)
-        else:
-            y = observe(grid, pos[i], nbr)
-            obs[i] = y
-            actions[i] = sample_action(cum, 0 if shared else i, y, u)
-
-
-@njit(cache=True)
-def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb):
-    """``choose_actions`` under perturbations (step 1 above; the uniform policy reads
-    nothing). Only perturbed loops call it: taking ``perturb`` in the unperturbed loop
-    cost that loop a third of its speed, measured."""
-    shared = cum.shape[0] == 1
-    noisy = senses_noise(perturb)
-    for i in range(pos.shape[0]):
-        if uniform:
-            actions[i] = sample_action(cum, 0, 0, uniform01(state))
-        else:
-            y = sense(grid, pos[i], nbr, perturb, state) if noisy else observe(grid, pos[i], nbr)
-            obs[i] = y
-            actions[i] = sample_action(cum, 0 if shared else i, y, uniform01(state))
-
-
 @njit(cache=True)
 def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, final_out,
                   perturb):
@@ -311,6 +170,7 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
     actions = np.zeros(n_agents, dtype=np.int64)
     frozen = np.zeros(n_agents, dtype=np.int64)
     noisy = perturbed(perturb)
+    sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
@@ -319,8 +179,8 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
         done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         while not done and t < max_steps:
             if noisy:
-                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
-                step_agents(grid, pos, actions, moves, perturb, frozen, state)
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
+                act_agents(grid, pos, actions, moves, frozen, state, acting)
             else:
                 choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
                 apply_actions(grid, pos, actions, moves)
@@ -369,6 +229,7 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
     _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     grid, pos, obs, actions, frozen = group_arrays(task)
     noisy = perturbed(perturb)
+    sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
@@ -378,8 +239,8 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
         first = run
         while (run < 0 and t < max_steps) or (run >= 0 and t - run < hold):
             if noisy:
-                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
-                step_agents(grid, pos, actions, moves, perturb, frozen, state)
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
+                act_agents(grid, pos, actions, moves, frozen, state, acting)
             else:
                 choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
                 apply_actions(grid, pos, actions, moves)
@@ -431,13 +292,14 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     grid, pos, obs, actions, frozen = walk
     reset_after, near_goal, slack, reward, perturb = training
     noisy = perturbed(perturb)
+    sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
     n_agents = pos.shape[0]
     record = rec_cells.shape[0] > 0
     goals = 0
     for t in range(m):
         if noisy:
-            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
-            step_agents(grid, pos, actions, moves, perturb, frozen, state)
+            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
+            act_agents(grid, pos, actions, moves, frozen, state, acting)
         else:
             choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
             apply_actions(grid, pos, actions, moves)
@@ -485,16 +347,17 @@ def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out, pertu
     actions = np.zeros(n_agents, dtype=np.int64)
     frozen = np.zeros(n_agents, dtype=np.int64)
     noisy = perturbed(perturb)
+    sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
     random_start_in(grid, pos, free_idx, bounds, state)
     pos_out[0] = pos
     t = 0
     while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
         if noisy:
-            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, perturb)
+            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
         else:
             choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         act_out[t] = actions
-        step_agents(grid, pos, actions, moves, perturb, frozen, state)
+        act_agents(grid, pos, actions, moves, frozen, state, acting)
         t += 1
         pos_out[t] = pos
     return t

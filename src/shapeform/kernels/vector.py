@@ -21,7 +21,7 @@ padded cells and ``m`` free cells:
 - ``cycles`` int64[G]: steps since the instance's start;
 - ``goal_starts`` int64[G]: how many starts of the instance were already a goal and were
   drawn again (the environments' episodes never start formed: ``instance_start``);
-- ``frozen`` int64[G, n]: the agents' stall counters (``simulator.step_agents``), zeroed at
+- ``frozen`` int64[G, n]: the agents' stall counters (``noise.step_agents``), zeroed at
   every start.
 
 A start is drawn again while it already is a goal, up to ``GOAL_REDRAWS`` times in a row:
@@ -33,8 +33,8 @@ after ``GOAL_REDRAWS`` draws; then ``start_goal`` is set and that episode ends a
 step without reward.
 
 Perturbations (every entry point's ``perturb``, a ``rules.Perturbations`` as a plain
-tuple): the moves are ``simulator.step_agents``'s and every observation the environment
-returns is ``simulator.sense``'s reading, so an instance's draws, in order, are: at a
+tuple): the moves are ``noise.step_agents``'s and every observation the environment
+returns is ``noise.sense``'s reading, so an instance's draws, in order, are: at a
 start, the start's (with its redraws), then each agent's reading (agent order); at a step,
 the moves' (agent order), then each agent's reading, then, if the instance ended, its
 restart's as at a start.
@@ -62,8 +62,9 @@ from collections import namedtuple
 import numpy as np
 from numba import njit, typeof
 
+from shapeform.kernels.noise import sense, step_agents
 from shapeform.kernels.rules import KernelTask, acts_noise, episode_outcome, is_goal, senses_noise
-from shapeform.kernels.simulator import random_start, sense, step_agents
+from shapeform.kernels.simulator import random_start
 
 InstanceArrays = namedtuple("InstanceArrays", ["grids", "pos", "free", "states",
                                                "start_goal", "cycles", "goal_starts", "frozen"])
@@ -116,7 +117,7 @@ def observe_instance(grids, pos, g, nbr, obs):
 
 @njit(cache=True)
 def sense_instance(grids, pos, g, nbr, perturb, states, obs):
-    """``obs[g, i]``: agent ``i``'s reading with sensor errors (``simulator.sense``, from
+    """``obs[g, i]``: agent ``i``'s reading with sensor errors (``noise.sense``, from
     the instance's stream ``states[g]``), agent after agent."""
     for i in range(pos.shape[1]):
         obs[g, i] = sense(grids[g], pos[g, i], nbr, perturb, states[g:g + 1])
@@ -125,7 +126,7 @@ def sense_instance(grids, pos, g, nbr, perturb, states, obs):
 @njit(cache=True)
 def act_instance(grids, pos, actions, g, moves, instances, perturb):
     """Instance ``g``'s moves: ``move_instance``, or under perturbations that act on moves
-    ``simulator.step_agents`` on its rows (its stall counters and stream)."""
+    ``noise.step_agents`` on its rows (its stall counters and stream)."""
     if acts_noise(perturb):
         step_agents(grids[g], pos[g], actions[g], moves, perturb, instances.frozen[g],
                     instances.states[g:g + 1])

@@ -1,0 +1,203 @@
+"""The perturbed step (issue 23), compiled with numba: sensor errors in step 1, stalls,
+asynchrony and slips in step 2. The random draws and their order are
+``kernels.simulator``'s module docstring (and the twin's, ``reference.simulator.read`` and
+``executed``); this module only makes them cheap.
+
+A kernel works out its perturbations once (``sensor_setting``, ``act_setting``: the
+probabilities as thresholds on the random bits) and, when any is on, steps through
+``choose_perturbed`` and ``act_agents``. Both are compiled to be inlined into the kernel's
+loop (``forceinline``), and so are the functions they call: numba counts the references
+of the arrays a function takes, and it can prune those counts only where it sees the
+whole loop; a helper left as a call, or one inlined at numba's own level with branches
+inside, kept an atomic count per array per step, which cost the perturbed loop half its
+speed (measured: off/on 2.0-3.4x at P = 0.1 before, see docs/benchmarks.md).
+
+Sensor errors: every agent still draws 2 x 64 bits, a 16-bit number per cell, and a cell
+of content ``c`` is misread iff its number is below ``rules.sensor_thresholds[c]``. When
+every nonzero threshold is the same ``T <= 2**15`` (one error rate, or one kind of error
+on), ``read_fast`` finds the cells below ``T`` for the 8 numbers at once (a lane-wise
+compare in the two 64-bit words), masks the cells whose content has no error, and flips
+the rest in a 2-bit-per-cell copy of the observation, whose code it then reads from a
+table: the same reading as ``read_cells``, which serves every other case.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from shapeform.kernels.agents import (
+    _LOW16,
+    _S11,
+    _S16,
+    apply_actions,
+    choose_actions,
+    move_agent,
+    next_u64,
+    sample_action,
+    uniform01,
+)
+from shapeform.kernels.rules import misread, senses_noise, sensor_thresholds
+
+_UNIT53 = 9007199254740992.0  # 2**53: a draw's top 53 bits are uniform01's numerator
+_ALL53 = np.uint64(1) << np.uint64(53)
+_TOP = np.uint64(0x8000800080008000)  # the top bit of each 16-bit lane
+_LANES = np.uint64(0x0001000100010001)  # 1 in each 16-bit lane
+_GATHER = np.uint64((1 << 48) | (1 << 34) | (1 << 20) | (1 << 6))
+_S15 = np.uint64(15)
+_S48 = np.uint64(48)
+_EVEN = np.int64(0x5555)  # the low bit of each 2-bit cell of a packed observation
+_FAST_LIMIT = 0x8000
+_BASE3 = np.array([sum(((b >> (2 * k)) & 3) * 3**k for k in range(4)) for b in range(256)],
+                  dtype=np.int64)
+"""The observation code of 4 cells packed 2 bits each (cell ``k`` at bits ``2k, 2k+1``)."""
+
+
+@njit(cache=True, inline="always")
+def below53(p):
+    """The threshold ``t`` on a draw's top 53 bits ``x >> 11`` such that ``x >> 11 < t`` iff
+    ``uniform01 < p`` (exact: ``uniform01`` is ``(x >> 11) / 2**53``)."""
+    return np.uint64(np.ceil(p * _UNIT53)) if p > 0.0 else np.uint64(0)
+
+
+@njit(cache=True)
+def act_setting(perturb):
+    """Step 2's perturbations as ``(stall_below, idle_from, slip_below, stall_steps)``:
+    ``below53`` of ``stall``, ``activation`` and ``slip`` (a stall test is drawn iff
+    ``stall_below > 0``, an activation test iff ``idle_from < 2**53``, a slip test iff
+    ``slip_below > 0``: exactly when ``rules.acts_noise`` says each is on)."""
+    return (below53(perturb[5]), below53(perturb[4]), below53(perturb[0]),
+            np.int64(perturb[6]))
+
+
+@njit(cache=True)
+def sensor_setting(perturb, uniform):
+    """Step 1's perturbations as ``(reads, fast, lanes, cells, thresholds)``: ``reads`` iff
+    the agents draw for their readings (sensor errors on, a policy that reads);
+    ``thresholds`` ``rules.sensor_thresholds``; ``fast`` iff ``read_fast`` applies (every
+    nonzero threshold the same ``T <= 2**15``), ``lanes`` ``T`` in each 16-bit lane and
+    ``cells`` the contents (empty, agent, blocked) that are misread, as ``_EVEN`` or 0."""
+    thresholds = sensor_thresholds(perturb)
+    ghost, miss, wall = thresholds
+    top = max(ghost, max(miss, wall))
+    fast = (top <= _FAST_LIMIT and (ghost == 0 or ghost == top) and (miss == 0 or miss == top)
+            and (wall == 0 or wall == top))
+    cells = (_EVEN * np.int64(ghost > 0), _EVEN * np.int64(miss > 0), _EVEN * np.int64(wall > 0))
+    return (senses_noise(perturb) and not uniform, fast, np.uint64(top) * _LANES, cells,
+            thresholds)
+
+
+@njit(cache=True, forceinline=True)
+def read_cells(grid, p, nbr, thresholds, state):
+    """The observation code an agent at padded cell ``p`` reads with sensor errors: cell
+    ``k`` as ``rules.misread`` of its content and its 16-bit number (2 draws, the first's
+    lowest 16 bits for cell 0)."""
+    code = 0
+    weight = 1
+    bits = next_u64(state)
+    for k in range(8):
+        if k == 4:
+            bits = next_u64(state)
+        code += misread(grid[p + nbr[k]], np.int64(bits & _LOW16), thresholds) * weight
+        bits >>= _S16
+        weight *= 3
+    return code
+
+
+@njit(cache=True)
+def sense(grid, p, nbr, perturb, state):
+    """``read_cells`` under ``perturb`` (for a kernel that reads one agent at a time)."""
+    return read_cells(grid, p, nbr, sensor_thresholds(perturb), state)
+
+
+@njit(cache=True, inline="always")
+def below_lanes(bits, lanes):
+    """The cells (bits 0, 2, 4, 6) of the 16-bit lanes of ``bits`` below ``lanes``'s (each
+    at most 2**15: then no lane borrows from the next)."""
+    low = ~(((bits | _TOP) - lanes) | bits) & _TOP
+    return np.int64((((low >> _S15) * _GATHER) >> _S48) & np.uint64(0x55))
+
+
+@njit(cache=True, forceinline=True)
+def observe_packed(grid, p, nbr):
+    """The contents of the 8 observed cells, 2 bits each (cell ``k`` at bits ``2k``)."""
+    packed = 0
+    for k in range(8):
+        packed |= np.int64(grid[p + nbr[k]]) << (2 * k)
+    return packed
+
+
+@njit(cache=True, forceinline=True)
+def read_fast(grid, p, nbr, lanes, cells, state):
+    """``read_cells``'s reading when ``sensor_setting`` says ``fast``: the same 2 draws, the
+    cells whose number is below the one threshold and whose content is misread flipped (an
+    empty cell to an agent, an agent or a wall to empty) in the packed observation."""
+    first = next_u64(state)
+    second = next_u64(state)
+    packed = observe_packed(grid, p, nbr)
+    agent = packed & _EVEN
+    wall = (packed >> 1) & _EVEN
+    empty = ~(packed | (packed >> 1)) & _EVEN
+    flip = ((below_lanes(first, lanes) | (below_lanes(second, lanes) << 8))
+            & ((empty & cells[0]) | (agent & cells[1]) | (wall & cells[2])))
+    packed = (packed & ~(flip * 3)) | (flip & empty)
+    return _BASE3[packed & 0xFF] + 81 * _BASE3[packed >> 8]
+
+
+@njit(cache=True, forceinline=True)
+def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing):
+    """Step 1 under perturbations (``sensing``: ``sensor_setting``'s): ``choose_actions``
+    unless the agents read with errors; then agent after agent its reading (2 draws) and
+    its action draw."""
+    reads, fast, lanes, cells, thresholds = sensing
+    if reads:
+        shared = cum.shape[0] == 1
+        for i in range(pos.shape[0]):
+            if fast:
+                y = read_fast(grid, pos[i], nbr, lanes, cells, state)
+            else:
+                y = read_cells(grid, pos[i], nbr, thresholds, state)
+            obs[i] = y
+            actions[i] = sample_action(cum, 0 if shared else i, y, uniform01(state))
+    else:
+        choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+
+
+@njit(cache=True, forceinline=True)
+def act_agents(grid, pos, actions, moves, frozen, state, acting):
+    """Step 2 under perturbations (``acting``: ``act_setting``'s), agent after agent: a
+    frozen agent waits and counts down; else a stall draw (below: it freezes for
+    ``stall_steps`` steps, this one included), an activation draw (at or above: it waits),
+    for a move a slip draw (below: it stays), each only while the agent has not yet been
+    stopped and only for a perturbation that is on; then the contract's move.
+    ``frozen``: int64[n], the stall counters. With nothing on: ``apply_actions``."""
+    stall_below, idle_from, slip_below, stall_steps = acting
+    stalls, idles, slips = stall_below > 0, idle_from < _ALL53, slip_below > 0
+    for i in range(pos.shape[0]):
+        a = actions[i]
+        left = frozen[i]
+        wait = left > 0
+        if wait:
+            frozen[i] = left - 1
+        else:
+            if stalls and (next_u64(state) >> _S11) < stall_below:
+                frozen[i] = stall_steps - 1
+                wait = True
+            if not wait and idles and (next_u64(state) >> _S11) >= idle_from:
+                wait = True
+            if not wait and a != 4 and slips and (next_u64(state) >> _S11) < slip_below:
+                wait = True
+        if wait:
+            a = 4
+        move_agent(grid, pos, i, pos[i] + moves[a])
+
+
+@njit(cache=True)
+def step_agents(grid, pos, actions, moves, perturb, frozen, state):
+    """Step 2 under ``perturb`` (for a kernel that steps one group at a time): ``act_agents``
+    with ``act_setting(perturb)``, ``apply_actions`` if nothing acts on the moves."""
+    acting = act_setting(perturb)
+    if acting[0] > 0 or acting[1] < _ALL53 or acting[2] > 0:
+        act_agents(grid, pos, actions, moves, frozen, state, acting)
+    else:
+        apply_actions(grid, pos, actions, moves)
