@@ -99,7 +99,7 @@ def fingerprints() -> dict:
                                           actions, 6, tuple(step), noise)
             seen.append([int(ended)] + [a.tolist() for a in step] + [instances.pos.tolist()])
         out[f"{name} vector step_instances"] = seen + [instances.goal_starts.tolist()]
-    for name, task in (("one", one), ("set", sets)):
+    for name, task in (("one", one), ("set", sets), ("noisy", noisy)):
         out[f"{name} lockstep"] = lockstep_run(task, rng)
     out["continuous_episodes"] = continuous_run(one, rng)
     return out
@@ -130,17 +130,19 @@ def lockstep_run(task, rng: np.random.Generator) -> list:
                            np.tile(task.free_idx, (g, 1)), np.array([4, 5, 6], np.uint64),
                            np.zeros(g, np.int64), np.zeros(g, np.int64),
                            np.full(g, 5, np.int64), np.zeros(g, np.bool_),
-                           np.zeros((g, 5), np.int64))
+                           np.zeros((g, 5), np.int64), np.zeros((g, n), np.int64))
     obs, draws = np.zeros((g, n), np.int64), np.zeros((g, n))
+    perturb = tuple(task.perturbations.kernel())
     lockstep.start_slots(tuple(task.kernel()), tuple(slots), obs)
     seen = [obs.tolist()]
     while slots.active.any():
-        lockstep.draw_uniforms(tuple(slots), draws)
+        lockstep.draw_uniforms(tuple(task.kernel()), tuple(slots), draws, obs, perturb)
         actions = (draws * 5).astype(np.int64) if rng.random() < 0.5 \
             else rng.integers(0, 5, size=(g, n))
-        recorded = lockstep.advance(tuple(task.kernel()), tuple(slots), actions, 12, obs)
+        recorded = lockstep.advance(tuple(task.kernel()), tuple(slots), actions, 12, obs,
+                                    perturb)
         seen.append([int(recorded), obs.tolist(), draws.tolist()])
-    return seen + [slots.results.tolist(), slots.states.tolist()]
+    return seen + [slots.results.tolist(), slots.states.tolist(), slots.frozen.tolist()]
 
 
 def test_kernels_compiled_equal_their_source_interpreted():

@@ -22,7 +22,7 @@ from shapeform import kernels, reference
 from shapeform.cli import main
 from shapeform.env import ShapeFormationEnv
 from shapeform.errors import ShapeformError
-from shapeform.evaluate import steps_to_goal
+from shapeform.evaluate import evaluate_policy, steps_to_goal, table_act
 from shapeform.kernels import gpomdp as kgpomdp
 from shapeform.kernels import hql as khql
 from shapeform.learn import rundir
@@ -31,8 +31,9 @@ from shapeform.perturbations import Perturbations, parse_stall
 from shapeform.policy import UNIFORM_CUM, load_policy
 from shapeform.reference import gpomdp as rgpomdp
 from shapeform.reference import hql as rhql
+from shapeform.reference import lockstep as rlockstep
 from shapeform.reference import vector as rvector
-from shapeform.seeding import stream_state
+from shapeform.seeding import EVAL, stream_state
 from shapeform.task import N_ACTIONS, N_OBS, make_task
 from shapeform.vector import SharedPolicyVectorEnv, VectorEnv
 from shapeform.world import load_shape, load_world
@@ -167,6 +168,40 @@ def test_the_shared_policy_vector_env_takes_the_perturbations():
     envs = SharedPolicyVectorEnv("square4", "5x5", instances=2, seed=1, perturbations=ALL_ON)
     assert envs.vector.perturbations == ALL_ON
     assert SharedPolicyVectorEnv("square4", "5x5").vector.perturbations.off
+
+
+def hashed(codes: list[int], uniforms: list[float]) -> list[int]:
+    """A policy of the observation and the draw (deterministic given both)."""
+    return [(7 * c + int(5 * u)) % 5 for c, u in zip(codes, uniforms)]
+
+
+@settings(max_examples=examples(15), deadline=None)
+@given(task=st.one_of(tasks(max_side=5, max_agents=4), world_sets(max_side=5)), noise=NOISE,
+       seed=st.integers(0, 2**32 - 1), episodes=st.integers(1, 12),
+       max_steps=st.integers(1, 30))
+def test_lockstep_evaluation_under_perturbations_equals_twin(task, noise, seed, episodes,
+                                                             max_steps):
+    """``evaluate_policy`` (the lockstep blocks) carries the task's perturbations: its
+    blocks equal ``reference.lockstep`` under them, reading for reading, draw for draw."""
+    task = task.perturbed(noise)
+    raw = rlockstep.block_steps(task, hashed, episodes, max_steps,
+                                int(stream_state(seed, EVAL, 0)[0]))
+    stats = evaluate_policy(task, lambda c, u: (7 * c + (5 * u).astype(np.int64)) % 5,
+                            episodes, seed, max_steps, uniforms=True)
+    steps = [-1 - r if r < 0 else r for r in raw]
+    assert stats.episodes == len(raw) and stats.censored == sum(r < 0 for r in raw)
+    assert stats.mean == pytest.approx(np.mean(steps)) and stats.max == max(steps)
+
+
+def test_a_table_through_the_lockstep_blocks_is_steps_to_goal_under_perturbations():
+    """A table sampled from the handed-out draws gives ``steps_to_goal``'s numbers, also
+    with every perturbation on (its readings and moves are the kernel's)."""
+    task = make_task(load_world("5x5"), load_shape("square4")).perturbed(ALL_ON)
+    policy = load_policy(ROOT / "docs" / "square4-policy.npz")
+    direct = steps_to_goal(task, policy, 40, seed=3, max_steps=300)
+    lock = evaluate_policy(task, table_act(policy, task.n_agents), 40, seed=3, max_steps=300,
+                           uniforms=True)
+    assert (lock.mean, lock.censored, lock.max) == (direct.mean, direct.censored, direct.max)
 
 
 # --- the contract's invariants under perturbations ---------------------------------------

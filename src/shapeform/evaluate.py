@@ -390,8 +390,9 @@ def _lockstep_round(task: Task, act: Callable, todo: list[tuple[int, int]], seed
                   np.array([stream_state(seed, EVAL, b)[0] for b, _ in todo], dtype=np.uint64),
                   np.zeros(g, dtype=np.int64), np.zeros(g, dtype=np.int64),
                   np.array([k for _, k in todo], dtype=np.int64), np.zeros(g, dtype=np.bool_),
-                  np.zeros((g, EVAL_BLOCK), dtype=np.int64))
+                  np.zeros((g, EVAL_BLOCK), dtype=np.int64), np.zeros((g, n), dtype=np.int64))
     kernel_task, arrays = tuple(task.kernel()), tuple(slots)
+    perturb = tuple(task.perturbations.kernel())
     obs = np.zeros((g, n), dtype=np.int64)
     draws = np.zeros((g, n), dtype=np.float64)
     actions = np.zeros((g, n), dtype=np.int64)
@@ -405,12 +406,12 @@ def _lockstep_round(task: Task, act: Callable, todo: list[tuple[int, int]], seed
         live = np.flatnonzero(slots.active)
         if live.size == 0:
             break
-        draw_uniforms(arrays, draws)
+        draw_uniforms(kernel_task, arrays, draws, obs, perturb)
         codes = obs[live].reshape(-1)
         batch = codes if table is None else table[codes]
         chosen = act(batch, draws[live].reshape(-1)) if uniforms else act(batch)
         actions[live] = _checked_actions(chosen, live.size, n)
-        advance(kernel_task, arrays, actions, max_steps, obs)
+        advance(kernel_task, arrays, actions, max_steps, obs, perturb)
     return [slots.results[s, :k] for s, (_, k) in enumerate(todo)]
 
 
@@ -428,7 +429,9 @@ def table_act(policy: Policy | None, n_agents: int, greedy: bool = False) -> Cal
     """A table (``None``: the uniform policy) as ``evaluate_policy`` calls a policy with
     ``uniforms=True``: ``act(codes, uniforms)`` samples each row's action from its agent's
     cumulative row as the kernels do, so ``evaluate_policy(task, table_act(policy, n),
-    ..., uniforms=True)`` is ``steps_to_goal(task, policy, ...)`` draw for draw."""
+    ..., uniforms=True)`` is ``steps_to_goal(task, policy, ...)`` draw for draw (under
+    sensor errors only for a table that reads: the uniform policy's kernel run draws no
+    reading, the lockstep blocks always hand one out)."""
     cum, uniform = policy_arrays(policy, greedy)
     agent = np.zeros(1, dtype=np.int64) if cum.shape[0] == 1 else np.arange(n_agents)
 

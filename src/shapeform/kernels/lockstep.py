@@ -11,6 +11,14 @@ and a policy that ignores them still sees the table's starts whenever its episod
 as long. The actions come back from Python; ``advance`` carries them out in every active
 slot at once.
 
+Under perturbations (``perturb``, a ``tuple(rules.Perturbations)``) a slot draws what a
+table's perturbed step draws, in the same order (``kernels.simulator``'s docstring): in
+``draw_uniforms``, agent after agent, its reading with sensor errors (``noise.sense``, 2
+draws; the policy is handed that reading) and then its action draw; in ``advance``, the
+moves through ``noise.step_agents`` with the slot's stall counters. So a table sampled
+from the handed-out draws gives, draw for draw, ``steps_to_goal``'s numbers for a policy
+that reads (the uniform policy's kernel run reads no sensor, so there they differ).
+
 Arrays, for ``S`` slots of ``n`` agents on a task with ``L`` padded cells and ``m`` free
 cells, blocks of at most ``B`` episodes (one ``Slots`` value, a plain tuple from Python):
 
@@ -20,7 +28,8 @@ cells, blocks of at most ``B`` episodes (one ``Slots`` value, a plain tuple from
 - ``done`` int64[S]: episodes of the block finished; ``sizes`` int64[S]: episodes in it;
 - ``active`` bool[S]: the slot has an episode under way (``done < sizes``);
 - ``results`` int64[S, B]: episode ``e``'s steps (0 for a start that already is a goal;
-  ``-1 - max_steps`` for a censored one), as ``steps_to_goal`` writes them.
+  ``-1 - max_steps`` for a censored one), as ``steps_to_goal`` writes them;
+- ``frozen`` int64[S, n]: the agents' stall counters, zero at every start.
 
 The twin is ``shapeform.reference.lockstep``.
 """
@@ -31,12 +40,13 @@ from collections import namedtuple
 
 from numba import njit
 
-from shapeform.kernels.agents import apply_actions, observe, uniform01
-from shapeform.kernels.rules import KernelTask, is_goal
+from shapeform.kernels.agents import observe, uniform01
+from shapeform.kernels.noise import sense, step_agents
+from shapeform.kernels.rules import KernelTask, is_goal, senses_noise
 from shapeform.kernels.simulator import random_start_in
 
 Slots = namedtuple("Slots", ["grids", "pos", "free", "states", "steps", "done", "sizes",
-                             "active", "results"])
+                             "active", "results", "frozen"])
 Slots.__doc__ = """The slots' state (see the module docstring)."""
 
 
@@ -49,6 +59,7 @@ def next_start(task, slots, s, obs):
     while slots.done[s] < slots.sizes[s]:
         random_start_in(grids[s], pos[s], free[s], task.bounds, states[s:s + 1])
         slots.steps[s] = 0
+        slots.frozen[s] = 0
         if not is_goal(grids[s], pos[s], task.goal_offsets, task.goal_info, task.wp,
                        task.width, task.height):
             for i in range(pos.shape[1]):
@@ -70,21 +81,26 @@ def start_slots(task, slots, obs):
 
 
 @njit(cache=True)
-def draw_uniforms(slots, u):
+def draw_uniforms(task, slots, u, obs, perturb):
     """``u[s, i]``: the draw ``choose_actions`` makes for agent ``i`` of every active slot's
-    next step, from the slot's stream (rows of inactive slots are left as they were)."""
-    slots = Slots(*slots)
+    next step, from the slot's stream (rows of inactive slots are left as they were); with
+    sensor errors in ``perturb``, first agent ``i``'s reading into ``obs[s, i]``."""
+    task, slots = KernelTask(*task), Slots(*slots)
     states = slots.states
+    reads = senses_noise(perturb)
     for s in range(states.shape[0]):
         if slots.active[s]:
             for i in range(u.shape[1]):
+                if reads:
+                    obs[s, i] = sense(slots.grids[s], slots.pos[s, i], task.nbr, perturb,
+                                      states[s:s + 1])
                 u[s, i] = uniform01(states[s:s + 1])
 
 
 @njit(cache=True)
-def advance(task, slots, actions, max_steps, obs):
+def advance(task, slots, actions, max_steps, obs, perturb):
     """One step of every active slot with ``actions[s]`` (int64[S, n], already checked):
-    the moves, then the goal test; an episode that reaches the goal or ``max_steps``
+    the moves (``noise.step_agents`` under ``perturb``), then the goal test; an episode that reaches the goal or ``max_steps``
     steps is recorded and the slot's next one started (``next_start``); ``obs[s]`` gets
     the active slots' observations. Returns the number of episodes recorded."""
     task, slots = KernelTask(*task), Slots(*slots)
@@ -93,7 +109,8 @@ def advance(task, slots, actions, max_steps, obs):
     for s in range(grids.shape[0]):
         if not slots.active[s]:
             continue
-        apply_actions(grids[s], pos[s], actions[s], task.moves)
+        step_agents(grids[s], pos[s], actions[s], task.moves, perturb, slots.frozen[s],
+                    slots.states[s:s + 1])
         steps[s] += 1
         formed = is_goal(grids[s], pos[s], task.goal_offsets, task.goal_info, task.wp,
                          task.width, task.height)
