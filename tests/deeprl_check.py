@@ -52,7 +52,9 @@ def sb3_adapter_facts() -> dict:
             model.learn(64)
             params.append(model.get_parameters()["policy"])
     same = all(torch.equal(params[0][k], params[1][k]) for k in params[0])
+    noisy = sb3_vec_env("line2", "5x5", 2, seed=0, perturbations={"slip": 0.2})
     return {"seeded_runs_equal": same,
+            "perturbations_reach_the_env": noisy.envs.vector.perturbations.slip == 0.2,
             "render_mode_warnings": sum("render_mode" in str(w.message) for w in caught)}
 
 

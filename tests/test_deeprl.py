@@ -39,6 +39,7 @@ def test_supersuit_sb3_and_pufferlib_take_the_environment_in_the_deeprl_venv():
     assert facts["truncated"] == [True] * 6  # every episode cut at max_cycles 4
     assert facts["ppo_steps"] == 48
     assert facts["seeded_runs_equal"] and facts["render_mode_warnings"] == 0
+    assert facts["perturbations_reach_the_env"]
     assert facts["puffer_obs"] == [32, 24] and facts["puffer_ends"] > 0
     assert facts["episodes"] == 10
 

@@ -170,6 +170,26 @@ def test_the_shared_policy_vector_env_takes_the_perturbations():
     assert SharedPolicyVectorEnv("square4", "5x5").vector.perturbations.off
 
 
+def test_the_sb3_adapter_passes_the_perturbations_on(monkeypatch):
+    """``sb3_vec_env(perturbations=...)`` builds its ``SharedPolicyVectorEnv`` with them
+    (the adapter class itself needs Stable-Baselines3, which ``tests/deeprl_check.py``
+    runs in the deep-RL venv; here it is replaced by the environment it wraps)."""
+    from shapeform.vector import sb3
+
+    monkeypatch.setattr(sb3, "_adapter", lambda: lambda envs: envs)
+    envs = sb3.sb3_vec_env("square4", "5x5", 2, seed=1, perturbations={"slip": 0.3})
+    assert envs.vector.perturbations == Perturbations(slip=0.3)
+    assert sb3.sb3_vec_env("square4", "5x5").vector.perturbations.off
+    twin = SharedPolicyVectorEnv("square4", "5x5", 2, seed=1, observation="onehot",
+                                 perturbations={"slip": 0.3})
+    first, _ = envs.reset()
+    assert np.array_equal(first, twin.reset()[0])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        actions = rng.integers(0, 5, size=envs.num_envs)
+        assert np.array_equal(envs.step(actions)[0], twin.step(actions)[0])
+
+
 def hashed(codes: list[int], uniforms: list[float]) -> list[int]:
     """A policy of the observation and the draw (deterministic given both)."""
     return [(7 * c + int(5 * u)) % 5 for c, u in zip(codes, uniforms)]

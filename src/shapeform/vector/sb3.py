@@ -13,7 +13,8 @@ sub-environments, one per agent of each instance, in its order (sub-environment
   is ``True`` (and ``infos[k]["terminal_observation"]`` holds the last observation), so SB3
   bootstraps it; an episode that forms the shape has ``TimeLimit.truncated`` ``False``;
 - ``render_mode`` is defined (``None``), so SB3's wrappers do not warn;
-- the observation defaults to ``"onehot"`` (a flat ``Box``: SB3's ``MlpPolicy`` input).
+- the observation defaults to ``"onehot"`` (a flat ``Box``: SB3's ``MlpPolicy`` input);
+- ``perturbations`` (issue 23) reach the vector environment as ``VectorEnv`` takes them.
 
 Stable-Baselines3 is not a dependency of shapeform: it is imported when ``sb3_vec_env`` is
 first called (``make deeprl-venv`` installs it).
@@ -32,12 +33,13 @@ from shapeform.world import Shape, World
 
 def sb3_vec_env(shape: str | Shape = "line2", world: str | World = "5x5", instances: int = 1,
                 seed: int | None = None, observation: str = "onehot", max_cycles: int = 1000,
-                symmetric: bool = False) -> Any:
+                symmetric: bool = False, perturbations: Any = None) -> Any:
     """A Stable-Baselines3 ``VecEnv`` of ``instances * n`` agents (see the module
-    docstring); the arguments are ``SharedPolicyVectorEnv``'s."""
+    docstring); the arguments are ``SharedPolicyVectorEnv``'s (``perturbations``: slips,
+    sensor errors, asynchrony, stalls, as ``VectorEnv`` takes them; default off)."""
     return _adapter()(SharedPolicyVectorEnv(shape, world, instances, seed=seed,
                                             observation=observation, max_cycles=max_cycles,
-                                            symmetric=symmetric))
+                                            symmetric=symmetric, perturbations=perturbations))
 
 
 @cache
