@@ -123,7 +123,7 @@ def observe_packed(grid, p, nbr):
     """The contents of the 8 observed cells, 2 bits each (cell ``k`` at bits ``2k``)."""
     packed = 0
     for k in range(8):
-        packed |= np.int64(grid[p + nbr[k]]) << (2 * k)
+        packed |= np.int64(grid[np.uint64(p + nbr[k])]) << (2 * k)  # unsigned: no wraparound
     return packed
 
 
