@@ -5,7 +5,8 @@ recording) on square4 in 7x7 and ring8 in 5x5, in agent-steps per second: all of
 each kind of perturbation at 0.1 (slips; sensor misses and ghosts; activation 0.9; stalls
 0.1 for 3 steps) and all of them at once (walls misread at 0.1 too). The cases are timed
 in turn, ``--repeat`` rounds, each case's best round counted (on a shared machine the
-least disturbed), so every ratio compares runs made at the same time; each run is timed
+least disturbed; the ratio of the medians is printed too), so every ratio compares runs
+made at the same time; each run is timed
 in this process's CPU time (``time.process_time``), which the machine's other work does
 not inflate. The target (issue
 23): on within 1.3x of off, i.e. ``off / on <= 1.3``.
@@ -75,19 +76,25 @@ kernels' API that both checkouts share, run with each one's ``src`` first on the
 def compare_cases(steps: int, repeat: int) -> None:
     rng = np.random.default_rng(0)
     print(f"{'case':<16}" + "".join(f"{name:>12}" for name in CASES)
-          + "   (M agent-steps/s; off/on)")
+          + "   (M agent-steps/s, best round; off/on of the best and of the medians)")
     for shape, world in TASKS:
         base = make_task(load_world(world), load_shape(shape))
         cum = cumulative(softmax(rng.normal(0, 1, size=(base.n_agents, 3**8, 5))))
         tasks = {name: base.perturbed(p) for name, p in CASES.items()}
-        best = dict.fromkeys(CASES, 0.0)
+        rates: dict[str, list[float]] = {name: [] for name in CASES}
         for _ in range(repeat):
             for name, task in tasks.items():
-                best[name] = max(best[name], kernel_rate(task, cum, False, steps, repeats=1,
-                                                         clock=time.process_time))
+                rates[name].append(kernel_rate(task, cum, False, steps, repeats=1,
+                                               clock=time.process_time))
+        best = {name: max(r) for name, r in rates.items()}
+        middle = {name: statistics.median(r) for name, r in rates.items()}
         label = f"{shape} {world}"
         print(f"{label:<16}" + "".join(f"{best[n] / 1e6:>10.1f} M" for n in CASES))
-        print(f"{'  off / on':<16}" + "".join(f"{best['off'] / best[n]:>12.2f}" for n in CASES))
+        print(f"{'  off / on best':<16}"
+              + "".join(f"{best['off'] / best[n]:>12.2f}" for n in CASES))
+        print(f"{'  off / on med.':<16}"
+              + "".join(f"{middle['off'] / middle[n]:>12.2f}" for n in CASES)
+              + f"   (load average {os.getloadavg()[0]:.2f})")
 
 
 def baseline_rate(src: Path, steps: int) -> float:

@@ -1,4 +1,5 @@
-"""The simulator's hot loops, compiled with numba.
+"""The simulator's hot loops, compiled with numba: random starts, rollouts, the training
+run (the agents' step is ``kernels.agents``, the perturbed one ``kernels.noise``).
 
 Every top-level kernel takes the task as one value, a ``rules.KernelTask`` (see
 ``shapeform.task.Task`` for its arrays' layout), and its goal and reward come from
@@ -26,9 +27,9 @@ its perturbation is on (all off: no draw more, so a seeded run is today's, bit f
 
 1. step 1, agent after agent: with sensor errors and a policy that reads observations, 2
    draws of 64 bits for its reading, cut into 16-bit numbers, the lowest first, one per
-   cell ``k = 0..7`` (``sense``: misread iff below ``rules.sensor_thresholds``), then its
-   action draw ``u`` as above;
-2. step 2, agent after agent (``step_agents``, ``waits``): a frozen agent waits, no draw;
+   cell ``k = 0..7`` (``noise.read_cells``: misread iff below
+   ``rules.sensor_thresholds``), then its action draw ``u`` as above;
+2. step 2, agent after agent (``noise.act_agents``): a frozen agent waits, no draw;
    else one draw if ``stall > 0`` (below ``stall``: it freezes for ``stall_steps`` steps,
    this one included), then one if ``activation < 1`` (at or above: it waits), then, for a
    move, one if ``slip > 0`` (below: the move fails); then the contract's move. The stall
@@ -36,8 +37,11 @@ its perturbation is on (all off: no draw more, so a seeded run is today's, bit f
 
 The GPOMDP counts and HQL's update see the action the agent chose, also when it had to
 wait: the perturbation is the environment's noise. Under perturbations every kernel steps
-through ``choose_perturbed`` and ``step_agents``; without, through ``choose_actions`` and
-``apply_actions``: the loop as it was before perturbations existed.
+through ``noise.choose_perturbed`` and ``noise.act_agents`` (their settings worked out once
+a call); without, through ``choose_actions`` and ``apply_actions``: the loop as it was
+before perturbations existed. (One helper holding that choice for the three loops left an
+atomic reference count per array per step in them: numba could not prune the counts
+across its branch, measured; so the choice stays in each loop.)
 """
 
 from __future__ import annotations
