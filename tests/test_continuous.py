@@ -18,7 +18,7 @@ from shapeform.cli import main
 from shapeform.continuous import Model, check_noise, run_continuous, run_grid, works
 from shapeform.errors import ShapeformError
 from shapeform.kernels import continuous as kc
-from shapeform.kernels.simulator import uniform01
+from shapeform.kernels.agents import uniform01
 from shapeform.policy import (
     UNIFORM_CUM,
     Policy,

@@ -31,8 +31,9 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
+from shapeform.kernels.agents import sample_action, uniform01
 from shapeform.kernels.rules import is_goal
-from shapeform.kernels.simulator import random_start, sample_action, uniform01
+from shapeform.kernels.simulator import random_start
 
 Motion = namedtuple("Motion", ["radius", "sensing", "eps", "sigma", "period", "substeps",
                                "max_periods"])
