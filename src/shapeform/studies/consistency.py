@@ -48,13 +48,7 @@ from shapeform.studies.groups import (
     group_stats,
     train_group,
 )
-from shapeform.studies.reporting import (
-    Rendered,
-    bootstrap_ci,
-    fmt,
-    markdown_table,
-    two_level_resamples,
-)
+from shapeform.studies.reporting import Rendered, bootstrap_intervals, fmt, markdown_table
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
@@ -162,18 +156,19 @@ def run_consistency(out: Path, groups: int = 5, episodes: int = 100, seed: int =
     return frame.run(study, out, executor, log).summary
 
 
+def group_mean_cv(sample: list[np.ndarray], _pooled: np.ndarray) -> float:
+    """The coefficient of variation of the group means (0 when their mean is 0)."""
+    means = np.array([group.mean() for group in sample])
+    return means.std(ddof=1) / means.mean() if means.mean() > 0 else 0.0
+
+
 def group_cv_ci(samples: list[np.ndarray], rounds: int = 2000,
                 seed: int = 0) -> tuple[float, float]:
     """95 % bootstrap interval of the coefficient of variation of the group means: resample
     the groups, then the episodes within each (``report.bootstrap_ci``'s two levels)."""
     if len(samples) < 2:
         return (0.0, 0.0)
-    values = []
-    for sample in two_level_resamples(samples, rounds, seed):
-        means = np.array([group.mean() for group in sample])
-        values.append(means.std(ddof=1) / means.mean() if means.mean() > 0 else 0.0)
-    lo, hi = np.percentile(values, [2.5, 97.5])
-    return float(lo), float(hi)
+    return bootstrap_intervals(samples, {"cv": group_mean_cv}, rounds, seed)["cv"]
 
 
 def group_row(job: GroupJob, ep: Episodes, train_seconds: float) -> dict:
@@ -194,6 +189,15 @@ def method_spread(rows: list[dict], samples: list[np.ndarray]) -> dict:
     pooled = np.concatenate(samples).astype(np.float64)
     means = np.array([r["mean"] for r in rows])
     medians = np.array([r["median"] for r in rows])
+    statistics = {     # one pass over the bootstrap resamples for every interval
+        "pooled_median_ci": lambda _, x: np.median(x),
+        "pooled_p90_ci": lambda _, x: np.percentile(x, 90),
+        "pooled_p99_ci": lambda _, x: np.percentile(x, 99),
+        "share_over_100_ci": lambda _, x: float(np.mean(x > 100)),
+    }
+    if len(samples) >= 2:
+        statistics["group_mean_cv_ci"] = group_mean_cv
+    cis = {"group_mean_cv_ci": (0.0, 0.0), **bootstrap_intervals(samples, statistics)}
     return {
         "group_mean_min": float(means.min()), "group_mean_max": float(means.max()),
         "group_mean_ratio": float(means.max() / means.min()),
@@ -201,13 +205,13 @@ def method_spread(rows: list[dict], samples: list[np.ndarray]) -> dict:
         "group_median_min": float(medians.min()),
         "group_median_max": float(medians.max()),
         "pooled_median": float(np.median(pooled)),
-        "pooled_median_ci": bootstrap_ci(samples, np.median),
+        "pooled_median_ci": cis["pooled_median_ci"],
         "pooled_p90": float(np.percentile(pooled, 90)),
-        "pooled_p90_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 90)),
+        "pooled_p90_ci": cis["pooled_p90_ci"],
         "pooled_p99": float(np.percentile(pooled, 99)),
-        "pooled_p99_ci": bootstrap_ci(samples, lambda x: np.percentile(x, 99)),
-        "share_over_100_ci": bootstrap_ci(samples, lambda x: float(np.mean(x > 100))),
-        "group_mean_cv_ci": group_cv_ci(samples),
+        "pooled_p99_ci": cis["pooled_p99_ci"],
+        "share_over_100_ci": cis["share_over_100_ci"],
+        "group_mean_cv_ci": cis["group_mean_cv_ci"],
         "pooled_max": float(pooled.max()),
         "share_over_100": float(np.mean(pooled > 100)),
         "censored": int(sum(r["censored"] for r in rows)),

@@ -3,7 +3,8 @@
 - ``Rendered``: what a study writes, as values (CSV tables, texts, its summary, figures),
   written by ``write_rendered`` atomically into its folder;
 - the pieces of a text: ``markdown_table``, ``fmt`` (a step count), ``csv_text``;
-- ``bootstrap_ci``: the interval of a pooled statistic over groups;
+- ``bootstrap_ci``: the interval of a pooled statistic over groups (``bootstrap_intervals``:
+  several statistics in one pass);
 - ``to_html``: markdown as one self-contained HTML page (markdown-it-py, a CommonMark
   parser with GitHub's tables; figures embedded as data URIs).
 """
@@ -100,15 +101,34 @@ def two_level_resamples(groups: Sequence[np.ndarray], rounds: int = 2000,
         yield [groups[g][rng.integers(0, sizes[g], sizes[g])] for g in picked]
 
 
+Statistic = Callable[[list[np.ndarray], np.ndarray], float]
+"""A bootstrap statistic: of one resample's groups and of their episodes pooled."""
+
+
+def bootstrap_intervals(groups: Sequence[np.ndarray], statistics: Mapping[str, Statistic],
+                        rounds: int = 2000, seed: int = 0) -> dict[str, tuple[float, float]]:
+    """95 % interval of each of ``statistics`` under a two-level bootstrap
+    (``two_level_resamples``): one pass over the resamples for all of them, each called
+    with the resampled groups and their pooled episodes."""
+    values: dict[str, list[float]] = {name: [] for name in statistics}
+    for sample in two_level_resamples(groups, rounds, seed):
+        pooled = np.concatenate(sample)
+        for name, statistic in statistics.items():
+            values[name].append(statistic(sample, pooled))
+    out = {}
+    for name, drawn in values.items():
+        lo, hi = np.percentile(drawn, [2.5, 97.5])
+        out[name] = (float(lo), float(hi))
+    return out
+
+
 def bootstrap_ci(groups: Sequence[np.ndarray], statistic: Callable[[np.ndarray], float],
                  rounds: int = 2000, seed: int = 0) -> tuple[float, float]:
     """95 % interval of ``statistic(pooled episodes)`` under a two-level bootstrap:
     resample the groups, then the episodes within each (groups differ, so the between-group
     spread is part of the uncertainty; ``two_level_resamples``)."""
-    values = [statistic(np.concatenate(sample))
-              for sample in two_level_resamples(groups, rounds, seed)]
-    lo, hi = np.percentile(values, [2.5, 97.5])
-    return float(lo), float(hi)
+    return bootstrap_intervals(groups, {"s": lambda _, pooled: statistic(pooled)},
+                               rounds, seed)["s"]
 
 
 # --- markdown to self-contained HTML ----------------------------------------------------
