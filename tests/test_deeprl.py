@@ -44,6 +44,29 @@ def test_supersuit_sb3_and_pufferlib_take_the_environment_in_the_deeprl_venv():
     assert facts["episodes"] == 10
 
 
+@pytest.mark.skipif(not DEEPRL_PYTHON.exists(), reason="no deep-RL venv (make deeprl-venv)")
+def test_the_deeprl_benchmark_trains_and_measures_both_ppo_in_the_deeprl_venv(tmp_path):
+    """``benchmarks/deeprl.py`` on a tiny budget with both PPO: each run's checkpoints,
+    its best network and its table, the final evaluation and the Fig. 6 worlds."""
+    env = dict(os.environ, PYTHONPATH=f"{ROOT / 'src'}{os.pathsep}{ROOT}")
+    run = subprocess.run([str(DEEPRL_PYTHON), "-W", "ignore", "-m", "benchmarks", "deeprl",
+                          "--tasks", "square4", "--methods", "ppo-puffer", "ppo-sb3",
+                          "--seeds", "0", "--seconds", "2", "--at", "1", "2",
+                          "--eval-episodes", "10", "--final-episodes", "10",
+                          "--instances", "16", "--obstacles", "--out", str(tmp_path)],
+                         check=False, env=env, cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    for method in ("ppo-puffer", "ppo-sb3"):
+        folder = tmp_path / f"square4-{method}-seed0"
+        summary = json.loads((folder / "summary.json").read_text())
+        assert summary["final_eval_episodes"] == 10 and summary["agent_steps"] > 0
+        assert summary["wall_seconds"] >= 2.0
+        assert (folder / "policy.npz").exists() and (folder / "best-network.npz").exists()
+        assert f"| square4 | {method} |" in run.stdout
+    assert "| corner-block |" in run.stdout
+
+
 class StubConversion:
     """What ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1`` do with an
     environment, in a few lines: ``copies`` pickled copies, their agents side by side,

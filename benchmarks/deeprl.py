@@ -1,0 +1,488 @@
+"""Deep-RL peers at equal wall time: parameter-shared PPO against gradient ascent and HQL.
+
+Run in the deep-RL venv (``make deeprl-venv``; torch, Stable-Baselines3, PufferLib):
+
+    .venv/deeprl/bin/python -m benchmarks deeprl                       # every task, 3 seeds
+    .venv/deeprl/bin/python -m benchmarks deeprl --tasks line2 --seeds 0 --seconds 60
+
+Methods, each trained on one task and seed into ``--out/<task>-<method>-seed<seed>`` (a
+finished run is reused):
+
+- ``gpomdp``: shapeform's gradient ascent with the defaults (Table I's), ``--ours-seconds``
+  of training time; on ``square16`` (16 agents in 6x6) the stages of
+  ``docs/large-groups/square16.toml`` up to its 6x6 stage, the curriculum's time counted
+  from its first stage (its 5x5 stage gives no 6x6 evaluation);
+- ``hql``: hysteretic Q-learning with the paper's settings, ``--ours-seconds``;
+- ``ppo-puffer``: PPO (``examples/pufferlib_ppo.py``: one MLP for every agent, on
+  PufferLib's vectorisation of ``VectorEnv``), ``--seconds``;
+- ``ppo-sb3``: Stable-Baselines3's PPO (``examples/sb3_supersuit.py``'s settings) on
+  ``shapeform.vector.sb3_vec_env``, ``--seconds``.
+
+Both PPO learn from the environment's own reward (the oracle's goal reward) on one-hot
+observations. Their clock is training time, as ``history.csv``'s ``wall_seconds`` is for
+the tables (evaluations excluded). At checkpoints (``CHECKPOINTS``, up to ``--seconds``)
+the network is evaluated on ``--eval-episodes`` random starts of the run's per-iteration
+evaluation seed (``learn.run.eval_seed``: the starts the tables' learners are evaluated
+on), sampled actions, cap ``--eval-max-steps``. A network better there than any before
+becomes the run's best, and its figure is a second evaluation on other starts (so that the
+choice's luck is not in the figure; the tables' learners choose by their training
+estimates, ``select_by=train``). The best network at the end is measured on
+``--final-episodes`` starts of the final evaluation seed, as the tables' returned policies
+are.
+
+The best-so-far figure at time t is the best choice's figure among the evaluations made by
+then (``benchmarks.anytime.best_at``). Best-so-far can only fall with more time. A learner
+given ``--ours-seconds`` < ``--seconds`` is therefore shown at later times with its value
+at the end of its budget: what a user of it gets at that wall time by training with that
+budget (an upper bound on the best-so-far of a longer run).
+
+``--obstacles``: the square4 groups (the last training run of each method) are also
+measured in the five Fig. 6 worlds (``world.OBSTACLE_WORLDS``), with the untrained group:
+the paper argues that actor-critic methods assume the environment will not change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import json
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.anytime import METHODS as TABLE_METHODS
+from benchmarks.anytime import mean_curve
+from benchmarks.machine import describe
+from shapeform.atomic import write_atomic
+from shapeform.env.observation import ONEHOTS
+from shapeform.evaluate import steps_to_goal
+from shapeform.figures import pyplot, save_figure
+from shapeform.learn import rundir
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.curriculum import load_curriculum, run_curriculum
+from shapeform.learn.run import ensure_trained, eval_seed
+from shapeform.policy import Policy, load_policy, save_policy, task_metadata
+from shapeform.task import make_task
+from shapeform.world import OBSTACLE_WORLDS, load_shape, load_world
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+TASKS: dict[str, tuple[str, str]] = {
+    "line2": ("line2", "5x5"),
+    "square4": ("square4", "7x7"),
+    "ring8": ("ring8", "5x5"),
+    "square16": ("benchmarks/shapes/square16.txt", "6x6"),
+}
+"""Task name -> (shape, world): Table I's line2, square4, ring8, and 16 agents in the
+curriculum's 6x6 world."""
+SQUARE16_CURRICULUM = "docs/large-groups/square16.toml"
+SQUARE16_LAST_STAGE = "6x6"
+PPO_METHODS = ("ppo-puffer", "ppo-sb3")
+METHODS = ("gpomdp", "hql", *PPO_METHODS)
+CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 450, 600,
+               750, 900)
+"""Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
+NETWORK = "best-network.npz"
+HISTORY_COLUMNS = ("iteration", "wall_seconds", "agent_steps", "eval_steps_mean",
+                   "best_steps_mean")
+
+
+LIBRARIES = {"ppo-puffer": ("torch", "pufferlib"), "ppo-sb3": ("torch", "stable_baselines3")}
+
+
+def missing(method: str) -> list[str]:
+    """The libraries ``method`` needs that are not installed here."""
+    return [m for m in LIBRARIES.get(method, ()) if importlib.util.find_spec(m) is None]
+
+
+class Clock:
+    """Training time: wall time since the start, evaluations excluded."""
+
+    def __init__(self) -> None:
+        self.start = time.perf_counter()
+        self.excluded = 0.0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start - self.excluded
+
+    def exclude(self, call: Callable[[], object]) -> object:
+        t = time.perf_counter()
+        try:
+            return call()
+        finally:
+            self.excluded += time.perf_counter() - t
+
+
+def network_table(logits: Callable[[np.ndarray], np.ndarray], task, method: str) -> Policy:
+    """A memoryless network as the softmax table it is: ``logits`` (a batch of one-hot
+    observations -> action logits) on each of the 6,561 views. Sampling the network and
+    sampling this table are the same random choice (``softmax(logits)``), so the table is
+    evaluated as the tables are (``steps_to_goal``), at the tables' speed."""
+    theta = np.asarray(logits(ONEHOTS), dtype=np.float64)
+    theta = theta - theta.max(axis=1, keepdims=True)
+    return Policy(theta=theta[None], method=method, agents=task.n_agents,
+                  **task_metadata(task))
+
+
+class Checkpoints:
+    """A PPO run's evaluations, best choice and ``history.csv`` rows (see the module
+    docstring). ``table()`` gives the network's table now (``network_table``);
+    ``snapshot()`` its parameters as numpy arrays."""
+
+    def __init__(self, task, seed: int, seconds: float, args: argparse.Namespace) -> None:
+        self.task, self.args = task, args
+        self.select_seed = eval_seed(seed)
+        self.report_seed = eval_seed(seed) + 1
+        self.times = [t for t in CHECKPOINTS if t < seconds] + [seconds]
+        self.clock = Clock()
+        self.rows: list[dict[str, float]] = []
+        self.best_select = math.inf
+        self.best_report = math.nan
+        self.best_params: dict[str, np.ndarray] | None = None
+        self.best_policy: Policy | None = None
+
+    def due(self) -> bool:
+        return bool(self.times) and self.clock.elapsed() >= self.times[0]
+
+    def over(self) -> bool:
+        return not self.times
+
+    def _mean(self, policy: Policy, seed: int) -> float:
+        return steps_to_goal(self.task, policy, self.args.eval_episodes, seed,
+                             self.args.eval_max_steps).mean
+
+    def record(self, table: Callable[[], Policy], snapshot: Callable[[], dict],
+               agent_steps: int) -> None:
+        """Evaluate now (the clock stopped) and drop the checkpoints passed."""
+        elapsed = self.clock.elapsed()
+
+        def evaluate() -> float:
+            policy = table()
+            mean = self._mean(policy, self.select_seed)
+            if mean < self.best_select:
+                self.best_select = mean
+                self.best_report = self._mean(policy, self.report_seed)
+                self.best_params, self.best_policy = snapshot(), policy
+            return mean
+
+        mean = float(self.clock.exclude(evaluate))
+        self.rows.append({"iteration": float(len(self.rows) + 1), "wall_seconds": elapsed,
+                          "agent_steps": float(agent_steps), "eval_steps_mean": mean,
+                          "best_steps_mean": self.best_report})
+        while self.times and elapsed >= self.times[0]:
+            self.times.pop(0)
+
+
+def write_history(folder: Path, rows: list[dict[str, float]]) -> None:
+    def write(handle) -> None:
+        text = [",".join(HISTORY_COLUMNS)]
+        text += [",".join(repr(r[c]) for c in HISTORY_COLUMNS) for r in rows]
+        handle.write(("\n".join(text) + "\n").encode())
+
+    write_atomic(folder / rundir.HISTORY, write)
+
+
+def write_json(path: Path, data: dict) -> None:
+    write_atomic(path, lambda h: h.write((json.dumps(data, indent=1) + "\n").encode()))
+
+
+def examples_module(name: str):
+    """One of ``examples/``' scripts as a module (they share ``deeprl_common``)."""
+    if str(EXAMPLES) not in sys.path:
+        sys.path.insert(0, str(EXAMPLES))
+    return __import__(name)
+
+
+def puffer_envs(name: str, seed: int, args: argparse.Namespace):
+    import pufferlib.vector
+
+    shape, world = TASKS[name]
+    return pufferlib.vector.make(
+        examples_module("pufferlib_ppo").puffer_env,
+        env_kwargs={"shape": shape, "world": world, "instances": args.instances,
+                    "max_cycles": args.max_cycles},
+        backend=pufferlib.vector.Serial, num_envs=2, seed=seed)
+
+
+def sb3_model(name: str, seed: int, args: argparse.Namespace):
+    from stable_baselines3 import PPO
+
+    from shapeform.vector.sb3 import sb3_vec_env
+
+    shape, world = TASKS[name]
+    venv = sb3_vec_env(shape, world, args.copies, seed=seed, max_cycles=args.max_cycles)
+    return PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, n_epochs=4, gamma=0.95,
+               learning_rate=1e-3, ent_coef=0.01, policy_kwargs={"net_arch": [64, 64]},
+               seed=seed, verbose=0)
+
+
+def parameters(module) -> dict[str, np.ndarray]:
+    return {k: v.detach().numpy().copy() for k, v in module.state_dict().items()}
+
+
+def load_parameters(module, arrays) -> None:
+    import torch
+
+    module.load_state_dict({k: torch.as_tensor(arrays[k]) for k in arrays})
+
+
+def train_ppo_puffer(name: str, seed: int, seconds: float, args: argparse.Namespace) -> tuple:
+    import torch
+
+    ppo = examples_module("pufferlib_ppo")
+    torch.manual_seed(seed)
+    envs = puffer_envs(name, seed, args)
+    obs, _ = envs.reset(seed=seed)
+    obs = obs.copy()
+    agent = ppo.Agent()
+    optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
+    points = Checkpoints(envs.driver_env.vector.task, seed, seconds, args)
+    steps = 0
+    while not points.over():
+        buf, last, obs = ppo.rollout(envs, agent, obs, args.horizon)
+        ppo.update(agent, optimiser, buf, ppo.advantages(buf, last, gamma=0.95, lam=0.95))
+        steps += args.horizon * envs.num_agents
+        if points.due():
+            points.record(lambda: puffer_table(agent, envs.driver_env.vector.task),
+                          lambda: parameters(agent), steps)
+    envs.close()
+    return points, steps
+
+
+def train_ppo_sb3(name: str, seed: int, seconds: float, args: argparse.Namespace) -> tuple:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    model = sb3_model(name, seed, args)
+    points = Checkpoints(model.get_env().envs.vector.task, seed, seconds, args)
+
+    def record() -> None:
+        points.record(lambda: sb3_table(model, points.task), lambda: parameters(model.policy),
+                      model.num_timesteps)
+
+    class Budget(BaseCallback):
+        """Evaluates at the checkpoints (between a rollout and its update) and stops at
+        the budget."""
+
+        def _on_step(self) -> bool:
+            return points.clock.elapsed() < seconds
+
+        def _on_rollout_end(self) -> None:
+            if points.due():
+                record()
+
+    model.learn(total_timesteps=10**12, callback=Budget())
+    while not points.over():
+        record()
+    return points, model.num_timesteps
+
+
+def puffer_table(agent, task) -> Policy:
+    import torch
+
+    with torch.no_grad():
+        return network_table(lambda x: agent(torch.as_tensor(x))[0].logits.numpy(),
+                             task, "ppo-puffer")
+
+
+def sb3_table(model, task) -> Policy:
+    import torch
+
+    def logits(x: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            dist = model.policy.get_distribution(torch.as_tensor(x))
+            return dist.distribution.logits.numpy()
+
+    return network_table(logits, task, "ppo-sb3")
+
+
+def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
+               folder: Path) -> dict:
+    """The summary of a PPO run in ``folder`` (a finished one reused)."""
+    if (folder / rundir.SUMMARY).exists():
+        return rundir.read_summary(folder)
+    import torch
+
+    torch.set_num_threads(1)  # two threads on a loaded 2-core machine: 10x slower calls
+    train = train_ppo_puffer if method == "ppo-puffer" else train_ppo_sb3
+    points, steps = train(name, seed, args.seconds, args)
+    folder.mkdir(parents=True, exist_ok=True)
+    write_atomic(folder / NETWORK, lambda h: np.savez(h, **points.best_params))
+    policy = points.best_policy
+    save_policy(folder / rundir.POLICY, policy)
+    final = steps_to_goal(points.task, policy, args.final_episodes, eval_seed(seed, True),
+                          args.eval_max_steps)
+    write_history(folder, points.rows)
+    summary = {"method": method, "task": name, "seed": seed, "seconds": args.seconds,
+               "wall_seconds": points.rows[-1]["wall_seconds"], "agent_steps": steps,
+               "iterations": len(points.rows), "best_eval_steps_mean": points.best_report,
+               "steps_to_goal_mean": final.mean, "steps_to_goal_sem": final.sem,
+               "censored": final.censored, "final_eval_episodes": final.episodes,
+               "eval_max_steps": args.eval_max_steps}
+    write_json(folder / rundir.SUMMARY, summary)
+    return summary
+
+
+def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Namespace,
+                         folder: Path) -> tuple[dict, list[dict[str, float]]]:
+    """A gradient-ascent or HQL run (``benchmarks.anytime``'s settings): its summary and its
+    history, times from the start of training."""
+    if name == "square16" and method == "gpomdp":
+        return square16_curriculum(seed, folder)
+    shape, world = TASKS[name]
+    config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,
+                                    "seed": seed, "time_limit": args.ours_seconds,
+                                    **TABLE_METHODS[method]})
+    summary = ensure_trained(config, folder)
+    return summary, rundir.read_history(folder)
+
+
+def square16_curriculum(seed: int, folder: Path) -> tuple[dict, list[dict[str, float]]]:
+    """The square16 curriculum's stages up to its 6x6 one, seed ``seed``; the history of its
+    6x6 stages with each stage's times offset by the stages before."""
+    curriculum = load_curriculum(SQUARE16_CURRICULUM)
+    names = [n for n, _ in curriculum.stages]
+    stages = curriculum.stages[:names.index(SQUARE16_LAST_STAGE) + 1]
+    curriculum = dataclasses.replace(curriculum, fixed={**curriculum.fixed, "seed": seed},
+                                     stages=stages)
+    summaries = run_curriculum(curriculum, folder)
+    history: list[dict[str, float]] = []
+    offset, best = 0.0, math.inf
+    for stage, summary in zip(curriculum.folders(), summaries):
+        world = dict(curriculum.stages)[stage.split("-", 1)[1]].get("world")
+        for row in rundir.read_history(folder / stage):
+            if world == TASKS["square16"][1] and math.isfinite(row["best_steps_mean"]):
+                best = min(best, row["best_steps_mean"])
+                history.append({"wall_seconds": offset + row["wall_seconds"],
+                                "best_steps_mean": best})
+        offset += float(summary["wall_seconds"])
+    last = dict(summaries[-1])
+    last["wall_seconds"] = offset
+    return last, history
+
+
+def obstacles(groups: dict[str, list[tuple[str, Path]]], args: argparse.Namespace) -> None:
+    """Steps to goal of each method's square4 groups (one a seed) in the Fig. 6 worlds."""
+    shape = load_shape(TASKS["square4"][0])
+    print(f"\nsquare4 groups in the Fig. 6 worlds ({args.final_episodes} random starts, "
+          f"seed 1, cap {args.eval_max_steps:,}; mean over seeds of mean steps to goal, "
+          "censored episodes of all seeds in brackets)")
+    print("| world | " + " | ".join(groups) + " | untrained |")
+    print("|---|" + "---|" * (len(groups) + 1))
+    tables = {(m, f): load_policy(f / rundir.POLICY) for runs in groups.values()
+              for m, f in runs}
+    for world_name in OBSTACLE_WORLDS:
+        task = make_task(load_world(world_name), shape)
+        cells = []
+        for runs in [*groups.values(), [("untrained", None)]]:
+            means, censored = [], 0
+            for run in runs:
+                s = steps_to_goal(task, tables.get(run), args.final_episodes, 1,
+                                  args.eval_max_steps)
+                means.append(s.mean)
+                censored += s.censored
+            cells.append(f"{sum(means) / len(means):,.1f} ({censored})")
+        print(f"| {world_name} | " + " | ".join(cells) + " |", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    parser.add_argument("--seconds", type=float, default=900.0, help="PPO's training time")
+    parser.add_argument("--ours-seconds", type=float, default=300.0,
+                        help="gradient ascent's and HQL's training time")
+    parser.add_argument("--at", nargs="+", type=float, default=[10, 30, 60, 300, 900])
+    parser.add_argument("--instances", type=int, default=256,
+                        help="ppo-puffer: instances per environment (2 environments)")
+    parser.add_argument("--copies", type=int, default=8, help="ppo-sb3: instances")
+    parser.add_argument("--horizon", type=int, default=32, help="ppo-puffer: steps per batch")
+    parser.add_argument("--max-cycles", type=int, default=200, help="PPO's episode cap")
+    parser.add_argument("--eval-episodes", type=int, default=200)
+    parser.add_argument("--eval-max-steps", type=int, default=10_000)
+    parser.add_argument("--final-episodes", type=int, default=1000)
+    parser.add_argument("--obstacles", action="store_true")
+    parser.add_argument("--out", default="runs/deeprl")
+    parser.add_argument("--plot", default=None, help="write the curves here (.png)")
+    args = parser.parse_args(argv)
+    print(describe(), flush=True)
+    for method in [m for m in args.methods if missing(m)]:
+        print(f"{method}: skipped (not installed here: {', '.join(missing(method))}; make "
+              "deeprl-venv, then run this with .venv/deeprl/bin/python)")
+        args.methods.remove(method)
+    histories: dict[tuple[str, str], list] = {}
+    finals: dict[tuple[str, str], list[float]] = {}
+    groups: dict[str, list[tuple[str, Path]]] = {}
+    for name in args.tasks:
+        for method in args.methods:
+            for seed in args.seeds:
+                folder = Path(args.out) / f"{name}-{method}-seed{seed}"
+                if method in PPO_METHODS:
+                    summary = ensure_ppo(name, method, seed, args, folder)
+                    history = rundir.read_history(folder)
+                else:
+                    summary, history = ensure_table_learner(name, method, seed, args, folder)
+                if name == "square4":
+                    groups.setdefault(method, []).append((method, folder))
+                histories.setdefault((name, method), []).append(history)
+                finals.setdefault((name, method), []).append(summary["steps_to_goal_mean"])
+                print(f"{name} {method} seed {seed}: {summary['wall_seconds']:.0f} s, "
+                      f"best-so-far {history[-1]['best_steps_mean'] if history else math.nan:.4g}"
+                      f", returned group {summary['steps_to_goal_mean']:.4g} steps",
+                      flush=True)
+    report(histories, finals, args)
+    if args.obstacles and "square4" in args.tasks:
+        obstacles(groups, args)
+    if args.plot:
+        plot(histories, args, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def report(histories: dict, finals: dict, args: argparse.Namespace) -> None:
+    times = list(args.at)
+    print(f"\nbest-so-far steps to goal, mean of {len(args.seeds)} seeds, at training time "
+          f"(gpomdp and hql trained {args.ours_seconds:g} s, PPO {args.seconds:g} s; "
+          "later columns hold a run's last value)")
+    print("| task | method | " + " | ".join(f"{t:g} s" for t in times)
+          + " | returned group (final evaluation) |")
+    print("|---|---|" + "---|" * (len(times) + 1))
+    for name in args.tasks:
+        curves = {m: mean_curve(histories[name, m], times) for m in args.methods}
+        for method, curve in curves.items():
+            final = finals[name, method]
+            print(f"| {name} | {method} | " + " | ".join(
+                "-" if math.isnan(v) else f"{v:,.2f}" for v in curve)
+                + f" | {sum(final) / len(final):,.2f} |")
+        for peer in (m for m in args.methods if m in PPO_METHODS):
+            if "gpomdp" in curves:
+                wins = ["-" if math.isnan(g) else
+                        ("yes" if math.isnan(p) or g <= p else "no")
+                        for g, p in zip(curves["gpomdp"], curves[peer])]
+                print(f"| {name} | gpomdp <= {peer} | " + " | ".join(wins) + " | |")
+
+
+def plot(histories: dict, args: argparse.Namespace, path: str) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(args.tasks), figsize=(4.5 * len(args.tasks), 4),
+                             squeeze=False)
+    grid = [args.seconds * (i / 400) for i in range(1, 401)]
+    for ax, name in zip(axes[0], args.tasks):
+        for method in args.methods:
+            ax.plot(grid, mean_curve(histories[name, method], grid), label=method)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{name} in {TASKS[name][1]}")
+        ax.set_xlabel("training time (s)")
+        ax.set_ylabel(f"best-so-far steps to goal (mean of {len(args.seeds)} seeds)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
+    save_figure(fig, path)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

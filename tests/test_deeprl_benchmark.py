@@ -1,0 +1,75 @@
+"""benchmarks/deeprl.py's pieces that need no deep-RL library: a network measured as the
+table it is, and a PPO run's checkpoints (the choice on one set of starts, the figure on
+another)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmarks.deeprl import Checkpoints, network_table
+from shapeform.env.observation import ONEHOTS
+from shapeform.evaluate import steps_to_goal
+from shapeform.learn.run import eval_seed
+from shapeform.policy import Policy, load_policy
+from shapeform.task import make_task
+from shapeform.world import load_shape, load_world
+
+pytestmark = pytest.mark.unit
+POWERS = 3 ** np.arange(8)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def line2():
+    return make_task(load_world("5x5"), load_shape("line2"))
+
+
+def network_of(theta: np.ndarray):
+    """A stand-in network: reads the one-hot view, returns ``theta``'s row plus a shift
+    (logits are defined up to one)."""
+    def logits(x: np.ndarray) -> np.ndarray:
+        codes = x.reshape(-1, 8, 3).argmax(-1) @ POWERS
+        return theta[codes] + 7.5
+
+    return logits
+
+
+def softmax(theta: np.ndarray) -> np.ndarray:
+    e = np.exp(theta - theta.max(axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def test_a_network_becomes_the_table_of_its_action_probabilities():
+    task = line2()
+    theta = np.random.default_rng(0).normal(size=(6561, 5)) * 3
+    table = network_table(network_of(theta), task, "stub")
+    assert table.theta.shape == (1, 6561, 5) and table.agents == 2
+    assert table.shape_name == task.shape.name and table.world_name == task.world.name
+    assert np.allclose(softmax(table.theta[0]), softmax(theta), atol=1e-12)
+    # every view was fed once, in code order
+    assert (ONEHOTS.reshape(-1, 8, 3).argmax(-1) @ POWERS == np.arange(6561)).all()
+
+
+def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
+    task = line2()
+    args = argparse.Namespace(eval_episodes=40, eval_max_steps=10_000)
+    points = Checkpoints(task, seed=3, seconds=5.0, args=args)
+    assert points.times == [1, 2, 3, 5.0]
+    uniform = Policy(theta=np.zeros((1, 6561, 5)), agents=2)
+    trained = load_policy(ROOT / "docs/reproduction/policies/line2-beta0.9-seed0.npz")
+    good = network_table(network_of(trained.theta[0]), task, "stub")
+    points.clock.excluded = -1.5  # as if 1.5 s of training had passed
+    points.record(lambda: uniform, lambda: {"w": np.zeros(1)}, 100)
+    points.clock.excluded = -3.2
+    points.record(lambda: good, lambda: {"w": np.ones(1)}, 200)
+    assert points.times == [5.0] and not points.over() and len(points.rows) == 2
+    select = [steps_to_goal(task, p, 40, eval_seed(3), 10_000).mean for p in (uniform, good)]
+    report = steps_to_goal(task, good, 40, eval_seed(3) + 1, 10_000).mean
+    assert select[1] < select[0]
+    assert [r["eval_steps_mean"] for r in points.rows] == select
+    assert points.rows[1]["best_steps_mean"] == report != select[1]
+    assert points.best_params["w"][0] == 1.0 and points.best_policy is good
+    assert points.rows[1]["agent_steps"] == 200.0
