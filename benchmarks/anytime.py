@@ -92,18 +92,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(histories: dict, args: argparse.Namespace, path: str) -> None:
-    plt = pyplot()
+    plot_curves(histories, args.tasks, list(METHODS), args.seconds, len(args.seeds),
+                {shape: PAPER_WORLDS[shape] for shape in args.tasks}, path)
 
-    fig, axes = plt.subplots(1, len(args.tasks), figsize=(5 * len(args.tasks), 4),
-                             squeeze=False)
-    grid = [args.seconds * (i / 400) for i in range(1, 401)]
-    for ax, shape in zip(axes[0], args.tasks):
-        for method in METHODS:
+
+def plot_curves(histories: dict, tasks: list[str], methods: list[str], seconds: float,
+                seeds: int, worlds: dict[str, str], path: str) -> None:
+    """One panel a task: each method's mean best-so-far curve over ``seeds`` runs
+    (``histories[task, method]``), log-log, up to ``seconds``."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4), squeeze=False)
+    grid = [seconds * (i / 400) for i in range(1, 401)]
+    for ax, shape in zip(axes[0], tasks):
+        for method in methods:
             ax.plot(grid, mean_curve(histories[shape, method], grid),
-                    label=f"{method} (mean of {len(args.seeds)} seeds)")
+                    label=f"{method} (mean of {seeds} seeds)")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_title(f"{shape} in {PAPER_WORLDS[shape]}")
+        ax.set_title(f"{shape} in {worlds[shape]}")
         ax.set_xlabel("training time (s)")
         ax.set_ylabel("best-so-far steps to goal")
         ax.grid(True, which="both", alpha=0.3)

@@ -56,12 +56,11 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.anytime import METHODS as TABLE_METHODS
-from benchmarks.anytime import mean_curve
+from benchmarks.anytime import mean_curve, plot_curves
 from benchmarks.machine import describe
 from shapeform.atomic import write_atomic
 from shapeform.env.observation import ONEHOTS
 from shapeform.evaluate import steps_to_goal
-from shapeform.figures import pyplot, save_figure
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
@@ -438,7 +437,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.obstacles and "square4" in args.tasks:
         obstacles(groups, args)
     if args.plot:
-        plot(histories, args, args.plot)
+        plot_curves(histories, args.tasks, args.methods, args.seconds, len(args.seeds),
+                    {name: TASKS[name][1] for name in args.tasks}, args.plot)
         print(f"wrote {args.plot}")
     return 0
 
@@ -464,24 +464,6 @@ def report(histories: dict, finals: dict, args: argparse.Namespace) -> None:
                         ("yes" if math.isnan(p) or g <= p else "no")
                         for g, p in zip(curves["gpomdp"], curves[peer])]
                 print(f"| {name} | gpomdp <= {peer} | " + " | ".join(wins) + " | |")
-
-
-def plot(histories: dict, args: argparse.Namespace, path: str) -> None:
-    plt = pyplot()
-    fig, axes = plt.subplots(1, len(args.tasks), figsize=(4.5 * len(args.tasks), 4),
-                             squeeze=False)
-    grid = [args.seconds * (i / 400) for i in range(1, 401)]
-    for ax, name in zip(axes[0], args.tasks):
-        for method in args.methods:
-            ax.plot(grid, mean_curve(histories[name, method], grid), label=method)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_title(f"{name} in {TASKS[name][1]}")
-        ax.set_xlabel("training time (s)")
-        ax.set_ylabel(f"best-so-far steps to goal (mean of {len(args.seeds)} seeds)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
-    save_figure(fig, path)
 
 
 if __name__ == "__main__":
