@@ -30,11 +30,12 @@ estimates, ``select_by=train``). The best network at the end is measured on
 ``--final-episodes`` starts of the final evaluation seed, as the tables' returned policies
 are.
 
-The best-so-far figure at time t is the best choice's figure among the evaluations made by
-then (``benchmarks.anytime.best_at``). Best-so-far can only fall with more time. A learner
-given ``--ours-seconds`` < ``--seconds`` is therefore shown at later times with its value
-at the end of its budget: what a user of it gets at that wall time by training with that
-budget (an upper bound on the best-so-far of a longer run).
+The best-so-far figure at time t is the figure of the run's best choice among the
+iterations or checkpoints finished by then (``benchmarks.anytime.best_at``). The tables'
+HQL chooses by the per-iteration evaluation itself (``select_by``), so its curve carries
+that choice's luck (its returned group's final evaluation does not). A learner given
+``--ours-seconds`` < ``--seconds`` is shown at later times with its value at the end of
+its budget: what a user of it gets at that wall time by training with that budget.
 
 ``--obstacles``: the square4 groups (the last training run of each method) are also
 measured in the five Fig. 6 worlds (``world.OBSTACLE_WORLDS``), with the untrained group:
