@@ -37,6 +37,19 @@ def network_of(theta: np.ndarray):
     return logits
 
 
+class StoppedClock:
+    """A training clock that stands at ``now`` (evaluations run outside it)."""
+
+    def __init__(self, now: float) -> None:
+        self.now = now
+
+    def elapsed(self) -> float:
+        return self.now
+
+    def exclude(self, call):
+        return call()
+
+
 def softmax(theta: np.ndarray) -> np.ndarray:
     e = np.exp(theta - theta.max(axis=-1, keepdims=True))
     return e / e.sum(axis=-1, keepdims=True)
@@ -61,9 +74,9 @@ def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
     uniform = Policy(theta=np.zeros((1, 6561, 5)), agents=2)
     trained = load_policy(ROOT / "docs/reproduction/policies/line2-beta0.9-seed0.npz")
     good = network_table(network_of(trained.theta[0]), task, "stub")
-    points.clock.excluded = -1.5  # as if 1.5 s of training had passed
+    points.clock = StoppedClock(1.5)  # as if 1.5 s of training had passed
     points.record(lambda: uniform, lambda: {"w": np.zeros(1)}, 100)
-    points.clock.excluded = -3.2
+    points.clock = StoppedClock(3.2)
     points.record(lambda: good, lambda: {"w": np.ones(1)}, 200)
     assert points.times == [5.0] and not points.over() and len(points.rows) == 2
     select = [steps_to_goal(task, p, 40, eval_seed(3), 10_000).mean for p in (uniform, good)]
@@ -73,3 +86,4 @@ def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
     assert points.rows[1]["best_steps_mean"] == report != select[1]
     assert points.best_params["w"][0] == 1.0 and points.best_policy is good
     assert points.rows[1]["agent_steps"] == 200.0
+    assert [r["wall_seconds"] for r in points.rows] == [1.5, 3.2]
