@@ -15,6 +15,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from shapeform.errors import ShapeformError
+
 HERE = Path(__file__).resolve().parent
 
 QUICK: dict[str, list[str]] = {
@@ -83,12 +85,16 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return 2
     module = importlib.import_module(f"benchmarks.{name}")
-    if "--quick" not in rest:
-        return int(module.main(rest) or 0)
-    rest.remove("--quick")
-    with tempfile.TemporaryDirectory(prefix=f"bench-{name}-") as tmp:
-        quick = [a.replace("{tmp}", tmp) for a in QUICK[name]]
-        return int(module.main(quick + rest) or 0)
+    try:
+        if "--quick" not in rest:
+            return int(module.main(rest) or 0)
+        rest.remove("--quick")
+        with tempfile.TemporaryDirectory(prefix=f"bench-{name}-") as tmp:
+            quick = [a.replace("{tmp}", tmp) for a in QUICK[name]]
+            return int(module.main(quick + rest) or 0)
+    except ShapeformError as exc:  # bad input: one line, as the command line says it
+        print(f"benchmarks {name}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -20,7 +20,8 @@ finished run is reused):
 
 Both PPO learn from the environment's own reward (the oracle's goal reward) on one-hot
 observations. Their clock is training time, as ``history.csv``'s ``wall_seconds`` is for
-the tables (evaluations excluded). At checkpoints (``CHECKPOINTS``, up to ``--seconds``)
+the tables (evaluations excluded): wall time, or with ``--clock cpu`` the process's CPU
+time, so that a run on a shared machine gets its whole budget of computing. At checkpoints (``CHECKPOINTS``, up to ``--seconds``)
 the network is evaluated on ``--eval-episodes`` random starts of the run's per-iteration
 evaluation seed (``learn.run.eval_seed``: the starts the tables' learners are evaluated
 on), sampled actions, cap ``--eval-max-steps``. A network better there than any before
@@ -61,6 +62,7 @@ from benchmarks.anytime import mean_curve, plot_curves
 from benchmarks.machine import describe
 from shapeform.atomic import write_atomic
 from shapeform.env.observation import ONEHOTS
+from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
@@ -99,22 +101,28 @@ def missing(method: str) -> list[str]:
     return [m for m in LIBRARIES.get(method, ()) if importlib.util.find_spec(m) is None]
 
 
-class Clock:
-    """Training time: wall time since the start, evaluations excluded."""
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.process_time}
+"""PPO's training clock: wall time, or the process's CPU time (every thread's: torch runs
+one), which other work on a shared machine does not eat into."""
 
-    def __init__(self) -> None:
-        self.start = time.perf_counter()
+
+class Clock:
+    """Training time since the start (``CLOCKS[kind]``), evaluations excluded."""
+
+    def __init__(self, kind: str = "wall") -> None:
+        self.now = CLOCKS[kind]
+        self.start = self.now()
         self.excluded = 0.0
 
     def elapsed(self) -> float:
-        return time.perf_counter() - self.start - self.excluded
+        return self.now() - self.start - self.excluded
 
     def exclude(self, call: Callable[[], object]) -> object:
-        t = time.perf_counter()
+        t = self.now()
         try:
             return call()
         finally:
-            self.excluded += time.perf_counter() - t
+            self.excluded += self.now() - t
 
 
 def network_table(logits: Callable[[np.ndarray], np.ndarray], task, method: str) -> Policy:
@@ -138,7 +146,7 @@ class Checkpoints:
         self.select_seed = eval_seed(seed)
         self.report_seed = eval_seed(seed) + 1
         self.times = [t for t in CHECKPOINTS if t < seconds] + [seconds]
-        self.clock = Clock()
+        self.clock = Clock(args.clock)
         self.rows: list[dict[str, float]] = []
         self.best_select = math.inf
         self.best_report = math.nan
@@ -303,7 +311,13 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
                folder: Path) -> dict:
     """The summary of a PPO run in ``folder`` (a finished one reused)."""
     if (folder / rundir.SUMMARY).exists():
-        return rundir.read_summary(folder)
+        summary = rundir.read_summary(folder)
+        made = (summary.get("seconds"), summary.get("clock", "wall"))
+        if made != (args.seconds, args.clock):
+            raise ShapeformError(f"{folder}: a run of {made[0]} s on the {made[1]} clock, "
+                                 f"not {args.seconds} s on the {args.clock} clock (another "
+                                 "--out, or the same flags)")
+        return summary
     import torch
 
     torch.set_num_threads(1)  # two threads on a loaded 2-core machine: 10x slower calls
@@ -317,6 +331,7 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
                           args.eval_max_steps)
     write_history(folder, points.rows)
     summary = {"method": method, "task": name, "seed": seed, "seconds": args.seconds,
+               "clock": args.clock,
                "wall_seconds": points.rows[-1]["wall_seconds"], "agent_steps": steps,
                "iterations": len(points.rows), "best_eval_steps_mean": points.best_report,
                "steps_to_goal_mean": final.mean, "steps_to_goal_sem": final.sem,
@@ -401,6 +416,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="ppo-puffer: instances per environment (2 environments)")
     parser.add_argument("--copies", type=int, default=8, help="ppo-sb3: instances")
     parser.add_argument("--horizon", type=int, default=32, help="ppo-puffer: steps per batch")
+    parser.add_argument("--clock", choices=list(CLOCKS), default="wall",
+                        help="PPO's training time: wall time, or its CPU time (fair to it on "
+                             "a shared machine)")
     parser.add_argument("--max-cycles", type=int, default=200, help="PPO's episode cap")
     parser.add_argument("--eval-episodes", type=int, default=200)
     parser.add_argument("--eval-max-steps", type=int, default=10_000)

@@ -5,13 +5,15 @@ another)."""
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from benchmarks.deeprl import Checkpoints, network_table
+from benchmarks.deeprl import Checkpoints, ensure_ppo, network_table
 from shapeform.env.observation import ONEHOTS
+from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.run import eval_seed
 from shapeform.policy import Policy, load_policy
@@ -68,7 +70,7 @@ def test_a_network_becomes_the_table_of_its_action_probabilities():
 
 def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
     task = line2()
-    args = argparse.Namespace(eval_episodes=40, eval_max_steps=10_000)
+    args = argparse.Namespace(eval_episodes=40, eval_max_steps=10_000, clock="cpu")
     points = Checkpoints(task, seed=3, seconds=5.0, args=args)
     assert points.times == [1, 2, 3, 5.0]
     uniform = Policy(theta=np.zeros((1, 6561, 5)), agents=2)
@@ -87,3 +89,16 @@ def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
     assert points.best_params["w"][0] == 1.0 and points.best_policy is good
     assert points.rows[1]["agent_steps"] == 200.0
     assert [r["wall_seconds"] for r in points.rows] == [1.5, 3.2]
+
+
+def test_a_finished_ppo_run_is_reused_only_with_its_own_budget_and_clock(tmp_path):
+    folder = tmp_path / "line2-ppo-puffer-seed0"
+    folder.mkdir()
+    made = {"method": "ppo-puffer", "seconds": 6.0, "clock": "wall", "steps_to_goal_mean": 3.3}
+    (folder / "summary.json").write_text(json.dumps(made))
+    same = argparse.Namespace(seconds=6.0, clock="wall")
+    assert ensure_ppo("line2", "ppo-puffer", 0, same, folder)["steps_to_goal_mean"] == 3.3
+    for other in (argparse.Namespace(seconds=6.0, clock="cpu"),
+                  argparse.Namespace(seconds=900.0, clock="wall")):
+        with pytest.raises(ShapeformError, match="a run of 6.0 s on the wall clock"):
+            ensure_ppo("line2", "ppo-puffer", 0, other, folder)
