@@ -35,6 +35,7 @@ QUICK: dict[str, list[str]] = {
     "fidelity_grid": ["--task", "square4", "--readings", "A", "--seeds", "0", "--workers", "1",
                       "--out", "{tmp}/fidelity"],
     "gmaa": ["--only", "line2", "--time-limit", "1", "--approx-time-limit", "1"],
+    "goal_tests": ["--steps", "2000", "--cases", "16:14x14", "--slacks", "0", "2"],
     "gpomdp": ["--steps", "20000", "--repeat", "1"],
     "large_groups": ["docs/large-groups/square16-6x6.npz", "--episodes", "3",
                      "--max-steps", "2000"],

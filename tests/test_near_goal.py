@@ -144,3 +144,51 @@ def test_training_near_goal_learns_and_is_refused_for_hql(tmp_path):
     assert summary["iterations"] == 3
     with pytest.raises(ShapeformError, match="near_goal"):
         TrainConfig(shape="square4", world="6x6", near_goal=2, method="hql")
+
+
+def brute_counts(task, pos) -> list[int]:
+    """The agents on each goal placement, from sets."""
+    held = set(pos.tolist())
+    return [len(held & set(row.tolist())) for row in task.placements]
+
+
+@PROPERTY
+@given(task=tasks())
+def test_the_placement_tables_are_every_placement_of_a_cell(task):
+    """``placement_index``: ``cover`` lists the placements with a cell at ``c``, ``gain``
+    those with one at ``c + moves[d]`` and none at ``c`` (brute force from sets)."""
+    cover, gain = kernels.rules.placement_index(task.placements, len(task.grid0), task.moves)
+    rows = [set(row.tolist()) for row in task.placements]
+    for c in range(len(task.grid0)):
+        assert cover[cover[c]:cover[c + 1]].tolist() == [p for p, r in enumerate(rows)
+                                                          if c in r]
+        for d in range(4):
+            k = 4 * c + d
+            there = c + int(task.moves[d])
+            assert gain[gain[k]:gain[k + 1]].tolist() == [
+                p for p, r in enumerate(rows) if there in r and c not in r]
+
+
+@PROPERTY
+@given(task=tasks(), seed=st.integers(0, 2**63), slack=st.integers(0, 4))
+def test_the_kept_counts_agree_with_brute_force(task, seed, slack):
+    """The intermediate goal kept as counts (``placement_counts`` at a start, then
+    ``moved_counts`` after each step of random moves) equals ``near_shape`` and, at slack 0,
+    the exact goal, after every step; the counts equal the brute-force counts."""
+    kt = task.kernel()
+    cover, gain = kernels.rules.placement_index(task.placements, len(task.grid0), task.moves)
+    grid, pos = near_start(task, 1 + seed % task.n_agents, seed)
+    counts = np.zeros(len(task.placements), dtype=np.int64)
+    need = task.n_agents - slack
+    held = kernels.rules.placement_counts(pos, cover, counts, need)
+    rng = np.random.default_rng(seed % 2**32)
+    for _ in range(25):
+        assert counts.tolist() == brute_counts(task, pos)
+        near = kernels.near_shape(grid, task.placements, slack)
+        assert (held > 0) == near == (max(brute_counts(task, pos)) >= need)
+        if slack == 0:
+            assert near == kernels.is_goal(grid, pos, kt.goal_offsets, kt.goal_info, kt.wp,
+                                           kt.width, kt.height)
+        before = pos.copy()
+        kernels.apply_actions(grid, pos, rng.integers(0, 5, task.n_agents), task.moves)
+        held = kernels.rules.moved_counts(pos, before, task.moves, gain, counts, need, held)

@@ -5,7 +5,9 @@ the training run's goal, the episode's reward and termination, and the perturbat
 namedtuple of its arrays and sizes, which numba passes to a kernel as one argument (a
 struct: reading a field costs what reading an argument does). ``Training`` holds the
 training run's options. Every kernel that needs the goal calls ``is_goal`` (or, for the
-training run's intermediate goal, ``near_shape``); every episode step of the environments
+training run's intermediate goal, ``near_shape``, which the training run keeps as counts of
+the agents on each placement, updated as agents move: ``placement_index``,
+``placement_counts``, ``moved_counts``); every episode step of the environments
 ends with ``episode_outcome``, and every training run steps through
 ``simulator.training_steps``, the training reward's one place. A new goal or episode
 reward is written here, a new training reward there (their independent oracle:
@@ -199,6 +201,103 @@ def near_shape(grid, placements, slack):
         if miss <= slack:
             return True
     return False
+
+
+@njit(cache=True)
+def placement_index(placements, n_cells, moves):
+    """The intermediate goal's tables for keeping count of the agents on every goal
+    placement as they move (``placement_counts``, ``moved_counts``): ``(cover, gain)``,
+    two int64 arrays, each a list of lists stored in one array (list ``k`` is
+    ``a[a[k]:a[k + 1]]``; the offsets are absolute, so the first list starts after them).
+
+    ``cover``: list ``c`` (``c < n_cells``, the padded cells) holds the placements with a
+    cell at ``c``. ``gain``: list ``4 c + d`` holds the placements with a cell at
+    ``c + moves[d]`` and none at ``c`` (``d < 4``): those an agent joins when it moves
+    from ``c`` by action ``d``; it leaves those of list ``4 (c + moves[d]) + (d + 2) % 4``
+    (the opposite move back). A compact shape of ``n`` cells has about ``sqrt(n)``
+    placements in a ``gain`` list, against ``n`` in a ``cover`` list. Built in
+    ``O(P n)``."""
+    n_p, n = placements.shape
+    cover = np.zeros(n_cells + 1 + n_p * n, dtype=np.int64)
+    sizes = np.zeros(4 * n_cells, dtype=np.int64)
+    stamp = np.full(n_cells, -1, dtype=np.int64)
+    for p in range(n_p):
+        for i in range(n):
+            cover[placements[p, i] + 1] += 1
+            stamp[placements[p, i]] = p
+        for i in range(n):
+            for d in range(4):
+                c = placements[p, i] - moves[d]
+                if stamp[c] != p:
+                    sizes[4 * c + d] += 1
+    cover[0] = n_cells + 1
+    for c in range(n_cells):
+        cover[c + 1] += cover[c]
+    gain = np.zeros(4 * n_cells + 1 + sizes.sum(), dtype=np.int64)
+    gain[0] = 4 * n_cells + 1
+    for k in range(4 * n_cells):
+        gain[k + 1] = gain[k] + sizes[k]
+    fill_c = cover[:n_cells].copy()
+    fill_g = gain[:4 * n_cells].copy()
+    stamp[:] = -1
+    for p in range(n_p):
+        for i in range(n):
+            c = placements[p, i]
+            cover[fill_c[c]] = p
+            fill_c[c] += 1
+            stamp[c] = p
+        for i in range(n):
+            for d in range(4):
+                c = placements[p, i] - moves[d]
+                if stamp[c] != p:
+                    gain[fill_g[4 * c + d]] = p
+                    fill_g[4 * c + d] += 1
+    return cover, gain
+
+
+@njit(cache=True)
+def placement_counts(pos, cover, counts, need):
+    """Count the agents (at padded cells ``pos``) on every goal placement into
+    ``counts`` (int64[P]; ``cover``: ``placement_index``'s) and return how many
+    placements hold at least ``need`` agents (all ``P`` if ``need <= 0``). The
+    intermediate goal of slack ``k`` (``near_shape``) holds iff that number is positive
+    for ``need = n - k``."""
+    counts[:] = 0
+    held = counts.shape[0] if need <= 0 else 0
+    for i in range(pos.shape[0]):
+        c = pos[i]
+        for j in range(cover[c], cover[c + 1]):
+            p = cover[j]
+            counts[p] += 1
+            held += np.int64(counts[p] == need)
+    return held
+
+
+@njit(cache=True, inline="always")
+def moved_counts(pos, before, moves, gain, counts, need, held):
+    """``placement_counts``'s ``counts`` and count ``held`` carried on after a step, the
+    agents' cells ``before`` it and ``pos`` after (each agent moved by at most one of
+    ``moves[0:4]``): only the placements an agent joined or left change (``gain``:
+    ``placement_index``'s), so a step costs about ``sqrt(n)`` per moving agent, not a
+    test of every placement. Returns the new ``held``."""
+    for i in range(pos.shape[0]):
+        a = before[i]
+        b = pos[i]
+        if a != b:
+            delta = b - a
+            d = (np.int64(delta == moves[1]) + 2 * np.int64(delta == moves[2])
+                 + 3 * np.int64(delta == moves[3]))
+            k = 4 * a + d
+            for j in range(gain[k], gain[k + 1]):
+                p = gain[j]
+                counts[p] += 1
+                held += np.int64(counts[p] == need)
+            k = 4 * b + (d + 2) % 4
+            for j in range(gain[k], gain[k + 1]):
+                p = gain[j]
+                counts[p] -= 1
+                held -= np.int64(counts[p] == need - 1)
+    return held
 
 
 @njit(cache=True)

@@ -62,8 +62,10 @@ from shapeform.kernels.noise import (
 )
 from shapeform.kernels.rules import (
     is_goal,
-    near_shape,
+    moved_counts,
     perturbed,
+    placement_counts,
+    placement_index,
     training_restart,
 )
 
@@ -300,7 +302,17 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     n_agents = pos.shape[0]
     record = rec_cells.shape[0] > 0
     goals = 0
+    # the intermediate goal, kept as counts of the agents on each placement (rules.near_shape's
+    # answer, at the cost of the placements the moving agents join or leave)
+    tables = placement_index(placements if slack > 0 else placements[:0], grid.shape[0], moves)
+    cover, gain = tables
+    counts = np.zeros(placements.shape[0], dtype=np.int64)
+    before = pos.copy()
+    need = n_agents - slack
+    held = placement_counts(pos, cover, counts, need) if slack > 0 else 0
     for t in range(m):
+        if slack > 0:
+            before[:] = pos
         if noisy:
             choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
             act_agents(grid, pos, actions, moves, frozen, state, acting)
@@ -309,7 +321,8 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
             apply_actions(grid, pos, actions, moves)
         since += 1
         if slack > 0:
-            reached = near_shape(grid, placements, slack)
+            held = moved_counts(pos, before, moves, gain, counts, need, held)
+            reached = held > 0
         else:
             reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         if record:
@@ -322,6 +335,8 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
             training_start(grid, pos, task, near_goal, state)
             frozen[:] = 0
             since = 0
+            if slack > 0:
+                held = placement_counts(pos, cover, counts, need)
     return goals, since
 
 
