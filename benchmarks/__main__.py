@@ -38,7 +38,7 @@ QUICK: dict[str, list[str]] = {
     "goal_tests": ["--steps", "2000", "--cases", "16:14x14", "--slacks", "0", "2"],
     "gpomdp": ["--steps", "20000", "--repeat", "1"],
     "large_groups": ["docs/large-groups/square16-6x6.npz", "--episodes", "3",
-                     "--max-steps", "2000"],
+                     "--max-steps", "2000", "--bound", "3"],
     "optimum": ["--world", "3x3", "--seeds", "0", "--iterations", "3",
                 "--out", "{tmp}/optimum"],
     "parallel": ["--steps", "20000", "--repeat", "1", "--skip-runs"],

@@ -1,4 +1,4 @@
-"""The 16-agent square's policies against issue 13's targets, and a curriculum's stages.
+"""Large groups' policies against issues 13's and 24's targets, and a curriculum's stages.
 
     python -m benchmarks large_groups docs/large-groups/square16-6x6.npz \\
         docs/large-groups/square16-8x8.npz [--curriculum DIR] [--episodes 1000]
@@ -8,9 +8,14 @@ For each policy file: the mean steps to the goal (the exact 4x4 square) from
 capped at ``--max-steps`` and counted at the cap if censored), with the standard error,
 median, 90th percentile and the censored count, and the verdict on the world's targets:
 6x6 <= 100 (stretch 40), 8x8 <= 2,000 (stretch 100), 14x14 stretch <= 5,000 (the
-32-agent stretch has no number: any density below 50 %, printed). With
+32-agent stretch has no number: any density below 50 %, printed); issue 24's 18x18 <= 150
+(25 agents), 28x28 <= 1,000 (stretch 300; 64 agents), 35x35 stretch <= 3,000, 20x20 <= 500
+(the 32-agent rectangle). With
 ``--curriculum DIR`` (a ``train --curriculum`` folder) it also prints the stages: each
-stage's world, options, result, training seconds and the running total.
+stage's world, options, result, training seconds and the running total. With ``--bound
+N``, also the centralised lower bound (``shapeform.lower_bound``: the expected steps of a
+planner that knows every position, over ``N`` random starts, seed ``--seed``) and the
+policy's mean over it.
 """
 
 from __future__ import annotations
@@ -21,12 +26,17 @@ from pathlib import Path
 
 from benchmarks.machine import describe
 from shapeform.evaluate import steps_to_goal
+from shapeform.lower_bound import expected_bound
 from shapeform.policy import load_policy
 from shapeform.task import make_task
 from shapeform.world import parse_shape, parse_world
 
-TARGETS = {"6x6": (100.0, 40.0), "8x8": (2000.0, 100.0), "14x14": (None, 5000.0)}
-"""World: (must reach, stretch) mean steps to the goal from 1,000 random starts."""
+TARGETS = {"6x6": (100.0, 40.0), "8x8": (2000.0, 100.0), "14x14": (None, 5000.0),
+           "18x18": (150.0, None), "28x28": (1000.0, 300.0), "35x35": (None, 3000.0),
+           "20x20": (500.0, None)}
+"""World: (must reach, stretch) mean steps to the goal from 1,000 random starts (issue 13's
+16-agent worlds; issue 24's square25 in 18x18, square64 in 28x28, square100 in 35x35 and
+rect32 in 20x20)."""
 
 
 def verdict(world: str, mean: float) -> str:
@@ -60,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-steps", type=int, default=1_000_000)
     p.add_argument("--curriculum", default="", help="a train --curriculum folder")
+    p.add_argument("--bound", type=int, default=0, help="random starts for the centralised "
+                   "lower bound (0: none)")
     args = p.parse_args(argv)
     print(describe(), flush=True)
     for path in args.policies:
@@ -74,6 +86,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{result.p90:,.1f}, censored {result.censored} of {result.episodes} at "
               f"{args.max_steps:,} ({result.seconds:.1f} s; seed {args.seed}); "
               f"{verdict(policy.world_name, result.mean)}", flush=True)
+        if args.bound:
+            shape = parse_shape(policy.shape_ascii, source=path)
+            bound, sem = expected_bound(world, shape, args.bound, args.seed)
+            print(f"  centralised lower bound ({args.bound:,} random starts): {bound:.2f} +- "
+                  f"{sem:.2f} steps; the policy's mean / bound = {result.mean / bound:.2f}",
+                  flush=True)
     if args.curriculum:
         print_stages(Path(args.curriculum))
     return 0

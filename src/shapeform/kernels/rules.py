@@ -273,7 +273,7 @@ def placement_counts(pos, cover, counts, need):
     return held
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def moved_counts(pos, before, moves, gain, counts, need, held):
     """``placement_counts``'s ``counts`` and count ``held`` carried on after a step, the
     agents' cells ``before`` it and ``pos`` after (each agent moved by at most one of
