@@ -4,9 +4,10 @@
     python -m benchmarks optimum                          # seeds 0-19, 30 s each
     python -m benchmarks optimum --steps 130000000        # a fixed budget instead
     python -m benchmarks optimum --seeds 13 --set anneal_start=0
+    python -m benchmarks optimum --steps 130000000 --preset continuation
 
-Every run is a real ``learn.run.Run`` (the defaults of ``shapeform train``, with
-``--set`` changes) in ``--out``; after every iteration the current iterate's exact steps to
+Every run is a real ``learn.run.Run`` (the defaults of ``shapeform train``, or a
+``--preset``'s values, with ``--set`` changes) in ``--out``; after every iteration the current iterate's exact steps to
 goal is solved on the task's chain (outside the run's clock), so each seed's line says both
 what the run returned (``select_by``'s choice, exact) and the best iterate it passed
 through: a returned policy far above its best iterate lost a better iterate; one whose best
@@ -29,7 +30,7 @@ from threadpoolctl import threadpool_limits
 from benchmarks.machine import describe
 from shapeform.exact import build_chain, exact_steps
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import PRESET_NAMES, TrainConfig, preset
 from shapeform.learn.run import Run
 from shapeform.policy import load_policy
 from shapeform.studies.limits import limit
@@ -80,6 +81,9 @@ def main(argv: list[str] | None = None) -> int:
                              "the limit (exact)")
     parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="TrainConfig fields to change (flat names, JSON values)")
+    parser.add_argument("--preset", choices=PRESET_NAMES, default="",
+                        help="start from this preset's values (learn.config.PRESETS), as "
+                             "shapeform train --preset")
     parser.add_argument("--out", default="runs/optimum")
     args = parser.parse_args(argv)
     changes = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
@@ -96,11 +100,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{args.shape} in {args.world}: limit {best.value:.5f} (exact.optimize: "
           f"{best.restarts} restarts, bound {best.bound:g}, continuation "
           f"{'on' if best.continuation else 'off'}); budget {what}"
+          f"{'; preset ' + args.preset if args.preset else ''}"
           f"{'; ' + ' '.join(args.set) if args.set else ''}", flush=True)
     gaps = []
     for seed in args.seeds:
-        config = TrainConfig.from_flat({"shape": args.shape, "world": args.world,
-                                        "seed": seed, **budget, **changes})
+        fields = {"shape": args.shape, "world": args.world, "seed": seed, **budget, **changes}
+        config = (preset(args.preset, **fields) if args.preset
+                  else TrainConfig.from_flat(fields))
         folder = Path(args.out) / f"{args.shape}-{args.world}-seed{seed}"
         summary, returned, at, lowest = traced_run(config, folder, args.steps)
         gaps.append(returned / best.value - 1)

@@ -144,6 +144,21 @@ def test_an_annealed_floor_widens_from_its_start_and_from_the_initial_tables(tmp
     assert fixed.theta_range(0) == 5.0 and fixed.polish_range() == 8.0
 
 
+def test_a_slow_zone_widens_the_annealed_floor_slowly_between_its_ranges():
+    """anneal_slow_from/to: the annealed range widens by anneal_slow_rate between them and
+    by anneal_rate elsewhere; off (the default), the ranges are the plain anneal's."""
+    zone = _config(anneal_start=0.5, anneal_rate=0.5, anneal_slow_from=2.0,
+                   anneal_slow_to=3.0, anneal_slow_rate=0.25, theta_range=5.0)
+    learner = MaGradAscent(runmod.task_of(zone), zone)
+    assert [learner.theta_range(n) for n in (0, 3, 4, 7, 8, 11, 50)] == \
+        [0.5, 2.0, 2.25, 3.0, 3.5, 5.0, 5.0]
+    plain = _config(anneal_start=0.5, anneal_rate=0.5, theta_range=5.0)
+    off = MaGradAscent(runmod.task_of(plain), plain)
+    assert TrainConfig().gpomdp.anneal_slow_from == 0.0
+    assert [off.theta_range(n) for n in range(12)] == [min(5.0, 0.5 + 0.5 * n)
+                                                      for n in range(12)]
+
+
 def test_one_conjpomdp_step_moves_the_block_and_updates_its_direction():
     config = _config(shape="line2", world="3x3", estimate_steps=20_000)
     task = runmod.task_of(config)

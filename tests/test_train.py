@@ -384,6 +384,33 @@ def test_presets_are_config_values_that_flags_override(tmp_path):
                  str(tmp_path / "bad")]) == 2
 
 
+def test_the_continuation_preset_round_trips_and_bad_slow_zones_are_refused(tmp_path):
+    """``--preset continuation`` (issue 25): the annealed floor with its slow zone, one
+    ascent; the defaults keep every one of its fields off; its config.json reads back the
+    same; a slow zone without an anneal, empty or at rate 0 is refused (exit 2)."""
+    from shapeform.learn.config import CONTINUATION, PRESETS, preset, preset_changes
+
+    config = preset("continuation", shape="line2", world="5x5", seed=3)
+    assert all(config.flat()[k] == v for k, v in CONTINUATION.items())
+    defaults = TrainConfig().flat()
+    assert preset_changes("continuation") == {
+        **{k: v for k, v in CONTINUATION.items() if defaults[k] != v}, "preset": "continuation"}
+    assert {"anneal_start", "anneal_slow_from", "anneal_slow_to"} <= set(
+        preset_changes("continuation"))
+    assert PRESETS["defaults"] == TrainConfig() and TrainConfig().gpomdp.anneal_start == 0.0
+    assert TrainConfig.from_json(json.loads(json.dumps(config.to_json()))) == config
+    bad = {"from without an anneal": ["--anneal-slow-from", "4"],
+           "an empty zone": ["--anneal-start", "0.5", "--anneal-slow-from", "4",
+                             "--anneal-slow-to", "4"],
+           "rate 0": ["--anneal-start", "0.5", "--anneal-slow-from", "4",
+                      "--anneal-slow-to", "5", "--anneal-slow-rate", "0"],
+           "a negative rate": ["--anneal-slow-rate", "-1"]}
+    for flags in bad.values():
+        assert main(["train", "--shape", "line2", "--world", "3x3", *flags, "--out",
+                     str(tmp_path / "bad"), "--quiet"]) == 2
+    assert not (tmp_path / "bad").exists()
+
+
 def test_the_readings_of_algorithm_1_change_the_search_as_documented(monkeypatch):
     """``step_reuse`` off: every search starts at step0; ``refresh all``: the estimate after
     an agent's search updates every agent's g; ``step_unit raw``: step0 is the multiple

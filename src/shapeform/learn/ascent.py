@@ -73,6 +73,20 @@ def initial_theta(config: TrainConfig, tables: int) -> np.ndarray:
         f"{source}: its {theta.shape[0]} different agent tables cannot start {group}")
 
 
+def widened(first: float, done: int, rate: float, slow_from: float, slow_to: float,
+            slow_rate: float) -> float:
+    """A range ``done`` iterations after ``first``: ``rate`` wider an iteration, but
+    ``slow_rate`` wider while it is between ``slow_from`` and ``slow_to``."""
+    now, left = first, float(done)
+    for end, pace in ((slow_from, rate), (slow_to, slow_rate)):
+        if now < end:
+            need = (end - now) / pace
+            if left <= need:
+                return now + pace * left
+            now, left = end, left - need
+    return now + rate * left
+
+
 class MaGradAscent:
     """The paper's learner: MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates."""
 
@@ -149,11 +163,17 @@ class MaGradAscent:
 
     def _annealed(self, begin: float, done: int, top: float) -> float:
         """``top``, or with ``anneal_start`` set: ``begin`` (at least the initial tables'
-        widest row) plus ``anneal_rate`` per iteration ``done``, up to ``top``."""
+        widest row) plus ``anneal_rate`` per iteration ``done``, up to ``top``; with
+        ``anneal_slow_from`` set, by ``anneal_slow_rate`` instead between it and
+        ``anneal_slow_to``."""
         c = self.config.gpomdp
         if not c.anneal_start or not c.theta_range:
             return top
-        return min(top, max(begin, self._initial_width) + c.anneal_rate * max(done, 0))
+        first = max(begin, self._initial_width)
+        if not c.anneal_slow_from:
+            return min(top, first + c.anneal_rate * max(done, 0))
+        return min(top, widened(first, max(done, 0), c.anneal_rate, c.anneal_slow_from,
+                                c.anneal_slow_to, c.anneal_slow_rate))
 
     # --- one iteration ----------------------------------------------------------------
 

@@ -34,7 +34,7 @@ METHOD_ALIASES = {"magradascent": "gpomdp"}
 so run folders read the same whichever was given."""
 HQL_TIES = ("random", "lowest")
 SELECT_BY = ("eval", "train")
-PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain")
+PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation")
 """The named presets (``PRESETS``): ``shapeform train --preset NAME``."""
 STEP_UNITS = ("largest", "raw")
 CG_RULES = ("pr", "pr+", "steepest")
@@ -116,6 +116,13 @@ class GpomdpConfig:
                                   "tables' widest row) and widens by anneal_rate an iteration "
                                   "to theta_range (polished: to polish_range); 0: off")
     anneal_rate: float = setting(0.1, "anneal_start: the range's widening per iteration")
+    anneal_slow_from: float = setting(0.0, "anneal_start: from this range up to "
+                                      "anneal_slow_to the range widens by anneal_slow_rate "
+                                      "an iteration instead (where line2's basins part; "
+                                      "0: off)")
+    anneal_slow_to: float = setting(0.0, "anneal_slow_from: where the slow widening ends")
+    anneal_slow_rate: float = setting(0.01, "anneal_slow_from: the range's widening per "
+                                      "iteration from anneal_slow_from to anneal_slow_to")
     init_policy: str = setting("", "start from this policy file's softmax tables instead of "
                                "all ones (a curriculum; '': ones)")
     grad_tol: float = setting(0.0, "converged when every agent's g.g is below this (0: "
@@ -236,7 +243,8 @@ class TrainConfig:
     perturbations: Noise = field(default_factory=Noise)
     # --- the preset it started from: a label (its values are the fields above)
     preset: str = setting("", "start from a named preset's values (defaults, paper, v0.1, "
-                          "one-chain; explicit flags override them): learn.config.PRESETS",
+                          "one-chain, continuation; explicit flags override them): "
+                          "learn.config.PRESETS",
                           compare=False)
     # --- execution: changes no number (not compared; may change on --resume)
     backend: str = setting("serial", "where estimates and evaluations run: serial, processes "
@@ -416,6 +424,11 @@ def check(c: TrainConfig) -> None:
     if e.final_episodes < 1 or e.max_steps < 1 or g.chains < 1 or g.chain_min < 1:
         raise ShapeformError("final_eval_episodes, eval_max_steps, chains and chain_min must "
                              "be >= 1")
+    if g.anneal_slow_from and not (g.anneal_start and g.anneal_rate > 0
+                                   and g.anneal_slow_from < g.anneal_slow_to
+                                   and g.anneal_slow_rate > 0):
+        raise ShapeformError("anneal_slow_from needs anneal_start and anneal_rate > 0, "
+                             "anneal_slow_from < anneal_slow_to and anneal_slow_rate > 0")
     if g.goals_per_estimate <= 0:
         raise ShapeformError("goals_per_estimate must be positive")
     if g.goals_growth < 1 or g.polish_t < 1:
@@ -471,6 +484,17 @@ fell into a near-deadlock that 1 % of starts reach). These readings reproduce Fi
 (``docs/reproduction/fidelity``: reading N)."""
 
 
+CONTINUATION = {"anneal_start": 0.5, "anneal_rate": 0.1, "anneal_slow_from": 4.3,
+                "anneal_slow_to": 5.3, "anneal_slow_rate": 0.01, "theta_range": 8.0,
+                "restart_patience": 0}
+"""The learner that reaches line2's optimum in 5x5 on every seed (issue 25,
+``docs/optimum/README.md``): one ascent, no restarts, its floor's range widening from 0.5
+to 8 (the polished range of the defaults) by anneal_rate an iteration, ten times slower
+between 4.3 and 5.3, where the ascent otherwise leaves the optimum's basin for one 1.8 %
+above it (the learner's own continuation, as ``exact.optimize`` descends through widening
+boxes). Off by default: it changes every seeded run, and it is measured on line2 only."""
+
+
 def preset(name: str, **changes: Any) -> TrainConfig:
     """The preset ``name`` as a ``TrainConfig`` (labelled with its name), with ``changes``
     (flat names) over it: explicit settings win."""
@@ -488,7 +512,8 @@ def preset_changes(name: str) -> dict[str, Any]:
 
 
 def _presets() -> dict[str, TrainConfig]:
-    values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN}
+    values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN,
+              "continuation": CONTINUATION}
     return {name: TrainConfig.from_flat({**flat, "preset": name}, f"preset {name}")
             for name, flat in values.items()}
 
@@ -496,5 +521,6 @@ def _presets() -> dict[str, TrainConfig]:
 PRESETS: dict[str, TrainConfig] = _presets()
 """Named ``TrainConfig`` values: ``defaults`` (our learner), ``paper`` (Algorithm 1 as the
 paper ran it, ``PAPER``), ``v0.1`` (the learner of version 0.1, ``VERSION_0_1``) and
-``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``). Their task fields
+``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``) and
+``continuation`` (one ascent along the annealed floor, ``CONTINUATION``). Their task fields
 (shape, world, seed, budget) are the defaults': a run sets them."""
