@@ -159,6 +159,35 @@ def test_a_slow_zone_widens_the_annealed_floor_slowly_between_its_ranges():
                                                       for n in range(12)]
 
 
+def test_restart_range_restarts_from_the_first_ascents_point_at_that_range():
+    """restart_range: the first ascent's state is kept at the end of its first iteration
+    at that range; a restart goes on from it (and from its range schedule), and the
+    checkpoint keeps it; off (the default), restarts start at the initial tables."""
+    config = _config(anneal_start=0.5, anneal_rate=0.5, theta_range=3.0, restart_range=1.4,
+                     estimate_steps=2_000, polish_range=0.0)
+    task = runmod.task_of(config)
+    learner = MaGradAscent(task, config)
+    for _ in range(3):
+        learner.iterate()
+    arrays, n = learner.snapshot
+    assert n == 2 and learner.theta_range(n) == 1.5        # iterations 0, 1, 2: 0.5, 1, 1.5
+    learner.iterate()
+    learner.restarts.epoch_start = learner.iteration
+    again = learner._fresh()
+    assert np.array_equal(again.theta, arrays["theta"]) and again.started
+    assert learner.restarts.into_ascent(learner.iteration + 1) == 3
+    back = MaGradAscent(task, config)
+    back.load_state_arrays(learner.state_arrays())
+    assert back.snapshot[1] == 2 and np.array_equal(back.snapshot[0]["h"], arrays["h"])
+    assert back.restarts.offset == 3
+    plain = MaGradAscent(task, config.replace(restart_range=0.0))
+    for _ in range(3):
+        plain.iterate()
+    assert TrainConfig().gpomdp.restart_range == 0.0 and plain.snapshot is None
+    assert np.array_equal(plain._fresh().theta, np.ones_like(plain.theta))
+    assert plain.restarts.offset == 0 and "snapshot_n" not in plain.state_arrays()
+
+
 def test_one_conjpomdp_step_moves_the_block_and_updates_its_direction():
     config = _config(shape="line2", world="3x3", estimate_steps=20_000)
     task = runmod.task_of(config)

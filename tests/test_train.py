@@ -387,7 +387,8 @@ def test_presets_are_config_values_that_flags_override(tmp_path):
 def test_the_continuation_preset_round_trips_and_bad_slow_zones_are_refused(tmp_path):
     """``--preset continuation`` (issue 25): the annealed floor with its slow zone, one
     ascent; the defaults keep every one of its fields off; its config.json reads back the
-    same; a slow zone without an anneal, empty or at rate 0 is refused (exit 2)."""
+    same; a slow zone without an anneal, empty or at rate 0, or a negative restart_range
+    is refused (exit 2)."""
     from shapeform.learn.config import CONTINUATION, PRESETS, preset, preset_changes
 
     config = preset("continuation", shape="line2", world="5x5", seed=3)
@@ -404,7 +405,8 @@ def test_the_continuation_preset_round_trips_and_bad_slow_zones_are_refused(tmp_
                              "--anneal-slow-to", "4"],
            "rate 0": ["--anneal-start", "0.5", "--anneal-slow-from", "4",
                       "--anneal-slow-to", "5", "--anneal-slow-rate", "0"],
-           "a negative rate": ["--anneal-slow-rate", "-1"]}
+           "a negative rate": ["--anneal-slow-rate", "-1"],
+           "a negative restart range": ["--restart-range", "-1"]}
     for flags in bad.values():
         assert main(["train", "--shape", "line2", "--world", "3x3", *flags, "--out",
                      str(tmp_path / "bad"), "--quiet"]) == 2

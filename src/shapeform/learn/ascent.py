@@ -107,7 +107,10 @@ class MaGradAscent:
         self._initial_width = float(np.max(self._initial.max(axis=-1)
                                            - self._initial.min(axis=-1)))
         """the widest row of the initial tables: an annealed floor never starts under it"""
-        self.ascent = self._fresh()
+        self.snapshot: tuple[dict[str, np.ndarray], int] | None = None
+        """restart_range: the first ascent's search state at the end of the first
+        iteration whose range reached it, and that iteration's index in the ascent"""
+        self.ascent = AscentState.fresh(self._initial.copy(), g.step0)
         self._init_digest = (hashlib.sha256(Path(g.init_policy).read_bytes()).hexdigest()
                              if g.init_policy else "")
         self.schedule = TSchedule(g)
@@ -118,7 +121,16 @@ class MaGradAscent:
         self._tally: Counter = Counter()
 
     def _fresh(self) -> AscentState:
-        """A new ascent at the initial tables."""
+        """A new ascent at the initial tables; with a ``snapshot`` (``restart_range``), the
+        snapshot's search state, its range schedule going on from the iteration after the
+        snapshot's (its estimates draw fresh streams: their keys carry the iteration)."""
+        if self.snapshot is not None:
+            arrays, n = self.snapshot
+            self.restarts.offset = n + 1
+            self.events.append(f"iteration {self.iteration}: from the ascent's point at "
+                               f"range {self.theta_range(n):g} (restart_range)")
+            return AscentState.from_arrays(arrays)
+        self.restarts.offset = 0
         return AscentState.fresh(self._initial.copy(), self.config.gpomdp.step0)
 
     @property
@@ -209,6 +221,9 @@ class MaGradAscent:
             lengths.append(step.length)
             steps_s.append(step.result.step)
         self.restarts.progress(self.iteration, self.ascent.steps_per_goal)
+        if (c.restart_range and self.snapshot is None and not self.restarts.polishing
+                and self.theta_range(n) >= c.restart_range):
+            self.snapshot = (self.ascent.arrays(), n)
         a, tally = self.ascent, self._tally
         return {
             "simulated_steps": float(self.simulated_steps),
@@ -254,6 +269,9 @@ class MaGradAscent:
             "started": np.array(self.ascent.started),
             **self.restarts.arrays(),
             **self.schedule.arrays(),
+            **({f"snapshot_{k}": v for k, v in self.snapshot[0].items()}
+               | {"snapshot_n": np.array(self.snapshot[1], dtype=np.int64)}
+               if self.snapshot is not None else {}),
         }
 
     def load_state_arrays(self, arrays: dict[str, np.ndarray]) -> None:
@@ -266,3 +284,7 @@ class MaGradAscent:
         self.simulated_steps = int(arrays["simulated_steps"])
         self.restarts.load(arrays)
         self.schedule.load(arrays)
+        self.snapshot = None
+        if "snapshot_n" in arrays:
+            state = AscentState.from_arrays(arrays, prefix="snapshot_")
+            self.snapshot = (state.arrays(), int(arrays["snapshot_n"]))

@@ -132,6 +132,10 @@ class GpomdpConfig:
                                     "many iterations (0: never, the paper)")
     restart_tol: float = setting(0.01, "restarts: the relative improvement of the training "
                                  "steps per goal that counts as progress")
+    restart_range: float = setting(0.0, "restarts: start over from the first ascent's "
+                                   "point at the end of its first iteration at this range "
+                                   "or wider (its range schedule going on from there), not "
+                                   "from the initial tables (0: the initial tables)")
     polish_range: float = setting(8.0, "restarts: an ascent that stalls within restart_tol "
                                   "of the best stalled ascent so far goes on with this "
                                   "theta_range (a lower floor) until it stalls again (0: "

@@ -5,7 +5,9 @@ An ascent whose training steps per goal has not improved by ``restart_tol`` in
 ``polish_after`` restarts behind it, the ascent that stalled lowest so far (this one, or
 one kept in ``saved`` while the first ascents explored) is *polished*: it goes on with the
 lower floor ``polish_range`` under every parameter until it stalls again. Any other stall
-restarts from the initial tables. The controller keeps the current ascent's progress
+restarts from the initial tables (with ``restart_range``, from the first ascent's point at
+that range instead: the learner keeps it, and ``offset`` says where in its range schedule
+such an ascent begins). The controller keeps the current ascent's progress
 (``epoch_*``), the count of restarts, whether the ascent is polished, the lowest stall
 and the saved ascent; its checkpoint arrays are ``epoch``, ``epoch_best``, ``polishing``
 and ``saved_<key>`` (``conjpomdp.SEARCH_KEYS``).
@@ -38,13 +40,16 @@ class RestartController:
     """the lowest training steps per goal at which an ascent (polished or not) stalled"""
     polish_start: int = 0
     """the iteration before the polished ascent's first polished one"""
+    offset: int = 0
+    """the index in its ascent of the current ascent's first iteration: 0, or after the
+    snapshot's for an ascent restarted from it (restart_range)"""
     saved: AscentState | None = None
     """the ascent that stalled at ``best_stall`` while polishing had to wait
     (polish_after), to be polished later; None once polished"""
 
     def into_ascent(self, iteration: int) -> int:
         """Which iteration of the current ascent ``iteration`` is (0: its first)."""
-        return iteration - self.epoch_start - 1
+        return iteration - self.epoch_start - 1 + self.offset
 
     def due(self, iteration: int, started: bool) -> bool:
         """Whether the ascent has stalled before ``iteration + 1`` (restart_patience)."""
@@ -106,7 +111,8 @@ class RestartController:
     def arrays(self) -> dict[str, np.ndarray]:
         saved = self.saved.arrays() if self.saved is not None else {}
         return {"epoch": np.array([self.epoch_start, self.epoch_best_iteration,
-                                   self.restarts, self.polish_start], dtype=np.int64),
+                                   self.restarts, self.polish_start, self.offset],
+                                  dtype=np.int64),
                 "epoch_best": np.array([self.epoch_best, self.best_stall]),
                 "polishing": np.array(self.polishing),
                 **{f"saved_{k}": v for k, v in saved.items()}}
@@ -118,6 +124,7 @@ class RestartController:
             self.epoch_start, self.epoch_best_iteration, self.restarts = epoch[:3]
             # a checkpoint from before the polished floor widened has no polish_start
             self.polish_start = epoch[3] if len(epoch) > 3 else self.epoch_best_iteration
+            self.offset = epoch[4] if len(epoch) > 4 else 0
             self.epoch_best, self.best_stall = (float(v) for v in arrays["epoch_best"])
             self.polishing = bool(arrays["polishing"])
         self.saved = (AscentState.from_arrays(arrays, prefix="saved_")
