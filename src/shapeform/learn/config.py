@@ -490,13 +490,14 @@ fell into a near-deadlock that 1 % of starts reach). These readings reproduce Fi
 
 CONTINUATION = {"anneal_start": 0.5, "anneal_rate": 0.1, "anneal_slow_from": 4.3,
                 "anneal_slow_to": 5.3, "anneal_slow_rate": 0.01, "theta_range": 8.0,
-                "restart_patience": 0}
-"""The learner that reaches line2's optimum in 5x5 on every seed (issue 25,
-``docs/optimum/README.md``): one ascent, no restarts, its floor's range widening from 0.5
-to 8 (the polished range of the defaults) by anneal_rate an iteration, ten times slower
-between 4.3 and 5.3, where the ascent otherwise leaves the optimum's basin for one 1.8 %
-above it (the learner's own continuation, as ``exact.optimize`` descends through widening
-boxes). Off by default: it changes every seeded run, and it is measured on line2 only."""
+                "restart_range": 4.2, "restart_patience": 30, "polish_range": 0.0}
+"""Issue 25's learner for line2 in 5x5 (``docs/optimum/README.md``): the floor's range
+widens from 0.5 to 8 (the defaults' polished range) by 0.1 an iteration, ten times slower
+between 4.3 and 5.3, where line2's ascents leave the optimum's basin for one 1.8 % above
+it; an ascent that stalls (30 iterations) starts over from the first ascent's point at
+range 4.2, before the basins part, with fresh streams, so that each restart is another
+try at the crossing; no polish. Off by default: it changes every seeded run, and it is
+measured on line2 in 5x5 only."""
 
 
 def preset(name: str, **changes: Any) -> TrainConfig:
