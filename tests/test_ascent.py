@@ -164,7 +164,7 @@ def test_restart_range_restarts_from_the_first_ascents_point_at_that_range():
     at that range; a restart goes on from it (and from its range schedule), and the
     checkpoint keeps it; off (the default), restarts start at the initial tables."""
     config = _config(anneal_start=0.5, anneal_rate=0.5, theta_range=3.0, restart_range=1.4,
-                     estimate_steps=2_000, polish_range=0.0)
+                     estimate_steps=2_000, polish_range=0.0, restart_patience=5)
     task = runmod.task_of(config)
     learner = MaGradAscent(task, config)
     for _ in range(3):
@@ -180,6 +180,9 @@ def test_restart_range_restarts_from_the_first_ascents_point_at_that_range():
     back.load_state_arrays(learner.state_arrays())
     assert back.snapshot[1] == 2 and np.array_equal(back.snapshot[0]["h"], arrays["h"])
     assert back.restarts.offset == 3
+    back.restarts.epoch_best_iteration = -5             # stalled, but at range 1.5
+    assert back.restarts.due(back.iteration, True) and not back._widened()
+    assert back.theta_range(back.restarts.into_ascent(back.iteration + 3)) == 3.0
     plain = MaGradAscent(task, config.replace(restart_range=0.0))
     for _ in range(3):
         plain.iterate()

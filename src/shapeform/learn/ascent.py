@@ -187,6 +187,15 @@ class MaGradAscent:
         return min(top, widened(first, max(done, 0), c.anneal_rate, c.anneal_slow_from,
                                 c.anneal_slow_to, c.anneal_slow_rate))
 
+    def _widened(self) -> bool:
+        """Whether the current ascent may stall: always, but with ``restart_range`` set
+        only once its (unpolished) range has widened to ``theta_range`` (so that every
+        try from the snapshot crosses the ranges where the basins part)."""
+        c = self.config.gpomdp
+        if not c.restart_range or self.restarts.polishing:
+            return True
+        return self.theta_range(self.restarts.into_ascent(self.iteration)) >= c.theta_range
+
     # --- one iteration ----------------------------------------------------------------
 
     def iterate(self) -> dict[str, float]:
@@ -194,7 +203,7 @@ class MaGradAscent:
         one for the whole group (``joint``)."""
         c = self.config.gpomdp
         self._tally = Counter({k: 0 for k in (*TALLY, "estimates", "goals")})
-        if self.restarts.due(self.iteration, self.ascent.started):
+        if self.restarts.due(self.iteration, self.ascent.started) and self._widened():
             polishing = self.restarts.polishing
             self.ascent = self.restarts.stalled(self.iteration, self.ascent, self._fresh,
                                                 self.events)

@@ -135,7 +135,8 @@ class GpomdpConfig:
     restart_range: float = setting(0.0, "restarts: start over from the first ascent's "
                                    "point at the end of its first iteration at this range "
                                    "or wider (its range schedule going on from there), not "
-                                   "from the initial tables (0: the initial tables)")
+                                   "from the initial tables, and stall only once its range "
+                                   "is theta_range (0: the initial tables)")
     polish_range: float = setting(8.0, "restarts: an ascent that stalls within restart_tol "
                                   "of the best stalled ascent so far goes on with this "
                                   "theta_range (a lower floor) until it stalls again (0: "
@@ -494,9 +495,9 @@ CONTINUATION = {"anneal_start": 0.5, "anneal_rate": 0.1, "anneal_slow_from": 4.3
 """Issue 25's learner for line2 in 5x5 (``docs/optimum/README.md``): the floor's range
 widens from 0.5 to 8 (the defaults' polished range) by 0.1 an iteration, ten times slower
 between 4.3 and 5.3, where line2's ascents leave the optimum's basin for one 1.8 % above
-it; an ascent that stalls (30 iterations) starts over from the first ascent's point at
-range 4.2, before the basins part, with fresh streams, so that each restart is another
-try at the crossing; no polish. Off by default: it changes every seeded run, and it is
+it; an ascent at range 8 that stalls (30 iterations) starts over from the first
+ascent's point at range 4.2, before the basins part, with fresh streams, so that each
+restart is another try at the crossing; no polish. Off by default: it changes every seeded run, and it is
 measured on line2 in 5x5 only."""
 
 
