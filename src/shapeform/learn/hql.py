@@ -47,7 +47,7 @@ class HQLLearner:
 
     def __init__(self, task: Task, config: TrainConfig, executor: object = None) -> None:
         # executor: accepted for the Learner protocol and unused (one sequential chain);
-        # the settings were checked by TrainConfig (learn.config.check)
+        # the settings were checked by TrainConfig (learn.checks.check)
         self.task = task
         self.config = config
         n = task.n_agents
