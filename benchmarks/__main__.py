@@ -25,7 +25,7 @@ QUICK: dict[str, list[str]] = {
     "chains": ["--repeat", "1", "--steps", "20000"],
     "deeprl": ["--tasks", "line2", "--seeds", "0", "--seconds", "1", "--ours-seconds", "0.5",
                "--at", "0.5", "1", "--eval-episodes", "20", "--final-episodes", "20",
-               "--out", "{tmp}/deeprl"],
+               "--out", "{tmp}/deeprl", "--json", "{tmp}/deeprl.json"],
     "deeprl_throughput": ["--seconds", "0.05", "--repeats", "1", "--instances", "16",
                           "--tasks", "line2:5x5"],
     "distribution": ["--show", "0"],

@@ -379,8 +379,9 @@ def square16_curriculum(seed: int, folder: Path) -> tuple[dict, list[dict[str, f
     return last, history
 
 
-def obstacles(groups: dict[str, list[tuple[str, Path]]], args: argparse.Namespace) -> None:
-    """Steps to goal of each method's square4 groups (one a seed) in the Fig. 6 worlds."""
+def obstacles(groups: dict[str, list[tuple[str, Path]]], args: argparse.Namespace) -> dict:
+    """Steps to goal of each method's square4 groups (one a seed) in the Fig. 6 worlds;
+    returns world -> method -> {"means": per seed, "censored": all seeds'}."""
     shape = load_shape(TASKS["square4"][0])
     print(f"\nsquare4 groups in the Fig. 6 worlds ({args.final_episodes} random starts, "
           f"seed 1, cap {args.eval_max_steps:,}; mean over seeds of mean steps to goal, "
@@ -389,10 +390,11 @@ def obstacles(groups: dict[str, list[tuple[str, Path]]], args: argparse.Namespac
     print("|---|" + "---|" * (len(groups) + 1))
     tables = {(m, f): load_policy(f / rundir.POLICY) for runs in groups.values()
               for m, f in runs}
+    found: dict[str, dict] = {}
     for world_name in OBSTACLE_WORLDS:
         task = make_task(load_world(world_name), shape)
         cells = []
-        for runs in [*groups.values(), [("untrained", None)]]:
+        for method, runs in [*groups.items(), ("untrained", [("untrained", None)])]:
             means, censored = [], 0
             for run in runs:
                 s = steps_to_goal(task, tables.get(run), args.final_episodes, 1,
@@ -400,7 +402,9 @@ def obstacles(groups: dict[str, list[tuple[str, Path]]], args: argparse.Namespac
                 means.append(s.mean)
                 censored += s.censored
             cells.append(f"{sum(means) / len(means):,.1f} ({censored})")
+            found.setdefault(world_name, {})[method] = {"means": means, "censored": censored}
         print(f"| {world_name} | " + " | ".join(cells) + " |", flush=True)
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -426,6 +430,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--obstacles", action="store_true")
     parser.add_argument("--out", default="runs/deeprl")
     parser.add_argument("--plot", default=None, help="write the curves here (.png)")
+    parser.add_argument("--json", default=None, help="write the tables' figures here")
     args = parser.parse_args(argv)
     print(describe(), flush=True)
     for method in [m for m in args.methods if missing(m)]:
@@ -452,9 +457,16 @@ def main(argv: list[str] | None = None) -> int:
                       f"best-so-far {history[-1]['best_steps_mean'] if history else math.nan:.4g}"
                       f", returned group {summary['steps_to_goal_mean']:.4g} steps",
                       flush=True)
-    report(histories, finals, args)
-    if args.obstacles and "square4" in args.tasks:
-        obstacles(groups, args)
+    curves = report(histories, finals, args)
+    worlds = obstacles(groups, args) if args.obstacles and "square4" in args.tasks else {}
+    if args.json:
+        found = {"machine": describe(), "settings": {k: v for k, v in vars(args).items()
+                                                     if k not in ("json", "plot", "out")},
+                 "curves": curves, "finals": {f"{t} {m}": v for (t, m), v in finals.items()},
+                 "obstacles": worlds}
+        text = json.dumps(found, indent=1, allow_nan=False, default=str)
+        write_atomic(Path(args.json), lambda h: h.write((text + "\n").encode()))
+        print(f"wrote {args.json}")
     if args.plot:
         plot_curves(histories, args.tasks, args.methods, args.seconds, len(args.seeds),
                     {name: TASKS[name][1] for name in args.tasks}, args.plot)
@@ -462,7 +474,10 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def report(histories: dict, finals: dict, args: argparse.Namespace) -> None:
+def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:
+    """Print the best-so-far table; returns "task method" -> the mean curve at ``--at``
+    (None where no run had an evaluation yet)."""
+    found: dict[str, list[float | None]] = {}
     times = list(args.at)
     print(f"\nbest-so-far steps to goal, mean of {len(args.seeds)} seeds, at training time "
           f"(gpomdp and hql trained {args.ours_seconds:g} s, PPO {args.seconds:g} s; "
@@ -473,6 +488,7 @@ def report(histories: dict, finals: dict, args: argparse.Namespace) -> None:
     for name in args.tasks:
         curves = {m: mean_curve(histories[name, m], times) for m in args.methods}
         for method, curve in curves.items():
+            found[f"{name} {method}"] = [None if math.isnan(v) else v for v in curve]
             final = finals[name, method]
             print(f"| {name} | {method} | " + " | ".join(
                 "-" if math.isnan(v) else f"{v:,.2f}" for v in curve)
@@ -483,6 +499,7 @@ def report(histories: dict, finals: dict, args: argparse.Namespace) -> None:
                         ("yes" if math.isnan(p) or g <= p else "no")
                         for g, p in zip(curves["gpomdp"], curves[peer])]
                 print(f"| {name} | gpomdp <= {peer} | " + " | ".join(wins) + " | |")
+    return found
 
 
 if __name__ == "__main__":
