@@ -48,7 +48,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
-import json
 import math
 import sys
 import time
@@ -60,7 +59,8 @@ import numpy as np
 from benchmarks.anytime import METHODS as TABLE_METHODS
 from benchmarks.anytime import mean_curve, plot_curves
 from benchmarks.machine import describe
-from shapeform.atomic import write_atomic
+from shapeform.atomic import write_atomic, write_json_atomic
+from shapeform.cli.common import positive_float, positive_int
 from shapeform.env.observation import ONEHOTS
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
@@ -68,6 +68,7 @@ from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import ensure_trained, eval_seed
+from shapeform.output import check_output
 from shapeform.policy import Policy, load_policy, save_policy, task_metadata
 from shapeform.task import make_task
 from shapeform.world import OBSTACLE_WORLDS, load_shape, load_world
@@ -89,8 +90,6 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
                750, 900)
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
-HISTORY_COLUMNS = ("iteration", "wall_seconds", "agent_steps", "eval_steps_mean",
-                   "best_steps_mean")
 
 
 LIBRARIES = {"ppo-puffer": ("torch", "pufferlib"), "ppo-sb3": ("torch", "stable_baselines3")}
@@ -185,19 +184,6 @@ class Checkpoints:
             self.times.pop(0)
 
 
-def write_history(folder: Path, rows: list[dict[str, float]]) -> None:
-    def write(handle) -> None:
-        text = [",".join(HISTORY_COLUMNS)]
-        text += [",".join(repr(r[c]) for c in HISTORY_COLUMNS) for r in rows]
-        handle.write(("\n".join(text) + "\n").encode())
-
-    write_atomic(folder / rundir.HISTORY, write)
-
-
-def write_json(path: Path, data: dict) -> None:
-    write_atomic(path, lambda h: h.write((json.dumps(data, indent=1) + "\n").encode()))
-
-
 def examples_module(name: str):
     """One of ``examples/``' scripts as a module (they share ``deeprl_common``)."""
     if str(EXAMPLES) not in sys.path:
@@ -205,54 +191,19 @@ def examples_module(name: str):
     return __import__(name)
 
 
-def puffer_envs(name: str, seed: int, args: argparse.Namespace):
-    import pufferlib.vector
-
-    shape, world = TASKS[name]
-    return pufferlib.vector.make(
-        examples_module("pufferlib_ppo").puffer_env,
-        env_kwargs={"shape": shape, "world": world, "instances": args.instances,
-                    "max_cycles": args.max_cycles},
-        backend=pufferlib.vector.Serial, num_envs=2, seed=seed)
-
-
-def sb3_model(name: str, seed: int, args: argparse.Namespace):
-    from stable_baselines3 import PPO
-
-    from shapeform.vector.sb3 import sb3_vec_env
-
-    shape, world = TASKS[name]
-    venv = sb3_vec_env(shape, world, args.copies, seed=seed, max_cycles=args.max_cycles)
-    return PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, n_epochs=4, gamma=0.95,
-               learning_rate=1e-3, ent_coef=0.01, policy_kwargs={"net_arch": [64, 64]},
-               seed=seed, verbose=0)
-
-
 def parameters(module) -> dict[str, np.ndarray]:
     return {k: v.detach().numpy().copy() for k, v in module.state_dict().items()}
 
 
-def load_parameters(module, arrays) -> None:
-    import torch
-
-    module.load_state_dict({k: torch.as_tensor(arrays[k]) for k in arrays})
-
-
 def train_ppo_puffer(name: str, seed: int, seconds: float, args: argparse.Namespace) -> tuple:
-    import torch
-
+    """``examples/pufferlib_ppo.py``'s PPO, its batches until the budget."""
     ppo = examples_module("pufferlib_ppo")
-    torch.manual_seed(seed)
-    envs = puffer_envs(name, seed, args)
-    obs, _ = envs.reset(seed=seed)
-    obs = obs.copy()
-    agent = ppo.Agent()
-    optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
+    envs = ppo.make_envs(*TASKS[name], args.instances, args.max_cycles, seed)
+    agent, optimiser, obs = ppo.start(envs, seed)
     points = Checkpoints(envs.driver_env.vector.task, seed, seconds, args)
     steps = 0
     while not points.over():
-        buf, last, obs = ppo.rollout(envs, agent, obs, args.horizon)
-        ppo.update(agent, optimiser, buf, ppo.advantages(buf, last, gamma=0.95, lam=0.95))
+        obs = ppo.learn_batch(envs, agent, optimiser, obs, args.horizon)
         steps += args.horizon * envs.num_agents
         if points.due():
             points.record(lambda: puffer_table(agent, envs.driver_env.vector.task),
@@ -262,9 +213,14 @@ def train_ppo_puffer(name: str, seed: int, seconds: float, args: argparse.Namesp
 
 
 def train_ppo_sb3(name: str, seed: int, seconds: float, args: argparse.Namespace) -> tuple:
+    """``examples/sb3_supersuit.py``'s PPO on ``sb3_vec_env``, until the budget."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    model = sb3_model(name, seed, args)
+    from shapeform.vector.sb3 import sb3_vec_env
+
+    shape, world = TASKS[name]
+    venv = sb3_vec_env(shape, world, args.copies, seed=seed, max_cycles=args.max_cycles)
+    model = examples_module("sb3_supersuit").ppo(venv, seed)
     points = Checkpoints(model.get_env().envs.vector.task, seed, seconds, args)
 
     def record() -> None:
@@ -329,7 +285,7 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
     save_policy(folder / rundir.POLICY, policy)
     final = steps_to_goal(points.task, policy, args.final_episodes, eval_seed(seed, True),
                           args.eval_max_steps)
-    write_history(folder, points.rows)
+    rundir.write_history(folder, points.rows)
     summary = {"method": method, "task": name, "seed": seed, "seconds": args.seconds,
                "clock": args.clock,
                "wall_seconds": points.rows[-1]["wall_seconds"], "agent_steps": steps,
@@ -337,7 +293,7 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
                "steps_to_goal_mean": final.mean, "steps_to_goal_sem": final.sem,
                "censored": final.censored, "final_eval_episodes": final.episodes,
                "eval_max_steps": args.eval_max_steps}
-    write_json(folder / rundir.SUMMARY, summary)
+    write_json_atomic(folder / rundir.SUMMARY, summary)
     return summary
 
 
@@ -366,8 +322,8 @@ def square16_curriculum(seed: int, folder: Path) -> tuple[dict, list[dict[str, f
     summaries = run_curriculum(curriculum, folder)
     history: list[dict[str, float]] = []
     offset, best = 0.0, math.inf
-    for stage, summary in zip(curriculum.folders(), summaries):
-        world = dict(curriculum.stages)[stage.split("-", 1)[1]].get("world")
+    for stage, (_, own), summary in zip(curriculum.folders(), stages, summaries):
+        world = {**curriculum.fixed, **own}.get("world")
         for row in rundir.read_history(folder / stage):
             if world == TASKS["square16"][1] and math.isfinite(row["best_steps_mean"]):
                 best = min(best, row["best_steps_mean"])
@@ -412,26 +368,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=list(TASKS))
     parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    parser.add_argument("--seconds", type=float, default=900.0, help="PPO's training time")
-    parser.add_argument("--ours-seconds", type=float, default=300.0,
+    parser.add_argument("--seconds", type=positive_float, default=900.0,
+                        help="PPO's training time")
+    parser.add_argument("--ours-seconds", type=positive_float, default=300.0,
                         help="gradient ascent's and HQL's training time")
-    parser.add_argument("--at", nargs="+", type=float, default=[10, 30, 60, 300, 900])
-    parser.add_argument("--instances", type=int, default=256,
+    parser.add_argument("--at", nargs="+", type=positive_float, default=[10, 30, 60, 300, 900])
+    parser.add_argument("--instances", type=positive_int, default=256,
                         help="ppo-puffer: instances per environment (2 environments)")
-    parser.add_argument("--copies", type=int, default=8, help="ppo-sb3: instances")
-    parser.add_argument("--horizon", type=int, default=32, help="ppo-puffer: steps per batch")
+    parser.add_argument("--copies", type=positive_int, default=8, help="ppo-sb3: instances")
+    parser.add_argument("--horizon", type=positive_int, default=32,
+                        help="ppo-puffer: steps per batch")
     parser.add_argument("--clock", choices=list(CLOCKS), default="wall",
                         help="PPO's training time: wall time, or its CPU time (fair to it on "
                              "a shared machine)")
-    parser.add_argument("--max-cycles", type=int, default=200, help="PPO's episode cap")
-    parser.add_argument("--eval-episodes", type=int, default=200)
-    parser.add_argument("--eval-max-steps", type=int, default=10_000)
-    parser.add_argument("--final-episodes", type=int, default=1000)
+    parser.add_argument("--max-cycles", type=positive_int, default=200,
+                        help="PPO's episode cap")
+    parser.add_argument("--eval-episodes", type=positive_int, default=200)
+    parser.add_argument("--eval-max-steps", type=positive_int, default=10_000)
+    parser.add_argument("--final-episodes", type=positive_int, default=1000)
     parser.add_argument("--obstacles", action="store_true")
     parser.add_argument("--out", default="runs/deeprl")
     parser.add_argument("--plot", default=None, help="write the curves here (.png)")
     parser.add_argument("--json", default=None, help="write the tables' figures here")
     args = parser.parse_args(argv)
+    check_output(args.out, "folder")
+    if args.json:
+        check_output(args.json, "file", "--json", (".json",))
+    if args.plot:
+        check_output(args.plot, "figure", "--plot")
     print(describe(), flush=True)
     for method in [m for m in args.methods if missing(m)]:
         print(f"{method}: skipped (not installed here: {', '.join(missing(method))}; make "
@@ -464,8 +428,7 @@ def main(argv: list[str] | None = None) -> int:
                                                      if k not in ("json", "plot", "out")},
                  "curves": curves, "finals": {f"{t} {m}": v for (t, m), v in finals.items()},
                  "obstacles": worlds}
-        text = json.dumps(found, indent=1, allow_nan=False, default=str)
-        write_atomic(Path(args.json), lambda h: h.write((text + "\n").encode()))
+        write_json_atomic(args.json, found)
         print(f"wrote {args.json}")
     if args.plot:
         plot_curves(histories, args.tasks, args.methods, args.seconds, len(args.seeds),

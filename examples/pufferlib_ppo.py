@@ -107,26 +107,42 @@ def acting(agent: Agent, deterministic: bool):
     return act
 
 
+def make_envs(shape: str, world: str, instances: int, max_cycles: int, seed: int):
+    """Two ``puffer_env`` of ``instances`` instances each on PufferLib's Serial backend."""
+    return pufferlib.vector.make(
+        puffer_env, env_kwargs={"shape": shape, "world": world, "instances": instances,
+                                "max_cycles": max_cycles},
+        backend=pufferlib.vector.Serial, num_envs=2, seed=seed)
+
+
+def start(envs, seed: int) -> tuple[Agent, torch.optim.Optimizer, np.ndarray]:
+    """A seeded network, its optimiser, and the first observations of ``envs``."""
+    torch.manual_seed(seed)
+    obs, _ = envs.reset(seed=seed)
+    agent = Agent()
+    return agent, torch.optim.Adam(agent.parameters(), lr=1e-3), obs.copy()
+
+
+def learn_batch(envs, agent: Agent, optimiser, obs: np.ndarray, horizon: int) -> np.ndarray:
+    """One PPO batch: ``horizon`` steps of every agent, then the update; returns the last
+    observations."""
+    buf, last, obs = rollout(envs, agent, obs, horizon)
+    update(agent, optimiser, buf, advantages(buf, last, gamma=0.95, lam=0.95))
+    return obs
+
+
 def main() -> None:
     parser = parser_for(__doc__)
     parser.add_argument("--instances", type=int, default=256, help="instances per env")
     parser.add_argument("--horizon", type=int, default=32, help="steps per PPO batch")
     args = parser.parse_args()
-    torch.manual_seed(args.seed)
-    envs = pufferlib.vector.make(
-        puffer_env, env_kwargs={"shape": args.shape, "world": args.world,
-                                "instances": args.instances, "max_cycles": args.max_cycles},
-        backend=pufferlib.vector.Serial, num_envs=2, seed=args.seed)
-    obs, _ = envs.reset(seed=args.seed)
-    obs = obs.copy()
-    agent = Agent()
-    optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
-    start, steps = time.perf_counter(), 0
-    while time.perf_counter() - start < args.seconds:
-        buf, last, obs = rollout(envs, agent, obs, args.horizon)
-        update(agent, optimiser, buf, advantages(buf, last, gamma=0.95, lam=0.95))
+    envs = make_envs(args.shape, args.world, args.instances, args.max_cycles, args.seed)
+    agent, optimiser, obs = start(envs, args.seed)
+    start_time, steps = time.perf_counter(), 0
+    while time.perf_counter() - start_time < args.seconds:
+        obs = learn_batch(envs, agent, optimiser, obs, args.horizon)
         steps += args.horizon * envs.num_agents
-    seconds = time.perf_counter() - start
+    seconds = time.perf_counter() - start_time
     print(f"{args.shape} in {args.world}: PPO on PufferLib's Serial vectorisation, "
           f"{envs.num_agents} agents, seed {args.seed}: {steps:,} agent-steps in "
           f"{seconds:.0f} s")

@@ -56,6 +56,13 @@ def acting(model: PPO, deterministic: bool):
     return act
 
 
+def ppo(venv, seed: int | None) -> PPO:
+    """The example's PPO: an MLP of two 64-unit layers shared by every agent."""
+    return PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, n_epochs=4, gamma=0.95,
+               learning_rate=1e-3, ent_coef=0.01, policy_kwargs={"net_arch": [64, 64]},
+               seed=seed, verbose=0)
+
+
 def vector_env(args: argparse.Namespace):
     if args.vec == "shapeform":
         return sb3_vec_env(args.shape, args.world, args.copies, seed=args.seed,
@@ -74,9 +81,7 @@ def main() -> None:
     args = parser.parse_args()
     set_random_seed(args.seed)
     venv = vector_env(args)
-    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=1024, n_epochs=4, gamma=0.95,
-                learning_rate=1e-3, ent_coef=0.01, policy_kwargs={"net_arch": [64, 64]},
-                seed=args.seed if args.vec == "shapeform" else None, verbose=0)
+    model = ppo(venv, args.seed if args.vec == "shapeform" else None)
     start = time.perf_counter()
     model.learn(total_timesteps=10**9, callback=TimeBudget(args.seconds))
     seconds = time.perf_counter() - start

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks.__main__ import main
 from benchmarks.deeprl import Checkpoints, ensure_ppo, network_table
 from shapeform.env.observation import ONEHOTS
 from shapeform.errors import ShapeformError
@@ -102,3 +103,16 @@ def test_a_finished_ppo_run_is_reused_only_with_its_own_budget_and_clock(tmp_pat
                   argparse.Namespace(seconds=900.0, clock="wall")):
         with pytest.raises(ShapeformError, match="a run of 6.0 s on the wall clock"):
             ensure_ppo("line2", "ppo-puffer", 0, other, folder)
+
+
+@pytest.mark.parametrize("flag, value, says", [
+    ("--json", "figures.txt", "--json"), ("--plot", "curves.foo", "--plot"),
+    ("--out", "a-file", "is not a folder")])
+def test_bad_output_paths_are_refused_in_one_line_before_any_training(tmp_path, capsys, flag,
+                                                                     value, says):
+    (tmp_path / "a-file").write_text("")
+    assert main(["deeprl", "--quick", flag, str(tmp_path / value)]) == 2
+    printed = capsys.readouterr()
+    err = printed.err.strip().splitlines()
+    assert len(err) == 1 and says in err[0]
+    assert "seed 0:" not in printed.out  # refused before the first training run
