@@ -668,6 +668,47 @@ def test_a_killed_worker_is_replaced_without_a_traceback(tmp_path):
     assert proc.returncode == 130
 
 
+# --- 12. the Ray backend: no Ray, or no cluster at the address ---------------------------
+
+RAY_COMMANDS = [["train", "--shape", "line2", "--world", "3x3", "--iterations", "1"],
+                ["train", "--curriculum", "{curriculum}"], ["sweep", "{sweep}"]]
+
+
+def _ray_argv(tmp_path: Path, command: list[str]) -> list[str]:
+    (tmp_path / "c.toml").write_text("[config]\nshape = 'line2'\n[[stage]]\n"
+                                     "world = '3x3'\niterations = 1\n")
+    (tmp_path / "s.toml").write_text("[grid]\nshape = ['line2']\n[config]\niterations = 1\n")
+    names = {"curriculum": tmp_path / "c.toml", "sweep": tmp_path / "s.toml"}
+    return [part.format(**names) for part in command] + [
+        "--out", str(tmp_path / "out"), "--backend", "ray", "--quiet"]
+
+
+@pytest.mark.parametrize("command", RAY_COMMANDS)
+def test_the_ray_backend_without_ray_is_refused_in_one_line(tmp_path, capsys, monkeypatch,
+                                                            command):
+    monkeypatch.setitem(sys.modules, "ray", None)      # import ray: ImportError
+    assert "needs Ray" in cli(capsys, _ray_argv(tmp_path, command))
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("address", ["127.0.0.1:1", "no-such-host.invalid:6379"])
+@pytest.mark.parametrize("command", RAY_COMMANDS)
+def test_an_unreachable_ray_address_is_refused_in_one_line_at_once(tmp_path, capsys,
+                                                                   monkeypatch, command,
+                                                                   address):
+    """``ray.init`` on an address where nothing listens retries for minutes (over 10 here)
+    and ignores SIGTERM meanwhile: the address is tried first."""
+    ray = pytest.importorskip("ray")
+    if ray.is_initialized():
+        pytest.skip("a Ray instance is already up in this process")
+    monkeypatch.setenv("RAY_ADDRESS", address)
+    began = time.perf_counter()
+    err = cli(capsys, _ray_argv(tmp_path, command))
+    assert f"cannot reach Ray at {address}" in err and "RAY_ADDRESS" in err
+    assert time.perf_counter() - began < 10
+    assert not (tmp_path / "out").exists()
+
+
 # --- memory of the in-process cases ------------------------------------------------------
 
 def test_the_in_process_cases_stayed_under_1_gib():

@@ -32,6 +32,7 @@ import hashlib
 import multiprocessing
 import os
 import pickle
+import socket
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -322,6 +323,24 @@ def _import_ray() -> Any:
     return ray
 
 
+REACH_SECONDS = 5.0
+"""How long ``check_reachable`` waits for a Ray address to accept a connection."""
+
+
+def check_reachable(address: str) -> None:
+    """Refuse, in one line, a Ray address (``HOST:PORT``, or ``ray://HOST:PORT``) that
+    accepts no connection within ``REACH_SECONDS``: ``ray.init`` would retry for minutes
+    and cannot be stopped by SIGTERM meanwhile. Other forms (``auto``) are Ray's to read."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), REACH_SECONDS).close()
+    except (OSError, ValueError, OverflowError) as exc:
+        raise ShapeformError(f"cannot reach Ray at {address} ({exc}); start the cluster "
+                             "with 'ray start --head', or fix RAY_ADDRESS") from None
+
+
 def _call(fn: Callable[[T], R], item: bytes) -> bytes:
     """A Ray task: the item and its result travel pickled (see ``RayExecutor``)."""
     return pickle.dumps(fn(pickle.loads(item)), protocol=5)
@@ -352,6 +371,8 @@ class RayExecutor(_Closing):
             kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address is None and workers and workers > 0:
                 kwargs["num_cpus"] = min(int(workers), default_workers())
+            if address is not None:
+                check_reachable(address)
             try:
                 # "local": a new instance, never a cluster this node happens to know of
                 ray.init(address=address or "local", **kwargs)
