@@ -7,6 +7,7 @@ import pytest
 
 from shapeform.errors import ShapeformError
 from shapeform.policy import (
+    MAX_AGENTS,
     UNIFORM_CUM,
     Policy,
     check_policy_fits,
@@ -16,6 +17,7 @@ from shapeform.policy import (
     uniform_policy,
 )
 from shapeform.task import make_task
+from shapeform.world import MAX_AGENTS as MAX_SHAPE_AGENTS
 from shapeform.world import load_shape, load_world
 
 
@@ -61,6 +63,25 @@ def test_policy_for_another_group_is_refused(tmp_path, task):
     save_policy(tmp_path / "p.npz", Policy(theta=np.ones((4, 3**8, 5))))
     with pytest.raises(ShapeformError, match="4 agents but shape line2 needs 2"):
         check_policy_fits(load_policy(tmp_path / "p.npz"), task, "p.npz")
+
+
+def test_a_shared_table_runs_more_agents_than_a_file_holds_tables_for(tmp_path):
+    """One shared table for 100 (a 10x10 square) or 256 agents loads; 257 agents (more than
+    a shape holds) and 65 tables of their own (more than MAX_AGENTS) are refused."""
+    table = np.random.default_rng(0).normal(size=(1, 3**8, 5))
+    for agents in (100, MAX_SHAPE_AGENTS):
+        save_policy(tmp_path / "p.npz", Policy(theta=table, agents=agents))
+        loaded = load_policy(tmp_path / "p.npz")
+        assert loaded.n_agents == agents and np.array_equal(loaded.theta, table)
+    with np.load(tmp_path / "p.npz") as data:
+        fields = {k: data[k] for k in data.files}
+    np.savez(tmp_path / "more.npz", **{**fields, "agents": np.array(MAX_SHAPE_AGENTS + 1)})
+    with pytest.raises(ShapeformError, match="agents"):
+        load_policy(tmp_path / "more.npz")
+    own = np.repeat(table, MAX_AGENTS + 1, axis=0) + np.arange(MAX_AGENTS + 1)[:, None, None]
+    save_policy(tmp_path / "own.npz", Policy(theta=own))
+    with pytest.raises(ShapeformError, match=f"1 to {MAX_AGENTS} agents"):
+        load_policy(tmp_path / "own.npz")
 
 
 @pytest.mark.parametrize("content, problem", [

@@ -40,6 +40,7 @@ from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
 from shapeform.perturbations import OFF, Perturbations
 from shapeform.task import N_ACTIONS, N_OBS, Task, make_task
+from shapeform.world import MAX_AGENTS as MAX_SHAPE_AGENTS
 from shapeform.world import World, load_world, parse_shape, parse_world
 
 FORMAT = "shapeform-policy"
@@ -170,7 +171,9 @@ def save_policy(path: str | Path, policy: Policy) -> None:
 
 
 MAX_AGENTS = 64
-"""The most agents a policy file may hold tables for (64 x 6561 x 5 floats: 16 MiB)."""
+"""The most agents a policy file may hold tables for (64 x 6561 x 5 floats: 16 MiB). A
+shared table, one table whatever the group, may run up to ``world.MAX_AGENTS`` agents
+(the most a shape holds)."""
 MAX_ART = 1_100_000
 """The most characters of a policy file's shape or world art (a 1000 x 1000 world)."""
 
@@ -178,9 +181,10 @@ MAX_ART = 1_100_000
 def load_policy(path: str | Path) -> Policy:
     """Read a policy file; refuse, in one line naming the file and the field, anything
     that is not ours (the schema: ``format``, ``version``, ``kind`` and the names are text,
-    ``agents`` a count in ``1..MAX_AGENTS`` checked before the table is expanded, ``theta``
-    finite floats agents x 6561 x 5, ``epsilon`` in [0, 1], ``symmetric`` and ``shared``
-    booleans)."""
+    ``agents`` a count in ``1..MAX_AGENTS`` checked before the table is expanded (for a
+    shared table ``1..world.MAX_AGENTS``: its one table does not grow with the group),
+    ``theta`` finite floats agents x 6561 x 5, ``epsilon`` in [0, 1], ``symmetric`` and
+    ``shared`` booleans)."""
     path = Path(path)
     if not path.is_file():
         raise ShapeformError(f"{path}: no such policy file")
@@ -230,7 +234,7 @@ def _table(path: Path, fields: dict[str, np.ndarray]) -> tuple[np.ndarray, int]:
         raise ShapeformError(f"{path}: theta: policy table holds non-finite values")
     if "shared" in fields and schema.flag(fields["shared"], source, "shared"):
         agents = schema.whole(fields.get("agents", np.array(0)), source, "agents", lo=1,
-                              hi=MAX_AGENTS)
+                              hi=MAX_SHAPE_AGENTS)
         if theta.shape[0] != 1:
             raise ShapeformError(f"{path}: theta: a shared table needs one table, got "
                                  f"{theta.shape[0]} tables for {agents} agents")
