@@ -6,10 +6,13 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import time
 
 import numpy as np
 import pytest
+from conftest import run_numbers
 
+from shapeform import parallel
 from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
@@ -135,20 +138,60 @@ def test_bad_curricula_are_refused_in_one_line(tmp_path, text, message):
         load_curriculum(path)
 
 
-def test_a_curriculum_on_two_workers_is_the_serial_one(curriculum_file, tmp_path):
-    """The default chains: long estimates run on the workers, with the serial numbers."""
+def same_numbers(a, b) -> bool:
+    """Two finished runs' tables, history rows and final evaluations agree (but for
+    timing)."""
+    (theta_a, history_a), (theta_b, history_b) = run_numbers(a), run_numbers(b)
+    keys = ("steps_to_goal_mean", "steps_to_goal_sem", "censored", "iterations")
+    summary_a, summary_b = rundir.read_summary(a), rundir.read_summary(b)
+    return (np.array_equal(theta_a, theta_b) and history_a == history_b
+            and [summary_a[k] for k in keys] == [summary_b[k] for k in keys])
+
+
+class CountedPool(ProcessExecutor):
+    """Two worker processes that count the items they were given."""
+
+    def __init__(self) -> None:
+        super().__init__(2)
+        self.items = 0
+
+    def map(self, fn, items, on_result=None):
+        items = list(items)
+        self.items += len(items)
+        return super().map(fn, items, on_result)
+
+
+def test_a_curriculum_on_two_workers_is_the_serial_one(tmp_path, monkeypatch):
+    """The default chains: the estimates and evaluations run on the workers (every one of
+    them: ``PARALLEL_MIN_STEPS`` lowered), with the serial numbers; the execution settings
+    are recorded in every stage's ``config.json``, and a stage resumed with others records
+    those, with the same numbers again."""
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_STEPS", 0)
     text = CURRICULUM.replace("eval_max_steps = 100000", "eval_max_steps = 100000\n"
                               "t_min = 200000\nchain_min = 20000")
     path = tmp_path / "chains.toml"
     path.write_text(text)
     curriculum = load_curriculum(path)
     run_curriculum(curriculum, tmp_path / "serial", log=lambda *_: None)
-    with ProcessExecutor(2) as pool:
-        run_curriculum(curriculum, tmp_path / "pool", pool, log=lambda *_: None)
+    pool = tmp_path / "pool"
+    with CountedPool() as workers:
+        while not workers.ready():      # warm: cold workers are passed over
+            time.sleep(0.02)
+        run_curriculum(curriculum, pool, workers, log=lambda *_: None,
+                       execution={"backend": "processes", "workers": 2})
+    assert workers.items > 0
     for folder in FOLDERS:
-        a = load_policy(tmp_path / "serial" / folder / POLICY)
-        b = load_policy(tmp_path / "pool" / folder / POLICY)
-        np.testing.assert_array_equal(a.theta, b.theta)
+        assert same_numbers(tmp_path / "serial" / folder, pool / folder)
+        config = rundir.read_config(pool / folder)
+        assert (config.backend, config.workers) == ("processes", 2)
+    (pool / FOLDERS[-1] / rundir.SUMMARY).unlink()      # the last stage: unfinished
+    run_curriculum(curriculum, pool, log=lambda *_: None,
+                   execution={"backend": "serial", "workers": 0})
+    assert rundir.read_config(pool / FOLDERS[-1]).backend == "serial"
+    assert rundir.read_config(pool / FOLDERS[0]).backend == "processes"   # reused
+    assert same_numbers(tmp_path / "serial" / FOLDERS[-1], pool / FOLDERS[-1])
+    with pytest.raises(ShapeformError, match="not execution settings: seed"):
+        run_curriculum(curriculum, pool, execution={"seed": 1})
 
 
 def test_a_curriculum_and_a_run_resume_from_another_working_directory(tmp_path, monkeypatch):

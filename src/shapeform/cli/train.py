@@ -95,13 +95,14 @@ def cmd_curriculum(args: argparse.Namespace, given: dict[str, Any]) -> int:
                              f"{', '.join(flags) or '--resume'} (run the same command again "
                              "to resume)")
     curriculum = load_curriculum(args.curriculum)
-    defaults = TrainConfig()
-    with make_executor(given.get("backend", defaults.backend),
-                       given.get("workers", defaults.workers)) as executor:
+    defaults = TrainConfig().flat()
+    execution = {k: given.get(k, defaults[k]) for k in EXECUTION_FIELDS}
+    with make_executor(execution["backend"], execution["workers"]) as executor:
         try:  # a line per stage, even with --quiet (which hides the progress bars)
             summaries = run_curriculum(curriculum, args.out, executor,
                                        progress=not args.quiet,
-                                       log=lambda text: print(text, flush=True))
+                                       log=lambda text: print(text, flush=True),
+                                       execution=execution)
         except KeyboardInterrupt:
             print("interrupted; run the same command again to continue", file=sys.stderr)
             return 130

@@ -195,11 +195,20 @@ def write_stages(path: Path, folders: list[str], summaries: list[dict[str, Any]]
 
 
 def run_curriculum(curriculum: Curriculum, out: str | Path, executor: Executor | None = None,
-                   progress: bool = False, log=print) -> list[dict[str, Any]]:
+                   progress: bool = False, log=print,
+                   execution: dict[str, Any] | None = None) -> list[dict[str, Any]]:
     """Train every stage of ``curriculum`` into ``out`` in order (finished stages reused,
-    an unfinished one resumed); returns the stages' summaries."""
+    an unfinished one resumed); returns the stages' summaries.
+
+    ``execution`` (``backend``, ``workers``: how ``executor`` was made, the command line's
+    ``--backend`` and ``--workers``) is recorded in the ``config.json`` of every stage
+    trained or resumed here, as ``shapeform train`` records it; it is not part of the
+    curriculum (never compared with ``curriculum.json``) and changes no number."""
     out = Path(out)
-    configs = curriculum.configs(out)
+    unknown = sorted(set(execution or {}) - set(EXECUTION_FIELDS))
+    if unknown:
+        raise ShapeformError(f"not execution settings: {', '.join(unknown)}")
+    configs = [c.replace(**execution) if execution else c for c in curriculum.configs(out)]
     with rundir.FolderLock(out, "curriculum"):
         return _run_curriculum(curriculum, out, configs, executor, progress, log)
 

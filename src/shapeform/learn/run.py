@@ -442,13 +442,15 @@ def ensure_trained(config: TrainConfig, out: str | Path, progress: bool = False,
                    executor: Executor | None = None,
                    sources: dict[str, str] | None = None) -> dict[str, Any]:
     """The summary of the run of ``config`` in ``out``: a finished run is reused, an
-    unfinished one resumed, a missing one started (``sources``: the record of its files,
-    see ``Run``); another run there is refused."""
+    unfinished one resumed (with ``config``'s execution settings, recorded as on
+    ``--resume``), a missing one started (``sources``: the record of its files, see
+    ``Run``); another run there is refused."""
     found = rundir.state(config, out)
     if found == "finished":
         return rundir.read_summary(out)
     if found == "unfinished":
-        return Run.resume(out, progress=progress, executor=executor).train()
+        execution = {k: v for k, v in config.flat().items() if k in EXECUTION_FIELDS}
+        return Run.resume(out, execution, progress=progress, executor=executor).train()
     return Run.create(config, out, progress, executor, sources).train()
 
 
