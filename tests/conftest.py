@@ -13,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
+from shapeform import parallel
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.policy import load_policy
@@ -183,6 +184,15 @@ def pytest_terminal_summary(terminalreporter) -> None:
 
 
 # --- expensive values shared by the whole session ------------------------------------------
+
+@pytest.fixture(scope="module")
+def every_estimate_on_the_workers():
+    """For modules of short runs: let every estimate and evaluation use the workers (the
+    default keeps work under ``PARALLEL_MIN_STEPS`` in the caller's process)."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(parallel, "PARALLEL_MIN_STEPS", 0)
+        yield
+
 
 @pytest.fixture(scope="session")
 def line2_limits(tmp_path_factory) -> Path:

@@ -27,6 +27,8 @@ from shapeform.parallel import (
 from shapeform.task import make_task
 from shapeform.world import load_shape, load_world
 
+pytestmark = pytest.mark.usefixtures("every_estimate_on_the_workers")
+
 
 @pytest.fixture(scope="module")
 def local_ray():
@@ -36,15 +38,6 @@ def local_ray():
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
-
-
-@pytest.fixture(scope="module", autouse=True)
-def every_estimate_on_the_workers():
-    """The runs here are short: let every estimate and evaluation use the workers (the
-    default keeps work under ``PARALLEL_MIN_STEPS`` in the caller's process)."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(parallel, "PARALLEL_MIN_STEPS", 0)
-        yield
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 from conftest import run_numbers
 
-from shapeform import parallel
 from shapeform.cli import main
 from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
@@ -21,7 +20,7 @@ from shapeform.learn.replay import toml_value
 from shapeform.learn.run import train
 from shapeform.parallel import RayExecutor
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("every_estimate_on_the_workers")]
 
 ROOT = Path(__file__).resolve().parents[1]
 HOLD = 0.2
@@ -50,15 +49,6 @@ def two_nodes():
     yield ray, cluster
     ray.shutdown()
     cluster.shutdown()
-
-
-@pytest.fixture(scope="module", autouse=True)
-def every_estimate_on_the_workers():
-    """The runs here are short: let every estimate and evaluation use the workers (the
-    default keeps work under ``PARALLEL_MIN_STEPS`` in the caller's process)."""
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(parallel, "PARALLEL_MIN_STEPS", 0)
-        yield
 
 
 @pytest.fixture
