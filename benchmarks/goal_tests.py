@@ -36,27 +36,37 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def measure(n: int, world: str, slack: int, steps: int, policy: str) -> dict:
-    """One timed training run (after a short warm-up run that compiles the kernels)."""
+def time_training_run(task, theta, steps: int, slack: int) -> tuple[float, int]:
+    """Seconds and goals of one training run (``kernels.continuing_run``) of ``steps``
+    group steps of ``task`` with the shared table ``theta`` (float[1, ...]) and
+    intermediate goals of slack ``slack``, timed after a short warm-up run that compiles
+    the kernels."""
     import numpy as np
 
     from shapeform import kernels
-    from shapeform.policy import cumulative, load_policy, softmax
+    from shapeform.policy import cumulative, softmax
     from shapeform.seeding import stream_state
-    from shapeform.task import make_task
-    from shapeform.world import load_shape, load_world
 
-    task = make_task(load_world(world), load_shape(str(HERE / "shapes" / f"square{n}.txt")))
-    cum = cumulative(softmax(load_policy(policy).theta[:1]))
-    cells, rewards = np.zeros((0, n), dtype=np.int64), np.zeros(0, dtype=np.int8)
+    cum = cumulative(softmax(theta))
+    cells, rewards = np.zeros((0, task.n_agents), dtype=np.int64), np.zeros(0, dtype=np.int8)
     training = kernels.Training(0, 0, slack)
     kernels.continuing_run(task.kernel(), cum, False, 1000, training, stream_state(0, 1),
                            cells, rewards)
     start = time.perf_counter()
     goals = kernels.continuing_run(task.kernel(), cum, False, steps, training,
                                    stream_state(0, 2, slack), cells, rewards)
-    seconds = time.perf_counter() - start
-    return {"seconds": seconds, "goals": int(goals), "ns_step": 1e9 * seconds / steps,
+    return time.perf_counter() - start, int(goals)
+
+
+def measure(n: int, world: str, slack: int, steps: int, policy: str) -> dict:
+    """One timed training run of the filled square of ``n`` agents in ``world``."""
+    from shapeform.policy import load_policy
+    from shapeform.task import make_task
+    from shapeform.world import load_shape, load_world
+
+    task = make_task(load_world(world), load_shape(str(HERE / "shapes" / f"square{n}.txt")))
+    seconds, goals = time_training_run(task, load_policy(policy).theta[:1], steps, slack)
+    return {"seconds": seconds, "goals": goals, "ns_step": 1e9 * seconds / steps,
             "ns_agent_step": 1e9 * seconds / steps / n}
 
 
