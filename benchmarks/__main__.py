@@ -24,7 +24,7 @@ QUICK: dict[str, list[str]] = {
                 "--out", "{tmp}/anytime"],
     "chains": ["--repeat", "1", "--steps", "20000"],
     "cost_law": ["--agents", "4", "16", "--episodes", "3", "--max-steps", "2000", "--bound",
-                 "2", "--steps", "2000", "--plot", "{tmp}/cost-law.png",
+                 "2", "--steps", "2000", "--repeat", "1", "--plot", "{tmp}/cost-law.png",
                  "--json", "{tmp}/cost-law.json"],
     "deeprl": ["--tasks", "line2", "--seeds", "0", "--seconds", "1", "--ours-seconds", "0.5",
                "--at", "0.5", "1", "--eval-episodes", "20", "--final-episodes", "20",

@@ -3,7 +3,8 @@ with the number of agents at a fixed density (issue 24).
 
     python -m benchmarks cost_law [--agents 4 9 16 25 36 64]
         [--worlds 7x7 11x11 14x14 18x18 21x21 28x28] [--policy N=FILE ...]
-        [--runs N=DIR,DIR ...] [--episodes 1000] [--bound 1000] [--steps 2000000]
+        [--runs N=DIR,DIR ...] [--probes N=FOLDER/STAGE:FILE,...] [--episodes 1000]
+        [--probe-episodes 200] [--bound 1000] [--steps 2000000]
         [--plot FILE.png] [--json FILE.json]
 
 For each ``n`` of ``--agents`` (the filled square of ``n`` agents; the world of the same
@@ -20,13 +21,18 @@ measures, in this one run:
   the 16-agent ladder before the 25-agent stage), the training seconds, summed over the
   stages, until the policy's mean in its world was first at most ``2 x`` the mean measured
   above (``time_to_factor``: a stage's per-iteration evaluations if its history is in the
-  folder, else its final evaluation, which only bounds the time to an interval); the
+  folder, else its final evaluation, and the committed policies of earlier stages, e.g. the
+  16-agent 8x8 table, evaluated in the world with ``n`` agents: ``--probes``, on
+  ``--probe-episodes`` starts; a crossing seen only at a stage's end is an interval); the
   simulated agent-steps to the same point (``n`` times the group steps of every stage:
-  the work, free of the machine's load) and the CPU seconds of the whole lineage where
-  each folder's ``train.log`` holds ``time``'s ``user`` and ``sys`` lines;
+  the work, free of the machine's load) and the CPU seconds (``time``'s ``user`` + ``sys``
+  in a folder's ``train.log``: the whole command, evaluations included) of the whole
+  lineage where every folder has them, and of its last folder, beside that folder's
+  training seconds ("last CPU/s");
 - **speed**: the training run's simulator (``kernels.continuing_run``, the run a GPOMDP
   estimate simulates) with the policy's table, ``--steps`` group steps in that world:
-  group steps per second and agent-steps per second (group steps times ``n``).
+  group steps per second and agent-steps per second (group steps times ``n``), the best of
+  ``--repeat`` timed runs.
 
 Then it fits each quantity to a power law, ``y = c n^b``, by least squares on
 ``log y`` against ``log n`` (``fit_power``: the exponent ``b`` with its standard error
@@ -82,6 +88,9 @@ committed policies some earlier stages returned: ``"<folder>/<stage>": file``, e
 the world with ``n`` agents to place the training time more closely)."""
 FACTOR = 2.0
 """The training time is read to a mean of at most ``FACTOR`` times the final one."""
+PROBE_CAP = 20
+"""A probe's episodes are capped at ``PROBE_CAP`` times the threshold: it only has to
+tell above from below (a censored mean is a floor: above the threshold, it is above)."""
 
 
 @dataclass(frozen=True)
@@ -248,6 +257,21 @@ def parse_probes(text: str) -> dict[str, str]:
     return out
 
 
+def read_rows(path: str) -> list[dict]:
+    """The rows of an earlier run's ``--json`` file (refused in one line if it is not
+    one)."""
+    try:
+        rows = json.loads(Path(path).read_text(encoding="utf-8"))["rows"]
+        if not isinstance(rows, list) or not rows:
+            raise ValueError("no rows")
+        for r in rows:
+            float(r["n"]), float(r["steps"]), float(r["steps_per_second"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ShapeformError(f"--from-json {path}: not a cost_law --json file "
+                             f"({type(exc).__name__}: {str(exc)[:60]})") from None
+    return sorted(rows, key=lambda r: r["n"])
+
+
 def check_arguments(args: argparse.Namespace) -> None:
     """Refuse bad arguments before any work (one line each)."""
     if not args.agents:
@@ -257,7 +281,7 @@ def check_arguments(args: argparse.Namespace) -> None:
     if args.worlds is not None and len(args.worlds) != len(args.agents):
         raise ShapeformError(f"--worlds: {len(args.worlds)} worlds for {len(args.agents)} "
                              "group sizes; give one world per size")
-    for flag in ("episodes", "steps", "max_steps"):
+    for flag in ("episodes", "probe_episodes", "steps", "max_steps", "repeat"):
         if getattr(args, flag) < 1:
             raise ShapeformError(f"--{flag.replace('_', '-')}: must be at least 1")
     if args.bound < 0:
@@ -303,11 +327,12 @@ def measure(n: int, world_name: str, policy_path: str, runs: list[Path],
         if key not in keys:
             raise ShapeformError(f"--probes {n}={key}: no such stage in the lineage "
                                  f"({', '.join(sorted(keys))})")
-        r = steps_to_goal(task, load_policy(resolve(file)), args.episodes, args.seed,
-                          args.max_steps)
+        cap = min(args.max_steps, int(PROBE_CAP * FACTOR * result.mean) + 1)
+        r = steps_to_goal(task, load_policy(resolve(file)), args.probe_episodes, args.seed,
+                          cap)
         probes[key] = (r.mean, r.censored)
         row["probes"][key] = {"policy": file, "mean": r.mean, "sem": r.sem,
-                              "censored": r.censored}
+                              "censored": r.censored, "episodes": r.episodes, "cap": cap}
     reached = time_to_factor(stages, world_name, n, FACTOR * result.mean, probes)
     row["lineage"] = [str(f) for f in runs]
     own = [k for k, s in enumerate(stages) if s.world == world_name and s.n_agents == n]
@@ -317,7 +342,10 @@ def measure(n: int, world_name: str, policy_path: str, runs: list[Path],
     row["total_seconds"] = sum(s.seconds for s in stages[:own[-1] + 1])
     row["reached"] = asdict(reached) if reached else None
     row["cpu_seconds"] = lineage_cpu(runs)
-    seconds, _ = time_training_run(task, policy.theta[:1], args.steps, 0)
+    row["last_cpu_seconds"] = lineage_cpu(runs[-1:])
+    row["last_seconds"] = sum(s.seconds for s in stages if s.folder == runs[-1])
+    seconds = min(time_training_run(task, policy.theta[:1], args.steps, 0)[0]
+                  for _ in range(args.repeat))
     row["steps_per_second"] = args.steps / seconds
     row["agent_steps_per_second"] = n * args.steps / seconds
     return row
@@ -327,7 +355,7 @@ def report(rows: list[dict]) -> list[str]:
     """The table and the fits, as printed."""
     header = (f"{'n':>3} {'world':>6} {'dens':>5} {'steps':>16} {'cens':>4} {'bound':>13} "
               f"{'ratio':>6} {'train s to 2x':>15} {'agent-steps':>11} {'lineage s':>9} "
-              f"{'CPU s':>7} {'steps/s':>10} {'agent-st/s':>10}")
+              f"{'CPU s':>7} {'last CPU/s':>11} {'steps/s':>10} {'agent-st/s':>10}")
     lines = [header]
     for r in rows:
         reach = r["reached"]
@@ -341,10 +369,13 @@ def report(rows: list[dict]) -> list[str]:
         bound = f"{r['bound']:.2f} +- {r['bound_sem']:.2f}" if "bound" in r else "-"
         ratio = f"{r['ratio']:.2f}" if "ratio" in r else "-"
         cpu = f"{r['cpu_seconds']:,.0f}" if r["cpu_seconds"] is not None else "n/a"
+        last = (f"{r['last_cpu_seconds']:,.0f}/{r['last_seconds']:,.0f}"
+                if r.get("last_cpu_seconds") is not None else "n/a")
         lines.append(f"{r['n']:>3} {r['world']:>6} {100 * r['density']:>4.1f}% "
                      f"{r['steps']:>8,.1f} +- {r['steps_sem']:<5,.1f} {r['censored']:>4} "
                      f"{bound:>13} {ratio:>6} {when:>15} {work:>11} "
-                     f"{r['total_seconds']:>9,.0f} {cpu:>7} {r['steps_per_second']:>10.3g} "
+                     f"{r['total_seconds']:>9,.0f} {cpu:>7} {last:>11} "
+                     f"{r['steps_per_second']:>10.3g} "
                      f"{r['agent_steps_per_second']:>10.3g}")
     for r in rows:
         lines.append(f"  n={r['n']}: {r['policy']}; {FACTOR:g}x ({FACTOR * r['steps']:,.1f}) "
@@ -353,7 +384,8 @@ def report(rows: list[dict]) -> list[str]:
         for key, probe in r["probes"].items():
             lines.append(f"    {key} returned {probe['policy']}: in {r['world']} with "
                          f"{r['n']} agents {probe['mean']:,.1f} +- {probe['sem']:,.1f} "
-                         f"(censored {probe['censored']})")
+                         f"({probe['episodes']} starts, censored {probe['censored']} at "
+                         f"{probe['cap']:,})")
     return lines
 
 
@@ -377,50 +409,53 @@ def fits(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
 
 
 def plot(rows: list[dict], fitted: dict[str, tuple[float, float, float]], path: str) -> None:
-    """Three log-log panels: steps (and the bound), training to 2x, simulator speed."""
+    """Four log-log panels, each with its fitted line: the steps (and the bound), the
+    training seconds and the agent-steps to a mean of at most ``FACTOR`` x the final one
+    (an interval's lower end as an error bar), the simulator's speed."""
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
     from shapeform.figures import pyplot, save_figure
 
     plt = pyplot()
     n = np.array([r["n"] for r in rows], dtype=float)
     grid = np.geomspace(n.min(), n.max(), 50)
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.4))
 
-    def draw(ax, key: str, values, label: str, style: str, err=None) -> None:
-        ax.errorbar(n, values, yerr=err, fmt=style, capsize=3,
-                    label=label + (f" (n^{fitted[key][0]:.2f} +- {fitted[key][1]:.2f})"
-                                   if key in fitted else ""))
-        if key in fitted:
-            b, _, c = fitted[key]
-            ax.plot(grid, c * grid ** b, style[0] + "--", lw=1)
+    def draw(ax, key: str, points: list[dict], values, label: str, style: str,
+             err=None) -> None:
+        fit = fitted.get(key)
+        ax.errorbar([r["n"] for r in points], values, yerr=err, fmt=style, capsize=3,
+                    label=label + (f": n^({fit[0]:.2f} +- {fit[1]:.2f})" if fit else ""))
+        if fit:
+            ax.plot(grid, fit[2] * grid ** fit[0], style[0] + "--", lw=1)
 
-    draw(axes[0], "steps", [r["steps"] for r in rows], "ours: mean steps", "bo",
+    draw(axes[0], "steps", rows, [r["steps"] for r in rows], "ours, mean steps", "bo",
          [r["steps_sem"] for r in rows])
-    if "bound" in fitted:
-        draw(axes[0], "bound", [r["bound"] for r in rows], "centralised lower bound", "gs")
-    axes[0].set_title("steps to the square (1,000 random starts)")
+    if all("bound" in r for r in rows):
+        draw(axes[0], "bound", rows, [r["bound"] for r in rows], "centralised lower bound",
+             "gs", [r["bound_sem"] for r in rows])
+    axes[0].set_title("steps to the square (random starts)")
     reached = [r for r in rows if r["reached"]]
-    if reached:
-        high = np.array([r["reached"]["high"] for r in rows if r["reached"]])
-        low = np.array([r["reached"]["low"] for r in rows if r["reached"]])
-        nn = np.array([r["n"] for r in reached], dtype=float)
-        axes[1].errorbar(nn, high, yerr=[high - low, np.zeros_like(high)], fmt="ro",
-                         capsize=3, label="wall s to a mean <= 2x the final" + (
-                             f" (n^{fitted['train_seconds_to_2x'][0]:.2f} +- "
-                             f"{fitted['train_seconds_to_2x'][1]:.2f})"
-                             if "train_seconds_to_2x" in fitted else ""))
-        if "train_seconds_to_2x" in fitted:
-            b, _, c = fitted["train_seconds_to_2x"]
-            axes[1].plot(grid, c * grid ** b, "r--", lw=1)
-    axes[1].set_title("training, curriculum included")
-    draw(axes[2], "agent_steps_per_second", [r["agent_steps_per_second"] for r in rows],
+    high = np.array([r["reached"]["high"] for r in reached])
+    low = np.array([r["reached"]["low"] for r in reached])
+    draw(axes[1], "train_seconds_to_2x", reached, high, "wall seconds", "ro",
+         [high - low, np.zeros_like(high)] if reached else None)
+    axes[1].set_title(f"training to a mean <= {FACTOR:g}x the final (curriculum incl.)")
+    draw(axes[2], "agent_steps_to_2x", reached, [r["reached"]["agent_steps"] for r in reached],
+         "simulated agent-steps", "c^")
+    axes[2].set_title(f"work to a mean <= {FACTOR:g}x the final")
+    draw(axes[3], "agent_steps_per_second", rows, [r["agent_steps_per_second"] for r in rows],
          "agent-steps per second", "ko")
-    draw(axes[2], "steps_per_second", [r["steps_per_second"] for r in rows],
+    draw(axes[3], "steps_per_second", rows, [r["steps_per_second"] for r in rows],
          "group steps per second", "mo")
-    axes[2].set_title("simulator (training run)")
+    axes[3].set_title("simulator speed (training run)")
     for ax in axes:
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("agents n (8 % density)")
+        ax.set_xticks(n)
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("agents n (about 8 % of the cells)")
         ax.legend(fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     save_figure(fig, path)
@@ -437,24 +472,33 @@ def main(argv: list[str] | None = None) -> int:
                    help="policies earlier stages returned, evaluated in the world (default: "
                    "DEFAULTS' for a default lineage, none for a --runs one)")
     p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--probe-episodes", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-steps", type=int, default=1_000_000)
     p.add_argument("--bound", type=int, default=1000, help="random starts for the lower "
                    "bound (0: none)")
     p.add_argument("--steps", type=int, default=2_000_000, help="group steps of the timed "
                    "training run")
+    p.add_argument("--repeat", type=int, default=3, help="timed training runs; the best "
+                   "is kept (the others were slowed by other work)")
     p.add_argument("--plot", default="")
     p.add_argument("--json", default="")
+    p.add_argument("--from-json", default="", help="print, fit and draw an earlier run's "
+                   "--json rows (those of --agents) instead of measuring")
     args = p.parse_args(argv)
     args.policy_of = parse_mapping(args.policy, "--policy")
     args.runs_of = parse_mapping(args.runs, "--runs")
     args.probes_of = {n: parse_probes(text) for n, text in
                       parse_mapping(args.probes, "--probes").items()}
     check_arguments(args)
+    if args.from_json:
+        print(f"rows from {args.from_json} (an earlier run's --json)")
+        return finish([r for r in read_rows(args.from_json) if r["n"] in args.agents], args)
     print(describe(), flush=True)
     print(f"{args.episodes:,} random starts per group (seed {args.seed}, capped at "
           f"{args.max_steps:,}); bound over {args.bound:,} starts; simulator timed over "
-          f"{args.steps:,} group steps; training read to a mean <= {FACTOR:g}x the final",
+          f"{args.steps:,} group steps, best of {args.repeat}; training read to a mean <= "
+          f"{FACTOR:g}x the final",
           flush=True)
     rows = []
     for k, n in enumerate(args.agents):
@@ -468,12 +512,23 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(measure(n, world, policy, folders, probes, args))
         print(f"  n={n} in {world}: measured in {time.perf_counter() - start:.0f} s; load "
               f"average {os.getloadavg()[0]:.2f}", flush=True)
+    rows.sort(key=lambda r: r["n"])
+    return finish(rows, args)
+
+
+def finish(rows: list[dict], args: argparse.Namespace) -> int:
+    """Print the table and the fits; draw and write what was asked."""
     lines = report(rows)
     fitted = fits(rows)
     lines.append("power-law fits y = c n^b (least squares on log-log; b +- its standard "
-                 "error):")
+                 "error), over every n and without the largest:")
+    fewer = fits(rows[:-1]) if len(rows) > 3 else {}
     for name, (b, se, c) in fitted.items():
-        lines.append(f"  {name:<24} b = {b:6.3f} +- {se:.3f}   c = {c:.4g}")
+        line = f"  {name:<24} b = {b:6.3f} +- {se:.3f}   c = {c:.4g}"
+        if name in fewer:
+            line += (f"   without n={rows[-1]['n']}: b = {fewer[name][0]:6.3f} +- "
+                     f"{fewer[name][1]:.3f}")
+        lines.append(line)
     print("\n".join(lines), flush=True)
     if args.plot:
         plot(rows, fitted, args.plot)

@@ -135,6 +135,9 @@ def test_mappings_are_parsed_and_malformed_ones_refused():
     (["--policy", "4"], "N=VALUE"),
     (["--episodes", "0"], "--episodes"),
     (["--steps", "0"], "--steps"),
+    (["--repeat", "0"], "--repeat"),
+    (["--probe-episodes", "0"], "--probe-episodes"),
+    (["--probes", "16=run:x.npz"], "FOLDER/STAGE:FILE"),
     (["--bound", "-1"], "--bound"),
     (["--plot", "/tmp/x.notaformat"], "not a figure format"),
     (["--json", "/tmp/x.txt"], ".json"),
@@ -161,3 +164,34 @@ def test_probes_of_earlier_stages_narrow_the_interval():
     assert (reached.low, reached.high) == (300.0, 1200.0)
     reached = time_to_factor(stages, "14x14", 16, 61.8, {key + "05-6x6": (20.0, 3)})
     assert (reached.low, reached.high) == (0.0, 1200.0)
+
+
+def test_an_earlier_runs_json_is_printed_fitted_and_drawn(tmp_path, capsys):
+    """``--from-json``: the table and the fits from the rows alone (no simulation)."""
+    import json
+
+    rows = [{"n": n, "world": f"{w}x{w}", "density": n / w / w, "policy": f"p{n}.npz",
+             "steps": 2.0 * n ** 1.5, "steps_sem": 0.1, "median": 1.0, "censored": 0,
+             "episodes": 10, "bound": n ** 0.5, "bound_sem": 0.01, "ratio": 2.0 * n,
+             "lineage": ["run"], "total_seconds": 10.0 * n, "probes": {},
+             "reached": {"low": 5.0 * n, "high": 5.0 * n ** 2, "agent_steps": 1e6 * n,
+                         "where": "run/01 iteration 1"},
+             "cpu_seconds": None, "last_cpu_seconds": 3.0, "last_seconds": 4.0,
+             "steps_per_second": 1e6 / n, "agent_steps_per_second": 1e6}
+            for n, w in ((4, 7), (16, 14), (64, 28))]
+    path = tmp_path / "rows.json"
+    path.write_text(json.dumps({"rows": rows[::-1]}))
+    assert bench_main(["cost_law", "--from-json", str(path), "--json",
+                       str(tmp_path / "again.json")]) == 0   # (the quick budget draws)
+    out = capsys.readouterr().out
+    assert "steps                    b =  1.500 +- 0.000" in out
+    assert "train_seconds_to_2x      b =  2.000" in out
+    assert "ratio                    b =  1.000" in out and " 4    7x7" in out.splitlines()[2]
+    again = json.loads((tmp_path / "again.json").read_text())
+    assert [r["n"] for r in again["rows"]] == [4, 16, 64]
+    assert again["fits"]["agent_steps_per_second"]["b"] == pytest.approx(0.0, abs=1e-12)
+    assert bench_main(["cost_law", "--from-json", str(path), "--agents", "16", "64"]) == 0
+    assert "steps                    b =  1.500" in capsys.readouterr().out
+    path.write_text("{}")
+    assert bench_main(["cost_law", "--from-json", str(path)]) == 2
+    assert "not a cost_law --json file" in capsys.readouterr().err
