@@ -31,6 +31,7 @@ from shapeform.learn.run import Run, eval_seed, task_of, train
 from shapeform.learn.sweep import RESULTS, finished_summary, load_sweep, run_sweep
 from shapeform.parallel import make_executor
 from shapeform.policy import uniform_policy
+from shapeform.taskset import parse_task_spec
 from shapeform.world import PAPER_WORLDS
 
 
@@ -121,6 +122,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.resume:
         run = Run.resume(args.out, given, progress=not args.quiet)
     else:
+        if given.get("tasks") and "shape" not in given and "world" not in given:
+            given["shape"], given["world"] = parse_task_spec(given["tasks"])[0]
         if "shape" not in given:
             raise ShapeformError("--shape is required for a new run")
         if "world" not in given:

@@ -38,11 +38,13 @@ from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.conjpomdp import AscentState, Search, conjpomdp_step, start
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
+from shapeform.learn.mixture import TaskSetEstimator
 from shapeform.learn.restarts import RestartController
 from shapeform.learn.tschedule import TSchedule
 from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy, task_metadata
 from shapeform.task import N_ACTIONS, N_OBS, Task
+from shapeform.taskset import TaskSet
 
 TALLY = ("probes", "resets", "cap_bracket", "cap_s_min", "cap_s_max", "backtracks", "stays")
 """What an iteration counts (its history row's columns, some renamed)."""
@@ -90,18 +92,24 @@ def widened(first: float, done: int, rate: float, slow_from: float, slow_to: flo
 class MaGradAscent:
     """The paper's learner: MAGRADASCENT over CONJPOMDP/GSEARCH with GPOMDP estimates."""
 
-    def __init__(self, task: Task, config: TrainConfig,
+    def __init__(self, task: Task | TaskSet, config: TrainConfig,
                  executor: Executor | None = None) -> None:
-        self.task = task
+        """``task``: the task trained on, or a task set (``shapeform.taskset``: one
+        shared table, ``learn.mixture``'s estimates; the policy is its home task's)."""
+        self.task = task.home if isinstance(task, TaskSet) else task
         self.config = config
         self.tables = 1 if config.gpomdp.shared_policy else task.n_agents
         g = config.gpomdp
-        self.estimator = GpomdpEstimator(task, g.beta, config.seed, shared=g.shared_policy,
-                                         chains=g.chains, chain_min=g.chain_min,
-                                         executor=executor,
-                                         reset_after=config.reset_after,
-                                         near_goal=config.near_goal,
-                                         slack=config.goal_slack, reward=config.reward)
+        options = dict(chains=g.chains, chain_min=g.chain_min, reset_after=config.reset_after,
+                       near_goal=config.near_goal, slack=config.goal_slack,
+                       reward=config.reward)
+        self.estimator: GpomdpEstimator | TaskSetEstimator = (
+            TaskSetEstimator(task, g.beta, config.seed, executor, **options)
+            if isinstance(task, TaskSet) else
+            GpomdpEstimator(task, g.beta, config.seed, shared=g.shared_policy,
+                            executor=executor, **options))
+        self._columns: dict[str, float] = {}
+        """the last estimate at a chosen point's own history columns (a task set's)"""
         self._initial = initial_theta(config, self.tables)
         """the tables every ascent starts from (read once: a restart does not reread them)"""
         self._initial_width = float(np.max(self._initial.max(axis=-1)
@@ -226,6 +234,7 @@ class MaGradAscent:
             t_used.append(n_steps)
             step = conjpomdp_step(self.ascent, block, n_steps, self._search(k, block),
                                   self._tally, self.events)
+            self._columns = step.estimate.columns()
             self.schedule.rescale(step.result, self.restarts.polishing)
             lengths.append(step.length)
             steps_s.append(step.result.step)
@@ -253,6 +262,7 @@ class MaGradAscent:
             "stays": float(tally["stays"]),
             "restarts": float(self.restarts.restarts),
             "polishing": float(self.restarts.polishing),
+            **self._columns,
         }
 
     # --- the Learner protocol -----------------------------------------------------------

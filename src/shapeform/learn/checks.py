@@ -9,6 +9,7 @@ from typing import Any
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
 from shapeform.parallel.executors import BACKENDS
+from shapeform.taskset import WEIGHTINGS, parse_shares, parse_task_spec
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
@@ -78,6 +79,25 @@ def check(c: Any) -> None:
         raise ShapeformError("reward per-step needs reset_after > 0 (every start's length)")
     if c.goal_slack and c.worlds:
         raise ShapeformError("goal_slack trains in one world (not with worlds)")
+    _choose("task_weighting", c.task_weighting, WEIGHTINGS)
+    if c.tasks:
+        check_tasks(c)
+    elif c.task_shares:
+        raise ShapeformError("task_shares needs tasks")
+
+
+def check_tasks(c: Any) -> None:
+    """Refuse a task set the run cannot train (its files are read when the run starts)."""
+    names = parse_task_spec(c.tasks)
+    parse_shares(c.task_shares, len(names))
+    if (c.shape, c.world) not in names:
+        raise ShapeformError(f"tasks: the run's shape and world ({c.shape}@{c.world}) must be "
+                             "one of the tasks (give --shape and --world)")
+    if c.method != "gpomdp" or not c.gpomdp.shared_policy:
+        raise ShapeformError("tasks trains one shared table by gradient ascent (method gpomdp, "
+                             "shared_policy)")
+    if c.worlds:
+        raise ShapeformError("tasks and worlds are two kinds of training set: give one")
 
 
 def check_hql(h: Any, init_policy: str) -> None:

@@ -37,6 +37,7 @@ from shapeform.learn.checks import (
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
 from shapeform.perturbations import PerturbationSettings as Noise
+from shapeform.taskset import WEIGHTINGS
 
 CONFIG_VERSION = 2
 """Version of the nested ``config.json`` layout (version 0.1 wrote a flat object)."""
@@ -215,6 +216,15 @@ class TrainConfig:
                           "random:KEY=VALUE,... (size=5-9,count=500,seed=0,blocks=3,block=3,"
                           "walls=1,gaps=1-2), a folder of world files, or a comma list "
                           "(empty: train in --world)")
+    tasks: str = setting("", "train one shared table over a task set, groups of any size: "
+                         "SHAPE@WORLD,... (--shape and --world must be one of them: the "
+                         "policy's home, evaluated after every iteration; shapeform.taskset)")
+    task_weighting: str = setting("per-goal", "tasks: combine the tasks' gradients weighted "
+                                  "by their training steps per goal (per-goal: the mean log "
+                                  "goal rate) or equally (equal: the mean goal rate)",
+                                  choices=WEIGHTINGS)
+    task_shares: str = setting("", "tasks: each task's share of an estimate's steps, "
+                               "comma-separated, one per task ('': equal shares)")
     reset_after: int = setting(0, "training only, both learners: give up a start that has "
                                "not reached the goal after this many steps, for a fresh "
                                "random start, unrewarded (0: never, the paper's run)")

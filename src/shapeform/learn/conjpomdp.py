@@ -148,7 +148,7 @@ class _Probes:
         e = 1 if c.crn else self.count
         est = search.estimate(point(self.theta0, s, self.direction, search.limit),
                               self.n_steps, (*search.key, e), self.direction)
-        ok = est.goals > 0 and est.goals / est.steps >= c.rate_guard * self.rate0
+        ok = est.goals > 0 and est.rate >= c.rate_guard * self.rate0
         if c.shrink_probes and c.estimate_steps == 0 and est.goals > 4 * search.goals:
             wanted = math.ceil(search.goals * est.steps_per_goal)
             self.n_steps = max(min(self.n_steps, wanted), min(search.t_floor, self.n_steps))

@@ -161,6 +161,16 @@ class Estimate:
     def steps_per_goal(self) -> float:
         return self.steps / self.goals if self.goals else math.inf
 
+    @property
+    def rate(self) -> float:
+        """Goals per step (what the line search's rate guard compares)."""
+        return self.goals / self.steps
+
+    def columns(self) -> dict[str, float]:
+        """What the estimate adds to its iteration's history row (a task set's: each
+        task's steps per goal; one task's: nothing)."""
+        return {}
+
 
 class GpomdpEstimator:
     """Estimates for one task, discount ``beta`` and run seed; ``tables`` is 1 for a shared

@@ -33,10 +33,12 @@ from shapeform.evaluate import steps_to_goal, steps_to_hold
 from shapeform.learn import rundir
 from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.learner import make_learner
+from shapeform.learn.mixture import evaluate_tasks
 from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
 from shapeform.seeding import EVAL, stream_state
 from shapeform.task import Task, make_task, make_world_set_task
+from shapeform.taskset import TaskSet, load_task_set, with_home
 from shapeform.world import load_shape, load_world, parse_shape, parse_world
 from shapeform.worldset import load_world_set
 
@@ -67,12 +69,14 @@ def file_digest(path: str | Path) -> str:
 
 
 def sources_of(config: TrainConfig, task: Task, folder: str | Path,
-               training: Task | None = None) -> dict[str, str]:
+               training: Task | TaskSet | None = None) -> dict[str, str]:
     """What a new run's file names hold (``config.json``'s ``sources``): the shape's and
     the world's ASCII art, a world set's worlds (``training``: its task; JSON, a list of
-    [name, art]), and the initial policy's sha256 and path from the run folder."""
+    [name, art]) or a task set's tasks (``TaskSet.record``), and the initial policy's sha256 and path from the run folder."""
     sources = {"shape_ascii": task.shape.to_ascii(), "world_ascii": task.world.to_ascii()}
-    if config.worlds and training is not None:
+    if isinstance(training, TaskSet):
+        sources["tasks"] = training.record()
+    elif config.worlds and training is not None:
         worlds = training.worlds or (training.world,)
         sources["worlds"] = json.dumps([[w.name, w.to_ascii()] for w in worlds])
     init = config.gpomdp.init_policy
@@ -102,9 +106,15 @@ def init_policy_of(config: TrainConfig, folder: str | Path, sources: dict[str, s
 
 
 def training_task_of(config: TrainConfig, task: Task,
-                     sources: dict[str, str] | None = None) -> Task:
-    """The task a run trains on: ``config.worlds``'s world set (with a run's ``sources``,
-    its recorded worlds: no file is read), else ``task`` itself (the run's ``task_of``)."""
+                     sources: dict[str, str] | None = None) -> Task | TaskSet:
+    """The task a run trains on: ``config.worlds``'s world set, or ``config.tasks``'s task
+    set with ``task`` as its home (with a run's ``sources``, its recorded worlds or tasks:
+    no file is read), else ``task`` itself (the run's ``task_of``)."""
+    if config.tasks:
+        task_set, home = load_task_set(config.tasks, (config.shape, config.world),
+                                       config.symmetric, config.task_shares,
+                                       config.task_weighting, (sources or {}).get("tasks", ""))
+        return with_home(task_set, home, task)
     if not config.worlds:
         return task
     if sources and "worlds" in sources:
@@ -382,6 +392,10 @@ class Run:
         }
         if c.worlds:
             summary.update(worlds=c.worlds, training_worlds=self.training_task.n_worlds)
+        if isinstance(self.training_task, TaskSet):
+            summary["tasks"] = evaluate_tasks(self.training_task, policy, c.eval.final_episodes,
+                                              eval_seed(c.seed, True), c.eval.max_steps,
+                                              self.executor)
         rundir.write_summary(self.out, summary)
         return summary
 

@@ -196,10 +196,11 @@ def write_config(folder: str | Path, config: TrainConfig,
 
 
 SOURCES = "sources"
-SOURCE_KEYS = ("shape_ascii", "world_ascii", "worlds", "init_policy_sha256",
+SOURCE_KEYS = ("shape_ascii", "world_ascii", "worlds", "tasks", "init_policy_sha256",
                "init_policy_from_run")
 """What ``config.json``'s ``sources`` may hold (all text): the shape's and the world's ASCII
-art, a world set's worlds (JSON: [name, art] each), and the initial policy file's sha256
+art, a world set's worlds (JSON: [name, art] each), a task set's tasks (JSON: [shape
+name, shape art, world name, world art] each), and the initial policy file's sha256
 and its path from the run folder."""
 
 
