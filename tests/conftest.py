@@ -60,7 +60,7 @@ UNIT_MODULES = {
     "test_continuous", "test_env", "test_evaluate_policy", "test_gmaa", "test_roles", "test_episode", "test_evaluate", "test_exact", "test_gpomdp", "test_gsearch", "test_hold", "test_hql",
     "test_near_goal", "test_perturbations", "test_planners", "test_policy", "test_simulator",
     "test_vector",
-    "test_world", "test_worldset",
+    "test_world", "test_worldset", "test_taskset",
 }
 INTEGRATION_TESTS = {
     # in a unit module, but a training run, a solver run to convergence or a big chain
@@ -71,6 +71,8 @@ INTEGRATION_TESTS = {
     "test_hql.py::test_learner_protocol_and_convergence",
     "test_worldset.py::test_held_out_random_worlds_are_not_in_the_training_set",
     "test_vector.py::test_the_training_example_runs",  # a subprocess
+    "test_taskset.py::test_a_task_set_run_reruns_from_its_config_and_resumes",
+    "test_taskset.py::test_a_task_set_run_is_the_same_on_worker_processes",
 }
 
 
