@@ -127,12 +127,12 @@ def test_each_task_draws_its_own_streams_as_its_own_estimator():
 
 
 def test_the_configuration_refuses_what_a_task_set_cannot_train():
-    ok = dict(tasks=SPEC, shape="square4", world="3x3")
+    ok = {"tasks": SPEC, "shape": "square4", "world": "3x3"}
     assert TrainConfig(**ok).tasks == SPEC
     for changes, message in (
-            (dict(world="7x7"), "one of the tasks"), (dict(method="hql"), "shared table"),
-            (dict(worlds="3x3,4x4"), "give one"), (dict(task_shares="1,2"), "2 shares"),
-            (dict(task_weighting="log"), "task_weighting")):
+            ({"world": "7x7"}, "one of the tasks"), ({"method": "hql"}, "shared table"),
+            ({"worlds": "3x3,4x4"}, "give one"), ({"task_shares": "1,2"}, "2 shares"),
+            ({"task_weighting": "log"}, "task_weighting")):
         with pytest.raises(ShapeformError, match=message):
             TrainConfig.from_flat({**ok, **changes})
     with pytest.raises(ShapeformError, match="needs tasks"):

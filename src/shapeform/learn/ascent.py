@@ -100,9 +100,9 @@ class MaGradAscent:
         self.config = config
         self.tables = 1 if config.gpomdp.shared_policy else task.n_agents
         g = config.gpomdp
-        options = dict(chains=g.chains, chain_min=g.chain_min, reset_after=config.reset_after,
-                       near_goal=config.near_goal, slack=config.goal_slack,
-                       reward=config.reward)
+        options = {"chains": g.chains, "chain_min": g.chain_min,
+                   "reset_after": config.reset_after, "near_goal": config.near_goal,
+                   "slack": config.goal_slack, "reward": config.reward}
         self.estimator: GpomdpEstimator | TaskSetEstimator = (
             TaskSetEstimator(task, g.beta, config.seed, executor, **options)
             if isinstance(task, TaskSet) else
