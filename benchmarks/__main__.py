@@ -52,6 +52,8 @@ QUICK: dict[str, list[str]] = {
     "runaway": ["--iterations", "1"],
     "robust": ["docs/robust/square4-robust.npz", "--episodes", "2", "--max-steps", "300"],
     "rollout": ["--steps", "2000", "--python-steps", "50"],
+    "squares": ["docs/large-groups/square25-18x18.npz", "--episodes", "3", "--max-steps",
+                "2000", "--record", "1", "--views", "3", "--corner", "3", "--only", "0", "4"],
     "scaling": ["--steps", "20000", "--repeat", "1", "--iter-steps", "2000",
                 "--iterations", "1", "--sizes", "2,4"],
     "table1": ["--rows", "line2", "--time-scale", "0.01", "--before-episodes", "20",

@@ -209,3 +209,12 @@ def test_bad_task_sets_exit_2_with_one_line_from_the_cli(tmp_path, capsys, flags
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert not (tmp_path / "r" / "config.json").exists()
+
+
+def test_a_long_mixed_estimate_goes_to_the_workers_share_by_share(monkeypatch):
+    """Each task's estimate goes to the workers from its share of PARALLEL_MIN_STEPS on, so
+    a mixed estimate is spread over them when the whole of it would be."""
+    monkeypatch.setattr(parallel, "PARALLEL_MIN_STEPS", 1_000_000)
+    task_set, _ = load_task_set(SPEC, ("square4", "3x3"), shares="1,1,2")
+    mixer = TaskSetEstimator(task_set, 0.9, 5, None)
+    assert [e.parallel_min for e in mixer.estimators] == [250_000, 250_000, 500_000]

@@ -16,7 +16,8 @@ square about every 5 steps, 25 agents in 18x18 about every 90.
 
 Each task's estimate draws its own streams: the chains of key ``(*key, j)``, so the
 numbers do not depend on the order in which the tasks run or on the executor, and its
-steps are its share of the estimate's (``taskset.allot``). The combined estimate's
+steps are its share of the estimate's (``taskset.allot``); it runs on the executor's
+workers when the whole estimate is long enough (``parallel_share``). The combined estimate's
 ``steps_per_goal`` (what the T schedule, the rate guard and ``select_by = train`` read) is
 the geometric mean of the tasks' (a task with no goal counts as one), and its goal rate is
 0 if any task saw no goal, so a line-search point at which one group never forms its
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shapeform import parallel
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
 from shapeform.parallel import Executor
@@ -83,6 +85,13 @@ def mix(parts: list[Estimate], weighting: str, seconds: float) -> MixedEstimate:
                          p, p_se, seconds, tuple(parts))
 
 
+def parallel_share(fraction: float) -> int:
+    """The least steps of a task's estimate that go to the workers: its share of
+    ``parallel.PARALLEL_MIN_STEPS``, so that a task set's estimate is spread over the
+    workers when the whole of it would be (a task's share alone is often below it)."""
+    return max(1, math.floor(parallel.PARALLEL_MIN_STEPS * fraction))
+
+
 class TaskSetEstimator:
     """``GpomdpEstimator``'s ``estimate`` over a ``TaskSet``: one estimator per task (the
     same settings, one shared table), their estimates mixed (``mix``)."""
@@ -91,8 +100,11 @@ class TaskSetEstimator:
                  **options) -> None:
         self.task_set = task_set
         self.tables = 1
+        total = sum(task_set.shares)
         self.estimators = [GpomdpEstimator(t, beta, seed, shared=True, executor=executor,
-                                           **options) for t in task_set.tasks]
+                                           parallel_min=parallel_share(share / total),
+                                           **options)
+                           for t, share in zip(task_set.tasks, task_set.shares)]
 
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> MixedEstimate:
