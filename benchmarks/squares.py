@@ -23,6 +23,9 @@ What the table has learnt, from its action choices on the common observations:
   share of visits whose most likely actions agree.
 - *corners*: where the formations lie (``shapeform.corner``: a corner, along a wall,
   elsewhere), ``--corner`` random starts per task, for both policies.
+
+Its figures are in ``docs/large-groups.md`` ("One table for every square"; the output:
+``docs/large-groups/squares-targets.txt``).
 """
 
 from __future__ import annotations
