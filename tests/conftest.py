@@ -14,6 +14,7 @@ from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
 from shapeform import parallel
+from shapeform.cli import main
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
 from shapeform.policy import load_policy
@@ -123,6 +124,12 @@ def run_numbers(folder: Path) -> tuple[np.ndarray, list[dict]]:
     history = [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
                for row in rundir.read_history(folder)]
     return load_policy(folder / rundir.POLICY).theta, history
+
+
+def train_quietly(out: Path, *flags: str) -> Path:
+    """``shapeform train *flags --quiet --out out`` in this process (it must succeed)."""
+    assert main(["train", *flags, "--quiet", "--out", str(out)]) == 0
+    return out
 
 
 @st.composite

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import run_numbers
+from conftest import run_numbers, train_quietly
 
 from shapeform import parallel
 from shapeform.cli import main
@@ -142,13 +142,10 @@ def test_the_configuration_refuses_what_a_task_set_cannot_train():
 # --- training from the command line ------------------------------------------------------
 
 def _train(tmp_path, name, *extra):
-    out = tmp_path / name
-    code = main(["train", "--tasks", SPEC, "--task-shares", "1,1,2", "--iterations", "3",
-                 "--seed", "2", "--t-min", "6000", "--eval-episodes", "20",
-                 "--final-eval-episodes", "40", "--chains", "2", "--chain-min", "2000",
-                 "--quiet", "--out", str(out), *extra])
-    assert code == 0
-    return out
+    return train_quietly(tmp_path / name, "--tasks", SPEC, "--task-shares", "1,1,2",
+                         "--iterations", "3", "--seed", "2", "--t-min", "6000",
+                         "--eval-episodes", "20", "--final-eval-episodes", "40", "--chains",
+                         "2", "--chain-min", "2000", *extra)
 
 
 def test_train_one_table_over_groups_of_two_sizes_from_the_cli(tmp_path, capsys):

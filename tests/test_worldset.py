@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import examples, random_cum, run_numbers, world_sets
+from conftest import examples, random_cum, run_numbers, train_quietly, world_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -184,13 +184,10 @@ def test_bad_random_specs_are_refused(spec, message):
 # --- training over a set ---------------------------------------------------------------
 
 def _train(tmp_path, name, *extra):
-    out = tmp_path / name
-    code = main(["train", "--shape", "line2", "--world", "4x4", "--worlds",
-                 "random:size=3-5,count=30,seed=2", "--iterations", "4", "--seed", "1",
-                 "--eval-episodes", "30", "--final-eval-episodes", "50", "--chains", "2",
-                 "--quiet", "--out", str(out), *extra])
-    assert code == 0
-    return out
+    return train_quietly(tmp_path / name, "--shape", "line2", "--world", "4x4", "--worlds",
+                         "random:size=3-5,count=30,seed=2", "--iterations", "4", "--seed", "1",
+                         "--eval-episodes", "30", "--final-eval-episodes", "50", "--chains",
+                         "2", *extra)
 
 
 def test_train_over_a_world_set_from_the_cli(tmp_path, capsys):
