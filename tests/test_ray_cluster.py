@@ -23,14 +23,15 @@ from shapeform.parallel import RayExecutor
 pytestmark = [pytest.mark.ray, pytest.mark.usefixtures("every_estimate_on_the_workers")]
 
 ROOT = Path(__file__).resolve().parents[1]
-HOLD = 0.2
+HOLD = 0.1
 """Seconds every recorded Ray task holds its CPU at least: two tasks at once cannot then
 share a one-CPU node, so the work of each map is spread over both nodes."""
-TINY = {"iterations": 1, "time_limit": 0, "t_min": 20_000, "t_max": 20_000,
-        "chain_min": 5_000, "eval_episodes": 20, "final_eval_episodes": 20,
-        "eval_max_steps": 5_000}
+TINY = {"iterations": 1, "time_limit": 0, "t_min": 10_000, "t_max": 10_000,
+        "chain_min": 2_500, "eval_episodes": 20, "final_eval_episodes": 20,
+        "eval_max_steps": 2_000}
 """A curriculum's budget cut to a few seconds: one iteration per stage, estimates of
-20,000 steps in 4 chains (two pieces, one per CPU), 20 evaluation starts."""
+10,000 steps in 4 chains (two pieces, one per CPU), 20 evaluation starts of at most 2,000
+steps (the evaluations on the workers are the line2 run's)."""
 
 
 @pytest.fixture(scope="module")
@@ -138,13 +139,14 @@ def tiny_curriculum(path: Path, stages: int, folder: Path) -> Path:
     return tiny
 
 
-@pytest.mark.parametrize("name, stages", [("square64", 2), ("square100", 1)])
+@pytest.mark.parametrize("name, stages", [("square64", 2), ("square100", 2)])
 def test_a_large_group_curriculum_on_the_cluster_is_the_serial_one(
         tmp_path, monkeypatch, two_nodes, nodes_used, name, stages):
     """``train --curriculum docs/large-groups/<name>.toml --backend ray`` (cut to ``TINY``,
     its first stages): every stage's estimates run on both nodes, and its tables, history
     rows and final evaluations are the serial run's; each stage's ``config.json`` records
-    the backend."""
+    the backend and the workers (the second stage starts from the first's policy: at 100
+    agents, a shared table for more agents than a file holds tables for)."""
     ray, _ = two_nodes
     monkeypatch.chdir(ROOT)                  # the files name their paths from the checkout
     tiny = tiny_curriculum(ROOT / "docs" / "large-groups" / f"{name}.toml", stages, tmp_path)
@@ -152,7 +154,7 @@ def test_a_large_group_curriculum_on_the_cluster_is_the_serial_one(
     run_curriculum(curriculum, tmp_path / "serial", log=lambda *_: None)
     assert nodes_used == []
     assert main(["train", "--curriculum", str(tiny), "--out", str(tmp_path / "cluster"),
-                 "--backend", "ray", "--quiet"]) == 0
+                 "--backend", "ray", "--workers", "2", "--quiet"]) == 0
     assert set(nodes_used) == _alive(ray)
     keys = ("steps_to_goal_mean", "steps_to_goal_sem", "censored", "simulated_steps")
     for folder in curriculum.folders():
@@ -162,5 +164,6 @@ def test_a_large_group_curriculum_on_the_cluster_is_the_serial_one(
         assert np.array_equal(theta, cluster_theta) and cluster_history == history, folder
         assert ([rundir.read_summary(cluster)[k] for k in keys]
                 == [rundir.read_summary(serial)[k] for k in keys]), folder
-        assert rundir.read_config(cluster).backend == "ray"
+        recorded = rundir.read_config(cluster)
+        assert (recorded.backend, recorded.workers) == ("ray", 2)
         assert rundir.read_config(serial).backend == "serial"
