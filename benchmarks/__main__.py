@@ -40,6 +40,8 @@ QUICK: dict[str, list[str]] = {
     "gmaa": ["--only", "line2", "--time-limit", "1", "--approx-time-limit", "1"],
     "goal_tests": ["--steps", "2000", "--cases", "16:14x14", "--slacks", "0", "2"],
     "gpomdp": ["--steps", "20000", "--repeat", "1"],
+    "gradient_bias": ["docs/square4-policy.npz", "--world", "7x7", "--steps", "20000",
+                      "--betas", "0.9", "--along", "0.1"],
     "large_groups": ["docs/large-groups/square16-6x6.npz", "--episodes", "3",
                      "--max-steps", "2000", "--bound", "3"],
     "optimum": ["--world", "3x3", "--seeds", "0", "--iterations", "3",
