@@ -25,12 +25,10 @@ import argparse
 import numpy as np
 
 from benchmarks.machine import describe
+from benchmarks.training_goals import add_policy_arguments, policy_and_task
 from shapeform.learn.config import GpomdpConfig
 from shapeform.learn.conjpomdp import point
 from shapeform.learn.gpomdp import GpomdpEstimator
-from shapeform.policy import load_policy
-from shapeform.task import make_task
-from shapeform.world import load_shape, load_world, parse_shape
 
 RATE_KEY = (0, 0, 1)
 """The random streams of every goal-rate run (the start's and each point's)."""
@@ -40,19 +38,14 @@ GRAD_KEY = (0, 0, 0)
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("policy", help="a policy file with a shared softmax table")
-    p.add_argument("--world", required=True)
-    p.add_argument("--shape", default="", help="another shape (default: the policy's own)")
+    add_policy_arguments(p, "a policy file with a shared softmax table")
     p.add_argument("--steps", type=int, default=2_000_000, help="steps of every run")
     p.add_argument("--betas", nargs="+", type=float, default=[0.9, 0.99, 0.999])
     p.add_argument("--along", nargs="+", type=float, default=[0.05, 0.1, 0.2, 0.4])
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
     print(describe(), flush=True)
-    policy = load_policy(args.policy)
-    shape = load_shape(args.shape) if args.shape else parse_shape(policy.shape_ascii,
-                                                                    args.policy)
-    task = make_task(load_world(args.world), shape)
+    policy, task = policy_and_task(args)
     theta = policy.theta[:1].copy()
     defaults = GpomdpConfig()
     limit = defaults.theta_range

@@ -23,18 +23,32 @@ import numpy as np
 
 from benchmarks.machine import describe
 from shapeform import kernels
-from shapeform.policy import UNIFORM_CUM, cumulative, load_policy, softmax
+from shapeform.policy import UNIFORM_CUM, Policy, cumulative, load_policy, softmax
 from shapeform.seeding import stream_state
-from shapeform.task import make_task
+from shapeform.task import Task, make_task
 from shapeform.world import load_shape, load_world, parse_shape
+
+
+def add_policy_arguments(p: argparse.ArgumentParser, policy_help: str) -> None:
+    """The policy file, ``--world`` and ``--shape`` (another shape for its shared table)."""
+    p.add_argument("policy", help=policy_help)
+    p.add_argument("--world", required=True)
+    p.add_argument("--shape", default="", help="another shape (default: the policy's own; a "
+                   "shared table runs any group)")
+
+
+def policy_and_task(args: argparse.Namespace) -> tuple[Policy, Task]:
+    """The policy of ``args.policy`` and its task in ``args.world``, with ``args.shape``
+    (the policy's own shape if empty)."""
+    policy = load_policy(args.policy)
+    shape = load_shape(args.shape) if args.shape else parse_shape(policy.shape_ascii,
+                                                                    args.policy)
+    return policy, make_task(load_world(args.world), shape)
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("policy", help="a policy file: its shape, and its table unless --uniform")
-    p.add_argument("--world", required=True)
-    p.add_argument("--shape", default="", help="another shape (default: the policy's own; a "
-                   "shared table runs any group)")
+    add_policy_arguments(p, "a policy file: its shape, and its table unless --uniform")
     p.add_argument("--steps", type=int, default=2_000_000)
     p.add_argument("--near", nargs="+", type=int, default=[0])
     p.add_argument("--slack", nargs="+", type=int, default=[0])
@@ -42,10 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args(argv)
     print(describe(), flush=True)
-    policy = load_policy(args.policy)
-    shape = load_shape(args.shape) if args.shape else parse_shape(policy.shape_ascii,
-                                                                    args.policy)
-    task = make_task(load_world(args.world), shape)
+    policy, task = policy_and_task(args)
     n = task.n_agents
     cum = UNIFORM_CUM if args.uniform else cumulative(softmax(policy.theta[:1] if args.shape
                                                               else policy.theta))
