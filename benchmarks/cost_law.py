@@ -25,10 +25,11 @@ measures, in this one run:
   16-agent 8x8 table, evaluated in the world with ``n`` agents: ``--probes``, on
   ``--probe-episodes`` starts; a crossing seen only at a stage's end is an interval); the
   simulated agent-steps to the same point (``n`` times the group steps of every stage:
-  the work, free of the machine's load) and the CPU seconds (``time``'s ``user`` + ``sys``
-  in a folder's ``train.log``: the whole command, evaluations included) of the whole
-  lineage where every folder has them, and of its last folder, beside that folder's
-  training seconds ("last CPU/s");
+  the work, free of the machine's load), the CPU seconds to the same point (the runs'
+  ``cpu_seconds``, history and summaries; "n/a" if a stage before it did not record them:
+  runs made before that column) and, from ``time``'s ``user`` + ``sys`` lines in the last
+  curriculum folder's ``train.log`` (the whole command, evaluations included), its CPU
+  beside its training seconds ("last CPU/s");
 - **speed**: the training run's simulator (``kernels.continuing_run``, the run a GPOMDP
   estimate simulates) with the policy's table, ``--steps`` group steps in that world:
   group steps per second and agent-steps per second (group steps times ``n``), the best of
@@ -106,6 +107,7 @@ class Stage:
     final_mean: float     # its final evaluation, steps to the exact shape
     final_censored: int
     history: list[dict[str, float]]  # per-iteration rows; empty if not in the folder
+    cpu: float = math.nan  # CPU seconds of its iterations (summary.json); nan: not recorded
 
 
 @dataclass(frozen=True)
@@ -113,12 +115,14 @@ class Reached:
     """When a lineage's policy first had a mean of at most the threshold in its world:
     ``low`` to ``high`` training seconds (equal when a per-iteration evaluation shows it,
     an interval when only a stage's final evaluation does) and the agent-steps simulated
-    by then (at ``high``)."""
+    by then (at ``high``), and the CPU seconds by then (the runs' ``cpu_seconds``, at
+    ``high``; nan if a stage before did not record it)."""
 
     low: float
     high: float
     agent_steps: float
     where: str
+    cpu: float = math.nan
 
 
 def fit_power(n: list[float] | np.ndarray, y: list[float] | np.ndarray
@@ -154,6 +158,15 @@ def _history(folder: Path, name: str) -> list[dict[str, float]]:
     return []
 
 
+def _stage_cpu(folder: Path, name: str) -> float:
+    """A stage's ``cpu_seconds`` from its summary (nan if it has none)."""
+    for path in (folder / name / "summary.json", folder / f"{name}.summary.json"):
+        if path.is_file():
+            value = json.loads(path.read_text(encoding="utf-8")).get("cpu_seconds")
+            return math.nan if value is None else float(value)
+    return math.nan
+
+
 def read_stages(folder: str | Path) -> list[Stage]:
     """The finished stages of a ``train --curriculum`` folder (``stages.csv``, the shapes
     from ``curriculum.json``), in order; refused in one line if the folder is not one."""
@@ -176,7 +189,7 @@ def read_stages(folder: str | Path) -> list[Stage]:
             stages.append(Stage(folder, name, row["world"], n, float(row["wall_seconds"]),
                                 int(float(row["simulated_steps"])),
                                 float(row["steps_to_goal_mean"]), int(row["censored"]),
-                                _history(folder, name)))
+                                _history(folder, name), _stage_cpu(folder, name)))
     return stages
 
 
@@ -193,7 +206,7 @@ def time_to_factor(stages: list[Stage], world: str, n: int, threshold: float,
     stage's end is an interval: from the last measured point above the threshold (0 if
     none) to that end."""
     probes = probes or {}
-    before, work, above = 0.0, 0.0, 0.0
+    before, work, above, cpu = 0.0, 0.0, 0.0, 0.0
     for s in stages:
         key = f"{s.folder.name}/{s.name}"
         if s.world == world and s.n_agents == n:
@@ -203,18 +216,20 @@ def time_to_factor(stages: list[Stage], world: str, n: int, threshold: float,
                         "eval_censored", 0.0):
                     at = before + row["wall_seconds"]
                     return Reached(at, at, work + n * row["simulated_steps"],
-                                   f"{key} iteration {row['iteration']:.0f}")
+                                   f"{key} iteration {row['iteration']:.0f}",
+                                   cpu + row.get("cpu_seconds", math.nan))
                 above = before + row["wall_seconds"]
         end = (None if s.history else (s.final_mean, s.final_censored)) \
             if s.world == world and s.n_agents == n else probes.get(key)
         if end is not None:
             if end[1] == 0 and end[0] <= threshold:
                 return Reached(above, before + s.seconds, work + s.n_agents * s.steps,
-                               f"{key} (its end: {end[0]:,.1f} in {world})")
+                               f"{key} (its end: {end[0]:,.1f} in {world})", cpu + s.cpu)
             if end[0] > threshold:    # above (a censored mean, a floor, too)
                 above = before + s.seconds
         before += s.seconds
         work += s.n_agents * s.steps
+        cpu += s.cpu
     return None
 
 
@@ -355,7 +370,7 @@ def report(rows: list[dict]) -> list[str]:
     """The table and the fits, as printed."""
     header = (f"{'n':>3} {'world':>6} {'dens':>5} {'steps':>16} {'cens':>4} {'bound':>13} "
               f"{'ratio':>6} {'train s to 2x':>15} {'agent-steps':>11} {'lineage s':>9} "
-              f"{'CPU s':>7} {'last CPU/s':>11} {'steps/s':>10} {'agent-st/s':>10}")
+              f"{'CPU s to 2x':>11} {'last CPU/s':>11} {'steps/s':>10} {'agent-st/s':>10}")
     lines = [header]
     for r in rows:
         reach = r["reached"]
@@ -368,13 +383,14 @@ def report(rows: list[dict]) -> list[str]:
                 f"<={reach['agent_steps']:.3g}"
         bound = f"{r['bound']:.2f} +- {r['bound_sem']:.2f}" if "bound" in r else "-"
         ratio = f"{r['ratio']:.2f}" if "ratio" in r else "-"
-        cpu = f"{r['cpu_seconds']:,.0f}" if r["cpu_seconds"] is not None else "n/a"
+        cpu_to = reach.get("cpu", math.nan) if reach else math.nan
+        cpu = f"{cpu_to:,.1f}" if math.isfinite(cpu_to) else "n/a"
         last = (f"{r['last_cpu_seconds']:,.0f}/{r['last_seconds']:,.0f}"
                 if r.get("last_cpu_seconds") is not None else "n/a")
         lines.append(f"{r['n']:>3} {r['world']:>6} {100 * r['density']:>4.1f}% "
                      f"{r['steps']:>8,.1f} +- {r['steps_sem']:<5,.1f} {r['censored']:>4} "
                      f"{bound:>13} {ratio:>6} {when:>15} {work:>11} "
-                     f"{r['total_seconds']:>9,.0f} {cpu:>7} {last:>11} "
+                     f"{r['total_seconds']:>9,.0f} {cpu:>11} {last:>11} "
                      f"{r['steps_per_second']:>10.3g} "
                      f"{r['agent_steps_per_second']:>10.3g}")
     for r in rows:

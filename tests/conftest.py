@@ -114,7 +114,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f"{len(missing)} test(s) without a tier ({', '.join(TIERS)}), e.g. {missing[0]}:"
             " add the module to tests/conftest.py's UNIT_MODULES or INTEGRATION_MODULES")
 
-TIMING_COLUMNS = {"wall_seconds"}
+TIMING_COLUMNS = {"wall_seconds", "cpu_seconds"}
 """history.csv columns that measure time (they differ between any two runs)."""
 
 

@@ -18,6 +18,7 @@ cases that cost seconds each).
 from __future__ import annotations
 
 import io
+import math
 import os
 import re
 import resource
@@ -200,6 +201,24 @@ def test_checkpoint_fields_are_checked(good_run, tmp_path, capsys, edit):
     np.savez(folder / rundir.CHECKPOINT, **arrays)
     (folder / rundir.PREVIOUS_CHECKPOINT).unlink()
     assert "run_iteration" in cli(capsys, ["train", "--out", folder, "--resume"])
+
+
+def test_the_cpu_seconds_of_a_checkpoint_are_checked_and_optional(good_run, tmp_path,
+                                                                  capsys):
+    """``run_cpu``: negative, refused in one line; absent (a checkpoint written before it
+    was recorded), the resumed run says nan (unknown) rather than a count from zero."""
+    folder = copy_run(good_run, tmp_path)
+    with np.load(folder / rundir.CHECKPOINT) as data:
+        arrays = {k: data[k] for k in data.files}
+    assert float(arrays["run_cpu"]) > 0
+    np.savez(folder / rundir.CHECKPOINT, **{**arrays, "run_cpu": np.array(-1.0)})
+    (folder / rundir.PREVIOUS_CHECKPOINT).unlink()
+    (folder / rundir.SUMMARY).unlink()
+    assert "run_cpu" in cli(capsys, ["train", "--out", folder, "--resume", "--quiet"])
+    arrays.pop("run_cpu")
+    np.savez(folder / rundir.CHECKPOINT, **arrays)
+    cli(capsys, ["train", "--out", folder, "--resume", "--quiet"], expected=(0,))
+    assert math.isnan(rundir.read_summary(folder)["cpu_seconds"])
 
 
 @pytest.mark.parametrize("keep", [0, 1, 1.5])

@@ -195,3 +195,12 @@ def test_an_earlier_runs_json_is_printed_fitted_and_drawn(tmp_path, capsys):
     path.write_text("{}")
     assert bench_main(["cost_law", "--from-json", str(path)]) == 2
     assert "not a cost_law --json file" in capsys.readouterr().err
+
+
+def test_the_cpu_seconds_to_the_factor_need_every_stage_before_to_have_recorded_them():
+    stages = [stage("01-7x7", "7x7", 4, 20.0, 9.0, [row(1, 1.0, 9.0, 5)]),
+              stage("02-11x11", "11x11", 9, 10.0, 18.0, [row(1, 0.5, 30.0, 5)])]
+    stages[1].history[0]["cpu_seconds"] = 0.4
+    assert math.isnan(time_to_factor(stages, "11x11", 9, 36.0).cpu)   # stage 1: none
+    stages[0] = Stage(**{**stages[0].__dict__, "cpu": 15.0})
+    assert time_to_factor(stages, "11x11", 9, 36.0).cpu == pytest.approx(15.4)

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import run_numbers
+from conftest import TIMING_COLUMNS, run_numbers
 
 from shapeform import parallel
 from shapeform.cli import main
@@ -221,7 +221,7 @@ def test_a_curriculum_and_a_run_resume_from_another_working_directory(tmp_path, 
     summaries = run_curriculum(load_curriculum(home / "c.toml"), home / "out")
     assert len(summaries) == 3
     again = [rundir.read_history(home / "out" / f) for f in FOLDERS]
-    keys = [k for k in first[2][0] if k != "wall_seconds"]
+    keys = [k for k in first[2][0] if k not in TIMING_COLUMNS]
     assert [[r[k] for k in keys] for r in again[2]] == [[r[k] for k in keys] for r in first[2]]
     assert again[:2] == first[:2]                           # reused, not retrained
     # a run resumed from here: its shape from config.json, its initial policy by digest
@@ -269,5 +269,5 @@ def test_a_world_set_run_resumes_from_another_directory_without_its_files(tmp_pa
     assert main(["train", "--out", str(home / "part"), "--resume", "--iterations", "3",
                  "--quiet"]) == 0
     whole, part = (rundir.read_history(home / f) for f in ("whole", "part"))
-    keys = [k for k in whole[0] if k != "wall_seconds"]
+    keys = [k for k in whole[0] if k not in TIMING_COLUMNS]
     assert [[r[k] for k in keys] for r in part] == [[r[k] for k in keys] for r in whole]

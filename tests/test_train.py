@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import TIMING_COLUMNS
 
 from shapeform.cli import main
 from shapeform.errors import ShapeformError
@@ -70,9 +71,11 @@ def test_line2_training_run_learns_in_seconds(tmp_path, schedule, shared):
     assert policy.theta.shape == ((1 if shared else 2), 3**8, 5) and policy.shared == shared
     rows = rundir.read_history(folder)
     assert [r["iteration"] for r in rows] == [1, 2, 3, 4, 5, 6]
-    for column in ("wall_seconds", "simulated_steps", "estimates", "line_search_probes",
+    for column in ("wall_seconds", "cpu_seconds", "simulated_steps", "estimates",
+                   "line_search_probes",
                    "step_size", "grad_norm", "estimate_steps", "eval_steps_mean"):
         assert all(math.isfinite(r[column]) for r in rows), column
+    assert summary["cpu_seconds"] == rows[-1]["cpu_seconds"] > 0
     chosen = min(rows, key=lambda r: r["train_steps_per_goal"])  # select_by "train"
     assert summary["best_eval_steps_mean"] == chosen["eval_steps_mean"]
     assert summary["best_iteration"] == chosen["iteration"]
@@ -84,7 +87,7 @@ def test_a_run_is_reproducible_from_its_config(tmp_path):
     a = train(_config(iterations=2), tmp_path / "a")
     b = train(_config(iterations=2), tmp_path / "b")
     ha, hb = rundir.read_history(tmp_path / "a"), rundir.read_history(tmp_path / "b")
-    keys = [k for k in ha[0] if k != "wall_seconds"]
+    keys = [k for k in ha[0] if k not in TIMING_COLUMNS]
     assert [[r[k] for k in keys] for r in ha] == [[r[k] for k in keys] for r in hb]
     assert a["steps_to_goal_mean"] == b["steps_to_goal_mean"]
 
@@ -123,6 +126,8 @@ def test_resume_after_an_interrupted_run_continues_its_history(tmp_path, monkeyp
     assert steps == sorted(steps) and len(set(steps)) == 5
     walls = [r["wall_seconds"] for r in rows]
     assert walls == sorted(walls)
+    cpus = [r["cpu_seconds"] for r in rows]   # carried over the resume, as the clock is
+    assert cpus == sorted(cpus) and cpus[0] > 0 and summary["cpu_seconds"] == cpus[-1]
     assert summary["iterations"] == 5
     # the resumed run took exactly the steps an uninterrupted one takes
     train(config, tmp_path / "straight")
@@ -267,7 +272,7 @@ def test_a_stalled_ascent_is_polished_then_restarted_reproducibly(tmp_path, proc
     events = (tmp_path / "a" / rundir.EVENTS).read_text()
     assert "polish with theta_range 8" in events and "restart (steps per goal" in events
     train(config, tmp_path / "b", executor=processes_pool)
-    keys = [k for k in rows[0] if k != "wall_seconds"]
+    keys = [k for k in rows[0] if k not in TIMING_COLUMNS]
     assert [[r[k] for k in keys] for r in rows] == \
         [[r[k] for k in keys] for r in rundir.read_history(tmp_path / "b")]
     explore = config.replace(iterations=10, polish_after=2)   # two restarts, then polish
@@ -308,7 +313,7 @@ def test_a_restarted_run_resumes_identically(tmp_path):
     train(config.replace(iterations=3), tmp_path / "b")
     train(config, tmp_path / "b", resume=True)
     ha, hb = rundir.read_history(tmp_path / "a"), rundir.read_history(tmp_path / "b")
-    keys = [k for k in ha[0] if k != "wall_seconds"]
+    keys = [k for k in ha[0] if k not in TIMING_COLUMNS]
     assert [[r[k] for k in keys] for r in ha] == [[r[k] for k in keys] for r in hb]
 
 

@@ -154,6 +154,7 @@ class Run:
         self._history_columns: list[str] | None = None  # set while the file matches history
         self.iteration = 0
         self.elapsed = 0.0
+        self.cpu = 0.0  # this process's CPU seconds in the iterations (nan: not recorded)
         self.best_mean = math.inf
         self.best_score = math.inf  # what eval.select_by compares: best_mean, or training's
         self.best_iteration = 0
@@ -244,6 +245,7 @@ class Run:
                 f"{str(exc)[:80]})") from None
         self.iteration = int(arrays["run_iteration"])
         self.elapsed = float(arrays["run_elapsed"])
+        self.cpu = float(arrays["run_cpu"]) if "run_cpu" in arrays else math.nan
         self.best_mean = float(arrays["run_best_mean"])
         self.best_score = float(arrays.get("run_best_score", self.best_mean))
         self.best_iteration = int(arrays["run_best_iteration"])
@@ -267,6 +269,7 @@ class Run:
     def _checkpoint(self) -> None:
         arrays = {f"learner_{k}": v for k, v in self.learner.state_arrays().items()}
         arrays.update(run_iteration=np.array(self.iteration), run_elapsed=np.array(self.elapsed),
+                      run_cpu=np.array(self.cpu),
                       run_best_mean=np.array(self.best_mean),
                       run_best_score=np.array(self.best_score),
                       run_best_iteration=np.array(self.best_iteration),
@@ -313,10 +316,11 @@ class Run:
 
     def step(self) -> dict[str, float]:
         """One iteration: learn, evaluate, record, checkpoint."""
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         row = dict(self.learner.iterate())
         policy = self._at_home(self.learner.policy())
         self.elapsed += time.perf_counter() - start
+        self.cpu += time.process_time() - cpu
         mean, episodes, censored = self._evaluate(policy, row)
         self.iteration += 1
         self.last_mean = mean
@@ -328,7 +332,8 @@ class Run:
                 self.best_iteration = self.iteration
             self.best = policy
             save_policy(self.out / rundir.POLICY, policy)
-        row = {"iteration": float(self.iteration), "wall_seconds": self.elapsed, **row,
+        row = {"iteration": float(self.iteration), "wall_seconds": self.elapsed,
+               "cpu_seconds": self.cpu, **row,
                "eval_steps_mean": mean, "eval_episodes": float(episodes),
                "eval_censored": float(censored), "best_steps_mean": self.best_mean}
         self.history.append(row)
@@ -384,7 +389,8 @@ class Run:
             "steps_to_goal_max": final.max, "censored": final.censored,
             "final_eval_episodes": final.episodes, "final_eval_seconds": final.seconds,
             "eval_max_steps": final.max_steps,
-            "wall_seconds": self.elapsed, "iterations": self.iteration,
+            "wall_seconds": self.elapsed, "cpu_seconds": self.cpu,
+            "iterations": self.iteration,
             "simulated_steps": int(last.get("simulated_steps", 0)),
             "best_iteration": self.best_iteration, "best_eval_steps_mean": self.best_mean,
             "converged": bool(self.iteration and self.learner.converged()),

@@ -8,7 +8,10 @@ A run folder holds:
   sha256 and its path from the run folder), so that the run resumes from any directory;
 - ``history.csv``: one row per iteration: the learner's columns (simulated steps,
   estimates, line-search probes, step sizes, gradient norms, ...) plus ``iteration``,
-  ``wall_seconds`` (training time so far), the per-iteration evaluation
+  ``wall_seconds`` (training time so far), ``cpu_seconds`` (the CPU time this process
+  spent in those iterations, ``time.process_time``: all of it with the serial backend; the
+  workers' CPU of ``--backend processes`` or ``ray`` is not in it; nan after resuming a
+  checkpoint written before it was recorded), the per-iteration evaluation
   (``eval_steps_mean``, ``eval_episodes``, ``eval_censored``) and ``best_steps_mean``;
 - ``policy.npz``: the best policy seen, by its per-iteration evaluation (not the last);
 - ``checkpoint.npz``: the learner's state and the run's, after every iteration, and
@@ -17,7 +20,7 @@ A run folder holds:
 - ``events.log``: safeguards that fired (line-search caps, backtracks);
 - ``summary.json``: written at the end, with the best policy's evaluation on
   ``final_eval_episodes`` random starts (``steps_to_goal_mean`` ...), ``wall_seconds``,
-  ``iterations`` and ``simulated_steps``.
+  ``cpu_seconds``, ``iterations`` and ``simulated_steps``.
 
 Every file is written atomically (write, then rename) except ``history.csv``, which grows
 by one appended and synced line per iteration, written before the checkpoint: a reader
@@ -240,8 +243,9 @@ class DamagedCheckpoint(ShapeformError):
 
 RUN_SCALARS = {"run_iteration": "iu", "run_elapsed": "f", "run_best_mean": "f",
                "run_best_iteration": "iu", "run_last_mean": "f"}
-"""The run's fields of a checkpoint and their dtype kinds (``run_best_score`` is optional:
-older checkpoints lack it)."""
+"""The run's fields of a checkpoint and their dtype kinds (``run_best_score`` and
+``run_cpu`` are optional: older checkpoints lack them)."""
+OPTIONAL_RUN_SCALARS = {"run_best_score": "f", "run_cpu": "f"}
 
 
 def check_checkpoint(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -249,12 +253,14 @@ def check_checkpoint(path: Path, arrays: dict[str, np.ndarray]) -> dict[str, np.
     ``0..MAX_COUNT``, elapsed seconds finite and >= 0; means may be inf or nan, the value
     before any evaluation); the learner checks its own."""
     source = str(path)
-    for key, kinds in {**RUN_SCALARS, **({"run_best_score": "f"} if "run_best_score"
-                                          in arrays else {})}.items():
+    for key, kinds in {**RUN_SCALARS, **{k: v for k, v in OPTIONAL_RUN_SCALARS.items()
+                                          if k in arrays}}.items():
         value = schema.array(arrays, key, source, kinds, ndim=0)
         if kinds == "iu":
             schema.whole(value, source, key, lo=0, hi=MAX_COUNT)
     schema.real(arrays["run_elapsed"], source, "run_elapsed", lo=0.0)
+    if "run_cpu" in arrays and not math.isnan(float(arrays["run_cpu"])):  # nan: unknown
+        schema.real(arrays["run_cpu"], source, "run_cpu", lo=0.0)
     if int(arrays["run_best_iteration"]) > int(arrays["run_iteration"]):
         raise schema.fail(source, "run_best_iteration", "is past run_iteration")
     for key, value in arrays.items():
