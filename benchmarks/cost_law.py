@@ -80,8 +80,9 @@ DEFAULTS: dict[int, tuple[str, str, tuple[str, ...], dict[str, str]]] = {
                                                 f"{LG}/square36-run"),
          {"run/07-14x14": f"{LG}/square16-14x14.npz",
           "square25-run/01-18x18": f"{LG}/square25-18x18.npz"}),
-    64: ("28x28", f"{LG}/square64-first-28x28.npz", (LADDER, f"{LG}/square25-run",
-                                                f"{LG}/square64-run"),
+    64: ("28x28", f"{LG}/square64-28x28.npz", (LADDER, f"{LG}/square25-run",
+                                                f"{LG}/square64-run",
+                                                f"{LG}/square64-tune-run"),
          {"square25-run/01-18x18": f"{LG}/square25-18x18.npz"}),
 }
 """n: (world at about 8 %, the committed policy, its lineage of curriculum run folders, the
