@@ -31,7 +31,6 @@ Its figures are in ``docs/large-groups.md`` ("One table for every square"; the o
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from collections import Counter
 
 import numpy as np
@@ -40,7 +39,7 @@ from benchmarks.machine import describe
 from shapeform.corner import corner_report
 from shapeform.episode import record_episode
 from shapeform.evaluate import steps_to_goal
-from shapeform.policy import Policy, load_policy
+from shapeform.policy import Policy, for_group, load_policy
 from shapeform.task import ACTION_NAMES, N_OBS, Task, make_task
 from shapeform.world import load_shape, load_world
 
@@ -60,13 +59,6 @@ TARGET = 2.0
 """The one table's mean steps at most this times the k-specific policy's."""
 RECORD_CAP = 10_000
 VIEW_CHARS = ".o#"
-
-
-def for_group(policy: Policy, task: Task) -> Policy:
-    """A shared table's policy for ``task``'s group size (itself if it has one already)."""
-    if policy.theta.shape[0] != 1 or policy.n_agents == task.n_agents:
-        return policy
-    return dataclasses.replace(policy, agents=task.n_agents)
 
 
 def view_art(code: int) -> str:

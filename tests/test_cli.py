@@ -44,6 +44,26 @@ def test_eval_human_output_and_policy_file(tmp_path, capsys):
     assert "steps to goal over 20 episodes" in out and "censored 0" in out
 
 
+def test_eval_plays_a_shared_table_with_the_group_of_another_shape(tmp_path, capsys):
+    """A single shared table (here one trained for 25 agents, as the one table for every
+    square is) plays ``--shape``'s group of any size, and gives that group's numbers: the
+    same as the same table written for two agents; tables of their own are refused."""
+    table = np.random.default_rng(3).normal(size=(1, 3**8, 5))
+    save_policy(tmp_path / "many.npz", Policy(theta=table, agents=25))
+    save_policy(tmp_path / "two.npz", Policy(theta=table, agents=2))
+    means = []
+    for name in ("many", "two"):
+        assert main(["eval", "--policy", str(tmp_path / f"{name}.npz"), "--shape", "line2",
+                     "--world", "5x5", "--episodes", "50", "--seed", "4", "--json"]) == 0
+        means.append(json.loads(capsys.readouterr().out)["mean"])
+    assert means[0] == means[1]
+    own = np.random.default_rng(5).normal(size=(4, 3**8, 5))
+    save_policy(tmp_path / "own.npz", Policy(theta=own))
+    assert main(["eval", "--policy", str(tmp_path / "own.npz"), "--shape", "line2",
+                 "--world", "5x5", "--episodes", "5"]) == 2
+    assert "4 agents but shape line2 needs 2" in capsys.readouterr().err
+
+
 def test_show_prints_frames_until_the_shape_forms(capsys):
     assert main(["show", "--shape", "line2", "--world", "3x3", "--seed", "2"]) == 0
     out = capsys.readouterr().out
@@ -100,8 +120,8 @@ def test_unplayable_tasks_are_refused(tmp_path, capsys):
 
 
 def test_bad_policy_files_are_refused_and_left_intact(tmp_path, capsys):
-    wrong = tmp_path / "wrong.npz"
-    save_policy(wrong, Policy(theta=np.ones((3, 3**8, 5))))
+    wrong = tmp_path / "wrong.npz"  # three tables of their own (a shared one would play)
+    save_policy(wrong, Policy(theta=np.random.default_rng(0).normal(size=(3, 3**8, 5))))
     before = wrong.read_bytes()
     assert main(["eval", "--shape", "line2", "--world", "5x5", "--policy", str(wrong)]) == 2
     err = capsys.readouterr().err

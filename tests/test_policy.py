@@ -11,6 +11,7 @@ from shapeform.policy import (
     UNIFORM_CUM,
     Policy,
     check_policy_fits,
+    for_group,
     load_policy,
     save_policy,
     softmax,
@@ -63,6 +64,20 @@ def test_policy_for_another_group_is_refused(tmp_path, task):
     save_policy(tmp_path / "p.npz", Policy(theta=np.ones((4, 3**8, 5))))
     with pytest.raises(ShapeformError, match="4 agents but shape line2 needs 2"):
         check_policy_fits(load_policy(tmp_path / "p.npz"), task, "p.npz")
+
+
+def test_for_group_gives_a_single_table_to_any_group_and_refuses_tables_of_their_own(task):
+    """A shared table plays a group of any size (its agents set to the task's), unchanged
+    otherwise; tables of their own play only their own group."""
+    table = np.random.default_rng(1).normal(size=(1, 3**8, 5))
+    shared = Policy(theta=table, agents=25, method="gpomdp", shape_name="square25")
+    two = for_group(shared, task, "p.npz")
+    assert two.n_agents == 2 and two.theta is table and two.method == "gpomdp"
+    assert two.per_agent().shape == (2, 3**8, 5)
+    assert for_group(two, task) is two
+    own = Policy(theta=np.ones((4, 3**8, 5)))
+    with pytest.raises(ShapeformError, match="4 agents but shape line2 needs 2"):
+        for_group(own, task, "p.npz")
 
 
 def test_a_shared_table_runs_more_agents_than_a_file_holds_tables_for(tmp_path):

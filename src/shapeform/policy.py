@@ -29,7 +29,7 @@ per agent asks for one (``per_agent``, ``probabilities``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -252,6 +252,17 @@ def check_policy_fits(policy: Policy, task: Task, source: str) -> None:
         raise ShapeformError(
             f"{source}: policy has {policy.n_agents} agents but shape {task.shape.name} "
             f"needs {task.n_agents}")
+
+
+def for_group(policy: Policy, task: Task, source: str = "policy") -> Policy:
+    """``policy`` for ``task``'s group: itself when the sizes match; a single table (shared,
+    indexed by the view alone) for a group of any size, as the curricula carry a table from
+    one group to the next; tables of their own only for their own group (else refused as
+    ``check_policy_fits`` does)."""
+    if policy.n_agents == task.n_agents or policy.theta.shape[0] != 1:
+        check_policy_fits(policy, task, source)
+        return policy
+    return replace(policy, agents=task.n_agents)
 
 
 def policy_world(policy: Policy, source: str = "policy") -> World:

@@ -15,7 +15,7 @@ from shapeform.parallel import BACKENDS, Executor, make_executor
 from shapeform.perturbations import FLAGS as PERTURBATION_FLAGS
 from shapeform.perturbations import HELP as PERTURBATION_HELP
 from shapeform.perturbations import Perturbations, from_options
-from shapeform.policy import Policy, check_policy_fits, load_policy, policy_task, policy_world
+from shapeform.policy import Policy, for_group, load_policy, policy_task, policy_world
 from shapeform.task import Task, make_task
 from shapeform.world import load_shape, load_world
 
@@ -108,8 +108,9 @@ def load_task(shape: str, world: str, symmetric: bool = False) -> Task:
 def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
     """The task and policy named on the command line. ``--policy random`` is the uniform
     policy (None) and needs ``--shape`` and ``--world``; a policy file supplies its own
-    shape, and its own world unless ``--world`` names another. Sets ``args.shape`` and
-    ``args.world`` to the task's names."""
+    shape, and its own world unless ``--world`` names another. With ``--shape``, a single
+    shared table plays the shape's group whatever its size (``policy.for_group``). Sets
+    ``args.shape`` and ``args.world`` to the task's names."""
     if args.policy == "random":
         if args.shape is None or args.world is None:
             raise ShapeformError("--policy random needs --shape and --world")
@@ -121,7 +122,7 @@ def task_and_policy(args: argparse.Namespace) -> tuple[Task, Policy | None]:
         world = (load_world(args.world) if args.world is not None
                  else policy_world(policy, args.policy))  # compiled once, below
         task = make_task(world, load_shape(args.shape), args.symmetric)
-        check_policy_fits(policy, task, args.policy)
+        policy = for_group(policy, task, args.policy)
     args.shape, args.world = task.shape.name, task.world.name
     return task, policy
 

@@ -26,7 +26,6 @@ square counts as overshot.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -37,7 +36,7 @@ from shapeform import parallel
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
 from shapeform.parallel import Executor
-from shapeform.policy import Policy
+from shapeform.policy import Policy, for_group
 from shapeform.taskset import TaskSet, allot
 
 
@@ -123,9 +122,7 @@ def evaluate_tasks(task_set: TaskSet, policy: Policy, episodes: int, seed: int,
     ``episodes`` random starts each from ``seed``: a summary's ``tasks`` rows."""
     rows = []
     for task in task_set.tasks:
-        group = (dataclasses.replace(policy, agents=task.n_agents)
-                 if policy.theta.shape[0] == 1 else policy)
-        result = steps_to_goal(task, group, episodes, seed, max_steps, executor=executor)
+        result = steps_to_goal(task, for_group(policy, task), episodes, seed, max_steps, executor=executor)
         rows.append({"shape": task.shape.name, "world": task.world.name,
                      "agents": task.n_agents, "steps_to_goal_mean": result.mean,
                      "steps_to_goal_sem": result.sem, "steps_to_goal_median": result.median,
