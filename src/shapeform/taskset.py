@@ -112,10 +112,13 @@ class TaskSet:
                            for t in self.tasks])
 
 
-def _home_index(names: list[tuple[str, str]], home: tuple[str, str], spec: str) -> int:
+def home_index(names: list[tuple[str, str]], home: tuple[str, str], spec: str) -> int:
+    """Where the run's ``home`` ``(shape, world)`` is among a spec's ``names``; refused in
+    one line if it is none of them."""
     if home not in names:
         raise ShapeformError(f"tasks {spec[:60]}: the run's shape and world "
-                             f"({home[0]}@{home[1]}) must be one of the tasks")
+                             f"({home[0]}@{home[1]}) must be one of the tasks (give --shape "
+                             "and --world)")
     return names.index(home)
 
 
@@ -128,7 +131,7 @@ def load_task_set(spec: str, home: tuple[str, str], symmetric: bool = False,
     is read). The home task is ``tasks[index]``; a caller that has its own home task
     replaces it (``with_home``)."""
     names = parse_task_spec(spec)
-    index = _home_index(names, home, spec)
+    index = home_index(names, home, spec)
     if record:
         rows = json.loads(record)
         if len(rows) != len(names):

@@ -9,7 +9,7 @@ from typing import Any
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
 from shapeform.parallel.executors import BACKENDS
-from shapeform.taskset import WEIGHTINGS, parse_shares, parse_task_spec
+from shapeform.taskset import WEIGHTINGS, home_index, parse_shares, parse_task_spec
 
 SCHEDULES = ("per-agent", "joint")
 METHODS = ("gpomdp", "hql")
@@ -90,9 +90,7 @@ def check_tasks(c: Any) -> None:
     """Refuse a task set the run cannot train (its files are read when the run starts)."""
     names = parse_task_spec(c.tasks)
     parse_shares(c.task_shares, len(names))
-    if (c.shape, c.world) not in names:
-        raise ShapeformError(f"tasks: the run's shape and world ({c.shape}@{c.world}) must be "
-                             "one of the tasks (give --shape and --world)")
+    home_index(names, (c.shape, c.world), c.tasks)
     if c.method != "gpomdp" or not c.gpomdp.shared_policy:
         raise ShapeformError("tasks trains one shared table by gradient ascent (method gpomdp, "
                              "shared_policy)")

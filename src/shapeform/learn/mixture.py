@@ -40,6 +40,12 @@ from shapeform.policy import Policy, for_group
 from shapeform.taskset import TaskSet, allot
 
 
+def counted_steps_per_goal(part: Estimate) -> float:
+    """A task's training steps per goal in its estimate, a task with no goal counting as
+    one (so that the geometric mean and the weights stay finite)."""
+    return part.steps / max(part.goals, 1)
+
+
 @dataclass(frozen=True)
 class MixedEstimate(Estimate):
     """A task set's estimate: ``grad``, ``p`` and ``p_se`` combined, ``steps`` and
@@ -49,7 +55,7 @@ class MixedEstimate(Estimate):
 
     @property
     def steps_per_goal(self) -> float:
-        logs = [math.log(p.steps / max(p.goals, 1)) for p in self.parts]
+        logs = [math.log(counted_steps_per_goal(p)) for p in self.parts]
         return math.exp(sum(logs) / len(logs))
 
     @property
@@ -69,7 +75,7 @@ def weights(parts: list[Estimate], weighting: str) -> list[float]:
     k = len(parts)
     if weighting == "equal":
         return [1.0 / k] * k
-    return [p.steps / max(p.goals, 1) / k for p in parts]
+    return [counted_steps_per_goal(p) / k for p in parts]
 
 
 def mix(parts: list[Estimate], weighting: str, seconds: float) -> MixedEstimate:

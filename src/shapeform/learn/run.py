@@ -72,7 +72,8 @@ def sources_of(config: TrainConfig, task: Task, folder: str | Path,
                training: Task | TaskSet | None = None) -> dict[str, str]:
     """What a new run's file names hold (``config.json``'s ``sources``): the shape's and
     the world's ASCII art, a world set's worlds (``training``: its task; JSON, a list of
-    [name, art]) or a task set's tasks (``TaskSet.record``), and the initial policy's sha256 and path from the run folder."""
+    [name, art]) or a task set's tasks (``TaskSet.record``), and the initial policy's sha256
+    and path from the run folder."""
     sources = {"shape_ascii": task.shape.to_ascii(), "world_ascii": task.world.to_ascii()}
     if isinstance(training, TaskSet):
         sources["tasks"] = training.record()
