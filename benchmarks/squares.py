@@ -36,6 +36,7 @@ from collections import Counter
 import numpy as np
 
 from benchmarks.machine import describe
+from shapeform.cli.common import bounded_int, positive_int
 from shapeform.corner import corner_report
 from shapeform.episode import record_episode
 from shapeform.evaluate import steps_to_goal
@@ -218,14 +219,14 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks squares",
                                 description=__doc__.splitlines()[0])
     p.add_argument("table", help="the one table (a shared softmax policy file)")
-    p.add_argument("--episodes", type=int, default=1000)
+    p.add_argument("--episodes", type=positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-steps", type=int, default=1_000_000)
-    p.add_argument("--record", type=int, default=40, help="recorded episodes per task (views)")
-    p.add_argument("--views", type=int, default=12)
-    p.add_argument("--corner", type=int, default=300,
+    p.add_argument("--max-steps", type=positive_int, default=1_000_000)
+    p.add_argument("--record", type=positive_int, default=40, help="recorded episodes per task (views)")
+    p.add_argument("--views", type=positive_int, default=12)
+    p.add_argument("--corner", type=bounded_int(0, 10**9), default=300,
                    help="starts per task (corners; 0: off, and no mirroring of the views)")
-    p.add_argument("--only", type=int, nargs="*", default=None,
+    p.add_argument("--only", type=bounded_int(0, len(TASKS) - 1), nargs="*", default=None,
                    help="the tasks to run, by index in TASKS (default: all)")
     args = p.parse_args(argv)
     print(describe())

@@ -76,3 +76,16 @@ def test_the_fidelity_grid_keeps_an_earlier_grids_rows_without_folders(tmp_path)
     assert len(rows) == 6 and (tmp_path / "grid.csv").read_text().count("\n") == 7
     table = verdicts(rows)
     assert table[2].startswith("| M | line4 | 1 | 200 |") and table[2].endswith("| 1 |")
+
+
+@pytest.mark.parametrize("bad", [["--episodes", "-3"], ["--corner", "-1"], ["--only", "9"],
+                                 ["--views", "0"]])
+def test_squares_refuses_bad_counts_before_it_runs(bad, capsys):
+    """``benchmarks squares``: counts below their least and task indices past the tasks
+    are refused by the argument parser (exit 2), not met as a traceback mid-run."""
+    from benchmarks import squares
+
+    with pytest.raises(SystemExit) as exc:
+        squares.main(["docs/large-groups/squares-2to5.npz", *bad])
+    assert exc.value.code == 2
+    assert "allowed" in capsys.readouterr().err
