@@ -8,10 +8,10 @@ Run in the deep-RL venv (``make deeprl-venv``; torch, Stable-Baselines3, PufferL
 Methods, each trained on one task and seed into ``--out/<task>-<method>-seed<seed>`` (a
 finished run is reused):
 
-- ``gpomdp``: shapeform's gradient ascent with the defaults (Table I's), ``--ours-seconds``
-  of training time; on ``square16`` (16 agents in 6x6) the stages of
-  ``docs/large-groups/square16.toml`` up to its 6x6 stage, the curriculum's time counted
-  from its first stage (its 5x5 stage gives no 6x6 evaluation);
+- ``gpomdp``: shapeform's gradient ascent with the defaults (Table I's) and the task's
+  ``OURS_SETTINGS``, ``--ours-seconds`` of training time; on ``square16`` (16 agents in
+  6x6) the stages of ``docs/large-groups/square16.toml`` up to its 6x6 stage, the
+  curriculum's time counted from its first stage (its 5x5 stage gives no 6x6 evaluation);
 - ``hql``: hysteretic Q-learning with the paper's settings, ``--ours-seconds``;
 - ``ppo-puffer``: PPO (``examples/pufferlib_ppo.py``: one MLP for every agent, on
   PufferLib's vectorisation of ``VectorEnv``), ``--seconds``;
@@ -19,9 +19,13 @@ finished run is reused):
   ``shapeform.vector.sb3_vec_env``, ``--seconds``.
 
 Both PPO learn from the environment's own reward (the oracle's goal reward) on one-hot
-observations. Their clock is training time, as ``history.csv``'s ``wall_seconds`` is for
-the tables (evaluations excluded): wall time, or with ``--clock cpu`` the process's CPU
-time, so that a run on a shared machine gets its whole budget of computing. At checkpoints (``CHECKPOINTS``, up to ``--seconds``)
+observations. Every method's clock is training time (evaluations excluded): wall time, or
+with ``--clock cpu`` the process's CPU time, so that a run on a shared machine gets its
+whole budget of computing. The tables' learners count it with ``TrainConfig.time_clock``
+(``history.csv``'s ``wall_seconds`` or ``cpu_seconds``; ``cpu`` needs the serial backend,
+which they run on here: the CPU time of a worker process would not be counted); a PPO
+run's ``history.csv`` holds its clock's time as ``wall_seconds``, its ``summary.json``
+names the clock. At checkpoints (``CHECKPOINTS``, up to ``--seconds``)
 the network is evaluated on ``--eval-episodes`` random starts of the run's per-iteration
 evaluation seed (``learn.run.eval_seed``: the starts the tables' learners are evaluated
 on), sampled actions, cap ``--eval-max-steps``. A network better there than any before
@@ -65,7 +69,7 @@ from shapeform.env.observation import ONEHOTS
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.learn import rundir
-from shapeform.learn.config import TrainConfig
+from shapeform.learn.config import TrainConfig, preset_changes
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import ensure_trained, eval_seed
 from shapeform.output import check_output
@@ -90,6 +94,14 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
                750, 900)
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
+OURS_SETTINGS: dict[str, dict[str, object]] = {}
+"""Task name -> settings of our gradient ascent (``gpomdp``) on that task, by flat name
+(``shapeform train --help``), laid over ``benchmarks.anytime.METHODS["gpomdp"]`` (on
+``square16``: over the curriculum's ``[config]``, every stage). A ``"preset"`` entry lays
+that preset's changes from the defaults first (``learn.config.preset_changes``), the
+other entries over them. A task not here runs the defaults. The settings are part of
+each run's ``config.json``, and of ``--json``'s ``settings``; a run folder made with
+other settings is refused (another ``--out``)."""
 
 
 LIBRARIES = {"ppo-puffer": ("torch", "pufferlib"), "ppo-sb3": ("torch", "stable_baselines3")}
@@ -297,39 +309,65 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
     return summary
 
 
+def ours_settings(name: str) -> dict[str, object]:
+    """``OURS_SETTINGS[name]`` as flat settings, its preset's changes expanded."""
+    own = dict(OURS_SETTINGS.get(name, {}))
+    preset = own.pop("preset", None)
+    return {**(preset_changes(str(preset)) if preset else {}), **own}
+
+
+SECONDS_COLUMN = {"wall": "wall_seconds", "cpu": "cpu_seconds"}
+"""The column of a table learner's ``history.csv`` and ``summary.json`` that holds its
+training time on each ``--clock``."""
+
+
+def on_clock(rows: list[dict[str, float]], clock: str) -> list[dict[str, float]]:
+    """A table learner's history with ``wall_seconds`` holding its training time on
+    ``clock`` (what ``benchmarks.anytime.best_at`` reads, as a PPO run's history does)."""
+    column = SECONDS_COLUMN[clock]
+    return [{**row, "wall_seconds": row[column]} for row in rows]
+
+
 def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Namespace,
                          folder: Path) -> tuple[dict, list[dict[str, float]]]:
-    """A gradient-ascent or HQL run (``benchmarks.anytime``'s settings): its summary and its
-    history, times from the start of training."""
+    """A gradient-ascent or HQL run (``benchmarks.anytime``'s settings, ``OURS_SETTINGS``
+    for gradient ascent) on ``--clock``: its summary and its history, ``wall_seconds`` the
+    training time on that clock from the start of training (the summary's too)."""
     if name == "square16" and method == "gpomdp":
-        return square16_curriculum(seed, folder)
+        return square16_curriculum(seed, folder, args.clock)
     shape, world = TASKS[name]
+    own = ours_settings(name) if method == "gpomdp" else {}
     config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,
                                     "seed": seed, "time_limit": args.ours_seconds,
-                                    **TABLE_METHODS[method]})
-    summary = ensure_trained(config, folder)
-    return summary, rundir.read_history(folder)
+                                    "time_clock": args.clock, **TABLE_METHODS[method], **own})
+    summary = dict(ensure_trained(config, folder))
+    summary["wall_seconds"] = summary[SECONDS_COLUMN[args.clock]]
+    return summary, on_clock(rundir.read_history(folder), args.clock)
 
 
-def square16_curriculum(seed: int, folder: Path) -> tuple[dict, list[dict[str, float]]]:
-    """The square16 curriculum's stages up to its 6x6 one, seed ``seed``; the history of its
-    6x6 stages with each stage's times offset by the stages before."""
+def square16_curriculum(seed: int, folder: Path,
+                        clock: str = "wall") -> tuple[dict, list[dict[str, float]]]:
+    """The square16 curriculum's stages up to its 6x6 one, seed ``seed``, each stage's
+    ``time_limit`` on ``clock``; the history of its 6x6 stages with each stage's times (on
+    ``clock``) offset by the stages before."""
     curriculum = load_curriculum(SQUARE16_CURRICULUM)
     names = [n for n, _ in curriculum.stages]
     stages = curriculum.stages[:names.index(SQUARE16_LAST_STAGE) + 1]
-    curriculum = dataclasses.replace(curriculum, fixed={**curriculum.fixed, "seed": seed},
-                                     stages=stages)
+    fixed = {**curriculum.fixed, **ours_settings("square16"), "seed": seed,
+             "time_clock": clock}
+    curriculum = dataclasses.replace(curriculum, fixed=fixed, stages=stages)
     summaries = run_curriculum(curriculum, folder)
     history: list[dict[str, float]] = []
     offset, best = 0.0, math.inf
+    column = SECONDS_COLUMN[clock]
     for stage, (_, own), summary in zip(curriculum.folders(), stages, summaries):
         world = {**curriculum.fixed, **own}.get("world")
         for row in rundir.read_history(folder / stage):
             if world == TASKS["square16"][1] and math.isfinite(row["best_steps_mean"]):
                 best = min(best, row["best_steps_mean"])
-                history.append({"wall_seconds": offset + row["wall_seconds"],
+                history.append({"wall_seconds": offset + row[column],
                                 "best_steps_mean": best})
-        offset += float(summary["wall_seconds"])
+        offset += float(summary[column])
     last = dict(summaries[-1])
     last["wall_seconds"] = offset
     return last, history
@@ -379,8 +417,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--horizon", type=positive_int, default=32,
                         help="ppo-puffer: steps per batch")
     parser.add_argument("--clock", choices=list(CLOCKS), default="wall",
-                        help="PPO's training time: wall time, or its CPU time (fair to it on "
-                             "a shared machine)")
+                        help="every method's training time: wall time, or the process's "
+                             "CPU time (fair on a shared machine)")
     parser.add_argument("--max-cycles", type=positive_int, default=200,
                         help="PPO's episode cap")
     parser.add_argument("--eval-episodes", type=positive_int, default=200)
@@ -426,6 +464,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         found = {"machine": describe(), "settings": {k: v for k, v in vars(args).items()
                                                      if k not in ("json", "plot", "out")},
+                 "ours_settings": {name: ours_settings(name) for name in args.tasks
+                                   if "gpomdp" in args.methods},
                  "curves": curves, "finals": {f"{t} {m}": v for (t, m), v in finals.items()},
                  "obstacles": worlds}
         write_json_atomic(args.json, found)

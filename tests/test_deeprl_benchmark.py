@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks import deeprl
 from benchmarks.__main__ import main
 from benchmarks.deeprl import Checkpoints, ensure_ppo, network_table
 from shapeform.env.observation import ONEHOTS
@@ -116,3 +117,32 @@ def test_bad_output_paths_are_refused_in_one_line_before_any_training(tmp_path, 
     err = printed.err.strip().splitlines()
     assert len(err) == 1 and says in err[0]
     assert "seed 0:" not in printed.out  # refused before the first training run
+
+
+def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
+        tmp_path, monkeypatch):
+    made = {}
+
+    def trained(config, folder):
+        made[config.method] = config
+        return {"wall_seconds": 300.5, "cpu_seconds": 299.0, "steps_to_goal_mean": 3.3}
+
+    rows = [{"iteration": 1.0, "wall_seconds": 10.0, "cpu_seconds": 8.0,
+             "best_steps_mean": 4.0}]
+    monkeypatch.setattr(deeprl, "ensure_trained", trained)
+    monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: rows)
+    monkeypatch.setitem(deeprl.OURS_SETTINGS, "line2",
+                        {"preset": "continuation", "restart_patience": 40})
+    args = argparse.Namespace(ours_seconds=300.0, clock="cpu")
+    summary, history = deeprl.ensure_table_learner("line2", "gpomdp", 1, args, tmp_path)
+    g = made["gpomdp"]
+    assert g.time_clock == "cpu" and g.time_limit == 300.0 and g.seed == 1
+    assert g.gpomdp.anneal_start == 0.5 and g.gpomdp.restart_patience == 40  # preset, then own
+    assert g.gpomdp.chains == 1  # benchmarks.anytime's gradient ascent under them
+    assert summary["wall_seconds"] == 299.0 and history[0]["wall_seconds"] == 8.0
+    deeprl.ensure_table_learner("line2", "hql", 1, args, tmp_path)
+    assert made["hql"].gpomdp.anneal_start == 0.0  # the settings are gradient ascent's
+    args.clock = "wall"
+    summary, history = deeprl.ensure_table_learner("ring8", "gpomdp", 0, args, tmp_path)
+    assert made["gpomdp"].time_clock == "wall" and made["gpomdp"].gpomdp.anneal_start == 0.0
+    assert summary["wall_seconds"] == 300.5 and history[0]["wall_seconds"] == 10.0

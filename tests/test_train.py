@@ -451,3 +451,56 @@ def test_the_readings_of_algorithm_1_change_the_search_as_documented(monkeypatch
         learner.iterate()
     # after the last agent's search, "all" holds that estimate for both agents
     assert not np.array_equal(own.ascent.g[0], every.ascent.g[0])
+
+
+class FastCpuClock:
+    """``time`` as ``learn.run`` reads it, but each call of ``process_time`` 10 s later than
+    the one before (wall time as it is): a process that burns CPU fast."""
+
+    def __init__(self) -> None:
+        import time
+
+        self.perf_counter, self.now = time.perf_counter, 0.0
+
+    def process_time(self) -> float:
+        self.now += 10.0
+        return self.now
+
+
+def test_time_clock_cpu_stops_a_run_on_its_cpu_seconds_and_wall_on_its_wall_seconds(
+        tmp_path, monkeypatch):
+    monkeypatch.setattr(runmod, "time", FastCpuClock())
+    quick = {"method": "hql", "hql_steps": 40_000, "hql_chunk": 10_000, "eval_episodes": 20,
+             "final_eval_episodes": 20, "time_limit": 15.0}
+    cpu = train(_config(**quick, time_clock="cpu"), tmp_path / "cpu")
+    wall = train(_config(**quick), tmp_path / "wall")
+    assert cpu["iterations"] == 2 and cpu["cpu_seconds"] == 20.0  # 10 CPU-s an iteration
+    assert wall["iterations"] == 4  # well under 15 wall seconds: the whole of hql_steps
+    assert json.loads((tmp_path / "cpu/config.json").read_text())["time_clock"] == "cpu"
+    assert rundir.read_config(tmp_path / "wall").time_clock == "wall"
+
+
+def test_time_clock_cpu_is_refused_with_workers_and_without_recorded_cpu_seconds(tmp_path):
+    assert _config().time_clock == "wall"
+    with pytest.raises(ShapeformError, match="unknown time_clock 'sundial'"):
+        _config(time_clock="sundial")
+    with pytest.raises(ShapeformError, match="needs backend serial, not processes"):
+        _config(time_clock="cpu", backend="processes")
+    with pytest.raises(ShapeformError, match="needs a serial executor, not processes"):
+        Run(_config(time_clock="cpu"), tmp_path / "run", progress=False,
+            executor=ProcessExecutor(1))  # not started: a pool starts on first use
+    run = Run(_config(time_clock="cpu", time_limit=5.0), tmp_path / "run", progress=False)
+    run.cpu = math.nan  # as resumed from a checkpoint written before CPU seconds were
+    with pytest.raises(ShapeformError, match="holds no CPU seconds"):
+        run.budget_left()
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--time-clock", "sundial"], "invalid choice: 'sundial'"),
+    (["--time-clock", "cpu", "--backend", "processes"], "needs backend serial")])
+def test_train_refuses_a_bad_time_clock_in_one_line(tmp_path, capsys, flags, says):
+    assert main(["train", "--shape", "line2", "--iterations", "1", *flags, "--out",
+                 str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[-1], err
+    assert not (tmp_path / "run").exists()

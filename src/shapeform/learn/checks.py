@@ -24,6 +24,9 @@ PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation")
 STEP_UNITS = ("largest", "raw")
 CG_RULES = ("pr", "pr+", "steepest")
 REFRESH = ("own", "all")
+TIME_CLOCKS = ("wall", "cpu")
+"""What ``time_limit`` counts (``Run.spent``): training's wall seconds, or this process's
+CPU seconds in training (every thread's; evaluations excluded from both)."""
 
 
 def _choose(name: str, value: str, allowed: tuple[str, ...]) -> None:
@@ -44,6 +47,10 @@ def check(c: Any) -> None:
     _choose("step_unit", g.step_unit, STEP_UNITS)
     _choose("cg_rule", g.cg_rule, CG_RULES)
     _choose("refresh", g.refresh, REFRESH)
+    _choose("time_clock", c.time_clock, TIME_CLOCKS)
+    if c.time_clock == "cpu" and c.backend != "serial":
+        raise ShapeformError(f"time_clock cpu counts this process's CPU time only, not its "
+                             f"workers': it needs backend serial, not {c.backend}")
     if c.preset and c.preset not in PRESET_NAMES:
         raise ShapeformError(f"unknown preset {c.preset!r} (use {'|'.join(PRESET_NAMES)})")
     if c.workers < 0:

@@ -32,6 +32,7 @@ from shapeform.learn.checks import (
     SCHEDULES,
     SELECT_BY,
     STEP_UNITS,
+    TIME_CLOCKS,
     check,
 )
 from shapeform.limits import MAX_COUNT
@@ -248,6 +249,10 @@ class TrainConfig:
     # --- budget: the run stops at the first that is reached; 0 means no limit
     iterations: int = setting(0, "stop after this many iterations (0: no limit)")
     time_limit: float = setting(0.0, "stop after this many seconds of training (0: no limit)")
+    time_clock: str = setting("wall", "what time_limit counts: wall seconds of training, or "
+                              "cpu: this process's CPU seconds of training (history.csv's "
+                              "cpu_seconds: fair on a loaded machine; backend serial only)",
+                              choices=TIME_CLOCKS)
     target_steps: float = setting(0.0, "stop once the per-iteration mean is at most this (0: "
                                   "never)")
     # --- the sections

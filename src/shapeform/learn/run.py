@@ -150,6 +150,10 @@ class Run:
         self._own_executor = executor is None
         self.executor = make_executor(config.backend, config.workers) if executor is None \
             else executor
+        if config.time_clock == "cpu" and self.executor.backend != "serial":
+            raise ShapeformError(f"{self.out}: time_clock cpu counts this process's CPU time "
+                                 f"only, not its workers': it needs a serial executor, not "
+                                 f"{self.executor.backend}")
         self.learner = make_learner(self.training_task, config, executor=self.executor)
         self.history: list[dict[str, float]] = []
         self._history_columns: list[str] | None = None  # set while the file matches history
@@ -279,11 +283,21 @@ class Run:
 
     # --- training -------------------------------------------------------------------
 
+    def spent(self) -> float:
+        """The training time ``time_limit`` counts (``time_clock``): wall seconds, or this
+        process's CPU seconds, evaluations excluded from both."""
+        if self.config.time_clock == "wall":
+            return self.elapsed
+        if not math.isfinite(self.cpu):
+            raise ShapeformError(f"{self.out}: time_clock cpu, but the checkpoint holds no "
+                                 "CPU seconds (a run from before they were recorded)")
+        return self.cpu
+
     def budget_left(self) -> bool:
         c = self.config
         if c.iterations and self.iteration >= c.iterations:
             return False
-        if c.time_limit and self.elapsed >= c.time_limit:
+        if c.time_limit and self.spent() >= c.time_limit:
             return False
         if c.target_steps and self.last_mean <= c.target_steps:
             return False
