@@ -130,6 +130,7 @@ def test_smoke_reproduction_writes_every_output_and_resumes(tmp_path, capsys, li
     report = (out / "report.md").read_text(encoding="utf-8")
     assert "limit (exact)" in report
     assert "## Studies beyond the paper" in report and "(docs/requirements.md)" in report
+    assert "## Deep-RL peers" in report and "| square4 | 7x7 | PPO (PufferLib) |" in report
     verdicts = {r["verdict"] for r in _csv(out / "claims.csv")}
     assert verdicts <= {claims.HOLDS, claims.PARTLY, claims.FAILS, claims.UNMEASURED}
     ids = {r["id"] for r in _csv(out / "claims.csv")}

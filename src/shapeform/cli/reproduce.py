@@ -8,12 +8,16 @@ from pathlib import Path
 
 from shapeform.cli.common import add_executor_arguments
 from shapeform.studies.reproduce import BUDGETS, reproduce
-from shapeform.studies.reproduce_limits import refresh_limits
+from shapeform.studies.reproduce_limits import refresh_limits, refresh_peers
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    if args.refresh_limits:
-        refresh_limits(args.out, log=lambda line: print(line, flush=True))
+    if args.refresh_limits or args.refresh_peers:
+        log = lambda line: print(line, flush=True)
+        if args.refresh_limits:
+            refresh_limits(args.out, log=log)
+        if args.refresh_peers:
+            refresh_peers(args.out, log=log)
         return 0
     reproduce(args.out, args.budget, args.backend, args.workers,
               log=lambda line: print(line, flush=True))
@@ -40,5 +44,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="recompute the exact limits of the finished reproduction in DIR with "
                         "the current optimiser and rewrite table1.csv, results.json and the "
                         "report from its stored results (nothing is trained)")
+    p.add_argument("--refresh-peers", action="store_true",
+                   help="read the deep-RL benchmark's committed runs (docs/deeprl/runs) again "
+                        "into the finished reproduction in DIR: results.json and the "
+                        "report's deep-RL section (nothing is trained)")
     add_executor_arguments(p)
     p.set_defaults(func=cmd_reproduce)

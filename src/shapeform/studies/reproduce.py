@@ -43,7 +43,15 @@ from shapeform.learn.config import ONE_CHAIN, VERSION_0_1, TrainConfig
 from shapeform.learn.run import ensure_trained, train_job
 from shapeform.parallel import make_executor
 from shapeform.policy import load_policy, save_policy
-from shapeform.studies import ablation, consistency, frame, modelbased, obstacles, table1
+from shapeform.studies import (
+    ablation,
+    consistency,
+    deeprl_peers,
+    frame,
+    modelbased,
+    obstacles,
+    table1,
+)
 from shapeform.studies.limits import Limit, exact_value, limit
 from shapeform.studies.reporting import write_csv
 from shapeform.studies.reproduce_figures import draw_comparison_figures, draw_table_figures
@@ -199,6 +207,7 @@ def reproduce(out: str | Path, budget: str = "smoke", backend: str = "serial",
         "5x5": str(out / "policies" / "line2-beta0.9-seed0.npz")})
     results["ablation"] = timed(STAGES[6], lambda: run_ablation(out, b, execution, log))
     results["policies"] = ship_policies(out, results)
+    results["deeprl"] = deeprl_peers.collect()  # committed, not run here
     stage(STAGES[7])
     results["seconds"]["total"] = time.perf_counter() - began
     results["config"] = {"out": str(out), "budget": asdict(b), **execution,

@@ -1,6 +1,8 @@
-"""A finished reproduction's exact limits made again with the current optimiser:
-``shapeform reproduce --out DIR --refresh-limits`` (``refresh_limits``), which rewrites the
-Table I rows' limits and distances above them, and nothing else, without training."""
+"""A finished reproduction's report brought up to date without training anything: its
+exact limits made again with the current optimiser (``shapeform reproduce --out DIR
+--refresh-limits``: ``refresh_limits``, which rewrites the Table I rows' limits and
+distances above them, and nothing else), or its deep-RL peers read again from the
+committed runs (``--refresh-peers``: ``refresh_peers``, that section only)."""
 
 from __future__ import annotations
 
@@ -12,10 +14,11 @@ from typing import Any
 from shapeform.atomic import write_json_atomic, write_text_atomic
 from shapeform.errors import ShapeformError
 from shapeform.policy import load_policy
+from shapeform.studies import deeprl_peers
 from shapeform.studies.limits import Limit, limit
 from shapeform.studies.reporting import to_html, write_csv
 from shapeform.studies.reproduce import TABLE1_COLUMNS, rundir_commit
-from shapeform.studies.reproduce_report import TITLE, table1_section
+from shapeform.studies.reproduce_report import PEERS_BEFORE, TITLE, peers_section, table1_section
 
 
 def refresh_limits(out: str | Path, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -63,4 +66,38 @@ def refresh_limits(out: str | Path, log: Callable[[str], None] = print) -> dict[
     write_text_atomic(report, text)
     write_text_atomic(out / "report.html", to_html(text, out, TITLE))
     log(f"wrote {path}, {out / 'table1.csv'}, {report}, {out / 'report.html'}")
+    return results
+
+
+def refresh_peers(out: str | Path, log: Callable[[str], None] = print,
+                  root: Path = deeprl_peers.COMMITTED) -> dict[str, Any]:
+    """Read the deep-RL benchmark's committed runs under ``root`` again into the finished
+    reproduction in ``out``: ``results.json``'s ``deeprl`` and the report's deep-RL section
+    (``report.md``, put before its Fig. 1 section if it has none yet, and ``report.html``
+    made from it again), with a line that says at which commit. Nothing is trained and no
+    other number changes. Returns the stored results, updated."""
+    out = Path(out)
+    path, report = out / "results.json", out / "report.md"
+    if not path.is_file() or not report.is_file():
+        raise ShapeformError(f"{out}: no finished reproduction here (results.json, report.md)")
+    results = json.loads(path.read_text(encoding="utf-8"))
+    results["deeprl"] = deeprl_peers.collect(root)
+    write_json_atomic(path, results)
+    lines = report.read_text(encoding="utf-8").split("\n")
+    title = peers_section(results)[0]
+    if title in lines:
+        first = lines.index(title)
+        after = next((i for i in range(first + 1, len(lines)) if lines[i].startswith("## ")),
+                     len(lines))
+    else:
+        first = after = next((i for i, x in enumerate(lines) if x.startswith(PEERS_BEFORE)),
+                             len(lines))
+    note = [(f"(Read again from the committed runs at commit `{rundir_commit() or 'unknown'}` "
+             "by `shapeform reproduce --out DIR --refresh-peers`; no group trained again.)"), ""]
+    section = peers_section(results)
+    text = "\n".join([*lines[:first], *section, *note, *lines[after:]])
+    write_text_atomic(report, text)
+    write_text_atomic(out / "report.html", to_html(text, out, TITLE))
+    log(f"{len(results['deeprl'])} committed deep-RL runs; wrote {path}, {report}, "
+        f"{out / 'report.html'}")
     return results

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from shapeform.atomic import write_text_atomic
-from shapeform.studies import ablation, claims, claims_text
+from shapeform.studies import ablation, claims, claims_text, deeprl_peers
 from shapeform.studies.reporting import fmt, markdown_table, to_html, write_csv
 
 TITLE = "Model-Free Policy Gradients for Multi-Agent Shape Formation: the reproduction"
@@ -108,6 +108,18 @@ def _table1_part(table: list[dict[str, Any]], preset: str, intro: bool) -> list[
             "limits: one table per agent).")
     return [f"## Table I: steps to goal before and after training, {PRESET_TITLES[preset]}",
             "", text, "", markdown_table(head, lines), ""]
+
+
+PEERS_BEFORE = "## Fig. 1:"
+"""The section the deep-RL peers' section stands before (after Tables I and II)."""
+
+
+def peers_section(results: dict[str, Any]) -> list[str]:
+    """The deep-RL peers (``studies.deeprl_peers``): the committed runs recorded in
+    ``results["deeprl"]`` (read now from ``deeprl_peers.COMMITTED`` for results without
+    them), beside this reproduction's Table I."""
+    peers = results["deeprl"] if "deeprl" in results else deeprl_peers.collect()
+    return deeprl_peers.section(peers, results["table1"])
 
 
 def embed(path: Path, depth: int) -> list[str]:
@@ -310,6 +322,7 @@ def report_markdown(out: Path, results: dict[str, Any], items: list[claims.Claim
                              for x in items]), ""]
     lines += differences(items, results)
     lines += table1_section(results["table1"])
+    lines += peers_section(results)
     lines += ["## Fig. 1: eight agents forming a square, and some agents' views", "",
               "![Fig. 1](figures/fig1.png)", "",
               *fig2_section(results),
