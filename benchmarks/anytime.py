@@ -92,28 +92,35 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def plot(histories: dict, args: argparse.Namespace, path: str) -> None:
-    plot_curves(histories, args.tasks, list(METHODS), args.seconds, len(args.seeds),
+    plot_curves(histories, args.tasks, list(METHODS), args.seconds,
                 {shape: PAPER_WORLDS[shape] for shape in args.tasks}, path)
 
 
 def plot_curves(histories: dict, tasks: list[str], methods: list[str], seconds: float,
-                seeds: int, worlds: dict[str, str], path: str) -> None:
-    """One panel a task: each method's mean best-so-far curve over ``seeds`` runs
-    (``histories[task, method]``), log-log, up to ``seconds``."""
+                worlds: dict[str, str], path: str, xlabel: str = "training time (s)") -> None:
+    """One panel a task: each method's mean best-so-far curve over its runs
+    (``histories[task, method]``, a list of histories: the legend says how many), log-log,
+    up to ``seconds``; a method with no run on a task (absent or empty) is left out of its
+    panel, and a panel with no curve says so."""
     plt = pyplot()
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 4), squeeze=False)
     grid = [seconds * (i / 400) for i in range(1, 401)]
     for ax, shape in zip(axes[0], tasks):
-        for method in methods:
-            ax.plot(grid, mean_curve(histories[shape, method], grid),
-                    label=f"{method} (mean of {seeds} seeds)")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
+        drawn = [m for m in methods if histories.get((shape, m))]
+        for method in drawn:
+            runs = histories[shape, method]
+            ax.plot(grid, mean_curve(runs, grid),
+                    label=f"{method} (mean of {len(runs)} seed{'s' * (len(runs) > 1)})")
+        if not drawn:
+            ax.text(0.5, 0.5, "no runs", ha="center", va="center", transform=ax.transAxes)
+        else:
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.legend(fontsize="small")
         ax.set_title(f"{shape} in {worlds[shape]}")
-        ax.set_xlabel("training time (s)")
+        ax.set_xlabel(xlabel)
         ax.set_ylabel("best-so-far steps to goal")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small")
     save_figure(fig, path)
 
 

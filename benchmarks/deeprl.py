@@ -427,6 +427,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--obstacles", action="store_true")
     parser.add_argument("--out", default="runs/deeprl")
     parser.add_argument("--plot", default=None, help="write the curves here (.png)")
+    parser.add_argument("--no-train", action="store_true",
+                        help="use the finished runs in --out only (a task, method or seed "
+                             "without one is left out, and said); train nothing")
     parser.add_argument("--json", default=None, help="write the tables' figures here")
     args = parser.parse_args(argv)
     check_output(args.out, "folder")
@@ -435,7 +438,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.plot:
         check_output(args.plot, "figure", "--plot")
     print(describe(), flush=True)
-    for method in [m for m in args.methods if missing(m)]:
+    for method in [m for m in args.methods if missing(m) and not args.no_train]:
         print(f"{method}: skipped (not installed here: {', '.join(missing(method))}; make "
               "deeprl-venv, then run this with .venv/deeprl/bin/python)")
         args.methods.remove(method)
@@ -446,6 +449,10 @@ def main(argv: list[str] | None = None) -> int:
         for method in args.methods:
             for seed in args.seeds:
                 folder = Path(args.out) / f"{name}-{method}-seed{seed}"
+                if args.no_train and not finished(name, method, folder):
+                    print(f"{name} {method} seed {seed}: no finished run in {folder} "
+                          "(--no-train: left out)", flush=True)
+                    continue
                 if method in PPO_METHODS:
                     summary = ensure_ppo(name, method, seed, args, folder)
                     history = rundir.read_history(folder)
@@ -471,37 +478,52 @@ def main(argv: list[str] | None = None) -> int:
         write_json_atomic(args.json, found)
         print(f"wrote {args.json}")
     if args.plot:
-        plot_curves(histories, args.tasks, args.methods, args.seconds, len(args.seeds),
-                    {name: TASKS[name][1] for name in args.tasks}, args.plot)
+        plot_curves(histories, args.tasks, args.methods, max(args.seconds, args.ours_seconds),
+                    {name: TASKS[name][1] for name in args.tasks}, args.plot,
+                    f"training time ({'CPU ' if args.clock == 'cpu' else ''}s)")
         print(f"wrote {args.plot}")
     return 0
 
 
+def finished(name: str, method: str, folder: Path) -> bool:
+    """Whether ``folder`` holds a finished run (for the square16 curriculum: its last
+    stage, ``SQUARE16_LAST_STAGE``, finished)."""
+    if name == "square16" and method == "gpomdp":
+        return any(folder.glob(f"*-{SQUARE16_LAST_STAGE}/{rundir.SUMMARY}"))
+    return (folder / rundir.SUMMARY).is_file()
+
+
 def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:
-    """Print the best-so-far table; returns "task method" -> the mean curve at ``--at``
-    (None where no run had an evaluation yet)."""
+    """Print the best-so-far table (a task and method without runs: not measured);
+    returns "task method" -> the mean curve at ``--at`` over its runs (None where no run
+    had an evaluation yet)."""
     found: dict[str, list[float | None]] = {}
     times = list(args.at)
-    print(f"\nbest-so-far steps to goal, mean of {len(args.seeds)} seeds, at training time "
-          f"(gpomdp and hql trained {args.ours_seconds:g} s, PPO {args.seconds:g} s; "
-          "later columns hold a run's last value)")
-    print("| task | method | " + " | ".join(f"{t:g} s" for t in times)
+    print(f"\nbest-so-far steps to goal, mean over the seeds run, at training time on the "
+          f"{args.clock} clock (gpomdp and hql trained {args.ours_seconds:g} s, PPO "
+          f"{args.seconds:g} s; later columns hold a run's last value)")
+    print("| task | method | seeds | " + " | ".join(f"{t:g} s" for t in times)
           + " | returned group (final evaluation) |")
-    print("|---|---|" + "---|" * (len(times) + 1))
+    print("|---|---|---|" + "---|" * (len(times) + 1))
     for name in args.tasks:
-        curves = {m: mean_curve(histories[name, m], times) for m in args.methods}
-        for method, curve in curves.items():
+        curves = {}
+        for method in args.methods:
+            if not histories.get((name, method)):
+                print(f"| {name} | {method} | none | " + " | ".join("-" for _ in times)
+                      + " | not measured |")
+                continue
+            curve = curves[method] = mean_curve(histories[name, method], times)
             found[f"{name} {method}"] = [None if math.isnan(v) else v for v in curve]
             final = finals[name, method]
-            print(f"| {name} | {method} | " + " | ".join(
+            print(f"| {name} | {method} | {len(final)} | " + " | ".join(
                 "-" if math.isnan(v) else f"{v:,.2f}" for v in curve)
                 + f" | {sum(final) / len(final):,.2f} |")
-        for peer in (m for m in args.methods if m in PPO_METHODS):
+        for peer in (m for m in curves if m in PPO_METHODS):
             if "gpomdp" in curves:
                 wins = ["-" if math.isnan(g) else
                         ("yes" if math.isnan(p) or g <= p else "no")
                         for g, p in zip(curves["gpomdp"], curves[peer])]
-                print(f"| {name} | gpomdp <= {peer} | " + " | ".join(wins) + " | |")
+                print(f"| {name} | gpomdp <= {peer} | | " + " | ".join(wins) + " | |")
     return found
 
 

@@ -146,3 +146,30 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     summary, history = deeprl.ensure_table_learner("ring8", "gpomdp", 0, args, tmp_path)
     assert made["gpomdp"].time_clock == "wall" and made["gpomdp"].gpomdp.anneal_start == 0.0
     assert summary["wall_seconds"] == 300.5 and history[0]["wall_seconds"] == 10.0
+
+
+def test_no_train_reports_and_plots_the_finished_runs_it_finds(tmp_path, capsys):
+    out = tmp_path / "runs"
+    for seed, mean in ((0, 8.0), (2, 9.0)):  # seed 1 and every ppo-sb3 run missing
+        folder = out / f"square4-ppo-puffer-seed{seed}"
+        folder.mkdir(parents=True)
+        summary = {"method": "ppo-puffer", "task": "square4", "seed": seed, "seconds": 900.0,
+                   "clock": "cpu", "wall_seconds": 900.0, "steps_to_goal_mean": mean}
+        (folder / "summary.json").write_text(json.dumps(summary))
+        deeprl.rundir.write_history(folder, [
+            {"iteration": 1.0, "wall_seconds": 5.0, "best_steps_mean": 2 * mean},
+            {"iteration": 2.0, "wall_seconds": 400.0, "best_steps_mean": mean}])
+    (out / "square4-ppo-sb3-seed0").mkdir()  # unfinished
+    plot, found = tmp_path / "curves.png", tmp_path / "found.json"
+    assert main(["deeprl", "--tasks", "square4", "line2", "--methods", "ppo-puffer",
+                 "ppo-sb3", "--seeds", "0", "1", "2", "--clock", "cpu", "--no-train",
+                 "--at", "10", "900", "--out", str(out), "--plot", str(plot),
+                 "--json", str(found)]) == 0
+    printed = capsys.readouterr().out
+    assert "square4 ppo-puffer seed 1: no finished run" in printed
+    assert "square4 ppo-sb3 seed 0: no finished run" in printed
+    assert "| square4 | ppo-puffer | 2 | 17.00 | 8.50 | 8.50 |" in printed
+    assert "| square4 | ppo-sb3 | none | - | - | not measured |" in printed
+    assert "| line2 | ppo-puffer | none |" in printed
+    assert plot.stat().st_size > 10_000
+    assert json.loads(found.read_text())["curves"] == {"square4 ppo-puffer": [17.0, 8.5]}
