@@ -42,6 +42,10 @@ that choice's luck (its returned group's final evaluation does not). A learner g
 ``--ours-seconds`` < ``--seconds`` is shown at later times with its value at the end of
 its budget: what a user of it gets at that wall time by training with that budget.
 
+``--no-train``: only the finished runs in ``--out`` are read (a committed set of run
+folders, say): a task, method or seed without one is left out (a line says so; the table
+shows a task and method with none as not measured), and nothing is trained.
+
 ``--obstacles``: the square4 groups (the last training run of each method) are also
 measured in the five Fig. 6 worlds (``world.OBSTACLE_WORLDS``), with the untrained group:
 the paper argues that actor-critic methods assume the environment will not change.
