@@ -47,6 +47,7 @@ QUICK: dict[str, list[str]] = {
     "optimum": ["--world", "3x3", "--seeds", "0", "--iterations", "3",
                 "--out", "{tmp}/optimum"],
     "parallel": ["--steps", "20000", "--repeat", "1", "--skip-runs"],
+    "floor": ["docs/square4-policy.npz", "--episodes", "3", "--ranges", "5", "0"],
     "perturbations": ["--steps", "2000", "--repeat", "1", "--baseline-src", "src",
                       "--processes", "1"],
     "peers": ["--seconds", "0.05", "--repeats", "1", "--no-pogema", "--instances", "1,64"],
