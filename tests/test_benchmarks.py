@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from benchmarks.__main__ import QUICK, main, names
@@ -89,3 +90,21 @@ def test_squares_refuses_bad_counts_before_it_runs(bad, capsys):
         squares.main(["docs/large-groups/squares-2to5.npz", *bad])
     assert exc.value.code == 2
     assert "allowed" in capsys.readouterr().err
+
+
+def test_the_floor_benchmark_lifts_every_row_to_within_its_range():
+    """``benchmarks floor`` lays the learner's floor under a policy: every row within R of
+    its largest entry, the largest entries and the order in a row kept; 0 leaves it be."""
+    from benchmarks.floor import floored
+    from shapeform.policy import Policy
+
+    rng = np.random.default_rng(0)
+    policy = Policy(theta=rng.normal(0.0, 6.0, (1, 6561, 5)), agents=4)
+    for limit in (4.0, 8.0):
+        theta = floored(policy, limit).theta
+        assert np.all(theta.max(-1) - theta.min(-1) <= limit + 1e-12)
+        assert np.array_equal(theta.max(-1), policy.theta.max(-1))
+        assert np.array_equal(theta.argmax(-1), policy.theta.argmax(-1))
+    assert np.array_equal(floored(policy, 0.0).theta, policy.theta)
+    wide = np.ptp(policy.theta, axis=-1) > 4.0
+    assert wide.any() and not np.array_equal(floored(policy, 4.0).theta, policy.theta)

@@ -19,7 +19,7 @@ METHOD_ALIASES = {"magradascent": "gpomdp"}
 so run folders read the same whichever was given."""
 HQL_TIES = ("random", "lowest")
 SELECT_BY = ("eval", "train")
-PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation")
+PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation", "wide-polish")
 """The named presets (``learn.config.PRESETS``): ``shapeform train --preset NAME``."""
 STEP_UNITS = ("largest", "raw")
 CG_RULES = ("pr", "pr+", "steepest")

@@ -445,6 +445,17 @@ restart is another try at the crossing; no polish. Off by default: it changes ev
 measured on line2 in 5x5 only."""
 
 
+WIDE_POLISH = {"polish_range": 12.0}
+"""Issue 25's learner for square4 in 7x7 (``docs/benchmarks.md``, "Deep-RL peers"): the
+defaults, but the polished ascent's floor at range 12 instead of 8. PPO's square4 tables
+lose to the floor: with every row lifted to within 5 of its largest entry they take
+8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.99-8.10
+(``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
+ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85:
+``docs/deeprl/square4-ours-tried.txt``). Off by default: it changes every seeded run that
+polishes, and it is measured on square4 in 7x7 only."""
+
+
 def preset(name: str, **changes: Any) -> TrainConfig:
     """The preset ``name`` as a ``TrainConfig`` (labelled with its name), with ``changes``
     (flat names) over it: explicit settings win."""
@@ -463,7 +474,7 @@ def preset_changes(name: str) -> dict[str, Any]:
 
 def _presets() -> dict[str, TrainConfig]:
     values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN,
-              "continuation": CONTINUATION}
+              "continuation": CONTINUATION, "wide-polish": WIDE_POLISH}
     return {name: TrainConfig.from_flat({**flat, "preset": name}, f"preset {name}")
             for name, flat in values.items()}
 
@@ -472,5 +483,6 @@ PRESETS: dict[str, TrainConfig] = _presets()
 """Named ``TrainConfig`` values: ``defaults`` (our learner), ``paper`` (Algorithm 1 as the
 paper ran it, ``PAPER``), ``v0.1`` (the learner of version 0.1, ``VERSION_0_1``) and
 ``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``) and
-``continuation`` (one ascent along the annealed floor, ``CONTINUATION``). Their task fields
+``continuation`` (one ascent along the annealed floor, ``CONTINUATION``) and
+``wide-polish`` (the polished floor at range 12, ``WIDE_POLISH``). Their task fields
 (shape, world, seed, budget) are the defaults': a run sets them."""
