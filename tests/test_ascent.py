@@ -103,6 +103,38 @@ def test_the_restart_controller_explores_then_polishes_the_best_stalled_ascent()
     assert c.restarts == 3 and c.best_stall == 50.0
 
 
+def test_polish_again_polishes_each_new_lowest_unpolished_stall():
+    """polish_again (issue 25): after the polished ascent stalls, a later ascent that
+    stalls within restart_tol of the lowest unpolished stall is polished too, one above it
+    restarts; the bar survives the checkpoint. Off, the polished stall is the bar and a
+    later unpolished ascent never reaches it (the run polishes once), and the checkpoint
+    has no ``best_rough``."""
+    fresh = lambda: AscentState.fresh(np.ones((1, 2, 5)), 1.0)
+    runs = {}
+    for again in (False, True):
+        c = RestartController(_config(restart_patience=1, restart_tol=0.01, polish_after=1,
+                                      polish_range=12.0, polish_again=again).gpomdp)
+        events: list[str] = []
+        polished = []
+        for k, spg in enumerate((10.0, 9.0, 8.0, 9.5, 8.5, 8.9)):  # 9.0 polished to 8.0
+            if not c.polishing:
+                c.epoch_best = math.inf
+            c.progress(2 * k, spg)
+            out = c.stalled(2 * k + 1, _ascent(spg), fresh, events)
+            polished.append(c.polishing)
+            if again and k == 4:
+                restored = RestartController(c.config)
+                restored.load(c.arrays())
+                assert restored == c and restored.best_rough == 8.5
+        runs[again] = polished, c
+        assert out is not None
+    assert runs[False][0] == [False, True, False, False, False, False]
+    assert runs[True][0] == [False, True, False, False, True, False]
+    assert runs[True][1].best_rough == 8.5 and runs[True][1].best_stall == 8.0
+    assert "best_rough" not in runs[False][1].arrays()
+    assert "best_rough" in runs[True][1].arrays()
+
+
 def test_a_saved_ascent_survives_the_checkpoint():
     c = RestartController(_config(restart_patience=1, polish_after=1).gpomdp)
     c.progress(1, 10.0)

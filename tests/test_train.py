@@ -508,15 +508,18 @@ def test_train_refuses_a_bad_time_clock_in_one_line(tmp_path, capsys, flags, say
 
 
 def test_the_wide_polish_preset_widens_only_the_polished_floor(tmp_path):
-    """``--preset wide-polish`` (issue 25, square4): the defaults but ``polish_range`` 12;
-    the learner's unpolished floor stays at theta_range 5 and the polished one is 12 (8
-    with the defaults); its config.json reads back the same; the CLI takes the name."""
+    """``--preset wide-polish`` (issue 25, square4): the defaults but ``polish_range`` 12
+    and ``polish_again``; the learner's unpolished floor stays at theta_range 5 and the
+    polished one is 12 (8 with the defaults); its config.json reads back the same; the CLI
+    takes the name."""
     from shapeform.learn.config import PRESETS, WIDE_POLISH, preset, preset_changes
 
-    assert preset_changes("wide-polish") == {"polish_range": 12.0, "preset": "wide-polish"}
-    assert WIDE_POLISH == {"polish_range": 12.0} and TrainConfig().gpomdp.polish_range == 8.0
+    assert preset_changes("wide-polish") == {**WIDE_POLISH, "preset": "wide-polish"}
+    assert WIDE_POLISH == {"polish_range": 12.0, "polish_again": True}
+    assert TrainConfig().gpomdp.polish_range == 8.0 and not TrainConfig().gpomdp.polish_again
     config = preset("wide-polish", shape="square4", world="7x7", seed=1)
-    assert config.gpomdp == dataclasses.replace(TrainConfig().gpomdp, polish_range=12.0)
+    assert config.gpomdp == dataclasses.replace(TrainConfig().gpomdp, polish_range=12.0,
+                                                polish_again=True)
     assert PRESETS["wide-polish"].gpomdp.polish_range == 12.0
     assert TrainConfig.from_json(json.loads(json.dumps(config.to_json()))) == config
     task = task_of(config)
@@ -528,4 +531,5 @@ def test_the_wide_polish_preset_widens_only_the_polished_floor(tmp_path):
     assert main(["train", "--preset", "wide-polish", "--shape", "line2", "--world", "3x3",
                  "--iterations", "1", "--out", str(out), "--quiet"]) == 0
     saved = json.loads((out / "config.json").read_text())
-    assert saved["gpomdp"]["polish_range"] == 12.0 and saved["preset"] == "wide-polish"
+    assert saved["gpomdp"]["polish_range"] == 12.0 and saved["gpomdp"]["polish_again"]
+    assert saved["preset"] == "wide-polish"

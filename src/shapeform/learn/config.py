@@ -144,6 +144,11 @@ class GpomdpConfig:
                                   "restart at once)")
     polish_after: int = setting(1, "restarts: polish only after this many restarts (the "
                                 "first ascents explore; then the best stalled one is polished)")
+    polish_again: bool = setting(False, "restarts: after the polished ascent stalls, polish "
+                                 "every later ascent that stalls within restart_tol of the "
+                                 "lowest stall of an unpolished ascent so far (its rivals "
+                                 "are the unpolished ascents, not the polished ones; "
+                                 "--no-polish-again: polish once)")
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
                               "to this many times t_min steps, doubling while the line "
                               "search cannot tell the gradient from its noise")
@@ -445,15 +450,17 @@ restart is another try at the crossing; no polish. Off by default: it changes ev
 measured on line2 in 5x5 only."""
 
 
-WIDE_POLISH = {"polish_range": 12.0}
+WIDE_POLISH = {"polish_range": 12.0, "polish_again": True}
 """Issue 25's learner for square4 in 7x7 (``docs/benchmarks.md``, "Deep-RL peers"): the
-defaults, but the polished ascent's floor at range 12 instead of 8. PPO's square4 tables
-lose to the floor: with every row lifted to within 5 of its largest entry they take
+defaults, but the polished ascent's floor at range 12 instead of 8, and every later ascent
+that stalls within restart_tol of the lowest unpolished stall polished too. PPO's square4
+tables lose to the floor: with every row lifted to within 5 of its largest entry they take
 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.99-8.10
 (``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
 ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85:
-``docs/deeprl/square4-ours-tried.txt``). Off by default: it changes every seeded run that
-polishes, and it is measured on square4 in 7x7 only."""
+``docs/deeprl/square4-ours-tried.txt``); which basin is polished decides the result, so
+each new contender is. Off by default: it changes every seeded run that polishes, and it
+is measured on square4 in 7x7 only."""
 
 
 def preset(name: str, **changes: Any) -> TrainConfig:

@@ -4,13 +4,16 @@ An ascent whose training steps per goal has not improved by ``restart_tol`` in
 ``restart_patience`` iterations has *stalled*. Then, with ``polish_range`` set and at least
 ``polish_after`` restarts behind it, the ascent that stalled lowest so far (this one, or
 one kept in ``saved`` while the first ascents explored) is *polished*: it goes on with the
-lower floor ``polish_range`` under every parameter until it stalls again. Any other stall
-restarts from the initial tables (with ``restart_range``, from the first ascent's point at
-that range instead: the learner keeps it, and ``offset`` says where in its range schedule
-such an ascent begins). The controller keeps the current ascent's progress
-(``epoch_*``), the count of restarts, whether the ascent is polished, the lowest stall
-and the saved ascent; its checkpoint arrays are ``epoch``, ``epoch_best``, ``polishing``
-and ``saved_<key>`` (``conjpomdp.SEARCH_KEYS``).
+lower floor ``polish_range`` under every parameter until it stalls again. With
+``polish_again``, a later ascent is polished too when it stalls within ``restart_tol`` of
+the lowest stall of an unpolished ascent (``best_rough``), so a run polishes each new
+contender, not only the first. Any other stall restarts from the initial tables (with
+``restart_range``, from the first ascent's point at that range instead: the learner keeps
+it, and ``offset`` says where in its range schedule such an ascent begins). The
+controller keeps the current ascent's progress (``epoch_*``), the count of restarts,
+whether the ascent is polished, the lowest stall and the saved ascent; its checkpoint
+arrays are ``epoch``, ``epoch_best``, ``polishing``, ``saved_<key>``
+(``conjpomdp.SEARCH_KEYS``) and, with ``polish_again``, ``best_rough``.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ class RestartController:
     polishing: bool = False
     best_stall: float = math.inf
     """the lowest training steps per goal at which an ascent (polished or not) stalled"""
+    best_rough: float = math.inf
+    """the lowest at which an unpolished ascent stalled (``polish_again``'s bar)"""
     polish_start: int = 0
     """the iteration before the polished ascent's first polished one"""
     offset: int = 0
@@ -72,6 +77,8 @@ class RestartController:
         c = self.config
         best = self.best_stall
         self.best_stall = min(best, self.epoch_best)    # a polished stall sets the bar too
+        if c.polish_again and not self.polishing:   # ... unless unpolished ones set it
+            best, self.best_rough = self.best_rough, min(self.best_rough, self.epoch_best)
         if self.polishing or not c.polish_range:
             return self._restart(iteration, ascent, fresh, events)
         if self.restarts < c.polish_after:      # still exploring: keep the best, restart
@@ -114,6 +121,8 @@ class RestartController:
                                    self.restarts, self.polish_start, self.offset],
                                   dtype=np.int64),
                 "epoch_best": np.array([self.epoch_best, self.best_stall]),
+                **({"best_rough": np.array(self.best_rough)} if self.config.polish_again
+                   else {}),
                 "polishing": np.array(self.polishing),
                 **{f"saved_{k}": v for k, v in saved.items()}}
 
@@ -126,6 +135,8 @@ class RestartController:
             self.polish_start = epoch[3] if len(epoch) > 3 else self.epoch_best_iteration
             self.offset = epoch[4] if len(epoch) > 4 else 0
             self.epoch_best, self.best_stall = (float(v) for v in arrays["epoch_best"])
+            # polish_again's bar (a checkpoint made without it has none: none yet)
+            self.best_rough = float(arrays["best_rough"]) if "best_rough" in arrays else math.inf
             self.polishing = bool(arrays["polishing"])
         self.saved = (AscentState.from_arrays(arrays, prefix="saved_")
                       if all(f"saved_{k}" in arrays for k in SEARCH_KEYS) else None)
