@@ -98,7 +98,7 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
                750, 900)
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
-OURS_SETTINGS: dict[str, dict[str, object]] = {"square4": {"preset": "wide-polish"}}
+OURS_SETTINGS: dict[str, dict[str, object]] = {}
 """Task name -> settings of our gradient ascent (``gpomdp``) on that task, by flat name
 (``shapeform train --help``), laid over ``benchmarks.anytime.METHODS["gpomdp"]`` (on
 ``square16``: over the curriculum's ``[config]``, every stage). A ``"preset"`` entry lays

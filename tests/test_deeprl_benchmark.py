@@ -174,11 +174,3 @@ def test_no_train_reports_and_plots_the_finished_runs_it_finds(tmp_path, capsys)
     assert plot.stat().st_size > 10_000
     assert json.loads(found.read_text())["curves"] == {"square4 ppo-puffer": [17.0, 8.5]}
 
-
-def test_square4_runs_our_learner_with_the_wide_polished_floor():
-    """Issue 25: on square4 the benchmark's gradient ascent is ``--preset wide-polish``
-    (the polished floor at range 12, each new contender polished), every other task the
-    defaults."""
-    assert deeprl.ours_settings("square4") == {"polish_range": 12.0, "polish_again": True,
-                                               "preset": "wide-polish"}
-    assert deeprl.ours_settings("ring8") == {}

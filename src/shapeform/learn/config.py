@@ -451,16 +451,17 @@ measured on line2 in 5x5 only."""
 
 
 WIDE_POLISH = {"polish_range": 12.0, "polish_again": True}
-"""Issue 25's learner for square4 in 7x7 (``docs/benchmarks.md``, "Deep-RL peers"): the
-defaults, but the polished ascent's floor at range 12 instead of 8, and every later ascent
-that stalls within restart_tol of the lowest unpolished stall polished too. PPO's square4
-tables lose to the floor: with every row lifted to within 5 of its largest entry they take
-8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.99-8.10
+"""A learner tried for square4 in 7x7 (issue 25; ``docs/benchmarks.md``, "Deep-RL peers"):
+the defaults, but the polished ascent's floor at range 12 instead of 8, and every later
+ascent that stalls within restart_tol of the lowest unpolished stall polished too. PPO's
+square4 tables lose to the floor: with every row lifted to within 5 of its largest entry
+they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.99-8.10
 (``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
-ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85:
-``docs/deeprl/square4-ours-tried.txt``); which basin is polished decides the result, so
-each new contender is. Off by default: it changes every seeded run that polishes, and it
-is measured on square4 in 7x7 only."""
+ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85).
+Measured on seed 0 only (``docs/deeprl/square4-ours-tried.txt``): 8.19 on Table I's 10,000
+starts after 300 CPU s (Table I's group: 8.21), so it does **not** beat PPO, and
+``benchmarks.deeprl`` keeps the defaults. Off by default: it changes every seeded run
+that polishes."""
 
 
 def preset(name: str, **changes: Any) -> TrainConfig:
