@@ -455,7 +455,7 @@ WIDE_POLISH = {"polish_range": 12.0, "polish_again": True}
 the defaults, but the polished ascent's floor at range 12 instead of 8, and every later
 ascent that stalls within restart_tol of the lowest unpolished stall polished too. PPO's
 square4 tables lose to the floor: with every row lifted to within 5 of its largest entry
-they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.99-8.10
+they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.98-8.10
 (``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
 ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85).
 Measured on seed 0 only (``docs/deeprl/square4-ours-tried.txt``): 8.19 on Table I's 10,000
