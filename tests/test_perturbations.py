@@ -330,6 +330,24 @@ def test_sensor_errors_misread_the_measured_share_of_cells(content, field, read_
     assert abs(hits / trials - 0.2) < 0.008  # >= 100,000 cells: sd 0.0013
 
 
+def test_the_fast_reading_table_is_the_contracts_misreading():
+    """``noise._READ4`` (4 cells' code from their contents and error bits) is
+    ``rules.misread`` cell by cell, for every choice of the contents that are misread."""
+    from shapeform.kernels.noise import _READ4
+    from shapeform.kernels.rules import misread
+
+    for m in range(8):
+        limits = tuple(1 if (m >> c) & 1 else 0 for c in range(3))  # number 0 < 1: misread
+        for e in range(16):
+            for b in range(256):
+                cells = [(b >> (2 * k)) & 3 for k in range(4)]
+                if 3 in cells:
+                    continue  # no cell holds content 3
+                want = sum(misread(c, 0 if (e >> k) & 1 else 1, limits) * 3**k
+                           for k, c in enumerate(cells))
+                assert _READ4[4096 * m + 256 * e + b] == want
+
+
 # --- all off: today's runs, bit for bit --------------------------------------------------
 
 def test_all_off_is_todays_run():

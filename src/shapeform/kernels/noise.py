@@ -16,9 +16,14 @@ Sensor errors: every agent still draws 2 x 64 bits, a 16-bit number per cell, an
 of content ``c`` is misread iff its number is below ``rules.sensor_thresholds[c]``. When
 every nonzero threshold is the same ``T <= 2**15`` (one error rate, or one kind of error
 on), ``read_fast`` finds the cells below ``T`` for the 8 numbers at once (a lane-wise
-compare in the two 64-bit words), masks the cells whose content has no error, and flips
-the rest in a 2-bit-per-cell copy of the observation, whose code it then reads from a
-table: the same reading as ``read_cells``, which serves every other case.
+compare in the two 64-bit words, 4 error bits a word) and reads the code of 4 cells at a
+time from one table, ``_READ4``, indexed by those 4 cells' contents (2 bits each) and
+their 4 error bits, in the part of the table for the contents that are misread: the
+same reading as ``read_cells``, which serves every other case.
+
+Step 2 tests the perturbations that are on first (``if slips and ...``): an agent's own
+conditions (frozen, waiting, a move) are random, and a test on them before the
+always-false one of a perturbation that is off was a mispredicted branch an agent.
 """
 
 from __future__ import annotations
@@ -43,14 +48,31 @@ _UNIT53 = 9007199254740992.0  # 2**53: a draw's top 53 bits are uniform01's nume
 _ALL53 = np.uint64(1) << np.uint64(53)
 _TOP = np.uint64(0x8000800080008000)  # the top bit of each 16-bit lane
 _LANES = np.uint64(0x0001000100010001)  # 1 in each 16-bit lane
-_GATHER = np.uint64((1 << 48) | (1 << 34) | (1 << 20) | (1 << 6))
+_GATHER = np.uint64((1 << 48) | (1 << 33) | (1 << 18) | (1 << 3))
 _S15 = np.uint64(15)
 _S48 = np.uint64(48)
-_EVEN = np.int64(0x5555)  # the low bit of each 2-bit cell of a packed observation
 _FAST_LIMIT = 0x8000
-_BASE3 = np.array([sum(((b >> (2 * k)) & 3) * 3**k for k in range(4)) for b in range(256)],
-                  dtype=np.int64)
-"""The observation code of 4 cells packed 2 bits each (cell ``k`` at bits ``2k, 2k+1``)."""
+
+
+def _read_table() -> np.ndarray:
+    """``_READ4``: for each choice ``m`` of the contents that are misread (bit 0 empty, bit 1
+    agent, bit 2 blocked), each 4 error bits ``e`` and each 4 cells packed 2 bits each
+    ``b`` (cell ``k`` at bits ``2k, 2k+1``), at ``4096 m + 256 e + b``, the observation code
+    of those 4 cells as read: cell ``k`` flipped iff bit ``k`` of ``e`` is set and its
+    content is misread (an empty cell to an agent, an agent or a wall to empty). A packed
+    content 3 never occurs; it is taken as blocked."""
+    m = np.arange(8)[:, None, None]
+    e = np.arange(16)[None, :, None]
+    b = np.arange(256)[None, None, :]
+    code = np.zeros((8, 16, 256), dtype=np.int64)
+    for k in range(4):
+        c = np.minimum((b >> (2 * k)) & 3, 2)
+        flip = ((e >> k) & 1 & (m >> c)) == 1
+        code += np.where(flip, (c == 0).astype(np.int64), c) * 3**k
+    return code.astype(np.uint8).ravel()
+
+
+_READ4 = _read_table()
 
 
 @njit(cache=True, inline="always")
@@ -72,18 +94,18 @@ def act_setting(perturb):
 
 @njit(cache=True)
 def sensor_setting(perturb, uniform):
-    """Step 1's perturbations as ``(reads, fast, lanes, cells, thresholds)``: ``reads`` iff
+    """Step 1's perturbations as ``(reads, fast, lanes, table, thresholds)``: ``reads`` iff
     the agents draw for their readings (sensor errors on, a policy that reads);
     ``thresholds`` ``rules.sensor_thresholds``; ``fast`` iff ``read_fast`` applies (every
     nonzero threshold the same ``T <= 2**15``), ``lanes`` ``T`` in each 16-bit lane and
-    ``cells`` the contents (empty, agent, blocked) that are misread, as ``_EVEN`` or 0."""
+    ``table`` the offset in ``_READ4`` of the contents (empty, agent, blocked) misread."""
     thresholds = sensor_thresholds(perturb)
     ghost, miss, wall = thresholds
     top = max(ghost, max(miss, wall))
     fast = (top <= _FAST_LIMIT and (ghost == 0 or ghost == top) and (miss == 0 or miss == top)
             and (wall == 0 or wall == top))
-    cells = (_EVEN * np.int64(ghost > 0), _EVEN * np.int64(miss > 0), _EVEN * np.int64(wall > 0))
-    return (senses_noise(perturb) and not uniform, fast, np.uint64(top) * _LANES, cells,
+    table = 4096 * (np.int64(ghost > 0) + 2 * np.int64(miss > 0) + 4 * np.int64(wall > 0))
+    return (senses_noise(perturb) and not uniform, fast, np.uint64(top) * _LANES, table,
             thresholds)
 
 
@@ -112,36 +134,36 @@ def sense(grid, p, nbr, perturb, state):
 
 @njit(cache=True, inline="always")
 def below_lanes(bits, lanes):
-    """The cells (bits 0, 2, 4, 6) of the 16-bit lanes of ``bits`` below ``lanes``'s (each
-    at most 2**15: then no lane borrows from the next)."""
+    """The 16-bit lanes of ``bits`` below ``lanes``'s (each at most 2**15: then no lane
+    borrows from the next), as 4 bits (bit ``k`` for lane ``k``, the lowest 16 bits)."""
     low = ~(((bits | _TOP) - lanes) | bits) & _TOP
-    return np.int64((((low >> _S15) * _GATHER) >> _S48) & np.uint64(0x55))
+    return (((low >> _S15) * _GATHER) >> _S48) & np.uint64(0xF)
 
 
 @njit(cache=True, forceinline=True)
-def observe_packed(grid, p, nbr):
-    """The contents of the 8 observed cells, 2 bits each (cell ``k`` at bits ``2k``)."""
-    packed = 0
-    for k in range(8):
-        packed |= np.int64(grid[np.uint64(p + nbr[k])]) << (2 * k)  # unsigned: no wraparound
+def observe_packed(grid, p, nbr, first):
+    """The contents of 4 observed cells, cells ``first`` to ``first + 3``, 2 bits each (cell
+    ``first + k`` at bits ``2k``), as uint64."""
+    packed = np.uint64(0)
+    for k in range(4):
+        # unsigned: no wraparound test
+        packed |= np.uint64(grid[np.uint64(p + nbr[first + k])]) << np.uint64(2 * k)
     return packed
 
 
 @njit(cache=True, forceinline=True)
-def read_fast(grid, p, nbr, lanes, cells, state):
-    """``read_cells``'s reading when ``sensor_setting`` says ``fast``: the same 2 draws, the
-    cells whose number is below the one threshold and whose content is misread flipped (an
-    empty cell to an agent, an agent or a wall to empty) in the packed observation."""
+def read_fast(grid, p, nbr, lanes, table, state):
+    """``read_cells``'s reading when ``sensor_setting`` says ``fast``: the same 2 draws; the
+    cells whose number is below the one threshold, with their contents, index
+    ``_READ4`` (``table``: the part for the contents misread), 4 cells a lookup."""
     first = next_u64(state)
     second = next_u64(state)
-    packed = observe_packed(grid, p, nbr)
-    agent = packed & _EVEN
-    wall = (packed >> 1) & _EVEN
-    empty = ~(packed | (packed >> 1)) & _EVEN
-    flip = ((below_lanes(first, lanes) | (below_lanes(second, lanes) << 8))
-            & ((empty & cells[0]) | (agent & cells[1]) | (wall & cells[2])))
-    packed = (packed & ~(flip * 3)) | (flip & empty)
-    return _BASE3[packed & 0xFF] + 81 * _BASE3[packed >> 8]
+    base = np.uint64(table)
+    low = _READ4[base + (below_lanes(first, lanes) << np.uint64(8))
+                 + observe_packed(grid, p, nbr, 0)]
+    high = _READ4[base + (below_lanes(second, lanes) << np.uint64(8))
+                  + observe_packed(grid, p, nbr, 4)]
+    return np.int64(low) + 81 * np.int64(high)
 
 
 @njit(cache=True, forceinline=True)
@@ -149,12 +171,12 @@ def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
     """Step 1 under perturbations (``sensing``: ``sensor_setting``'s): ``choose_actions``
     unless the agents read with errors; then agent after agent its reading (2 draws) and
     its action draw."""
-    reads, fast, lanes, cells, thresholds = sensing
+    reads, fast, lanes, table, thresholds = sensing
     if reads:
         shared = cum.shape[0] == 1
         for i in range(pos.shape[0]):
             if fast:
-                y = read_fast(grid, pos[i], nbr, lanes, cells, state)
+                y = read_fast(grid, pos[i], nbr, lanes, table, state)
             else:
                 y = read_cells(grid, pos[i], nbr, thresholds, state)
             obs[i] = y
@@ -183,9 +205,9 @@ def act_agents(grid, pos, actions, moves, frozen, state, acting):
             if stalls and (next_u64(state) >> _S11) < stall_below:
                 frozen[i] = stall_steps - 1
                 wait = True
-            if not wait and idles and (next_u64(state) >> _S11) >= idle_from:
+            if idles and not wait and (next_u64(state) >> _S11) >= idle_from:
                 wait = True
-            if not wait and a != 4 and slips and (next_u64(state) >> _S11) < slip_below:
+            if slips and not wait and a != 4 and (next_u64(state) >> _S11) < slip_below:
                 wait = True
         if wait:
             a = 4
