@@ -12,7 +12,14 @@ import pytest
 from shapeform.learn import run as runmod
 from shapeform.learn.ascent import MaGradAscent
 from shapeform.learn.config import TrainConfig
-from shapeform.learn.conjpomdp import SEARCH_KEYS, AscentState, Search, conjpomdp_step, point
+from shapeform.learn.conjpomdp import (
+    SEARCH_KEYS,
+    AscentState,
+    Search,
+    conjpomdp_step,
+    held,
+    point,
+)
 from shapeform.learn.gpomdp import GpomdpEstimator
 from shapeform.learn.restarts import RestartController
 from shapeform.learn.tschedule import TSchedule
@@ -147,6 +154,43 @@ def test_a_saved_ascent_survives_the_checkpoint():
     empty = RestartController(c.config)
     empty.load({})                      # version 0.1: no restarts
     assert empty == RestartController(c.config)
+
+
+def test_the_projected_direction_leaves_out_what_the_floor_holds():
+    """floor_mask: a row's largest entries lose a positive direction, entries at the floor
+    (range 4 under the largest) a negative one; every other entry keeps its own. Along
+    what is left, a point moves every entry the floor lets move, as far as the
+    direction says, and never one it holds."""
+    theta = np.array([[[3.0, -1.0, 0.5, 3.0, 2.0], [0.0, 0.0, 0.0, 0.0, 0.0]]])
+    d = np.array([[[1.0, -2.0, 0.5, -1.0, 1.5], [1.0, -1.0, 2.0, -0.5, 0.0]]])
+    kept = held(d, theta, 4.0)
+    assert kept[0, 0].tolist() == [0.0, 0.0, 0.5, -1.0, 1.5]  # largest up, floor down: out
+    assert kept[0, 1].tolist() == [0.0, -1.0, 0.0, -0.5, 0.0]  # a flat row: only down
+    assert np.array_equal(held(-d, theta, 4.0)[0, 0], [-1.0, 2.0, -0.5, 0.0, -1.5])
+    moved = point(theta, 0.5, kept, 4.0)
+    assert np.array_equal(moved - theta, 0.5 * kept)          # nothing lifted or clipped
+    full = point(theta, 0.5, d, 4.0)
+    assert full[0, 0, 1] == full[0, 0, 0] - 4.0 and full[0, 0, 0] == 3.5   # d: all lifted
+
+
+def test_floor_mask_changes_only_the_search_direction_and_is_off_by_default():
+    """Off (the default), a seeded ascent is the plain one; on, the same seed's first
+    search moves along the projected direction: from the flat tables of ones it only
+    lowers entries (every entry is a row's largest), where the plain search raises some."""
+    assert TrainConfig().gpomdp.floor_mask is False
+    runs = {}
+    for mask in (False, True):
+        config = _config(anneal_start=0.5, theta_range=8.0, estimate_steps=5_000,
+                         floor_mask=mask)
+        learner = MaGradAscent(runmod.task_of(config), config)
+        learner.iterate()
+        runs[mask] = learner.theta.copy()
+    plain = _config(anneal_start=0.5, theta_range=8.0, estimate_steps=5_000)
+    again = MaGradAscent(runmod.task_of(plain), plain)
+    again.iterate()
+    assert np.array_equal(again.theta, runs[False])
+    assert np.any(runs[False] > 1.0) and np.all(runs[True] <= 1.0)
+    assert np.any(runs[True] < 1.0)
 
 
 def test_an_annealed_floor_widens_from_its_start_and_from_the_initial_tables(tmp_path):

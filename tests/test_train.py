@@ -419,6 +419,28 @@ def test_the_continuation_preset_round_trips_and_bad_slow_zones_are_refused(tmp_
     assert not (tmp_path / "bad").exists()
 
 
+def test_the_projected_preset_round_trips_and_its_flag_is_a_switch(tmp_path):
+    """``--preset projected`` (issue 25): the annealed floor, projected searches and
+    restarts; the defaults keep floor_mask off; its config.json reads back the same;
+    ``--floor-mask`` is the one switch (``--no-floor-mask`` wins over the preset)."""
+    from shapeform.learn.config import PROJECTED, preset, preset_changes
+
+    config = preset("projected", shape="line2", world="5x5", seed=3)
+    assert all(config.flat()[k] == v for k, v in PROJECTED.items())
+    defaults = TrainConfig().flat()
+    assert preset_changes("projected") == {
+        **{k: v for k, v in PROJECTED.items() if defaults[k] != v}, "preset": "projected"}
+    assert "floor_mask" in preset_changes("projected")
+    assert TrainConfig.from_json(json.loads(json.dumps(config.to_json()))) == config
+    out = tmp_path / "run"
+    assert main(["train", "--preset", "projected", "--no-floor-mask", "--shape", "line2",
+                 "--world", "3x3", "--iterations", "1", "--estimate-steps", "2000",
+                 "--out", str(out), "--quiet"]) == 0
+    saved = rundir.read_config(out)
+    assert saved.preset == "projected" and saved.gpomdp.floor_mask is False
+    assert saved.gpomdp.anneal_start == 0.5
+
+
 def test_the_readings_of_algorithm_1_change_the_search_as_documented(monkeypatch):
     """``step_reuse`` off: every search starts at step0; ``refresh all``: the estimate after
     an agent's search updates every agent's g; ``step_unit raw``: step0 is the multiple

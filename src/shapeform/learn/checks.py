@@ -19,7 +19,8 @@ METHOD_ALIASES = {"magradascent": "gpomdp"}
 so run folders read the same whichever was given."""
 HQL_TIES = ("random", "lowest")
 SELECT_BY = ("eval", "train")
-PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation", "wide-polish")
+PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation", "wide-polish",
+                "projected")
 """The named presets (``learn.config.PRESETS``): ``shapeform train --preset NAME``."""
 STEP_UNITS = ("largest", "raw")
 CG_RULES = ("pr", "pr+", "steepest")

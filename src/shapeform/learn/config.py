@@ -35,6 +35,7 @@ from shapeform.learn.checks import (
     TIME_CLOCKS,
     check,
 )
+from shapeform.learn.tuned import CONTINUATION, PROJECTED, WIDE_POLISH
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
 from shapeform.perturbations import PerturbationSettings as Noise
@@ -113,6 +114,10 @@ class GpomdpConfig:
                         "inside a line search")
     theta_range: float = setting(5.0, "keep every row's parameters within this of the row's "
                                  "largest (a floor under every action's probability; 0: off)")
+    floor_mask: bool = setting(False, "theta_range: the line search's direction leaves out "
+                               "the entries the floor holds: a row's largest entry that it "
+                               "would raise, an entry at the floor that it would lower "
+                               "(projected ascent, as in a box; off: the paper's direction)")
     anneal_start: float = setting(0.0, "an ascent's theta_range starts here (at least its "
                                   "tables' widest row) and widens by anneal_rate an iteration "
                                   "to theta_range (polished: to polish_range); 0: off")
@@ -267,8 +272,8 @@ class TrainConfig:
     perturbations: Noise = field(default_factory=Noise)
     # --- the preset it started from: a label (its values are the fields above)
     preset: str = setting("", "start from a named preset's values (defaults, paper, v0.1, "
-                          "one-chain, continuation; explicit flags override them): "
-                          "learn.config.PRESETS",
+                          "one-chain, continuation, wide-polish, projected; explicit flags "
+                          "override them): learn.config.PRESETS",
                           compare=False)
     # --- execution: changes no number (not compared; may change on --resume)
     backend: str = setting("serial", "where estimates and evaluations run: serial, processes "
@@ -438,32 +443,6 @@ fell into a near-deadlock that 1 % of starts reach). These readings reproduce Fi
 (``docs/reproduction/fidelity``: reading N)."""
 
 
-CONTINUATION = {"anneal_start": 0.5, "anneal_rate": 0.1, "anneal_slow_from": 4.3,
-                "anneal_slow_to": 5.3, "anneal_slow_rate": 0.01, "theta_range": 8.0,
-                "restart_range": 4.2, "restart_patience": 30, "polish_range": 0.0}
-"""Issue 25's learner for line2 in 5x5 (``docs/optimum/README.md``): the floor's range
-widens from 0.5 to 8 (the defaults' polished range) by 0.1 an iteration, ten times slower
-between 4.3 and 5.3, where line2's ascents leave the optimum's basin for one 1.8 % above
-it; an ascent at range 8 that stalls (30 iterations) starts over from the first
-ascent's point at range 4.2, before the basins part, with fresh streams, so that each
-restart is another try at the crossing; no polish. Off by default: it changes every seeded run, and it is
-measured on line2 in 5x5 only."""
-
-
-WIDE_POLISH = {"polish_range": 12.0, "polish_again": True}
-"""A learner tried for square4 in 7x7 (issue 25; ``docs/benchmarks.md``, "Deep-RL peers"):
-the defaults, but the polished ascent's floor at range 12 instead of 8, and every later
-ascent that stalls within restart_tol of the lowest unpolished stall polished too. PPO's
-square4 tables lose to the floor: with every row lifted to within 5 of its largest entry
-they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.98-8.10
-(``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
-ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85).
-Measured on seed 0 only (``docs/deeprl/square4-ours-tried.txt``): 8.19 on Table I's 10,000
-starts after 300 CPU s (Table I's group: 8.21), so it does **not** beat PPO, and
-``benchmarks.deeprl`` keeps the defaults. Off by default: it changes every seeded run
-that polishes."""
-
-
 def preset(name: str, **changes: Any) -> TrainConfig:
     """The preset ``name`` as a ``TrainConfig`` (labelled with its name), with ``changes``
     (flat names) over it: explicit settings win."""
@@ -482,7 +461,8 @@ def preset_changes(name: str) -> dict[str, Any]:
 
 def _presets() -> dict[str, TrainConfig]:
     values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN,
-              "continuation": CONTINUATION, "wide-polish": WIDE_POLISH}
+              "continuation": CONTINUATION, "wide-polish": WIDE_POLISH,
+              "projected": PROJECTED}
     return {name: TrainConfig.from_flat({**flat, "preset": name}, f"preset {name}")
             for name, flat in values.items()}
 
@@ -491,6 +471,7 @@ PRESETS: dict[str, TrainConfig] = _presets()
 """Named ``TrainConfig`` values: ``defaults`` (our learner), ``paper`` (Algorithm 1 as the
 paper ran it, ``PAPER``), ``v0.1`` (the learner of version 0.1, ``VERSION_0_1``) and
 ``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``) and
-``continuation`` (one ascent along the annealed floor, ``CONTINUATION``) and
-``wide-polish`` (the polished floor at range 12, ``WIDE_POLISH``). Their task fields
+``continuation`` (one ascent along the annealed floor, ``CONTINUATION``),
+``wide-polish`` (the polished floor at range 12, ``WIDE_POLISH``) and ``projected`` (the
+annealed floor with projected line searches, and restarts: ``PROJECTED``). Their task fields
 (shape, world, seed, budget) are the defaults': a run sets them."""

@@ -82,6 +82,18 @@ def point(theta0: np.ndarray, s: float, direction: np.ndarray, limit: float) -> 
     return theta
 
 
+def held(direction: np.ndarray, theta: np.ndarray, limit: float) -> np.ndarray:
+    """``direction`` without the entries that the floor of range ``limit`` holds at
+    ``theta`` (``floor_mask``): each row's largest entries where it is positive (raising
+    the largest lifts the rest with it, through the floor, or sharpens the row: no step
+    along the box the floor leaves) and the entries at the floor where it is negative."""
+    top = theta.max(axis=-1, keepdims=True)
+    tol = 1e-9 * np.maximum(1.0, np.abs(top))
+    out = (((theta >= top - tol) & (direction > 0))
+           | ((theta <= top - limit + tol) & (direction < 0)))
+    return np.where(out, 0.0, direction)
+
+
 def start(ascent: AscentState, config: GpomdpConfig, estimate: EstimateFn, first: int,
           goals: float) -> None:
     """CONJPOMDP's ``g = GRAD(theta); h = g``: the first estimate at ``ascent.theta``, of
@@ -163,8 +175,8 @@ def conjpomdp_step(ascent: AscentState, block: list[int], n_steps: int, search: 
     update of ``g`` and ``h`` for the tables ``search.refresh`` names. Moves ``ascent``;
     counts what happened in ``tally`` (probes, resets, caps, backtracks, stays) and
     ``events``."""
-    result, est = _gsearch(ascent, block, n_steps, search, tally, events)
-    length = result.step * float(np.abs(ascent.h[block]).max(initial=0.0))
+    result, est, scale = _gsearch(ascent, block, n_steps, search, tally, events)
+    length = result.step * scale
     for j in search.refresh:
         h_new, _, reset = polak_ribiere(ascent.g[j], ascent.h[j], est.grad[j],
                                         search.config.cg_rule)
@@ -178,17 +190,21 @@ def conjpomdp_step(ascent: AscentState, block: list[int], n_steps: int, search: 
 
 
 def _gsearch(ascent: AscentState, block: list[int], n_steps: int, search: Search,
-             tally: Counter, events: list[str]) -> tuple[SearchResult, Estimate]:
-    """GSEARCH along ``h`` on ``block``, then the estimate at the chosen point."""
+             tally: Counter, events: list[str]) -> tuple[SearchResult, Estimate, float]:
+    """GSEARCH along ``h`` on ``block`` (with ``floor_mask``, less what the floor holds),
+    then the estimate at the chosen point; also the direction's largest entry."""
     c = search.config
     it, k = search.key
     direction = np.zeros_like(ascent.theta)
     direction[block] = ascent.h[block]
-    scale = float(np.abs(direction).max(initial=0.0))
     theta0 = ascent.theta
+    if c.floor_mask and search.limit > 0:
+        direction = held(direction, theta0, search.limit)
+    scale = float(np.abs(direction).max(initial=0.0))
     if scale == 0.0:
         tally["stays"] += 1
-        return SearchResult(0.0, None, None), search.estimate(theta0, n_steps, (it, k, 0), None)
+        return (SearchResult(0.0, None, None),
+                search.estimate(theta0, n_steps, (it, k, 0), None), scale)
     probes = _Probes(search, theta0, direction, n_steps, 1.0 / ascent.steps_per_goal)
     unit = scale if c.step_unit == "largest" else 1.0
     length = float(ascent.step_len[block[0]]) if c.step_reuse else float(c.step0)
@@ -218,4 +234,4 @@ def _gsearch(ascent: AscentState, block: list[int], n_steps: int, search: Search
         tally["stays"] += 1
         new_len = max(length / 4, c.step_min)
     ascent.step_len[block] = new_len
-    return result, est
+    return result, est, scale
