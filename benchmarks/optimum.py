@@ -5,6 +5,7 @@
     python -m benchmarks optimum --steps 130000000        # a fixed budget instead
     python -m benchmarks optimum --seeds 13 --set anneal_start=0
     python -m benchmarks optimum --steps 130000000 --preset continuation
+    python -m benchmarks optimum --steps 130000000 --preset projected   # 20 of 20
 
 Every run is a real ``learn.run.Run`` (the defaults of ``shapeform train``, or a
 ``--preset``'s values, with ``--set`` changes) in ``--out``; after every iteration the current iterate's exact steps to
