@@ -1,4 +1,4 @@
-import sys, numpy as np
+import os, sys, numpy as np
 from threadpoolctl import threadpool_limits
 from shapeform.exact import build_chain
 from shapeform.exact.optimize import descend, parametrisation
@@ -10,15 +10,9 @@ from shapeform.learn.learner import make_learner
 from shapeform.learn.run import task_of
 
 seed = int(sys.argv[1])
-stages = [0.5, 1, 2, 3, 4]; ends = np.cumsum([15] * 5)
-def rng_of(n):
-    k = int(np.searchsorted(ends, n, side="right")); return stages[min(k, len(stages) - 1)]
-cfg = TrainConfig.from_flat({"shape": "line2", "world": "5x5", "seed": seed, "anneal_start": 0.5, "theta_range": 8, "restart_patience": 0, "polish_range": 0})
-task = task_of(cfg); chain = build_chain(task); param = parametrisation(chain, True)
-L = make_learner(task, cfg); L.theta_range = rng_of
-for i in range(int(ends[-1])): L.iterate()
-th = L.theta[:1, chain.codes, :].copy()
-seen = np.zeros(th.shape[1], bool); seen[param.code_of] = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from r4point import r4_point
+task, chain, param, th, seen = r4_point(seed)
 def visits(probs):
     sol = solve(chain, probs, "auto"); d = np.zeros(probs.shape[1])
     for i in range(chain.n_agents): d += np.bincount(chain.obs_index[:, i], weights=sol.u, minlength=probs.shape[1])

@@ -1,5 +1,5 @@
 # exact floor-projected gradient flow from the staged learner's iterate at the end of stage r4
-import json, sys, time
+import json, os, sys, time
 import numpy as np
 from threadpoolctl import threadpool_limits
 from shapeform.exact import build_chain, exact_steps
@@ -9,15 +9,9 @@ from shapeform.learn.config import TrainConfig
 from shapeform.learn.learner import make_learner
 from shapeform.learn.run import task_of
 mode = sys.argv[5]; seed = int(sys.argv[1]); limits = [float(x) for x in sys.argv[2].split(",")]; lr = float(sys.argv[3]); nsteps = int(sys.argv[4])
-stages = [0.5, 1, 2, 3, 4]; ends = np.cumsum([15] * 5)
-def rng_of(n):
-    k = int(np.searchsorted(ends, n, side="right")); return stages[min(k, len(stages) - 1)]
-cfg = TrainConfig.from_flat({"shape": "line2", "world": "5x5", "seed": seed, "anneal_start": 0.5, "theta_range": 8, "restart_patience": 0, "polish_range": 0})
-task = task_of(cfg); chain = build_chain(task); param = parametrisation(chain, True)
-L = make_learner(task, cfg); L.theta_range = rng_of
-for i in range(int(ends[-1])): L.iterate()
-th = L.theta[:1, chain.codes, :].copy()
-seen = np.zeros(th.shape[1], bool); seen[param.code_of] = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from r4point import r4_point
+task, chain, param, th, seen = r4_point(seed)
 with threadpool_limits(1):
     for lim in limits:
         for k in range(nsteps):

@@ -1,5 +1,5 @@
 # from the staged learner's r4 iterate: converge exactly at r4 (box 2, L-BFGS-B), then first-order floor flow at lim 8 (or continuous widening)
-import sys, numpy as np
+import os, sys, numpy as np
 from threadpoolctl import threadpool_limits
 from shapeform.exact import build_chain
 from shapeform.exact.optimize import descend, parametrisation
@@ -10,15 +10,9 @@ from shapeform.learn.config import TrainConfig
 from shapeform.learn.learner import make_learner
 from shapeform.learn.run import task_of
 seed = int(sys.argv[1]); conv = float(sys.argv[2]); widen = float(sys.argv[3]); nsteps = int(sys.argv[4])
-stages = [0.5, 1, 2, 3, 4]; ends = np.cumsum([15] * 5)
-def rng_of(n):
-    k = int(np.searchsorted(ends, n, side="right")); return stages[min(k, len(stages) - 1)]
-cfg = TrainConfig.from_flat({"shape": "line2", "world": "5x5", "seed": seed, "anneal_start": 0.5, "theta_range": 8, "restart_patience": 0, "polish_range": 0})
-task = task_of(cfg); chain = build_chain(task); param = parametrisation(chain, True)
-L = make_learner(task, cfg); L.theta_range = rng_of
-for i in range(int(ends[-1])): L.iterate()
-th = L.theta[:1, chain.codes, :].copy()
-seen = np.zeros(th.shape[1], bool); seen[param.code_of] = True
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from r4point import r4_point
+task, chain, param, th, seen = r4_point(seed)
 with threadpool_limits(1):
     x = param.free(th - th.max(axis=2, keepdims=True) + 2)
     x, v, _ = descend(chain, param, np.clip(x, -conv/2, conv/2), conv/2, 1000, 1e-10, "auto")
