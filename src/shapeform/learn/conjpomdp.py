@@ -84,9 +84,10 @@ def point(theta0: np.ndarray, s: float, direction: np.ndarray, limit: float) -> 
 
 def held(direction: np.ndarray, theta: np.ndarray, limit: float) -> np.ndarray:
     """``direction`` without the entries that the floor of range ``limit`` holds at
-    ``theta`` (``floor_mask``): each row's largest entries where it is positive (raising
-    the largest lifts the rest with it, through the floor, or sharpens the row: no step
-    along the box the floor leaves) and the entries at the floor where it is negative."""
+    ``theta`` (``floor_mask``): each row's largest entries where it is positive and the
+    entries at the floor where it is negative, what the box ``[top - limit, top]`` around
+    the row would clip. In a saturated row raising the largest changes no probability (the
+    floor lifts the rest with it), yet its gradient would set the step's scale."""
     top = theta.max(axis=-1, keepdims=True)
     tol = 1e-9 * np.maximum(1.0, np.abs(top))
     out = (((theta >= top - tol) & (direction > 0))
