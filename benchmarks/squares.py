@@ -222,7 +222,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=positive_int, default=1000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-steps", type=positive_int, default=1_000_000)
-    p.add_argument("--record", type=positive_int, default=40, help="recorded episodes per task (views)")
+    p.add_argument("--record", type=positive_int, default=40,
+                   help="recorded episodes per task (views)")
     p.add_argument("--views", type=positive_int, default=12)
     p.add_argument("--corner", type=bounded_int(0, 10**9), default=300,
                    help="starts per task (corners; 0: off, and no mirroring of the views)")

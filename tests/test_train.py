@@ -509,7 +509,7 @@ def test_time_clock_cpu_is_refused_with_workers_and_without_recorded_cpu_seconds
         _config(time_clock="sundial")
     with pytest.raises(ShapeformError, match="needs backend serial, not processes"):
         _config(time_clock="cpu", backend="processes")
-    with pytest.raises(ShapeformError, match="needs a serial executor, not processes"):
+    with pytest.raises(ShapeformError, match="run: time_clock cpu .* needs backend serial, not processes"):
         Run(_config(time_clock="cpu"), tmp_path / "run", progress=False,
             executor=ProcessExecutor(1))  # not started: a pool starts on first use
     run = Run(_config(time_clock="cpu", time_limit=5.0), tmp_path / "run", progress=False)

@@ -11,16 +11,18 @@ from shapeform.studies.reproduce import BUDGETS, reproduce
 from shapeform.studies.reproduce_limits import refresh_limits, refresh_peers
 
 
+def _log(line: str) -> None:
+    print(line, flush=True)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.refresh_limits or args.refresh_peers:
-        log = lambda line: print(line, flush=True)
         if args.refresh_limits:
-            refresh_limits(args.out, log=log)
+            refresh_limits(args.out, log=_log)
         if args.refresh_peers:
-            refresh_peers(args.out, log=log)
+            refresh_peers(args.out, log=_log)
         return 0
-    reproduce(args.out, args.budget, args.backend, args.workers,
-              log=lambda line: print(line, flush=True))
+    reproduce(args.out, args.budget, args.backend, args.workers, log=_log)
     return 0
 
 

@@ -30,6 +30,15 @@ TIME_CLOCKS = ("wall", "cpu")
 CPU seconds in training (every thread's; evaluations excluded from both)."""
 
 
+def check_clock(time_clock: str, backend: str, where: str = "") -> None:
+    """Refuse the cpu ``time_clock`` on any backend but serial (a config's ``backend``, or
+    the backend of the executor a run is given): it counts this process's CPU time, not its
+    workers'. ``where`` prefixes the message (a run folder)."""
+    if time_clock == "cpu" and backend != "serial":
+        raise ShapeformError(f"{where}time_clock cpu counts this process's CPU time only, "
+                             f"not its workers': it needs backend serial, not {backend}")
+
+
 def _choose(name: str, value: str, allowed: tuple[str, ...]) -> None:
     if value not in allowed:
         raise ShapeformError(f"unknown {name} {value!r} (use {'|'.join(allowed)})")
@@ -49,9 +58,7 @@ def check(c: Any) -> None:
     _choose("cg_rule", g.cg_rule, CG_RULES)
     _choose("refresh", g.refresh, REFRESH)
     _choose("time_clock", c.time_clock, TIME_CLOCKS)
-    if c.time_clock == "cpu" and c.backend != "serial":
-        raise ShapeformError(f"time_clock cpu counts this process's CPU time only, not its "
-                             f"workers': it needs backend serial, not {c.backend}")
+    check_clock(c.time_clock, c.backend)
     if c.preset and c.preset not in PRESET_NAMES:
         raise ShapeformError(f"unknown preset {c.preset!r} (use {'|'.join(PRESET_NAMES)})")
     if c.workers < 0:

@@ -128,7 +128,8 @@ def evaluate_tasks(task_set: TaskSet, policy: Policy, episodes: int, seed: int,
     ``episodes`` random starts each from ``seed``: a summary's ``tasks`` rows."""
     rows = []
     for task in task_set.tasks:
-        result = steps_to_goal(task, for_group(policy, task), episodes, seed, max_steps, executor=executor)
+        result = steps_to_goal(task, for_group(policy, task), episodes, seed, max_steps,
+                               executor=executor)
         rows.append({"shape": task.shape.name, "world": task.world.name,
                      "agents": task.n_agents, "steps_to_goal_mean": result.mean,
                      "steps_to_goal_sem": result.sem, "steps_to_goal_median": result.median,

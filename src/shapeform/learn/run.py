@@ -31,6 +31,7 @@ import numpy as np
 from shapeform.errors import ShapeformError, warn
 from shapeform.evaluate import steps_to_goal, steps_to_hold
 from shapeform.learn import rundir
+from shapeform.learn.checks import check_clock
 from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.learner import make_learner
 from shapeform.learn.mixture import evaluate_tasks
@@ -150,10 +151,7 @@ class Run:
         self._own_executor = executor is None
         self.executor = make_executor(config.backend, config.workers) if executor is None \
             else executor
-        if config.time_clock == "cpu" and self.executor.backend != "serial":
-            raise ShapeformError(f"{self.out}: time_clock cpu counts this process's CPU time "
-                                 f"only, not its workers': it needs a serial executor, not "
-                                 f"{self.executor.backend}")
+        check_clock(config.time_clock, self.executor.backend, f"{self.out}: ")
         self.learner = make_learner(self.training_task, config, executor=self.executor)
         self.history: list[dict[str, float]] = []
         self._history_columns: list[str] | None = None  # set while the file matches history

@@ -12,8 +12,8 @@ widens from 0.5 to 8 (the defaults' polished range) by 0.1 an iteration, ten tim
 between 4.3 and 5.3, where line2's ascents leave the optimum's basin for one 1.8 % above
 it; an ascent at range 8 that stalls (30 iterations) starts over from the first
 ascent's point at range 4.2, before the basins part, with fresh streams, so that each
-restart is another try at the crossing; no polish. Off by default: it changes every seeded run, and it is
-measured on line2 in 5x5 only."""
+restart is another try at the crossing; no polish. Off by default: it changes every seeded
+run, and it is measured on line2 in 5x5 only."""
 
 
 WIDE_POLISH = {"polish_range": 12.0, "polish_again": True}

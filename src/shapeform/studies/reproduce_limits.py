@@ -84,7 +84,8 @@ def refresh_peers(out: str | Path, log: Callable[[str], None] = print,
     results["deeprl"] = deeprl_peers.collect(root)
     write_json_atomic(path, results)
     lines = report.read_text(encoding="utf-8").split("\n")
-    title = peers_section(results)[0]
+    section = peers_section(results)
+    title = section[0]
     if title in lines:
         first = lines.index(title)
         after = next((i for i in range(first + 1, len(lines)) if lines[i].startswith("## ")),
@@ -94,7 +95,6 @@ def refresh_peers(out: str | Path, log: Callable[[str], None] = print,
                              len(lines))
     note = [(f"(Read again from the committed runs at commit `{rundir_commit() or 'unknown'}` "
              "by `shapeform reproduce --out DIR --refresh-peers`; no group trained again.)"), ""]
-    section = peers_section(results)
     text = "\n".join([*lines[:first], *section, *note, *lines[after:]])
     write_text_atomic(report, text)
     write_text_atomic(out / "report.html", to_html(text, out, TITLE))
