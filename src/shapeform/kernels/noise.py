@@ -166,12 +166,35 @@ def read_fast(grid, p, nbr, lanes, table, state):
     return np.int64(low) + 81 * np.int64(high)
 
 
+READS, FAST, STALLS, IDLES, SLIPS = 1, 2, 4, 8, 16
+"""The bits of a *kind* of perturbations (``kind_of``): the agents read with errors; by
+``read_fast``; stalls, activation below 1, slips are on. Kind 0: nothing draws."""
+
+
+@njit(cache=True, inline="always")
+def act_kind(acting):
+    """The bits of ``act_setting``'s perturbations that draw: ``STALLS``, ``IDLES``,
+    ``SLIPS``."""
+    return (STALLS * np.int64(acting[0] > 0) + IDLES * np.int64(acting[1] < _ALL53)
+            + SLIPS * np.int64(acting[2] > 0))
+
+
+@njit(cache=True)
+def kind_of(sensing, acting):
+    """The kind of ``sensor_setting``'s and ``act_setting``'s perturbations: ``READS`` iff
+    the agents read with errors, ``FAST`` iff also by ``read_fast``, and ``act_kind``."""
+    reads = sensing[0]
+    return READS * np.int64(reads) + FAST * np.int64(reads and sensing[1]) + act_kind(acting)
+
+
 @njit(cache=True, forceinline=True)
-def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing):
-    """Step 1 under perturbations (``sensing``: ``sensor_setting``'s): ``choose_actions``
+def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing, kind):
+    """Step 1 under perturbations (``sensing``: ``sensor_setting``'s; ``kind``:
+    ``kind_of``'s, or the constant a loop compiled for one kind passes): ``choose_actions``
     unless the agents read with errors; then agent after agent its reading (2 draws) and
     its action draw."""
-    reads, fast, lanes, table, thresholds = sensing
+    _, _, lanes, table, thresholds = sensing
+    reads, fast = kind & READS != 0, kind & FAST != 0
     if reads:
         shared = cum.shape[0] == 1
         for i in range(pos.shape[0]):
@@ -186,29 +209,32 @@ def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
 
 
 @njit(cache=True, forceinline=True)
-def act_agents(grid, pos, actions, moves, frozen, state, acting):
-    """Step 2 under perturbations (``acting``: ``act_setting``'s), agent after agent: a
-    frozen agent waits and counts down; else a stall draw (below: it freezes for
-    ``stall_steps`` steps, this one included), an activation draw (at or above: it waits),
-    for a move a slip draw (below: it stays), each only while the agent has not yet been
-    stopped and only for a perturbation that is on; then the contract's move.
-    ``frozen``: int64[n], the stall counters. With nothing on: ``apply_actions``."""
+def act_agents(grid, pos, actions, moves, frozen, state, acting, kind):
+    """Step 2 under perturbations (``acting``: ``act_setting``'s; ``kind``: ``kind_of``'s,
+    or the constant a loop compiled for one kind passes), agent after agent: with stalls
+    on, a frozen agent waits and counts down, else a stall draw (below: it freezes for ``stall_steps`` steps, this one included); then an
+    activation draw (at or above: it waits), for a move a slip draw (below: it stays), each
+    only while the agent has not yet been stopped and only for a perturbation that is on;
+    then the contract's move. ``frozen``: int64[n], the stall counters (only stalls set
+    them, so with stalls off they are all zero and not read). With nothing on:
+    ``apply_actions``."""
     stall_below, idle_from, slip_below, stall_steps = acting
-    stalls, idles, slips = stall_below > 0, idle_from < _ALL53, slip_below > 0
+    stalls, idles, slips = kind & STALLS != 0, kind & IDLES != 0, kind & SLIPS != 0
     for i in range(pos.shape[0]):
         a = actions[i]
-        left = frozen[i]
-        wait = left > 0
-        if wait:
-            frozen[i] = left - 1
-        else:
-            if stalls and (next_u64(state) >> _S11) < stall_below:
+        wait = False
+        if stalls:
+            left = frozen[i]
+            if left > 0:
+                frozen[i] = left - 1
+                wait = True
+            elif (next_u64(state) >> _S11) < stall_below:
                 frozen[i] = stall_steps - 1
                 wait = True
-            if idles and not wait and (next_u64(state) >> _S11) >= idle_from:
-                wait = True
-            if slips and not wait and a != 4 and (next_u64(state) >> _S11) < slip_below:
-                wait = True
+        if idles and not wait and (next_u64(state) >> _S11) >= idle_from:
+            wait = True
+        if slips and not wait and a != 4 and (next_u64(state) >> _S11) < slip_below:
+            wait = True
         if wait:
             a = 4
         move_agent(grid, pos, i, pos[i] + moves[a])
@@ -219,7 +245,8 @@ def step_agents(grid, pos, actions, moves, perturb, frozen, state):
     """Step 2 under ``perturb`` (for a kernel that steps one group at a time): ``act_agents``
     with ``act_setting(perturb)``, ``apply_actions`` if nothing acts on the moves."""
     acting = act_setting(perturb)
-    if acting[0] > 0 or acting[1] < _ALL53 or acting[2] > 0:
-        act_agents(grid, pos, actions, moves, frozen, state, acting)
+    kind = act_kind(acting)
+    if kind != 0:
+        act_agents(grid, pos, actions, moves, frozen, state, acting, kind)
     else:
         apply_actions(grid, pos, actions, moves)

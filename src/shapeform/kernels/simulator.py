@@ -55,15 +55,20 @@ from shapeform.kernels.agents import (
     uniform01,
 )
 from shapeform.kernels.noise import (
+    FAST,
+    IDLES,
+    READS,
+    SLIPS,
+    STALLS,
     act_agents,
     act_setting,
     choose_perturbed,
+    kind_of,
     sensor_setting,
 )
 from shapeform.kernels.rules import (
     is_goal,
     moved_counts,
-    perturbed,
     placement_counts,
     placement_index,
     training_restart,
@@ -175,8 +180,8 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
     frozen = np.zeros(n_agents, dtype=np.int64)
-    noisy = perturbed(perturb)
     sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
+    kind = kind_of(sensing, acting)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
@@ -184,9 +189,9 @@ def steps_to_goal(task, cum, uniform, episodes, max_steps, state, steps_out, fin
         t = 0
         done = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
         while not done and t < max_steps:
-            if noisy:
-                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
-                act_agents(grid, pos, actions, moves, frozen, state, acting)
+            if kind != 0:
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing, kind)
+                act_agents(grid, pos, actions, moves, frozen, state, acting, kind)
             else:
                 choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
                 apply_actions(grid, pos, actions, moves)
@@ -234,8 +239,8 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
     """
     _, free_idx, bounds, nbr, moves, goal_offsets, goal_info, _, _, wp, width, height = task
     grid, pos, obs, actions, frozen = group_arrays(task)
-    noisy = perturbed(perturb)
     sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
+    kind = kind_of(sensing, acting)
     censored = 0
     for e in range(episodes):
         random_start_in(grid, pos, free_idx, bounds, state)
@@ -244,9 +249,9 @@ def steps_to_hold(task, cum, uniform, episodes, max_steps, hold, state, steps_ou
         run = 0 if is_goal(grid, pos, goal_offsets, goal_info, wp, width, height) else -1
         first = run
         while (run < 0 and t < max_steps) or (run >= 0 and t - run < hold):
-            if noisy:
-                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
-                act_agents(grid, pos, actions, moves, frozen, state, acting)
+            if kind != 0:
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing, kind)
+                act_agents(grid, pos, actions, moves, frozen, state, acting, kind)
             else:
                 choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
                 apply_actions(grid, pos, actions, moves)
@@ -277,6 +282,77 @@ def training_walk(task, n_agents, near_goal, state):
             np.zeros(n_agents, dtype=np.int64))
 
 
+ANY = -1
+"""A training loop compiled for any kind of perturbations (``_training_loop``)."""
+
+
+def _training_loop(kind: int):
+    """``training_steps``'s loop compiled for one kind of perturbations (``noise.kind_of``;
+    ``ANY``: for every kind, worked out at the call). A constant kind leaves no test of a
+    perturbation that is off in the loop, and a loop of its own keeps the unperturbed one
+    (kind 0) as it was before perturbations existed: both measured faster than one loop for
+    every kind (docs/benchmarks.md, "Perturbations"). The same steps and draws for every
+    kind; numba caches each (a closure's constant is part of its cache key)."""
+
+    @njit(cache=True)
+    def loop(task, walk, since, cum, uniform, training, state, m, rec_cells, rec_reward):
+        _, _, _, nbr, moves, goal_offsets, goal_info, placements, _, wp, width, height = task
+        grid, pos, obs, actions, frozen = walk
+        reset_after, near_goal, slack, reward, perturb = training
+        sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
+        on = kind_of(sensing, acting) if kind == ANY else kind
+        n_agents = pos.shape[0]
+        record = rec_cells.shape[0] > 0
+        goals = 0
+        # the intermediate goal, kept as counts of the agents on each placement (rules.near_shape's
+        # answer, at the cost of the placements the moving agents join or leave)
+        tables = placement_index(placements if slack > 0 else placements[:0], grid.shape[0], moves)
+        cover, gain = tables
+        counts = np.zeros(placements.shape[0], dtype=np.int64)
+        before = pos.copy()
+        need = n_agents - slack
+        held = placement_counts(pos, cover, counts, need) if slack > 0 else 0
+        for t in range(m):
+            if slack > 0:
+                before[:] = pos
+            if on != 0:
+                choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing, on)
+                act_agents(grid, pos, actions, moves, frozen, state, acting, on)
+            else:
+                choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+                apply_actions(grid, pos, actions, moves)
+            since += 1
+            if slack > 0:
+                held = moved_counts(pos, before, moves, gain, counts, need, held)
+                reached = held > 0
+            else:
+                reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
+            if record:
+                for i in range(n_agents):
+                    rec_cells[t, i] = 5 * obs[i] + actions[i]
+                rec_reward[t] = 1 if reached else 0
+            if reached:
+                goals += 1
+            if training_restart(reached, since, reset_after, reward):
+                training_start(grid, pos, task, near_goal, state)
+                frozen[:] = 0
+                since = 0
+                if slack > 0:
+                    held = placement_counts(pos, cover, counts, need)
+        return goals, since
+
+    return loop
+
+
+_STEPS_OFF = _training_loop(0)
+_STEPS_SLIP = _training_loop(SLIPS)
+_STEPS_STALL = _training_loop(STALLS)
+_STEPS_IDLE = _training_loop(IDLES)
+_STEPS_SENSOR = _training_loop(READS + FAST)
+_STEPS_ALL = _training_loop(READS + FAST + STALLS + IDLES + SLIPS)
+_STEPS_ANY = _training_loop(ANY)
+
+
 @njit(cache=True)
 def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cells,
                    rec_reward):
@@ -294,50 +370,21 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
 
     (The goal is chosen here, at the call, rather than through one function that holds the
     choice: that call cost a quarter of the run's speed, measured.)"""
-    _, _, _, nbr, moves, goal_offsets, goal_info, placements, _, wp, width, height = task
-    grid, pos, obs, actions, frozen = walk
-    reset_after, near_goal, slack, reward, perturb = training
-    noisy = perturbed(perturb)
-    sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
-    n_agents = pos.shape[0]
-    record = rec_cells.shape[0] > 0
-    goals = 0
-    # the intermediate goal, kept as counts of the agents on each placement (rules.near_shape's
-    # answer, at the cost of the placements the moving agents join or leave)
-    tables = placement_index(placements if slack > 0 else placements[:0], grid.shape[0], moves)
-    cover, gain = tables
-    counts = np.zeros(placements.shape[0], dtype=np.int64)
-    before = pos.copy()
-    need = n_agents - slack
-    held = placement_counts(pos, cover, counts, need) if slack > 0 else 0
-    for t in range(m):
-        if slack > 0:
-            before[:] = pos
-        if noisy:
-            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
-            act_agents(grid, pos, actions, moves, frozen, state, acting)
-        else:
-            choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
-            apply_actions(grid, pos, actions, moves)
-        since += 1
-        if slack > 0:
-            held = moved_counts(pos, before, moves, gain, counts, need, held)
-            reached = held > 0
-        else:
-            reached = is_goal(grid, pos, goal_offsets, goal_info, wp, width, height)
-        if record:
-            for i in range(n_agents):
-                rec_cells[t, i] = 5 * obs[i] + actions[i]
-            rec_reward[t] = 1 if reached else 0
-        if reached:
-            goals += 1
-        if training_restart(reached, since, reset_after, reward):
-            training_start(grid, pos, task, near_goal, state)
-            frozen[:] = 0
-            since = 0
-            if slack > 0:
-                held = placement_counts(pos, cover, counts, need)
-    return goals, since
+    args = (task, walk, since, cum, uniform, training, state, m, rec_cells, rec_reward)
+    kind = kind_of(sensor_setting(training.perturb, uniform), act_setting(training.perturb))
+    if kind == 0:
+        return _STEPS_OFF(*args)
+    if kind == SLIPS:
+        return _STEPS_SLIP(*args)
+    if kind == STALLS:
+        return _STEPS_STALL(*args)
+    if kind == IDLES:
+        return _STEPS_IDLE(*args)
+    if kind == READS + FAST:
+        return _STEPS_SENSOR(*args)
+    if kind == READS + FAST + STALLS + IDLES + SLIPS:
+        return _STEPS_ALL(*args)
+    return _STEPS_ANY(*args)
 
 
 @njit(cache=True)
@@ -365,18 +412,18 @@ def record_episode(task, cum, uniform, max_steps, state, pos_out, act_out, pertu
     obs = np.zeros(n_agents, dtype=np.int64)
     actions = np.zeros(n_agents, dtype=np.int64)
     frozen = np.zeros(n_agents, dtype=np.int64)
-    noisy = perturbed(perturb)
     sensing, acting = sensor_setting(perturb, uniform), act_setting(perturb)
+    kind = kind_of(sensing, acting)
     random_start_in(grid, pos, free_idx, bounds, state)
     pos_out[0] = pos
     t = 0
     while t < max_steps and not is_goal(grid, pos, goal_offsets, goal_info, wp, width, height):
-        if noisy:
-            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing)
+        if kind != 0:
+            choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing, kind)
         else:
             choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
         act_out[t] = actions
-        act_agents(grid, pos, actions, moves, frozen, state, acting)
+        act_agents(grid, pos, actions, moves, frozen, state, acting, kind)
         t += 1
         pos_out[t] = pos
     return t
