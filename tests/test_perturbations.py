@@ -25,6 +25,7 @@ from shapeform.errors import ShapeformError
 from shapeform.evaluate import evaluate_policy, steps_to_goal, table_act
 from shapeform.kernels import gpomdp as kgpomdp
 from shapeform.kernels import hql as khql
+from shapeform.kernels import noise
 from shapeform.learn import rundir
 from shapeform.learn.gpomdp import chain_buffers
 from shapeform.perturbations import Perturbations, parse_stall
@@ -94,6 +95,51 @@ def test_rollouts_under_perturbations_equal_twin(task, noise, seed, uniform):
     twin_frames, _ = reference.record_episode(task, cum, uniform, 30, seed, twin_actions)
     assert [[task.to_cell(p) for p in f] for f in frames[: steps + 1]] == twin_frames
     assert drawn[:steps].tolist() == twin_actions
+
+
+KINDS = {  # a run's perturbations, and the kind of loop training_steps runs them in
+    "off": (Perturbations(), 0),
+    "slip": (Perturbations(slip=0.2), noise.SLIPS),
+    "stall": (Perturbations(stall=0.2, stall_steps=3), noise.STALLS),
+    "activation": (Perturbations(activation=0.7), noise.IDLES),
+    "sensor, one rate": (Perturbations(sensor_miss=0.1, sensor_ghost=0.1, wall_miss=0.1),
+                         noise.READS + noise.FAST),
+    "sensor, two rates": (Perturbations(sensor_miss=0.2, sensor_ghost=0.1), noise.READS),
+    "slip and stall": (Perturbations(slip=0.1, stall=0.1, stall_steps=2),
+                       noise.SLIPS + noise.STALLS),
+    "all": (ALL_ON, noise.READS + noise.STALLS + noise.IDLES + noise.SLIPS),
+}
+
+
+@pytest.mark.parametrize("uniform", [False, True])
+@pytest.mark.parametrize("name", list(KINDS))
+def test_every_kind_of_loop_is_the_twins_run(name, uniform):
+    """``training_steps`` runs each kind of perturbations in a loop compiled for it
+    (``simulator._training_loop``; any other kind in the loop for all): the kind is the
+    perturbations that draw (a uniform policy reads nothing), and each loop gives the twin's
+    run, draw for draw, also across calls."""
+    noise_on, kind = KINDS[name]
+    task = make_task(load_world("7x7"), load_shape("square4")).perturbed(noise_on)
+    perturb = task.perturbations.kernel()
+    reads = bool(kind & noise.READS) and not uniform
+    expected = kind if reads else kind & ~(noise.READS | noise.FAST)
+    assert noise.kind_of(noise.sensor_setting(perturb, uniform),
+                         noise.act_setting(perturb)) == expected
+    cum = UNIFORM_CUM if uniform else random_cum(np.random.default_rng(3), task.n_agents)
+    cells = np.zeros((120, task.n_agents), dtype=np.int64)
+    rewards = np.zeros(120, dtype=np.int8)
+    s = state(21)
+    k = task.kernel()
+    walk = kernels.training_walk(k, task.n_agents, 0, s)
+    training = kernels.Training(7, 0, 0, 0, perturb)
+    since = 0
+    for lo, hi in ((0, 50), (50, 120)):  # two calls: the stall counters carry over
+        _, since = kernels.training_steps(k, walk, since, cum, uniform, training, s, hi - lo,
+                                          cells[lo:hi], rewards[lo:hi])
+    t_cells, t_rewards, t_state = reference.continuing_run(task, cum, uniform, 120, 21, 7)
+    assert rewards.tolist() == t_rewards and int(s[0]) == t_state
+    if not uniform:
+        assert cells.tolist() == t_cells
 
 
 def test_gpomdp_counts_under_perturbations_equal_twin():

@@ -349,7 +349,6 @@ _STEPS_SLIP = _training_loop(SLIPS)
 _STEPS_STALL = _training_loop(STALLS)
 _STEPS_IDLE = _training_loop(IDLES)
 _STEPS_SENSOR = _training_loop(READS + FAST)
-_STEPS_ALL = _training_loop(READS + FAST + STALLS + IDLES + SLIPS)
 _STEPS_ANY = _training_loop(ANY)
 
 
@@ -370,7 +369,10 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
 
     (The goal is chosen here, at the call, rather than through one function that holds the
     choice: that call cost a quarter of the run's speed, measured.)"""
-    args = (task, walk, since, cum, uniform, training, state, m, rec_cells, rec_reward)
+    # plain types (a literal 0 or False is a type of its own in numba): one compile of each
+    # loop serves every caller
+    args = (task, walk, np.int64(since), cum, bool(uniform), training, state, m, rec_cells,
+            rec_reward)
     kind = kind_of(sensor_setting(training.perturb, uniform), act_setting(training.perturb))
     if kind == 0:
         return _STEPS_OFF(*args)
@@ -382,8 +384,6 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
         return _STEPS_IDLE(*args)
     if kind == READS + FAST:
         return _STEPS_SENSOR(*args)
-    if kind == READS + FAST + STALLS + IDLES + SLIPS:
-        return _STEPS_ALL(*args)
     return _STEPS_ANY(*args)
 
 
@@ -395,8 +395,8 @@ def continuing_run(task, cum, uniform, n_steps, training, state, rec_cells, rec_
     number of rewarded steps.
     """
     walk = training_walk(task, task.goal_offsets.shape[1], training[1], state)
-    return training_steps(task, walk, 0, cum, uniform, training, state, n_steps, rec_cells,
-                          rec_reward)[0]
+    return training_steps(task, walk, np.int64(0), cum, uniform, training, state, n_steps,
+                          rec_cells, rec_reward)[0]
 
 
 @njit(cache=True)
