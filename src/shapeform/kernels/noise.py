@@ -24,6 +24,11 @@ same reading as ``read_cells``, which serves every other case.
 Step 2 tests the perturbations that are on first (``if slips and ...``): an agent's own
 conditions (frozen, waiting, a move) are random, and a test on them before the
 always-false one of a perturbation that is off was a mispredicted branch an agent.
+
+Which perturbations draw is a run's *kind* (``kind_of``: bits ``READS``, ``FAST``,
+``STALLS``, ``IDLES``, ``SLIPS``), the argument of ``choose_perturbed`` and ``act_agents``:
+worked out at the call, or a constant in a loop compiled for one kind
+(``simulator._training_loop``), where the tests of what is off fold away.
 """
 
 from __future__ import annotations

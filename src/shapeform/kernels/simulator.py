@@ -37,11 +37,15 @@ its perturbation is on (all off: no draw more, so a seeded run is today's, bit f
 
 The GPOMDP counts and HQL's update see the action the agent chose, also when it had to
 wait: the perturbation is the environment's noise. Under perturbations every kernel steps
-through ``noise.choose_perturbed`` and ``noise.act_agents`` (their settings worked out once
-a call); without, through ``choose_actions`` and ``apply_actions``: the loop as it was
-before perturbations existed. (One helper holding that choice for the three loops left an
-atomic reference count per array per step in them: numba could not prune the counts
-across its branch, measured; so the choice stays in each loop.)
+through ``noise.choose_perturbed`` and ``noise.act_agents`` (their settings and their
+*kind*, ``noise.kind_of``, worked out once a call); without, through ``choose_actions`` and
+``apply_actions``: the loop as it was before perturbations existed. (One helper holding
+that choice for the three loops left an atomic reference count per array per step in
+them: numba could not prune the counts across its branch, measured; so the choice stays in
+each loop.) The training run, the benchmarked one, goes further: ``training_steps`` picks
+once a call a loop compiled for its kind (``_training_loop``: none, slips, stalls,
+activation, sensor errors at one rate, or any other kind), so no test of a perturbation
+that is off is left in it.
 """
 
 from __future__ import annotations
@@ -357,8 +361,8 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
                    rec_reward):
     """The training run's rule, in its one place (SEMANTICS.md, "Starting states and
     resets", and the training options of ``rules.Training``): ``m`` steps from ``walk``
-    (``training_walk``'s, carried on), ``since`` steps after its start; a step is rewarded, 1, iff it reaches the goal
-    (``rules.is_goal``), or with ``slack > 0`` all but ``slack`` agents fill a goal
+    (``training_walk``'s, carried on), ``since`` steps after its start; a step is rewarded,
+    1, iff it reaches the goal (``rules.is_goal``), or with ``slack > 0`` all but ``slack`` agents fill a goal
     placement (``rules.near_shape``); a rewarded step, or the ``reset_after``-th step of a
     start (``reset_after > 0``), is followed by a fresh training start before the next
     observation; with ``training.reward`` per-step (``rules.training_restart``) a
@@ -367,8 +371,10 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     observation code and action at step ``t``) and ``rec_reward[t]`` step ``t``'s reward.
     Returns ``(rewarded steps, since)``, ``since`` as it stands after the ``m`` steps.
 
-    (The goal is chosen here, at the call, rather than through one function that holds the
-    choice: that call cost a quarter of the run's speed, measured.)"""
+    The steps run in the loop compiled for the run's kind of perturbations
+    (``_training_loop``), chosen here once a call. (The goal is chosen in the loop, at the
+    call, rather than through one function that holds the choice: that call cost a quarter
+    of the run's speed, measured.)"""
     # plain types (a literal 0 or False is a type of its own in numba): one compile of each
     # loop serves every caller
     args = (task, walk, np.int64(since), cum, bool(uniform), training, state, m, rec_cells,
