@@ -43,9 +43,9 @@ through ``noise.choose_perturbed`` and ``noise.act_agents`` (their settings and 
 that choice for the three loops left an atomic reference count per array per step in
 them: numba could not prune the counts across its branch, measured; so the choice stays in
 each loop.) The training run, the benchmarked one, goes further: ``training_steps`` picks
-once a call a loop compiled for its kind (``_training_loop``: none, slips, stalls,
-activation, sensor errors at one rate, or any other kind), so no test of a perturbation
-that is off is left in it.
+once a call a loop compiled for its kind (``_training_loop``: slips, stalls, activation,
+sensor errors at one rate; any other kind, and none, in the loop for any kind), so no test
+of a perturbation that is off is left in those.
 """
 
 from __future__ import annotations
@@ -293,10 +293,12 @@ ANY = -1
 def _training_loop(kind: int):
     """``training_steps``'s loop compiled for one kind of perturbations (``noise.kind_of``;
     ``ANY``: for every kind, worked out at the call). A constant kind leaves no test of a
-    perturbation that is off in the loop, and a loop of its own keeps the unperturbed one
-    (kind 0) as it was before perturbations existed: both measured faster than one loop for
-    every kind (docs/benchmarks.md, "Perturbations"). The same steps and draws for every
-    kind; numba caches each (a closure's constant is part of its cache key)."""
+    perturbation that is off in the loop: measured faster than the loop for any kind
+    (docs/benchmarks.md, "Perturbations"). The unperturbed run (kind 0) takes the loop for
+    any kind, its perturbed steps skipped by one test a step: a loop of its own for it was
+    measured 3-4 % slower (an unrelated difference in the code LLVM made). The same steps
+    and draws for every kind; numba caches each (a closure's constant is part of its cache
+    key)."""
 
     @njit(cache=True)
     def loop(task, walk, since, cum, uniform, training, state, m, rec_cells, rec_reward):
@@ -348,7 +350,6 @@ def _training_loop(kind: int):
     return loop
 
 
-_STEPS_OFF = _training_loop(0)
 _STEPS_SLIP = _training_loop(SLIPS)
 _STEPS_STALL = _training_loop(STALLS)
 _STEPS_IDLE = _training_loop(IDLES)
@@ -380,8 +381,6 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
     args = (task, walk, np.int64(since), cum, bool(uniform), training, state, m, rec_cells,
             rec_reward)
     kind = kind_of(sensor_setting(training.perturb, uniform), act_setting(training.perturb))
-    if kind == 0:
-        return _STEPS_OFF(*args)
     if kind == SLIPS:
         return _STEPS_SLIP(*args)
     if kind == STALLS:
