@@ -354,6 +354,7 @@ _STEPS_SLIP = _training_loop(SLIPS)
 _STEPS_STALL = _training_loop(STALLS)
 _STEPS_IDLE = _training_loop(IDLES)
 _STEPS_SENSOR = _training_loop(READS + FAST)
+_STEPS_ALL = _training_loop(READS + FAST + STALLS + IDLES + SLIPS)
 _STEPS_ANY = _training_loop(ANY)
 
 
@@ -389,6 +390,8 @@ def training_steps(task, walk, since, cum, uniform, training, state, m, rec_cell
         return _STEPS_IDLE(*args)
     if kind == READS + FAST:
         return _STEPS_SENSOR(*args)
+    if kind == READS + FAST + STALLS + IDLES + SLIPS:
+        return _STEPS_ALL(*args)
     return _STEPS_ANY(*args)
 
 
