@@ -98,15 +98,16 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
                750, 900)
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
-OURS_SETTINGS: dict[str, dict[str, object]] = {"line2": {"preset": "projected"}}
+OURS_SETTINGS: dict[str, dict[str, object]] = {"line2": {"preset": "projected-finals"}}
 """Task name -> settings of our gradient ascent (``gpomdp``) on that task, by flat name
 (``shapeform train --help``), laid over ``benchmarks.anytime.METHODS["gpomdp"]`` (on
 ``square16``: over the curriculum's ``[config]``, every stage). A ``"preset"`` entry lays
 that preset's changes from the defaults first (``learn.config.preset_changes``), the
-other entries over them. A task not here runs the defaults. line2: ``--preset projected``
-(issue 25: 20 of 20 seeds within 1 % of the optimum at 130 M steps,
-``docs/optimum/README.md`` section 6; measured there with the defaults' 32 chains, here
-under ``anytime``'s one). The settings are part of
+other entries over them. A task not here runs the defaults. line2: ``--preset
+projected-finals`` (issue 25: ``--preset projected``'s restarts, 20 of 20 seeds within 1 %
+of the optimum at 130 M steps, ``docs/optimum/README.md`` section 6, then the finals of
+``learn.finals`` at range 16, so that the returned table is not one ascent's point at range
+8, chosen by luck: ``docs/benchmarks.md``, "Deep-RL peers"). The settings are part of
 each run's ``config.json``, and of ``--json``'s ``settings``; a run folder made with
 other settings is refused (another ``--out``)."""
 

@@ -28,6 +28,7 @@ the step length its agent (or the group) used last.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections import Counter
 from pathlib import Path
@@ -37,6 +38,7 @@ import numpy as np
 from shapeform.errors import ShapeformError
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.conjpomdp import AscentState, Search, conjpomdp_step, start
+from shapeform.learn.finals import EXPLORING, Finals
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
 from shapeform.learn.mixture import TaskSetEstimator
 from shapeform.learn.restarts import RestartController
@@ -123,6 +125,7 @@ class MaGradAscent:
                              if g.init_policy else "")
         self.schedule = TSchedule(g)
         self.restarts = RestartController(g)
+        self.finals = Finals(g)
         self.iteration = 0
         self.simulated_steps = 0
         self.events: list[str] = []
@@ -160,6 +163,9 @@ class MaGradAscent:
         n = self.restarts.into_ascent(self.iteration)
         polishing = self.restarts.polishing
         refresh = [block] if c.refresh == "own" else [[j] for j in range(self.tables)]
+        if self.finals.stage != EXPLORING:  # every estimate finals' T: none shortened
+            return Search(c, self._estimate, (self.iteration, k), self.schedule.goals(n),
+                          self.finals.steps(), c.polish_range, refresh)
         return Search(c, self._estimate, (self.iteration, k), self.schedule.goals(n),
                       self.schedule.floor(polishing),
                       self.polish_range() if polishing else self.theta_range(n), refresh)
@@ -204,6 +210,19 @@ class MaGradAscent:
             return True
         return self.theta_range(self.restarts.into_ascent(self.iteration)) >= c.theta_range
 
+    def _stalled_exploring(self) -> AscentState:
+        """With finalists: a stalled ascent's tables offered to the finals' pool, then a
+        restart, or once ``polish_after`` ascents have stalled, the first trial."""
+        self.finals.offer(self.restarts.epoch_best, self.ascent.theta)
+        if self.restarts.restarts + 1 < self.config.gpomdp.polish_after:
+            return self.restarts.restart(self.iteration, self.ascent, self._fresh, self.events)
+        self.events.append(f"iteration {self.iteration}: the finals: "
+                           f"{len(self.finals.pool)} finalists (stalls "
+                           f"{', '.join(f'{v:.4g}' for v in self.finals.stalls)})")
+        self.restarts.new_ascent(self.iteration)
+        self.restarts.offset = 0
+        return self.finals.begin()
+
     # --- one iteration ----------------------------------------------------------------
 
     def iterate(self) -> dict[str, float]:
@@ -211,7 +230,15 @@ class MaGradAscent:
         one for the whole group (``joint``)."""
         c = self.config.gpomdp
         self._tally = Counter({k: 0 for k in (*TALLY, "estimates", "goals")})
-        if self.restarts.due(self.iteration, self.ascent.started) and self._widened():
+        if self.finals.due():
+            self.ascent = self.finals.switch(self.ascent, self._estimate, self.events,
+                                             self.iteration)
+            self.restarts.new_ascent(self.iteration)
+        elif (self.finals.stage == EXPLORING and self.finals.on
+              and self.restarts.due(self.iteration, self.ascent.started)):
+            self.ascent = self._stalled_exploring()
+        elif (not self.finals.on and self.restarts.due(self.iteration, self.ascent.started)
+              and self._widened()):
             polishing = self.restarts.polishing
             self.ascent = self.restarts.stalled(self.iteration, self.ascent, self._fresh,
                                                 self.events)
@@ -223,14 +250,17 @@ class MaGradAscent:
             if c.init_policy:
                 self.events.append(f"iteration 0: tables from {c.init_policy} "
                                    f"(sha256 {self._init_digest})")
-            start(self.ascent, c, self._estimate, self.restarts.epoch_start,
+            first = (c if self.finals.stage == EXPLORING
+                     else dataclasses.replace(c, estimate_steps=self.finals.steps()))
+            start(self.ascent, first, self._estimate, self.restarts.epoch_start,
                   self.schedule.goals(n))
         # the schedule's blocks: the tables one line search moves together
         blocks = ([[i] for i in range(self.tables)] if c.schedule == "per-agent"
                   else [list(range(self.tables))])
         lengths, t_used, steps_s = [], [], []
         for k, block in enumerate(blocks, start=1):
-            n_steps = self.schedule.t(self.ascent.steps_per_goal, n, self.restarts.polishing)
+            n_steps = (self.finals.steps() if self.finals.stage != EXPLORING else
+                       self.schedule.t(self.ascent.steps_per_goal, n, self.restarts.polishing))
             t_used.append(n_steps)
             step = conjpomdp_step(self.ascent, block, n_steps, self._search(k, block),
                                   self._tally, self.events)
@@ -239,6 +269,8 @@ class MaGradAscent:
             lengths.append(step.length)
             steps_s.append(step.result.step)
         self.restarts.progress(self.iteration, self.ascent.steps_per_goal)
+        if self.finals.stage != EXPLORING:
+            self.finals.after()
         if (c.restart_range and self.snapshot is None and not self.restarts.polishing
                 and self.theta_range(n) >= c.restart_range):
             self.snapshot = (self.ascent.arrays(), n)
@@ -262,6 +294,7 @@ class MaGradAscent:
             "stays": float(tally["stays"]),
             "restarts": float(self.restarts.restarts),
             "polishing": float(self.restarts.polishing),
+            **({"finals": float(self.finals.stage)} if self.finals.on else {}),
             **self._columns,
         }
 
@@ -288,6 +321,7 @@ class MaGradAscent:
             "started": np.array(self.ascent.started),
             **self.restarts.arrays(),
             **self.schedule.arrays(),
+            **self.finals.arrays(),
             **({f"snapshot_{k}": v for k, v in self.snapshot[0].items()}
                | {"snapshot_n": np.array(self.snapshot[1], dtype=np.int64)}
                if self.snapshot is not None else {}),
@@ -303,6 +337,7 @@ class MaGradAscent:
         self.simulated_steps = int(arrays["simulated_steps"])
         self.restarts.load(arrays)
         self.schedule.load(arrays)
+        self.finals.load(arrays)
         self.snapshot = None
         if "snapshot_n" in arrays:
             state = AscentState.from_arrays(arrays, prefix="snapshot_")

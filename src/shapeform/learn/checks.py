@@ -18,9 +18,9 @@ METHOD_ALIASES = {"magradascent": "gpomdp"}
 ``gpomdp`` names its estimator); a configuration stores the method's name in ``METHODS``,
 so run folders read the same whichever was given."""
 HQL_TIES = ("random", "lowest")
-SELECT_BY = ("eval", "train")
+SELECT_BY = ("eval", "train", "final")
 PRESET_NAMES = ("defaults", "paper", "v0.1", "one-chain", "continuation", "wide-polish",
-                "projected")
+                "projected", "projected-finals")
 """The named presets (``learn.config.PRESETS``): ``shapeform train --preset NAME``."""
 STEP_UNITS = ("largest", "raw")
 CG_RULES = ("pr", "pr+", "steepest")
@@ -81,6 +81,13 @@ def check(c: Any) -> None:
                                    and g.anneal_slow_rate > 0):
         raise ShapeformError("anneal_slow_from needs anneal_start and anneal_rate > 0, "
                              "anneal_slow_from < anneal_slow_to and anneal_slow_rate > 0")
+    if g.finalists and not (g.polish_range > 0 and g.restart_patience > 0
+                            and g.final_trial >= 1 and g.final_steps >= 1
+                            and g.final_growth >= 1):
+        raise ShapeformError("finalists needs polish_range > 0, restart_patience > 0, "
+                             "final_trial >= 1, final_steps >= 1 and final_growth >= 1")
+    if e.select_by == "final" and not (g.finalists and c.method == "gpomdp"):
+        raise ShapeformError("select_by final needs finalists > 0 (method gpomdp)")
     if g.goals_per_estimate <= 0:
         raise ShapeformError("goals_per_estimate must be positive")
     if g.goals_growth < 1 or g.polish_t < 1:

@@ -35,7 +35,7 @@ from shapeform.learn.checks import (
     TIME_CLOCKS,
     check,
 )
-from shapeform.learn.tuned import CONTINUATION, PROJECTED, WIDE_POLISH
+from shapeform.learn.tuned import CONTINUATION, PROJECTED, PROJECTED_FINALS, WIDE_POLISH
 from shapeform.limits import MAX_COUNT
 from shapeform.parallel.executors import BACKENDS
 from shapeform.perturbations import PerturbationSettings as Noise
@@ -71,7 +71,8 @@ class EvalConfig:
     select_by: str = setting("train", "the best policy: the lowest per-iteration evaluation "
                              "(eval) or, for gpomdp, the lowest training steps per goal of "
                              "the estimate at the new point (train: many more goals, so "
-                             "less luck)", choices=SELECT_BY)
+                             "less luck; final: train's, then the finals' held ascent's "
+                             "latest iterate)", choices=SELECT_BY)
 
 
 @dataclass(frozen=True)
@@ -157,6 +158,15 @@ class GpomdpConfig:
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
                               "to this many times t_min steps, doubling while the line "
                               "search cannot tell the gradient from its noise")
+    finalists: int = setting(0, "restarts: once polish_after ascents stalled, polish the "
+                             "this many lowest stalls at polish_range for final_trial "
+                             "iterations each, then hold the best (a long estimate, common "
+                             "streams) to the end (learn.finals; 0: off)")
+    final_trial: int = setting(15, "finalists: iterations of each finalist's trial")
+    final_steps: int = setting(2_000_000, "finalists: T of a trial's estimates (the held "
+                               "ascent's first)")
+    final_growth: float = setting(1.05, "finalists: the held ascent's T grows by this "
+                                  "factor an iteration (up to t_max)")
     estimate_steps: int = setting(0, "fixed T for every estimate (0: adapt T to the current "
                                   "policy)")
     goals_per_estimate: float = setting(1000.0, "adaptive T: aim for this many goal "
@@ -272,7 +282,8 @@ class TrainConfig:
     perturbations: Noise = field(default_factory=Noise)
     # --- the preset it started from: a label (its values are the fields above)
     preset: str = setting("", "start from a named preset's values (defaults, paper, v0.1, "
-                          "one-chain, continuation, wide-polish, projected; explicit flags "
+                          "one-chain, continuation, wide-polish, projected, "
+                          "projected-finals; explicit flags "
                           "override them): learn.config.PRESETS",
                           compare=False)
     # --- execution: changes no number (not compared; may change on --resume)
@@ -462,7 +473,7 @@ def preset_changes(name: str) -> dict[str, Any]:
 def _presets() -> dict[str, TrainConfig]:
     values = {"defaults": {}, "paper": PAPER, "v0.1": VERSION_0_1, "one-chain": ONE_CHAIN,
               "continuation": CONTINUATION, "wide-polish": WIDE_POLISH,
-              "projected": PROJECTED}
+              "projected": PROJECTED, "projected-finals": PROJECTED_FINALS}
     return {name: TrainConfig.from_flat({**flat, "preset": name}, f"preset {name}")
             for name, flat in values.items()}
 
@@ -472,6 +483,7 @@ PRESETS: dict[str, TrainConfig] = _presets()
 paper ran it, ``PAPER``), ``v0.1`` (the learner of version 0.1, ``VERSION_0_1``) and
 ``one-chain`` (the defaults with one chain an estimate, ``ONE_CHAIN``) and
 ``continuation`` (one ascent along the annealed floor, ``CONTINUATION``),
-``wide-polish`` (the polished floor at range 12, ``WIDE_POLISH``) and ``projected`` (the
-annealed floor with projected line searches, and restarts: ``PROJECTED``). Their task fields
+``wide-polish`` (the polished floor at range 12, ``WIDE_POLISH``), ``projected`` (the
+annealed floor with projected line searches, and restarts: ``PROJECTED``) and
+``projected-finals`` (``PROJECTED`` ending in the finals, ``PROJECTED_FINALS``). Their task fields
 (shape, world, seed, budget) are the defaults': a run sets them."""

@@ -80,14 +80,14 @@ class RestartController:
         if c.polish_again and not self.polishing:   # ... unless unpolished ones set it
             best, self.best_rough = self.best_rough, min(self.best_rough, self.epoch_best)
         if self.polishing or not c.polish_range:
-            return self._restart(iteration, ascent, fresh, events)
+            return self.restart(iteration, ascent, fresh, events)
         if self.restarts < c.polish_after:      # still exploring: keep the best, restart
             if self.epoch_best <= best:
                 self.saved = AscentState.from_arrays(ascent.arrays())
-            return self._restart(iteration, ascent, fresh, events)
+            return self.restart(iteration, ascent, fresh, events)
         if self.epoch_best > best * (1.0 + c.restart_tol):
             if self.saved is None:
-                return self._restart(iteration, ascent, fresh, events)
+                return self.restart(iteration, ascent, fresh, events)
             events.append(f"iteration {iteration}: back to the best stalled ascent (steps "
                           f"per goal {self.saved.steps_per_goal:.4g})")
             ascent = self.saved
@@ -101,19 +101,24 @@ class RestartController:
         self.epoch_best_iteration = iteration
         return ascent
 
-    def _restart(self, iteration: int, ascent: AscentState,
+    def restart(self, iteration: int, ascent: AscentState,
                  fresh: Callable[[], AscentState], events: list[str]) -> AscentState:
         """Back to the initial tables: the run keeps the best policy it has seen; the new
         ascent's estimates draw fresh streams (their keys carry the iteration)."""
         events.append(f"iteration {iteration}: restart (steps per goal "
                       f"{ascent.steps_per_goal:.4g}, best {self.epoch_best:.4g} at iteration "
                       f"{self.epoch_best_iteration})")
-        self.epoch_start = iteration
-        self.epoch_best = math.inf
-        self.epoch_best_iteration = iteration
+        self.new_ascent(iteration)
         self.restarts += 1
         self.polishing = False
         return fresh()
+
+    def new_ascent(self, iteration: int) -> None:
+        """An ascent begins after ``iteration`` (a restart's, or a finalist's): its
+        progress from here, its estimates' streams keyed from ``iteration``."""
+        self.epoch_start = iteration
+        self.epoch_best = math.inf
+        self.epoch_best_iteration = iteration
 
     def arrays(self) -> dict[str, np.ndarray]:
         saved = self.saved.arrays() if self.saved is not None else {}

@@ -43,3 +43,16 @@ projected, the exact ascent from the same point reaches 3.48 at range 4 and the 
 range 8. An ascent that stalls (30 iterations without a 1 % gain) starts over from the
 initial tables with fresh streams: another independent try. No polish. Off by default: it
 changes every seeded run, and it is measured on line2 in 5x5 only."""
+
+
+PROJECTED_FINALS = {**PROJECTED, "finalists": 4, "polish_after": 12, "polish_range": 16.0,
+                    "final_trial": 15, "final_steps": 2_000_000, "final_growth": 1.05,
+                    "select_by": "final"}
+"""Issue 25's learner for line2 in 5x5 against PPO (``docs/benchmarks.md``, "Deep-RL
+peers"): ``PROJECTED``'s ascents explore until 12 of them stalled, each at its floor of
+range 8, whose optimum is 0.18 % above the best table known (range 16: bound 8 of
+``exact --optimize``); then the finals (``learn.finals``): the 4 lowest stalls each
+polished for 15 iterations at range 16 with estimates of 2 M steps, the best of them (one
+long estimate each, common streams) held to the end with estimates 5 % longer an
+iteration, and its latest iterate returned (``select_by final``). Off by default: measured
+on line2 in 5x5 only."""
