@@ -158,7 +158,7 @@ class GpomdpConfig:
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
                               "to this many times t_min steps, doubling while the line "
                               "search cannot tell the gradient from its noise")
-    finalists: int = setting(0, "restarts: once polish_after ascents stalled, polish the "
+    finalists: int = setting(0, "restarts: once polish_after ascents stalled, polish "
                              "this many lowest stalls at polish_range for final_trial "
                              "iterations each, then hold the best (a long estimate, common "
                              "streams) to the end (learn.finals; 0: off)")
