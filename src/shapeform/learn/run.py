@@ -323,15 +323,10 @@ class Run:
 
     def _score(self, mean: float, row: dict[str, float]) -> float:
         """What chooses the best policy (``eval.select_by``): the per-iteration evaluation,
-        or for gradient ascent the training steps per goal at the new point."""
+        or for gradient ascent the training steps per goal at the new point (also final's)."""
         if self.config.eval.select_by in ("train", "final") and self.config.method == "gpomdp":
             return row.get("train_steps_per_goal", math.nan)
         return mean
-
-    def _held(self, row: dict[str, float]) -> bool:
-        """Whether ``row``'s iterate is the finals' held ascent's and ``select_by final``
-        returns it, whatever its score (``learn.finals``)."""
-        return self.config.eval.select_by == "final" and row.get("finals") == HELD
 
     def step(self) -> dict[str, float]:
         """One iteration: learn, evaluate, record, checkpoint."""
@@ -344,8 +339,8 @@ class Run:
         self.iteration += 1
         self.last_mean = mean
         score = self._score(mean, row)
-        better = math.isfinite(score) and math.isfinite(mean) and (
-            score < self.best_score or self._held(row))
+        held = self.config.eval.select_by == "final" and row.get("finals") == HELD  # any score
+        better = math.isfinite(score) and math.isfinite(mean) and (score < self.best_score or held)
         if better or self.best is None:
             if better:
                 self.best_mean, self.best_score = mean, score
