@@ -148,6 +148,26 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     assert summary["wall_seconds"] == 300.5 and history[0]["wall_seconds"] == 10.0
 
 
+def test_square4s_committed_settings_reach_its_run_over_the_one_chain_estimate(
+        tmp_path, monkeypatch):
+    made = {}
+
+    def trained(config, folder):
+        made["config"] = config
+        return {"wall_seconds": 900.0, "cpu_seconds": 900.0, "steps_to_goal_mean": 8.0}
+
+    monkeypatch.setattr(deeprl, "ensure_trained", trained)
+    monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: [])
+    args = argparse.Namespace(ours_seconds=900.0, clock="cpu")
+    deeprl.ensure_table_learner("square4", "gpomdp", 2, args, tmp_path)
+    g = made["config"].gpomdp
+    # the preset's wide polish, and the defaults' chains instead of benchmarks.anytime's one
+    assert (g.polish_range, g.polish_again) == (12.0, True)
+    assert (g.chains, g.chain_min) == (32, 50_000)
+    assert (g.theta_range, g.restart_patience) == (5.0, 100)  # the rest: the defaults
+    assert made["config"].preset == "wide-polish" and made["config"].time_limit == 900.0
+
+
 def test_no_train_reports_and_plots_the_finished_runs_it_finds(tmp_path, capsys):
     out = tmp_path / "runs"
     for seed, mean in ((0, 8.0), (2, 9.0)):  # seed 1 and every ppo-sb3 run missing
