@@ -24,10 +24,11 @@ square4 tables lose to the floor: with every row lifted to within 5 of its large
 they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 7.98-8.10
 (``python -m benchmarks floor``, ``docs/deeprl/square4-floor-cost.txt``). The unpolished
 ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85).
-Measured on seed 0 only (``docs/deeprl/square4-ours-tried.txt``): 8.19 on Table I's 10,000
-starts after 300 CPU s (Table I's group: 8.21), so it does **not** beat PPO, and
-``benchmarks.deeprl`` keeps the defaults. Off by default: it changes every seeded run
-that polishes."""
+Measured (``docs/deeprl/square4-ours-tried.txt``): with one chain an estimate, seed 0, 8.19
+on Table I's 10,000 starts after 300 CPU s (Table I's group: 8.21); with the defaults' 32
+chains, as ``benchmarks.deeprl.OURS_SETTINGS["square4"]`` runs it, 8.04, 8.07 and 8.10 after
+600 CPU s (seeds 0-2), so it does **not** beat PPO's mean (8.02), only its worst seed
+(8.10). Off by default: it changes every seeded run that polishes."""
 
 
 PROJECTED = {"anneal_start": 0.5, "anneal_rate": 0.1, "theta_range": 8.0, "floor_mask": True,
