@@ -20,8 +20,8 @@ from shapeform.learn.gpomdp import chain_buffers
 from shapeform.learn.run import train
 from shapeform.policy import cumulative
 from shapeform.reference import gpomdp as rgpomdp
-from shapeform.task import N_ACTIONS, N_OBS, make_task
-from shapeform.world import load_shape, load_world
+from shapeform.task import N_ACTIONS, N_OBS, make_task, make_world_set_task
+from shapeform.world import Shape, World, load_shape, load_world
 
 PROPERTY = settings(max_examples=examples(150), deadline=None)
 ANY_TASK = st.one_of(tasks(), world_sets())
@@ -43,6 +43,21 @@ def test_placements_are_every_goal_translate():
     assert task.placements.shape == (25, 4)
     symmetric = make_task(load_world("5x5"), load_shape("line2"), symmetric=True)
     assert symmetric.placements.shape == (40, 2)  # 20 across, 20 down
+
+
+def test_a_gapped_shape_has_no_placement_across_two_worlds():
+    # the shape's gap fits the separator row between the two worlds of the canvas
+    worlds = [World(np.zeros((3, 5), dtype=bool)), World(np.zeros((2, 5), dtype=bool))]
+    task = make_world_set_task(worlds, Shape(((0, 0), (0, 1), (0, 3), (1, 0))), symmetric=True)
+    world = np.searchsorted(task.bounds, np.searchsorted(task.free_idx, task.placements),
+                            side="right") - 1
+    assert np.all(world == world[:, :1])
+    for w in range(2):
+        assert np.all(world[task.pbounds[w]:task.pbounds[w + 1]] == w)
+    assert task.pbounds.tolist() == [0, 16, 24]  # 2x4 boxes: 2x2 and 1x2 translates, 4 variants
+    _, pos = near_start(task, 1, 3)  # hypothesis's example: a start in two worlds
+    assert len(set((np.searchsorted(task.bounds, np.searchsorted(task.free_idx, pos),
+                                    side="right") - 1).tolist())) == 1
 
 
 @PROPERTY

@@ -181,8 +181,13 @@ def make_world_set_task(worlds: Sequence[World], shape: Shape, symmetric: bool =
     canvas = World(np.concatenate(rows)[:-1], name=name)
     task = make_task(canvas, shape, symmetric)
     bounds = np.cumsum([0] + [w.n_free for w in worlds]).astype(np.int64)
-    # a placement belongs to the world of its anchor (its first cell, on that world's rows)
-    where = np.searchsorted(task.free_idx, task.placements[:, 0])
-    world_of = np.searchsorted(bounds, where, side="right") - 1
+    # a placement belongs to the world of its cells; a shape with a gap can also fit the
+    # canvas across a separator row (its gap on the row), in no world: such placements are
+    # dropped (no start puts agents in two worlds, so no episode reaches them)
+    cell_world = np.searchsorted(bounds, np.searchsorted(task.free_idx, task.placements),
+                                 side="right") - 1
+    inside = np.all(cell_world == cell_world[:, :1], axis=1)
+    world_of = cell_world[inside, 0]
     pbounds = np.searchsorted(world_of, np.arange(len(worlds) + 1)).astype(np.int64)
-    return dataclasses.replace(task, bounds=bounds, pbounds=pbounds, worlds=tuple(worlds))
+    return dataclasses.replace(task, bounds=bounds, placements=task.placements[inside],
+                               pbounds=pbounds, worlds=tuple(worlds))
