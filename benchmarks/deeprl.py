@@ -99,7 +99,7 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
 OURS_SETTINGS: dict[str, dict[str, object]] = {
-    "line2": {"preset": "projected-finals"},
+    "line2": {"preset": "projected-finals", "finalists": 8, "polish_after": 16},
     "square4": {"preset": "wide-polish", "chains": 32, "chain_min": 50_000},
 }
 """Task name -> settings of our gradient ascent (``gpomdp``) on that task, by flat name
@@ -110,7 +110,9 @@ other entries over them. A task not here runs the defaults. line2: ``--preset
 projected-finals`` (issue 25: ``--preset projected``'s restarts, 20 of 20 seeds within 1 %
 of the optimum at 130 M steps, ``docs/optimum/README.md`` section 6, then the finals of
 ``learn.finals`` at range 16, so that the returned table is not one ascent's point at range
-8, chosen by luck: ``docs/benchmarks.md``, "Deep-RL peers"). square4: ``--preset
+8, chosen by luck: ``docs/benchmarks.md``, "Deep-RL peers"), with 8 finalists after 16
+stalled ascents instead of the preset's 4 after 12 (seeds 0-2, 300 CPU s: every returned
+table exactly below every PPO table; with 4, seed 1 was not). square4: ``--preset
 wide-polish`` (the polished ascent's floor at range 12, later ascents polished too) with
 the defaults' 32 chains an estimate instead of ``anytime``'s one (issue 25,
 ``docs/deeprl/square4-ours-tried.txt``: 8.04, 8.07, 8.10 on Table I's 10,000 starts after
