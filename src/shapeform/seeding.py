@@ -19,6 +19,10 @@ COPY = 5
 """A copy of an environment taken before its first reset (``shapeform.env``)."""
 CONTINUOUS = 6
 """Continuous execution's episodes (``shapeform.continuous``)."""
+WARMUP = 7
+"""The one-step runs that compile a training run's kernels before its clock starts
+(``Run.warm_up``; also a key's element there): their draws are thrown away. A stream is a
+pure function of its seed and key, so drawing one consumes nothing of any other."""
 
 
 def stream_state(seed: int, *key: int) -> np.ndarray:

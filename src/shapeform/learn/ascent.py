@@ -300,6 +300,11 @@ class MaGradAscent:
 
     # --- the Learner protocol -----------------------------------------------------------
 
+    def warm_up(self) -> None:
+        """Compile the estimates' kernels (``GpomdpEstimator.warm_up``) at the current
+        point; the ascent, its counts and its streams are untouched."""
+        self.estimator.warm_up(self.theta)
+
     def policy(self) -> Policy:
         """The current point as a policy (a shared table once, for all the agents)."""
         return Policy(theta=self.theta.copy(), method="gpomdp", agents=self.task.n_agents,

@@ -28,7 +28,7 @@ from shapeform.kernels import gpomdp as kernel
 from shapeform.kernels.rules import KernelTask, Training, perturbations, reward_code
 from shapeform.parallel import Executor, Shared, split
 from shapeform.policy import cumulative, softmax
-from shapeform.seeding import TRAIN, stream_state
+from shapeform.seeding import TRAIN, WARMUP, stream_state
 from shapeform.task import N_ACTIONS, N_OBS, Task
 
 MIN_BLOCK = 65_536
@@ -219,6 +219,15 @@ class GpomdpEstimator:
         if ex is None or ex.workers <= 1 or len(plan) == 1 or n_steps < least:
             return False
         return ex.ready(warm=(run_chains, self.pieces(cum, dvec, dmean, [((0,), 1)], 1)[0]))
+
+    def warm_up(self, theta: np.ndarray) -> None:
+        """Compile (or load from numba's cache) the kernels ``estimate`` calls, here: two
+        one-step estimates at ``theta`` (with and without a direction) through
+        ``estimate`` itself, so with the argument types training passes. Their chains'
+        key, ``(WARMUP,)``, is one no estimate of a run draws; nothing of the estimator
+        changes, and the results are thrown away."""
+        for direction in (None, np.zeros_like(theta)):
+            self.estimate(theta, 1, (WARMUP,), direction)
 
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> Estimate:

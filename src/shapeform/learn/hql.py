@@ -32,7 +32,7 @@ from shapeform.kernels.hql import HqlParams, hysteretic_q
 from shapeform.kernels.rules import reward_code
 from shapeform.learn.config import TrainConfig
 from shapeform.policy import Policy, task_metadata
-from shapeform.seeding import HQL, stream_state
+from shapeform.seeding import HQL, WARMUP, stream_state
 from shapeform.task import AGENT, N_ACTIONS, N_OBS, Task
 
 TIE_BIAS = 1e-12
@@ -75,16 +75,34 @@ class HQLLearner:
         n_steps = min(int(c.hql.chunk), int(c.hql.steps) - self.steps_done)
         if n_steps <= 0:
             return self._row(0, 0)
-        h = c.hql
-        params = HqlParams(float(h.alpha), float(h.beta), float(h.gamma), float(h.epsilon),
-                           bool(h.terminal), h.ties == "lowest")
-        goals = hysteretic_q(self.task.kernel(self.free_idx), self.q, n_steps,
-                             int(c.reset_after), reward_code(c.reward), params,
-                             (self.grid, self.pos, self.since, self.rng, self.frozen),
-                             (self._obs, self._actions), self.task.perturbations.kernel())
+        goals = self._run(n_steps, self.q, self.free_idx,
+                          (self.grid, self.pos, self.since, self.rng, self.frozen),
+                          (self._obs, self._actions))
         self.steps_done += n_steps
         self.goals += int(goals)
         return self._row(n_steps, int(goals))
+
+    def _run(self, n_steps: int, q: np.ndarray, free_idx: np.ndarray, run: tuple,
+             scratch: tuple[np.ndarray, np.ndarray]) -> int:
+        """``n_steps`` steps of ``hysteretic_q`` on ``q``, ``free_idx`` and the run's state
+        ``run`` (the kernel's), all updated in place; the rewarded steps."""
+        c = self.config
+        h = c.hql
+        params = HqlParams(float(h.alpha), float(h.beta), float(h.gamma), float(h.epsilon),
+                           bool(h.terminal), h.ties == "lowest")
+        return int(hysteretic_q(self.task.kernel(free_idx), q, int(n_steps),
+                                int(c.reset_after), reward_code(c.reward), params, run,
+                                scratch, self.task.perturbations.kernel()))
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) ``hysteretic_q`` for this run's argument
+        types: one step on copies of the run's arrays, from a fresh start drawn from the
+        throwaway stream ``stream_state(seed, WARMUP)``; the learner is untouched."""
+        pos = np.full_like(self.pos, -1)
+        self._run(1, self.q.copy(), self.task.free_idx.copy(),
+                  (self.task.grid0.copy(), pos, np.zeros_like(self.since),
+                   stream_state(self.config.seed, WARMUP), np.zeros_like(self.frozen)),
+                  (np.zeros_like(self._obs), np.zeros_like(self._actions)))
 
     def _row(self, n_steps: int, goals: int) -> dict[str, float]:
         return {

@@ -1,8 +1,9 @@
 """The ``Learner`` protocol every training method implements, and the methods by name.
 
-``shapeform.learn.run`` drives a learner: it calls ``iterate`` until a budget is reached or
-the learner has ``converged``, evaluates ``policy()`` after every iteration, and checkpoints
-``state_arrays()`` (plain arrays, no pickle) so that ``load_state_arrays`` can resume.
+``shapeform.learn.run`` drives a learner: it calls ``warm_up`` once, before its training
+clock starts, then ``iterate`` until a budget is reached or the learner has ``converged``,
+evaluates ``policy()`` after every iteration, and checkpoints ``state_arrays()`` (plain
+arrays, no pickle) so that ``load_state_arrays`` can resume.
 """
 
 from __future__ import annotations
@@ -25,6 +26,14 @@ class Learner(Protocol):
                  executor: Executor | None = None) -> None:
         """``executor``: a ``shapeform.parallel`` executor the learner may map its
         independent work over (it must not change any number); None runs it here."""
+        ...
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's on-disk cache) every kernel ``iterate`` calls, by
+        calling it on a one-step problem of the arguments' types (this task, its
+        perturbations and reward), so that the first ``iterate`` pays no compilation.
+        Changes no state and consumes no random stream of the run: a run warmed up or not
+        gives the same numbers."""
         ...
 
     def iterate(self) -> dict[str, float]:

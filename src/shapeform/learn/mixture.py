@@ -111,6 +111,11 @@ class TaskSetEstimator:
                                            **options)
                            for t, share in zip(task_set.tasks, task_set.shares)]
 
+    def warm_up(self, theta: np.ndarray) -> None:
+        """``GpomdpEstimator.warm_up`` for every task (each its own argument types)."""
+        for estimator in self.estimators:
+            estimator.warm_up(theta)
+
     def estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                  direction: np.ndarray | None = None) -> MixedEstimate:
         """The mixed estimate at ``theta`` from ``n_steps`` steps, task ``j``'s share on

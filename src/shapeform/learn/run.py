@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from shapeform.errors import ShapeformError, warn
+from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal, steps_to_hold
 from shapeform.learn import rundir
 from shapeform.learn.checks import check_clock
@@ -36,6 +36,7 @@ from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.finals import HELD
 from shapeform.learn.learner import make_learner
 from shapeform.learn.mixture import evaluate_tasks
+from shapeform.learn.warmup import warm_up
 from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
 from shapeform.seeding import EVAL, stream_state
@@ -164,6 +165,8 @@ class Run:
         self.best_iteration = 0
         self.best: Policy | None = None
         self.last_mean = math.inf
+        self.warmup_seconds: float | None = None  # this process's warm-up (None: not yet)
+        self.warmup_cpu = 0.0
         self.lock: rundir.FolderLock | None = None
 
     # --- folder ---------------------------------------------------------------------
@@ -220,7 +223,7 @@ class Run:
         if budget:
             config = config.replace(**budget)
             rundir.write_config(out, config, sources)
-        arrays = resume_point(out)
+        arrays = rundir.resume_point(out)
         run = cls(config, out, progress, executor, sources or None)
         run.lock = lock
         try:
@@ -328,8 +331,24 @@ class Run:
             return row.get("train_steps_per_goal", math.nan)
         return mean
 
+    def warm_up(self) -> float:
+        """``learn.warmup.warm_up`` for this run (its kernels compiled before the clock
+        starts; no number of the run changes); its seconds are added to ``summary.json``'s
+        ``warmup_seconds`` and ``warmup_cpu_seconds`` and logged. Returns its wall seconds."""
+        wall, cpu = warm_up(self.learner, self._at_home(self.learner.policy()), self.task,
+                            self.training_task, self.config.seed, self.config.eval.hold)
+        self.warmup_seconds = (self.warmup_seconds or 0.0) + wall
+        self.warmup_cpu += cpu
+        line = (f"iteration {self.iteration}: warm-up: kernels compiled or loaded in "
+                f"{wall:.3f} s wall, {cpu:.3f} s CPU, off the training clock")
+        rundir.append_events(self.out, [line])
+        return wall
+
     def step(self) -> dict[str, float]:
-        """One iteration: learn, evaluate, record, checkpoint."""
+        """One iteration: learn, evaluate, record, checkpoint; the first in this process
+        warms up first (``warm_up``), off the clock."""
+        if self.warmup_seconds is None:
+            self.warm_up()
         start, cpu = time.perf_counter(), time.process_time()
         row = dict(self.learner.iterate())
         policy = self._at_home(self.learner.policy())
@@ -405,6 +424,8 @@ class Run:
             "final_eval_episodes": final.episodes, "final_eval_seconds": final.seconds,
             "eval_max_steps": final.max_steps,
             "wall_seconds": self.elapsed, "cpu_seconds": self.cpu,
+            "warmup_seconds": self.warmup_seconds or 0.0,
+            "warmup_cpu_seconds": self.warmup_cpu,
             "iterations": self.iteration,
             "simulated_steps": int(last.get("simulated_steps", 0)),
             "best_iteration": self.best_iteration, "best_eval_steps_mean": self.best_mean,
@@ -419,37 +440,6 @@ class Run:
                                               self.executor)
         rundir.write_summary(self.out, summary)
         return summary
-
-
-def resume_point(out: Path) -> dict[str, np.ndarray] | None:
-    """The checkpoint a resumed run starts from: ``checkpoint.npz``, or if it is damaged
-    (or missing while the previous one is there: a kill between the two renames)
-    ``checkpoint.prev.npz``, with a warning; refused in one line if neither is good."""
-    path, previous = out / rundir.CHECKPOINT, out / rundir.PREVIOUS_CHECKPOINT
-    try:
-        arrays = rundir.read_checkpoint(out)
-        if arrays is not None or not previous.is_file():
-            return arrays
-        problem = f"{path} is missing"
-    except rundir.DamagedCheckpoint as exc:
-        problem = f"{path.name} is damaged ({str(exc).removeprefix(str(path) + ': ')})"
-    good = rundir.checkpoint_iteration(previous)
-    if good is None:
-        rows = [r for r in _history_or_empty(out) if math.isfinite(r["iteration"])]
-        last = int(rows[-1]["iteration"]) if rows else 0
-        raise ShapeformError(f"{out}: {problem}; the last good iteration is {last} (in "
-                             f"{rundir.HISTORY}), but no good checkpoint holds it: start "
-                             "again in a new --out")
-    warn(f"{out}: {problem}; the last good iteration is {good} "
-         f"({rundir.PREVIOUS_CHECKPOINT}): resuming from it")
-    return rundir.read_checkpoint_file(previous)
-
-
-def _history_or_empty(out: Path) -> list[dict[str, float]]:
-    try:
-        return rundir.read_history(out)
-    except ShapeformError:
-        return []
 
 
 def _progress(config: TrainConfig, done: int, enabled: bool):

@@ -8,19 +8,22 @@ A run folder holds:
   sha256 and its path from the run folder), so that the run resumes from any directory;
 - ``history.csv``: one row per iteration: the learner's columns (simulated steps,
   estimates, line-search probes, step sizes, gradient norms, ...) plus ``iteration``,
-  ``wall_seconds`` (training time so far), ``cpu_seconds`` (the CPU time this process
-  spent in those iterations, ``time.process_time``: all of it with the serial backend; the
-  workers' CPU of ``--backend processes`` or ``ray`` is not in it; nan after resuming a
-  checkpoint written before it was recorded), the per-iteration evaluation
+  ``wall_seconds`` (training time so far, the warm-up not in it), ``cpu_seconds`` (the CPU
+  time this process spent in those iterations, ``time.process_time``: all of it with the
+  serial backend; the workers' CPU of ``--backend processes`` or ``ray`` is not in it; nan
+  after resuming a checkpoint written before it was recorded), the per-iteration evaluation
   (``eval_steps_mean``, ``eval_episodes``, ``eval_censored``) and ``best_steps_mean``;
 - ``policy.npz``: the best policy seen, by its per-iteration evaluation (not the last);
 - ``checkpoint.npz``: the learner's state and the run's, after every iteration, and
   ``checkpoint.prev.npz``, the one before it (a damaged checkpoint falls back to it);
 - ``.lock``: held (``fcntl.flock``) by the one process writing the folder, with its PID;
-- ``events.log``: safeguards that fired (line-search caps, backtracks);
+- ``events.log``: safeguards that fired (line-search caps, backtracks), and each process's
+  warm-up (``learn.warmup``: its wall and CPU seconds, not on the training clock);
 - ``summary.json``: written at the end, with the best policy's evaluation on
   ``final_eval_episodes`` random starts (``steps_to_goal_mean`` ...), ``wall_seconds``,
-  ``cpu_seconds``, ``iterations`` and ``simulated_steps``.
+  ``cpu_seconds``, ``warmup_seconds`` and ``warmup_cpu_seconds`` (the warm-up of the
+  process that finished the run; 0 if it trained no iteration), ``iterations`` and
+  ``simulated_steps``.
 
 Every file is written atomically (write, then rename) except ``history.csv``, which grows
 by one appended and synced line per iteration, written before the checkpoint: a reader
@@ -48,7 +51,7 @@ import numpy as np
 
 from shapeform import schema
 from shapeform.atomic import write_atomic, write_json_atomic, write_text_atomic
-from shapeform.errors import ShapeformError
+from shapeform.errors import ShapeformError, warn
 from shapeform.learn.config import TrainConfig, load_config
 from shapeform.limits import MAX_COUNT
 
@@ -386,3 +389,34 @@ def check_history(folder: str | Path, rows: list[dict[str, float]], iteration: i
             f"{Path(folder) / HISTORY}: holds {len(have)} rows up to iteration {last}, but "
             f"the checkpoint is at iteration {iteration}: the history is truncated or "
             "damaged; restore it or start again in a new --out")
+
+
+def resume_point(out: Path) -> dict[str, np.ndarray] | None:
+    """The checkpoint a resumed run starts from: ``checkpoint.npz``, or if it is damaged
+    (or missing while the previous one is there: a kill between the two renames)
+    ``checkpoint.prev.npz``, with a warning; refused in one line if neither is good."""
+    path, previous = out / CHECKPOINT, out / PREVIOUS_CHECKPOINT
+    try:
+        arrays = read_checkpoint(out)
+        if arrays is not None or not previous.is_file():
+            return arrays
+        problem = f"{path} is missing"
+    except DamagedCheckpoint as exc:
+        problem = f"{path.name} is damaged ({str(exc).removeprefix(str(path) + ': ')})"
+    good = checkpoint_iteration(previous)
+    if good is None:
+        rows = [r for r in _history_or_empty(out) if math.isfinite(r["iteration"])]
+        last = int(rows[-1]["iteration"]) if rows else 0
+        raise ShapeformError(f"{out}: {problem}; the last good iteration is {last} (in "
+                             f"{HISTORY}), but no good checkpoint holds it: start "
+                             "again in a new --out")
+    warn(f"{out}: {problem}; the last good iteration is {good} "
+         f"({PREVIOUS_CHECKPOINT}): resuming from it")
+    return read_checkpoint_file(previous)
+
+
+def _history_or_empty(out: Path) -> list[dict[str, float]]:
+    try:
+        return read_history(out)
+    except ShapeformError:
+        return []
