@@ -54,7 +54,7 @@ INTEGRATION_MODULES = {
     "test_benchmarks", "test_cli", "test_curriculum", "test_dpomdp_cli", "test_figures",
     "test_kernels_interpreted", "test_parallel", "test_ray_cluster", "test_reproduce",
     "test_studies", "test_sweep", "test_table1", "test_tools", "test_train",
-    "test_bad_input", "test_deeprl",
+    "test_bad_input", "test_deeprl", "test_warmup",
 }
 UNIT_MODULES = {
     "test_architecture", "test_ascent", "test_corner", "test_dpomdp_file", "test_dpomdp_model",
