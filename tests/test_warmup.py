@@ -14,8 +14,8 @@ import types
 import pytest
 from conftest import run_numbers
 
-from shapeform.learn import rundir
 from shapeform.learn import run as runmod
+from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import Run, train

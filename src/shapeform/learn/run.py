@@ -3,8 +3,10 @@
 ``Run`` calls the learner's ``iterate``, evaluates its policy after every iteration (the
 learning curve, and the best policy kept), records the history, checkpoints, and at the
 end evaluates the best policy and writes the summary; the folder's files are
-``shapeform.learn.rundir``'s. A run killed at any point resumes from its last checkpointed
-iteration, and its history continues.
+``shapeform.learn.rundir``'s. Before its first iteration in a process a run warms up
+(``shapeform.learn.warmup``): its kernels are compiled before the training clock starts.
+A run killed at any point resumes from its last checkpointed iteration, and its history
+continues.
 
 Randomness: the learner's streams are keyed by the run's seed and the iteration; the
 per-iteration evaluation uses one fixed seed derived from the run's seed (so successive
