@@ -44,7 +44,9 @@ its budget: what a user of it gets at that wall time by training with that budge
 
 ``--no-train``: only the finished runs in ``--out`` are read (a committed set of run
 folders, say): a task, method or seed without one is left out (a line says so; the table
-shows a task and method with none as not measured), and nothing is trained.
+shows a task and method with none as not measured), and nothing is trained. A finished
+run of gradient ascent or HQL is read at its own budget (its ``config.json``), not checked
+against ``--ours-seconds``; one on another clock than ``--clock`` is refused.
 
 ``--obstacles``: the square4 groups (the last training run of each method) are also
 measured in the five Fig. 6 worlds (``world.OBSTACLE_WORLDS``), with the untrained group:
@@ -353,6 +355,8 @@ def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Names
     training time on that clock from the start of training (the summary's too)."""
     if name == "square16" and method == "gpomdp":
         return square16_curriculum(seed, folder, args.clock)
+    if getattr(args, "no_train", False):
+        return finished_table_learner(folder, args.clock)
     shape, world = TASKS[name]
     own = ours_settings(name) if method == "gpomdp" else {}
     config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,
@@ -361,6 +365,22 @@ def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Names
     summary = dict(ensure_trained(config, folder))
     summary["wall_seconds"] = summary[SECONDS_COLUMN[args.clock]]
     return summary, on_clock(rundir.read_history(folder), args.clock)
+
+
+def finished_table_learner(folder: Path, clock: str) -> tuple[dict, list[dict[str, float]]]:
+    """A finished gradient-ascent or HQL run read as it is (``--no-train``): its summary
+    and history as ``ensure_table_learner`` gives them, on ``clock``, whatever budget and
+    settings its ``config.json`` records (runs of one task may have had different
+    budgets: the committed square4 runs of gradient ascent 600 CPU s, HQL's 300); its
+    ``time_limit`` is added to the summary as ``budget_seconds``."""
+    summary = dict(rundir.read_summary(folder))
+    config = rundir.read_config(folder)
+    if config.time_clock != clock:
+        raise ShapeformError(f"{folder}: a run on the {config.time_clock} clock, not --clock "
+                             f"{clock}")
+    summary["wall_seconds"] = summary[SECONDS_COLUMN[clock]]
+    summary["budget_seconds"] = config.time_limit
+    return summary, on_clock(rundir.read_history(folder), clock)
 
 
 def square16_curriculum(seed: int, folder: Path,
@@ -517,9 +537,10 @@ def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:
     had an evaluation yet)."""
     found: dict[str, list[float | None]] = {}
     times = list(args.at)
+    budgets = ("each run its own budget, its seconds above" if args.no_train else
+               f"gpomdp and hql trained {args.ours_seconds:g} s, PPO {args.seconds:g} s")
     print(f"\nbest-so-far steps to goal, mean over the seeds run, at training time on the "
-          f"{args.clock} clock (gpomdp and hql trained {args.ours_seconds:g} s, PPO "
-          f"{args.seconds:g} s; later columns hold a run's last value)")
+          f"{args.clock} clock ({budgets}; later columns hold a run's last value)")
     print("| task | method | seeds | " + " | ".join(f"{t:g} s" for t in times)
           + " | returned group (final evaluation) |")
     print("|---|---|---|" + "---|" * (len(times) + 1))

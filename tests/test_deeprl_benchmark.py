@@ -194,3 +194,42 @@ def test_no_train_reports_and_plots_the_finished_runs_it_finds(tmp_path, capsys)
     assert plot.stat().st_size > 10_000
     assert json.loads(found.read_text())["curves"] == {"square4 ppo-puffer": [17.0, 8.5]}
 
+
+
+def finished_table_run(folder: Path, method: str, budget: float, clock: str,
+                       mean: float) -> None:
+    """A finished gradient-ascent or HQL run folder as the benchmark leaves one: config,
+    summary and history (no training)."""
+    from benchmarks.anytime import METHODS as TABLE_METHODS
+    from shapeform.learn.config import TrainConfig
+    folder.mkdir(parents=True)
+    config = TrainConfig.from_flat({"shape": "square4", "world": "7x7", "method": method,
+                                    "seed": 0, "time_limit": budget, "time_clock": clock,
+                                    **TABLE_METHODS[method]})
+    deeprl.rundir.write_config(folder, config)
+    deeprl.rundir.write_summary(folder, {"wall_seconds": 3 * budget, "cpu_seconds": budget,
+                                         "steps_to_goal_mean": mean})
+    deeprl.rundir.write_history(folder, [
+        {"iteration": 1.0, "wall_seconds": 20.0, "cpu_seconds": 5.0, "best_steps_mean": 2 * mean},
+        {"iteration": 2.0, "wall_seconds": 3 * budget, "cpu_seconds": budget,
+         "best_steps_mean": mean}])
+
+
+def test_no_train_reads_each_table_learners_run_at_its_own_budget(tmp_path, capsys):
+    # the committed square4 runs: gradient ascent 600 CPU s, HQL 300; one --ours-seconds
+    # for both would refuse one of them as "another configuration"
+    out = tmp_path / "runs"
+    finished_table_run(out / "square4-gpomdp-seed0", "gpomdp", 600.0, "cpu", 8.0)
+    finished_table_run(out / "square4-hql-seed0", "hql", 300.0, "cpu", 10.0)
+    assert main(["deeprl", "--tasks", "square4", "--methods", "gpomdp", "hql", "--seeds", "0",
+                 "--clock", "cpu", "--no-train", "--at", "10", "900",
+                 "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "square4 gpomdp seed 0: 600 s, best-so-far 8, returned group 8 steps" in printed
+    assert "square4 hql seed 0: 300 s, best-so-far 10, returned group 10 steps" in printed
+    assert "(each run its own budget, its seconds above;" in printed
+    assert "| square4 | gpomdp | 1 | 16.00 | 8.00 | 8.00 |" in printed
+    # a run on another clock than --clock is refused, in one line
+    assert main(["deeprl", "--tasks", "square4", "--methods", "hql", "--seeds", "0",
+                 "--clock", "wall", "--no-train", "--out", str(out)]) == 2
+    assert "a run on the cpu clock, not --clock wall" in capsys.readouterr().err
