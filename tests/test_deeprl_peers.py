@@ -118,3 +118,38 @@ def test_refresh_peers_rewrites_the_section_alone(tmp_path, capsys):
     assert (out / "report.html").is_file()
     assert main(["reproduce", "--out", str(tmp_path / "none"), "--refresh-peers"]) == 2
     assert "no finished reproduction here" in capsys.readouterr().err
+
+
+def curriculum_run(root: Path, seed: int, mean: float | None) -> Path:
+    """A square16 curriculum run folder as the benchmark leaves one (two stages; the last
+    stage's summary only if ``mean`` is given: otherwise unfinished)."""
+    folder = root / f"square16-gpomdp-seed{seed}"
+    stages = []
+    for k, (name, world, limit) in enumerate((("5x5", "5x5", 150.0), ("6x6", "6x6", 300.0))):
+        config = TrainConfig.from_flat({"shape": "benchmarks/shapes/square16.txt",
+                                        "world": world, "seed": seed, "time_limit": limit,
+                                        "time_clock": "cpu"})
+        stages.append({"name": name, "folder": f"{k + 1:02d}-{name}", "config": config.to_json()})
+        (folder / stages[-1]["folder"]).mkdir(parents=True)
+    (folder / "curriculum.json").write_text(json.dumps({"source": "x.toml", "stages": stages}))
+    if mean is not None:
+        (folder / "02-6x6" / "summary.json").write_text(json.dumps({
+            "steps_to_goal_mean": mean, "steps_to_goal_sem": 0.2, "censored": 0,
+            "final_eval_episodes": 1000, "eval_max_steps": 1_000_000}))
+    return folder
+
+
+def test_a_curriculum_run_is_read_from_its_last_stage_at_its_stages_budget(tmp_path):
+    root = tmp_path / "runs"
+    curriculum_run(root, 0, 12.5)
+    curriculum_run(root, 1, 11.5)
+    curriculum_run(root, 2, None)  # unfinished: passed over
+    peers = deeprl_peers.collect(root)
+    assert [(p["method"], p["seed"], p["budget"], p["clock"]) for p in peers] == [
+        ("curriculum", 0, 450.0, "cpu"), ("curriculum", 1, 450.0, "cpu")]
+    rows = [r for r in deeprl_peers.peer_rows(peers, []) if r[0] == "square16"]
+    assert ("square16", "6x6", "gradient ascent (the benchmark's curriculum run)", "450 CPU s",
+            "0, 1", "12.50; 11.50", "12.00", "1,000, cap 1,000,000") in rows
+    (root / "square16-gpomdp-seed0" / "curriculum.json").write_text("{}")
+    with pytest.raises(ShapeformError, match="not a curriculum record"):
+        deeprl_peers.collect(root)

@@ -12,6 +12,7 @@ measured; nothing is filled in.
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -19,6 +20,8 @@ from typing import Any
 
 from shapeform.errors import ShapeformError
 from shapeform.learn import rundir
+from shapeform.learn.config import TrainConfig
+from shapeform.learn.curriculum import CURRICULUM
 from shapeform.studies.reporting import markdown_table
 
 COMMITTED = Path(__file__).resolve().parents[3] / "docs" / "deeprl" / "runs"
@@ -29,7 +32,8 @@ TASKS = {"line2": "5x5", "square4": "7x7", "ring8": "5x5", "square16": "6x6"}
 16-agent square in the curriculum's 6x6 world)."""
 PPO = ("ppo-puffer", "ppo-sb3")
 LABELS = {"ppo-puffer": "PPO (PufferLib)", "ppo-sb3": "PPO (SB3)",
-          "gpomdp": "gradient ascent (the benchmark's run)", "hql": "HQL (the benchmark's run)"}
+          "gpomdp": "gradient ascent (the benchmark's run)", "hql": "HQL (the benchmark's run)",
+          "curriculum": "gradient ascent (the benchmark's curriculum run)"}
 FOLDER = re.compile(r"^(?P<task>[a-z0-9]+)-(?P<method>ppo-puffer|ppo-sb3|gpomdp|hql)"
                     r"-seed(?P<seed>\d+)$")
 
@@ -53,13 +57,39 @@ class Peer:
     folder: str
 
 
+def last_stage(folder: Path) -> Path | None:
+    """The last stage's folder of the curriculum run in ``folder`` (its ``curriculum.json``;
+    the benchmark's square16 gradient ascent), None if ``folder`` holds no curriculum."""
+    path = folder / CURRICULUM
+    if not path.is_file():
+        return None
+    try:
+        stages = json.loads(path.read_text(encoding="utf-8"))["stages"]
+        return folder / str(stages[-1]["folder"])
+    except (ValueError, KeyError, TypeError, IndexError) as exc:
+        raise ShapeformError(f"{path}: not a curriculum record ({type(exc).__name__}: "
+                             f"{exc})") from None
+
+
+def is_finished(folder: Path) -> bool:
+    """Whether ``folder`` holds a finished run: its ``summary.json``, or for a curriculum
+    its last stage's."""
+    stage = last_stage(folder)
+    return ((stage if stage is not None else folder) / rundir.SUMMARY).is_file()
+
+
 def read_peer(folder: Path) -> Peer:
     """The run in ``folder`` (named ``<task>-<method>-seed<seed>``): a PPO run's
-    ``summary.json``, or a table learner's ``summary.json`` and ``config.json``."""
+    ``summary.json``, a table learner's ``summary.json`` and ``config.json``, or a
+    curriculum's (``curriculum.json``): its last stage's final evaluation, its budget the
+    sum of its stages' ``time_limit``, its method ``curriculum``."""
     found = FOLDER.match(folder.name)
     if not found:
         raise ShapeformError(f"{folder}: not a deep-RL benchmark run (<task>-<method>-seed<N>)")
     task, method, seed = found["task"], found["method"], int(found["seed"])
+    stage = last_stage(folder)
+    if stage is not None:
+        return read_curriculum(folder, stage, task, method, seed)
     summary = rundir.read_summary(folder)
     try:
         if method in PPO:
@@ -82,6 +112,26 @@ def read_peer(folder: Path) -> Peer:
                              f"{exc})") from None
 
 
+def read_curriculum(folder: Path, stage: Path, task: str, method: str, seed: int) -> Peer:
+    """``read_peer`` of a curriculum run (``stage``: its last stage's folder)."""
+    summary = rundir.read_summary(stage)
+    try:
+        saved = json.loads((folder / CURRICULUM).read_text(encoding="utf-8"))["stages"]
+        configs = [TrainConfig.from_json(s["config"]) for s in saved]
+        clocks = {c.time_clock for c in configs}
+        if len(clocks) != 1 or {(c.method, c.seed) for c in configs} != {(method, seed)}:
+            raise ShapeformError(f"{folder}: its stages are not all of {method} seed {seed} "
+                                 "on one clock")
+        return Peer(task, "curriculum", seed, sum(c.time_limit for c in configs),
+                    clocks.pop(), float(summary["steps_to_goal_mean"]),
+                    float(summary["steps_to_goal_sem"]), int(summary["censored"]),
+                    int(summary["final_eval_episodes"]), int(summary["eval_max_steps"]),
+                    f"{folder.parent.name}/{folder.name}")
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ShapeformError(f"{folder}: not a finished curriculum run ({type(exc).__name__}: "
+                             f"{exc})") from None
+
+
 def collect(root: Path = COMMITTED) -> list[dict[str, Any]]:
     """Every finished run under ``root`` (a folder with ``summary.json``; others, such as
     an unfinished one, are passed over), as ``Peer`` fields, in folder order; none if
@@ -89,7 +139,7 @@ def collect(root: Path = COMMITTED) -> list[dict[str, Any]]:
     if not root.is_dir():
         return []
     return [asdict(read_peer(f)) for f in sorted(root.iterdir())
-            if f.is_dir() and (f / rundir.SUMMARY).is_file()]
+            if f.is_dir() and is_finished(f)]
 
 
 def _budget(seconds: float, clock: str) -> str:
@@ -117,7 +167,7 @@ def peer_rows(peers: list[dict[str, Any]], table1: list[dict[str, Any]]) -> list
                          _budget(float(ours[0]["time_limit"]), "wall"), seeds, cells, mean,
                          f"{int(ours[0]['episodes']):,}, cap {int(ours[0]['max_steps']):,}"))
         mine = [p for p in peers if p["task"] == task]
-        for method in (*PPO, "gpomdp", "hql"):
+        for method in (*PPO, "gpomdp", "curriculum", "hql"):
             runs = [p for p in mine if p["method"] == method]
             groups: dict[tuple, list[dict[str, Any]]] = {}
             for p in runs:
