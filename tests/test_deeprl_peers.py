@@ -94,8 +94,11 @@ def test_every_committed_run_reads():
     assert {p["seed"] for p in peers if (p["task"], p["method"]) == ("square4", "ppo-puffer")} \
         == {0, 1, 2}
     for p in peers:
-        summary = rundir.read_summary(deeprl_peers.COMMITTED / Path(p["folder"]).name)
+        folder = deeprl_peers.COMMITTED / Path(p["folder"]).name
+        stage = deeprl_peers.last_stage(folder)  # a curriculum's: its last stage's summary
+        summary = rundir.read_summary(stage if stage is not None else folder)
         assert p["mean"] == summary["steps_to_goal_mean"]
+    assert {p["seed"] for p in peers if p["method"] == "curriculum"} == {0, 1, 2}
 
 
 def test_refresh_peers_rewrites_the_section_alone(tmp_path, capsys):
