@@ -80,6 +80,7 @@ from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import ensure_trained, eval_seed
 from shapeform.output import check_output
 from shapeform.policy import Policy, load_policy, save_policy, task_metadata
+from shapeform.studies import deeprl_peers
 from shapeform.task import make_task
 from shapeform.world import OBSTACLE_WORLDS, load_shape, load_world
 
@@ -355,7 +356,7 @@ def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Names
     training time on that clock from the start of training (the summary's too)."""
     if name == "square16" and method == "gpomdp":
         return square16_curriculum(seed, folder, args.clock)
-    if getattr(args, "no_train", False):
+    if args.no_train:
         return finished_table_learner(folder, args.clock)
     shape, world = TASKS[name]
     own = ours_settings(name) if method == "gpomdp" else {}
@@ -371,15 +372,13 @@ def finished_table_learner(folder: Path, clock: str) -> tuple[dict, list[dict[st
     """A finished gradient-ascent or HQL run read as it is (``--no-train``): its summary
     and history as ``ensure_table_learner`` gives them, on ``clock``, whatever budget and
     settings its ``config.json`` records (runs of one task may have had different
-    budgets: the committed square4 runs of gradient ascent 600 CPU s, HQL's 300); its
-    ``time_limit`` is added to the summary as ``budget_seconds``."""
+    budgets: the committed square4 runs of gradient ascent 600 CPU s, HQL's 300)."""
     summary = dict(rundir.read_summary(folder))
     config = rundir.read_config(folder)
     if config.time_clock != clock:
         raise ShapeformError(f"{folder}: a run on the {config.time_clock} clock, not --clock "
                              f"{clock}")
     summary["wall_seconds"] = summary[SECONDS_COLUMN[clock]]
-    summary["budget_seconds"] = config.time_limit
     return summary, on_clock(rundir.read_history(folder), clock)
 
 
@@ -487,7 +486,7 @@ def main(argv: list[str] | None = None) -> int:
         for method in args.methods:
             for seed in args.seeds:
                 folder = Path(args.out) / f"{name}-{method}-seed{seed}"
-                if args.no_train and not finished(name, method, folder):
+                if args.no_train and not deeprl_peers.is_finished(folder):
                     print(f"{name} {method} seed {seed}: no finished run in {folder} "
                           "(--no-train: left out)", flush=True)
                     continue
@@ -521,14 +520,6 @@ def main(argv: list[str] | None = None) -> int:
                     f"training time ({'CPU ' if args.clock == 'cpu' else ''}s)")
         print(f"wrote {args.plot}")
     return 0
-
-
-def finished(name: str, method: str, folder: Path) -> bool:
-    """Whether ``folder`` holds a finished run (for the square16 curriculum: its last
-    stage, ``SQUARE16_LAST_STAGE``, finished)."""
-    if name == "square16" and method == "gpomdp":
-        return any(folder.glob(f"*-{SQUARE16_LAST_STAGE}/{rundir.SUMMARY}"))
-    return (folder / rundir.SUMMARY).is_file()
 
 
 def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:

@@ -133,7 +133,7 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: rows)
     monkeypatch.setitem(deeprl.OURS_SETTINGS, "line2",
                         {"preset": "continuation", "restart_patience": 40})
-    args = argparse.Namespace(ours_seconds=300.0, clock="cpu")
+    args = argparse.Namespace(ours_seconds=300.0, clock="cpu", no_train=False)
     summary, history = deeprl.ensure_table_learner("line2", "gpomdp", 1, args, tmp_path)
     g = made["gpomdp"]
     assert g.time_clock == "cpu" and g.time_limit == 300.0 and g.seed == 1
@@ -158,7 +158,7 @@ def test_square4s_committed_settings_reach_its_run_over_the_one_chain_estimate(
 
     monkeypatch.setattr(deeprl, "ensure_trained", trained)
     monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: [])
-    args = argparse.Namespace(ours_seconds=900.0, clock="cpu")
+    args = argparse.Namespace(ours_seconds=900.0, clock="cpu", no_train=False)
     deeprl.ensure_table_learner("square4", "gpomdp", 2, args, tmp_path)
     g = made["config"].gpomdp
     # the preset's wide polish, and the defaults' chains instead of benchmarks.anytime's one

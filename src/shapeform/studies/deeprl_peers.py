@@ -57,18 +57,27 @@ class Peer:
     folder: str
 
 
-def last_stage(folder: Path) -> Path | None:
-    """The last stage's folder of the curriculum run in ``folder`` (its ``curriculum.json``;
-    the benchmark's square16 gradient ascent), None if ``folder`` holds no curriculum."""
+def saved_stages(folder: Path) -> list[dict[str, Any]] | None:
+    """The stages recorded in the ``curriculum.json`` of the curriculum run in ``folder``
+    (the benchmark's square16 gradient ascent), None if ``folder`` holds no curriculum;
+    refused in one line unless it lists at least one stage with its folder."""
     path = folder / CURRICULUM
     if not path.is_file():
         return None
     try:
         stages = json.loads(path.read_text(encoding="utf-8"))["stages"]
-        return folder / str(stages[-1]["folder"])
+        str(stages[-1]["folder"])
+        return stages
     except (ValueError, KeyError, TypeError, IndexError) as exc:
         raise ShapeformError(f"{path}: not a curriculum record ({type(exc).__name__}: "
                              f"{exc})") from None
+
+
+def last_stage(folder: Path) -> Path | None:
+    """The last stage's folder of the curriculum run in ``folder``, None if ``folder``
+    holds no curriculum."""
+    stages = saved_stages(folder)
+    return None if stages is None else folder / str(stages[-1]["folder"])
 
 
 def is_finished(folder: Path) -> bool:
@@ -87,9 +96,9 @@ def read_peer(folder: Path) -> Peer:
     if not found:
         raise ShapeformError(f"{folder}: not a deep-RL benchmark run (<task>-<method>-seed<N>)")
     task, method, seed = found["task"], found["method"], int(found["seed"])
-    stage = last_stage(folder)
-    if stage is not None:
-        return read_curriculum(folder, stage, task, method, seed)
+    stages = saved_stages(folder)
+    if stages is not None:
+        return read_curriculum(folder, stages, task, method, seed)
     summary = rundir.read_summary(folder)
     try:
         if method in PPO:
@@ -112,12 +121,12 @@ def read_peer(folder: Path) -> Peer:
                              f"{exc})") from None
 
 
-def read_curriculum(folder: Path, stage: Path, task: str, method: str, seed: int) -> Peer:
-    """``read_peer`` of a curriculum run (``stage``: its last stage's folder)."""
-    summary = rundir.read_summary(stage)
+def read_curriculum(folder: Path, stages: list[dict[str, Any]], task: str, method: str,
+                    seed: int) -> Peer:
+    """``read_peer`` of a curriculum run (``stages``: its ``saved_stages``)."""
+    summary = rundir.read_summary(folder / str(stages[-1]["folder"]))
     try:
-        saved = json.loads((folder / CURRICULUM).read_text(encoding="utf-8"))["stages"]
-        configs = [TrainConfig.from_json(s["config"]) for s in saved]
+        configs = [TrainConfig.from_json(s["config"]) for s in stages]
         clocks = {c.time_clock for c in configs}
         if len(clocks) != 1 or {(c.method, c.seed) for c in configs} != {(method, seed)}:
             raise ShapeformError(f"{folder}: its stages are not all of {method} seed {seed} "
