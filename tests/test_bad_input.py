@@ -333,6 +333,7 @@ TOKENS = ["²", "٣", "9" * 30, "-1", "nan", "inf", "1e309", "*", ":", "10000000
           "64", "y99999999999999999999", "uniform", "identity", ""]
 
 
+@pytest.mark.skipif(not DPOMDP, reason=f"the shared benchmark files are not at {SHARED}")
 @FUZZ
 @given(index=st.integers(0, max(len(DPOMDP) - 1, 0)), at=st.floats(0, 1),
        token=st.sampled_from(TOKENS), how=st.sampled_from(["swap", "insert", "truncate"]))
