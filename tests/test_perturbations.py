@@ -107,6 +107,7 @@ KINDS = {  # a run's perturbations, and the kind of loop training_steps runs the
     "sensor, two rates": (Perturbations(sensor_miss=0.2, sensor_ghost=0.1), noise.READS),
     "slip and stall": (Perturbations(slip=0.1, stall=0.1, stall_steps=2),
                        noise.SLIPS + noise.STALLS),
+    "activation and slip": (Perturbations(activation=0.8, slip=0.3), noise.IDLES + noise.SLIPS),
     "all": (ALL_ON, noise.READS + noise.STALLS + noise.IDLES + noise.SLIPS),
 }
 
@@ -148,10 +149,10 @@ def test_gpomdp_counts_under_perturbations_equal_twin():
     counts = np.zeros((4, N_OBS * N_ACTIONS))
     goals = kgpomdp.gpomdp_counts(task.kernel(), cum, 3000,
                                   kernels.Training(0, 0, 0, 0, task.perturbations.kernel()), 0.5, 64,
-                                  state(21), counts,
+                                  state(19), counts,
                                   (np.zeros((0, N_OBS * N_ACTIONS)), np.zeros((0, N_OBS)),
                                    np.zeros(1)), chain_buffers(task, 0.5, 3000))
-    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 3000, 0.5, 21)
+    twin, twin_goals, _ = rgpomdp.gpomdp_counts(task, cum, 3000, 0.5, 19)
     assert goals == twin_goals > 0
     np.testing.assert_allclose(counts, twin, rtol=1e-9, atol=1e-12)
 
@@ -348,6 +349,50 @@ def test_stalls_freeze_at_the_measured_rate_for_exactly_d_steps():
     assert lengths[4] > 0.9 * len(runs)
 
 
+def agent_steps(noise: Perturbations, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """As ``moved_fraction``, for every agent-step: its stall counter before and after the
+    step, and whether it moved."""
+    task, grid, home = open_floor(noise)
+    pos = home.copy()
+    frozen = np.zeros(4, np.int64)
+    s = state(6)
+    before, after, moved = (np.zeros((steps, 4), np.int64) for _ in range(3))
+    for t in range(steps):
+        before[t] = frozen
+        kernels.step_agents(grid, pos, np.ones(4, np.int64), task.moves,
+                            task.perturbations.kernel(), frozen, s)
+        after[t] = frozen
+        moved[t] = pos != home
+        grid[pos] = 0
+        grid[home] = 1
+        pos[:] = home
+    return before, after, moved.astype(bool)
+
+
+@pytest.mark.parametrize("noise", [
+    Perturbations(stall=0.1, stall_steps=3, activation=0.6),
+    Perturbations(stall=0.1, stall_steps=3, slip=0.3),
+    Perturbations(activation=0.6, slip=0.3),
+    Perturbations(stall=0.1, stall_steps=3, activation=0.6, slip=0.3)], ids=str)
+def test_two_or_more_act_perturbations_each_at_its_measured_rate(noise):
+    """With two or more of stalls, activation and slips on, their tests are fields of one
+    draw an agent (``noise.act_fields``): each still strikes at its own rate. A free agent
+    (stall counter 0) freezes (counter ``D - 1``) at rate ``stall``; a free agent that did
+    not freeze moves with probability ``activation * (1 - slip)``; a frozen one never."""
+    before, after, moved = agent_steps(noise, 40_000)
+    free = before == 0
+    if noise.stall > 0:
+        froze = after == noise.stall_steps - 1
+        assert abs(froze[free].mean() - noise.stall) < 0.005  # >= 100,000 tests: sd 0.001
+        assert not moved[~free].any() and (after[~free] == before[~free] - 1).all()
+        acting = free & ~froze
+    else:
+        assert (after == 0).all()
+        acting = free
+    assert not moved[free & ~acting].any()
+    assert abs(moved[acting].mean() - noise.activation * (1 - noise.slip)) < 0.01
+
+
 @pytest.mark.parametrize("content, field, read_as", [
     (1, "sensor_miss", 0), (0, "sensor_ghost", 1), (2, "wall_miss", 0)])
 def test_sensor_errors_misread_the_measured_share_of_cells(content, field, read_as):
@@ -408,6 +453,24 @@ def test_all_off_is_todays_run():
                                    kernels.Training(0, 0, 0), s, rec, np.zeros(300, np.int8))
     assert (goals, int(s[0]), int(rec.astype(np.int64).sum())) == (
         37, 10735134177488752371, 4085622)
+
+
+def test_one_act_perturbation_draws_as_before_the_fields():
+    """A run with at most one of stalls, activation and slips on draws as before step 2
+    could cut its tests from one draw (main at 874c71e): every committed perturbed figure
+    stands, bit for bit."""
+    policy = load_policy(ROOT / "docs" / "square4-policy.npz")
+    runs = {Perturbations(slip=0.2, sensor_miss=0.1, sensor_ghost=0.1): (15, 558142319247447762, 6064564),
+            Perturbations(activation=0.7): (26, 539452612776795591, 3515631),
+            Perturbations(stall=0.2, stall_steps=3, sensor_miss=0.05): (16, 9082123717642485900, 4448475)}
+    for noise_on, golden in runs.items():
+        task = make_task(load_world("7x7"), load_shape("square4")).perturbed(noise_on)
+        rec = np.zeros((300, 4), np.int32)
+        s = state(11)
+        goals = kernels.continuing_run(task.kernel(), policy.cumulative(), False, 300,
+                                       kernels.Training(0, 0, 0, 0, task.perturbations.kernel()),
+                                       s, rec, np.zeros(300, np.int8))
+        assert (goals, int(s[0]), int(rec.astype(np.int64).sum())) == golden, noise_on.spec()
 
 
 def test_off_values_take_no_draw():

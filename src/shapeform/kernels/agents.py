@@ -29,6 +29,23 @@ _LOW16 = np.uint64(0xFFFF)
 _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 
 
+@njit(cache=True, inline="always")
+def mix64(s):
+    """SplitMix64's output for the advanced state ``s``."""
+    z = (s ^ (s >> _S30)) * _MIX1
+    z = (z ^ (z >> _S27)) * _MIX2
+    return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def advance(s):
+    """The SplitMix64 state after ``s``: a draw from a state held in a local variable is
+    ``s = advance(s)``, then ``mix64(s)``. (A loop that draws several numbers an agent
+    holds the state so, as the stream's array is stored to and read back at every draw
+    otherwise: LLVM cannot tell it from the other arrays the loop writes.)"""
+    return s + _GOLDEN
+
+
 @njit(cache=True)
 def next_u64(state):
     """Advance the SplitMix64 stream ``state`` (uint64[1]) and return its next output."""
@@ -37,6 +54,12 @@ def next_u64(state):
     z = (s ^ (s >> _S30)) * _MIX1
     z = (z ^ (z >> _S27)) * _MIX2
     return z ^ (z >> _S31)
+
+
+@njit(cache=True, inline="always")
+def unit(x):
+    """A draw ``x`` as a float in [0, 1), its top 53 bits (``uniform01``'s)."""
+    return np.float64(np.int64(x >> _S11)) * _TO_UNIT
 
 
 @njit(cache=True)

@@ -21,9 +21,14 @@ time from one table, ``_READ4``, indexed by those 4 cells' contents (2 bits each
 their 4 error bits, in the part of the table for the contents that are misread: the
 same reading as ``read_cells``, which serves every other case.
 
-Step 2 tests the perturbations that are on first (``if slips and ...``): an agent's own
-conditions (frozen, waiting, a move) are random, and a test on them before the
-always-false one of a perturbation that is off was a mispredicted branch an agent.
+Step 2 has no branch on a random test (frozen, a stall, waiting, a slip, a move): each
+was a mispredicted branch in a few agents out of ten, and they added up with several
+perturbations on. A draw an agent may not take is worked out anyway and the stream's
+state advanced or not by a select; the move is ``move_unless``'s. With two or more of
+stalls, activation and slips on, the tests are three 21-bit fields of one draw an agent
+(``act_fields``) rather than up to three draws. The draws of a loop that draws several
+numbers an agent (step 1 with sensor errors, step 2) run on a local copy of the stream's
+state (``agents.advance``, ``agents.mix64``), written back once a call.
 
 Which perturbations draw is a run's *kind* (``kind_of``: bits ``READS``, ``FAST``,
 ``STALLS``, ``IDLES``, ``SLIPS``), the argument of ``choose_perturbed`` and ``act_agents``:
@@ -40,12 +45,13 @@ from shapeform.kernels.agents import (
     _LOW16,
     _S11,
     _S16,
+    advance,
     apply_actions,
     choose_actions,
-    move_agent,
+    mix64,
     next_u64,
     sample_action,
-    uniform01,
+    unit,
 )
 from shapeform.kernels.rules import misread, senses_noise, sensor_thresholds
 
@@ -87,14 +93,29 @@ def below53(p):
     return np.uint64(np.ceil(p * _UNIT53)) if p > 0.0 else np.uint64(0)
 
 
+_FIELD = np.uint64((1 << 21) - 1)
+_S21 = np.uint64(21)
+_S42 = np.uint64(42)
+
+
+@njit(cache=True, inline="always")
+def below21(p):
+    """The threshold ``t`` on a 21-bit field ``f`` such that ``f < t`` has probability
+    ``ceil(p 2**21) / 2**21`` (``p`` to within ``2**-21``; exactly 0 and 1 at 0 and 1)."""
+    return np.uint64(np.ceil(p * 2097152.0))
+
+
 @njit(cache=True)
 def act_setting(perturb):
-    """Step 2's perturbations as ``(stall_below, idle_from, slip_below, stall_steps)``:
-    ``below53`` of ``stall``, ``activation`` and ``slip`` (a stall test is drawn iff
-    ``stall_below > 0``, an activation test iff ``idle_from < 2**53``, a slip test iff
-    ``slip_below > 0``: exactly when ``rules.acts_noise`` says each is on)."""
-    return (below53(perturb[5]), below53(perturb[4]), below53(perturb[0]),
-            np.int64(perturb[6]))
+    """Step 2's perturbations as ``(stall_below, idle_from, slip_below, stall_steps,
+    fields)``: ``below53`` of ``stall``, ``activation`` and ``slip`` (a stall test is drawn
+    iff ``stall_below > 0``, an activation test iff ``idle_from < 2**53``, a slip test iff
+    ``slip_below > 0``: exactly when ``rules.acts_noise`` says each is on), and
+    ``fields``, the same three as ``below21``, for the tests cut from one draw
+    (``act_fields``)."""
+    stall, activation, slip = perturb[5], perturb[4], perturb[0]
+    return (below53(stall), below53(activation), below53(slip), np.int64(perturb[6]),
+            (below21(stall), below21(activation), below21(slip)))
 
 
 @njit(cache=True)
@@ -115,16 +136,16 @@ def sensor_setting(perturb, uniform):
 
 
 @njit(cache=True, forceinline=True)
-def read_cells(grid, p, nbr, thresholds, state):
+def read_cells(grid, p, nbr, thresholds, first, second):
     """The observation code an agent at padded cell ``p`` reads with sensor errors: cell
-    ``k`` as ``rules.misread`` of its content and its 16-bit number (2 draws, the first's
-    lowest 16 bits for cell 0)."""
+    ``k`` as ``rules.misread`` of its content and its 16-bit number (its 2 draws ``first``
+    and ``second``, the first's lowest 16 bits for cell 0)."""
     code = 0
     weight = 1
-    bits = next_u64(state)
+    bits = first
     for k in range(8):
         if k == 4:
-            bits = next_u64(state)
+            bits = second
         code += misread(grid[p + nbr[k]], np.int64(bits & _LOW16), thresholds) * weight
         bits >>= _S16
         weight *= 3
@@ -134,7 +155,9 @@ def read_cells(grid, p, nbr, thresholds, state):
 @njit(cache=True)
 def sense(grid, p, nbr, perturb, state):
     """``read_cells`` under ``perturb`` (for a kernel that reads one agent at a time)."""
-    return read_cells(grid, p, nbr, sensor_thresholds(perturb), state)
+    first = next_u64(state)
+    second = next_u64(state)
+    return read_cells(grid, p, nbr, sensor_thresholds(perturb), first, second)
 
 
 @njit(cache=True, inline="always")
@@ -157,12 +180,10 @@ def observe_packed(grid, p, nbr, first):
 
 
 @njit(cache=True, forceinline=True)
-def read_fast(grid, p, nbr, lanes, table, state):
+def read_fast(grid, p, nbr, lanes, table, first, second):
     """``read_cells``'s reading when ``sensor_setting`` says ``fast``: the same 2 draws; the
     cells whose number is below the one threshold, with their contents, index
     ``_READ4`` (``table``: the part for the contents misread), 4 cells a lookup."""
-    first = next_u64(state)
-    second = next_u64(state)
     base = np.uint64(table)
     low = _READ4[base + (below_lanes(first, lanes) << np.uint64(8))
                  + observe_packed(grid, p, nbr, 0)]
@@ -202,47 +223,113 @@ def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing,
     reads, fast = kind & READS != 0, kind & FAST != 0
     if reads:
         shared = cum.shape[0] == 1
+        s = state[0]
         for i in range(pos.shape[0]):
+            s = advance(s)
+            first = mix64(s)
+            s = advance(s)
+            second = mix64(s)
             if fast:
-                y = read_fast(grid, pos[i], nbr, lanes, table, state)
+                y = read_fast(grid, pos[i], nbr, lanes, table, first, second)
             else:
-                y = read_cells(grid, pos[i], nbr, thresholds, state)
+                y = read_cells(grid, pos[i], nbr, thresholds, first, second)
             obs[i] = y
-            actions[i] = sample_action(cum, 0 if shared else i, y, uniform01(state))
+            s = advance(s)
+            actions[i] = sample_action(cum, 0 if shared else i, y, unit(mix64(s)))
+        state[0] = s
     else:
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
+
+
+@njit(cache=True, inline="always")
+def fields_kind(kind):
+    """True if step 2 of ``kind`` cuts its tests from one draw an agent (``act_fields``):
+    two or more of stalls, activation and slips on."""
+    return (np.int64(kind & STALLS != 0) + np.int64(kind & IDLES != 0)
+            + np.int64(kind & SLIPS != 0)) >= 2
+
+
+@njit(cache=True, inline="always")
+def move_unless(grid, pos, moves, i, a, wait):
+    """``agents.move_agent`` of action ``a`` unless ``wait``: agent ``i`` moves iff its
+    target cell is empty and it does not wait. Branch-free, the target worked out whatever
+    ``wait`` (a target chosen by ``wait`` was compiled to a branch on it, a random one), the
+    cells indexed unsigned (no wraparound test: they are inside the padded grid)."""
+    p = pos[i]
+    q = p + moves[np.uint64(a)]
+    free = np.int8((grid[np.uint64(q)] == 0) & (not wait))
+    grid[np.uint64(p)] = 1 - free
+    grid[np.uint64(q)] = grid[np.uint64(q)] | free
+    pos[i] = p + free * (q - p)
+
+
+@njit(cache=True, forceinline=True)
+def act_fields(grid, pos, actions, moves, frozen, state, acting, kind):
+    """``act_agents`` when ``fields_kind``: every agent, frozen or not, draws one 64-bit
+    number, its lowest 21 bits the stall test (below ``fields[0]``, ``act_setting``'s: a
+    free agent freezes; a frozen one's test is not read), the next 21 the activation test
+    (at or above ``fields[1]``: it waits), the next 21 the slip test (below ``fields[2]``:
+    its move fails; a stay stays anyway); a test of a perturbation that is off is not
+    read."""
+    stall_below, idle_from, slip_below = acting[4]
+    stall_steps = acting[3]
+    stalls, idles, slips = kind & STALLS != 0, kind & IDLES != 0, kind & SLIPS != 0
+    s = state[0]
+    for i in range(pos.shape[0]):
+        s = advance(s)
+        x = mix64(s)
+        a = actions[i]
+        wait = False
+        if stalls:
+            left = frozen[i]
+            hit = (x & _FIELD) < stall_below
+            frozen[i] = left - np.int64(left > 0) + np.int64(hit & (left == 0)) * (stall_steps - 1)
+            wait = hit | (left > 0)
+        if idles:
+            wait = wait | (((x >> _S21) & _FIELD) >= idle_from)
+        if slips:  # a stay that slips stays
+            wait = wait | (((x >> _S42) & _FIELD) < slip_below)
+        move_unless(grid, pos, moves, i, a, wait)
+    state[0] = s
 
 
 @njit(cache=True, forceinline=True)
 def act_agents(grid, pos, actions, moves, frozen, state, acting, kind):
     """Step 2 under perturbations (``acting``: ``act_setting``'s; ``kind``: ``kind_of``'s,
-    or the constant a loop compiled for one kind passes), agent after agent: with stalls
-    on, a frozen agent waits and counts down, else a stall draw (below: it freezes for ``stall_steps`` steps, this one included); then an
-    activation draw (at or above: it waits), for a move a slip draw (below: it stays), each
-    only while the agent has not yet been stopped and only for a perturbation that is on;
-    then the contract's move. ``frozen``: int64[n], the stall counters (only stalls set
-    them, so with stalls off they are all zero and not read). With nothing on:
-    ``apply_actions``."""
-    stall_below, idle_from, slip_below, stall_steps = acting
+    or the constant a loop compiled for one kind passes), agent after agent. With two or
+    more of stalls, activation and slips on: ``act_fields``. With one: with stalls on, a
+    frozen agent waits and counts down, else a stall draw (below: it freezes for
+    ``stall_steps`` steps, this one included); with activation below 1, an activation draw
+    (at or above: it waits); with slips on, for a move, a slip draw (below: it stays); then
+    the contract's move. ``frozen``: int64[n], the stall counters (only stalls set them, so
+    with stalls off they are all zero and not read). With nothing on: ``apply_actions``."""
+    if fields_kind(kind):
+        act_fields(grid, pos, actions, moves, frozen, state, acting, kind)
+        return
+    stall_below, idle_from, slip_below, stall_steps, _ = acting
     stalls, idles, slips = kind & STALLS != 0, kind & IDLES != 0, kind & SLIPS != 0
+    s = state[0]
     for i in range(pos.shape[0]):
         a = actions[i]
         wait = False
+        # the one perturbation on, without branches: a draw is worked out always and taken
+        # iff the agent gets to its test
         if stalls:
             left = frozen[i]
-            if left > 0:
-                frozen[i] = left - 1
-                wait = True
-            elif (next_u64(state) >> _S11) < stall_below:
-                frozen[i] = stall_steps - 1
-                wait = True
-        if idles and not wait and (next_u64(state) >> _S11) >= idle_from:
-            wait = True
-        if slips and not wait and a != 4 and (next_u64(state) >> _S11) < slip_below:
-            wait = True
-        if wait:
-            a = 4
-        move_agent(grid, pos, i, pos[i] + moves[a])
+            drawn = advance(s)
+            stall = (left == 0) & ((mix64(drawn) >> _S11) < stall_below)
+            s = drawn if left == 0 else s
+            frozen[i] = left - np.int64(left > 0) + np.int64(stall) * (stall_steps - 1)
+            wait = (left > 0) | stall
+        if idles:
+            s = advance(s)
+            wait = (mix64(s) >> _S11) >= idle_from
+        if slips:  # drawn for a move (a stay that slips stays)
+            drawn = advance(s)
+            wait = (mix64(drawn) >> _S11) < slip_below
+            s = drawn if a != 4 else s
+        move_unless(grid, pos, moves, i, a, wait)
+    state[0] = s
 
 
 @njit(cache=True)

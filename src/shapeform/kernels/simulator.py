@@ -29,11 +29,16 @@ its perturbation is on (all off: no draw more, so a seeded run is today's, bit f
    draws of 64 bits for its reading, cut into 16-bit numbers, the lowest first, one per
    cell ``k = 0..7`` (``noise.read_cells``: misread iff below
    ``rules.sensor_thresholds``), then its action draw ``u`` as above;
-2. step 2, agent after agent (``noise.act_agents``): a frozen agent waits, no draw;
-   else one draw if ``stall > 0`` (below ``stall``: it freezes for ``stall_steps`` steps,
-   this one included), then one if ``activation < 1`` (at or above: it waits), then, for a
-   move, one if ``slip > 0`` (below: the move fails); then the contract's move. The stall
-   counters are zero at every start.
+2. step 2, agent after agent (``noise.act_agents``), with one of stalls, activation and
+   slips on: a frozen agent waits, no draw; else one draw if ``stall > 0`` (below
+   ``stall``: it freezes for ``stall_steps`` steps, this one included), then one if
+   ``activation < 1`` (at or above: it waits), then, for a move, one if ``slip > 0``
+   (below: the move fails); then the contract's move. With two or more on
+   (``noise.act_fields``): one draw for every agent, frozen or not, cut into 21-bit
+   fields, the lowest first: the stall test (a frozen agent's is not read), the
+   activation test, the slip test (a stay that slips stays), each against its
+   probability times ``2**21``, rounded up (``noise.below21``). The stall counters are
+   zero at every start.
 
 The GPOMDP counts and HQL's update see the action the agent chose, also when it had to
 wait: the perturbation is the environment's noise. Under perturbations every kernel steps

@@ -16,6 +16,7 @@ Two layers:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -131,15 +132,25 @@ def read(world: World, positions: Sequence[Cell], i: int, noise: Perturbations,
     return code
 
 
+def fields(noise: Perturbations) -> bool:
+    """Step 2 cuts its tests from one draw an agent: two or more of stalls, activation and
+    slips on."""
+    return (noise.stall > 0) + (noise.activation < 1) + (noise.slip > 0) >= 2
+
+
 def executed(actions: Sequence[int], frozen: list[int], noise: Perturbations,
              rng: SplitMix64) -> list[int]:
-    """The actions the agents carry out: a frozen agent waits and counts down; else it may
-    freeze (below ``stall``: frozen for ``stall_steps`` steps, this one included), then
-    sit the step out (at or above ``activation``), then, for a move, slip (below
-    ``slip``); each test one draw, taken only when its perturbation is on, agent after
-    agent."""
+    """The actions the agents carry out, agent after agent: a frozen agent waits and counts
+    down; else it may freeze (below ``stall``: frozen for ``stall_steps`` steps, this one
+    included), then sit the step out (at or above ``activation``), then, for a move, slip
+    (below ``slip``). With one of these on, each test that is on is one draw, taken only
+    when the agent gets to it. With two or more (``fields``), every agent draws one 64-bit
+    number and the tests are its 21-bit fields, lowest first: stall, activation, slip, each
+    against its probability times ``2**21``, rounded up."""
     if not acts(noise):
         return list(actions)
+    if fields(noise):
+        return _executed_fields(actions, frozen, noise, rng)
     out = []
     for i, a in enumerate(actions):
         if frozen[i] > 0:
@@ -152,6 +163,26 @@ def executed(actions: Sequence[int], frozen: list[int], noise: Perturbations,
             a = 4  # the agent sits this step out
         elif a != 4 and noise.slip > 0 and rng.uniform01() < noise.slip:
             a = 4  # the move slips
+        out.append(a)
+    return out
+
+
+def _executed_fields(actions: Sequence[int], frozen: list[int], noise: Perturbations,
+                     rng: SplitMix64) -> list[int]:
+    """``executed`` with the tests cut from one draw an agent."""
+    stall, act, slip = (math.ceil(p * 2**21) for p in (noise.stall, noise.activation, noise.slip))
+    out = []
+    for i, a in enumerate(actions):
+        x = rng.next_u64()
+        fields = [(x >> (21 * k)) & (2**21 - 1) for k in range(3)]
+        if frozen[i] > 0:
+            frozen[i] -= 1
+            a = 4
+        elif fields[0] < stall:
+            frozen[i] = noise.stall_steps - 1
+            a = 4
+        elif fields[1] >= act or fields[2] < slip:
+            a = 4  # it sits the step out, or its move slips (a stay stays)
         out.append(a)
     return out
 
