@@ -21,14 +21,16 @@ time from one table, ``_READ4``, indexed by those 4 cells' contents (2 bits each
 their 4 error bits, in the part of the table for the contents that are misread: the
 same reading as ``read_cells``, which serves every other case.
 
-Step 2 has no branch on a random test (frozen, a stall, waiting, a slip, a move): each
-was a mispredicted branch in a few agents out of ten, and they added up with several
-perturbations on. A draw an agent may not take is worked out anyway and the stream's
-state advanced or not by a select; the move is ``move_unless``'s. With two or more of
-stalls, activation and slips on, the tests are three 21-bit fields of one draw an agent
-(``act_fields``) rather than up to three draws. The draws of a loop that draws several
-numbers an agent (step 1 with sensor errors, step 2) run on a local copy of the stream's
-state (``agents.advance``, ``agents.mix64``), written back once a call.
+Step 2 with one of stalls, activation and slips on tests the perturbation that is on
+first (``if slips and ...``): an agent's own conditions (frozen, waiting, a move) are
+random, and a test on them before the always-false one of a perturbation that is off was a
+mispredicted branch an agent. With two or more on (``act_fields``), their tests, one a
+mispredicted branch in a few agents out of ten, added up: there they are three 21-bit
+fields of one draw an agent, taken for every agent, and step 2 has no branch on them (the
+move is ``move_unless``'s). The draws of a loop that draws several numbers an agent (step
+1 with sensor errors, ``act_fields``) run on a local copy of the stream's state
+(``agents.advance``, ``agents.mix64``), written back once a step: through the array it was
+stored and loaded at every draw, LLVM unable to tell it from the arrays the loop writes.
 
 Which perturbations draw is a run's *kind* (``kind_of``: bits ``READS``, ``FAST``,
 ``STALLS``, ``IDLES``, ``SLIPS``), the argument of ``choose_perturbed`` and ``act_agents``:
@@ -49,6 +51,7 @@ from shapeform.kernels.agents import (
     apply_actions,
     choose_actions,
     mix64,
+    move_agent,
     next_u64,
     sample_action,
     unit,
@@ -308,28 +311,24 @@ def act_agents(grid, pos, actions, moves, frozen, state, acting, kind):
         return
     stall_below, idle_from, slip_below, stall_steps, _ = acting
     stalls, idles, slips = kind & STALLS != 0, kind & IDLES != 0, kind & SLIPS != 0
-    s = state[0]
     for i in range(pos.shape[0]):
         a = actions[i]
         wait = False
-        # the one perturbation on, without branches: a draw is worked out always and taken
-        # iff the agent gets to its test
         if stalls:
             left = frozen[i]
-            drawn = advance(s)
-            stall = (left == 0) & ((mix64(drawn) >> _S11) < stall_below)
-            s = drawn if left == 0 else s
-            frozen[i] = left - np.int64(left > 0) + np.int64(stall) * (stall_steps - 1)
-            wait = (left > 0) | stall
-        if idles:
-            s = advance(s)
-            wait = (mix64(s) >> _S11) >= idle_from
-        if slips:  # drawn for a move (a stay that slips stays)
-            drawn = advance(s)
-            wait = (mix64(drawn) >> _S11) < slip_below
-            s = drawn if a != 4 else s
-        move_unless(grid, pos, moves, i, a, wait)
-    state[0] = s
+            if left > 0:
+                frozen[i] = left - 1
+                wait = True
+            elif (next_u64(state) >> _S11) < stall_below:
+                frozen[i] = stall_steps - 1
+                wait = True
+        if idles and not wait and (next_u64(state) >> _S11) >= idle_from:
+            wait = True
+        if slips and not wait and a != 4 and (next_u64(state) >> _S11) < slip_below:
+            wait = True
+        if wait:
+            a = 4
+        move_agent(grid, pos, i, pos[i] + moves[a])
 
 
 @njit(cache=True)
