@@ -66,6 +66,9 @@ _GATHER = np.uint64((1 << 48) | (1 << 33) | (1 << 18) | (1 << 3))
 _S15 = np.uint64(15)
 _S48 = np.uint64(48)
 _FAST_LIMIT = 0x8000
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)  # agents.advance's step, and 2 and 3 of them
+_GOLDEN2 = np.uint64(2 * 0x9E3779B97F4A7C15 % 2**64)
+_GOLDEN3 = np.uint64(3 * 0x9E3779B97F4A7C15 % 2**64)
 
 
 def _read_table() -> np.ndarray:
@@ -227,18 +230,19 @@ def choose_perturbed(grid, pos, nbr, cum, uniform, state, obs, actions, sensing,
     if reads:
         shared = cum.shape[0] == 1
         s = state[0]
+        # the readings first, then the action draws: the same stream (agent i's draws are
+        # the stream's 3i+1-th to 3i+3-th after s), and the policy rows the noisy readings
+        # pick, scattered over the table, are loaded for all the agents at once
         for i in range(pos.shape[0]):
-            s = advance(s)
-            first = mix64(s)
-            s = advance(s)
-            second = mix64(s)
+            first = mix64(s + _GOLDEN3 * np.uint64(i) + _GOLDEN)
+            second = mix64(s + _GOLDEN3 * np.uint64(i) + _GOLDEN2)
             if fast:
-                y = read_fast(grid, pos[i], nbr, lanes, table, first, second)
+                obs[i] = read_fast(grid, pos[i], nbr, lanes, table, first, second)
             else:
-                y = read_cells(grid, pos[i], nbr, thresholds, first, second)
-            obs[i] = y
-            s = advance(s)
-            actions[i] = sample_action(cum, 0 if shared else i, y, unit(mix64(s)))
+                obs[i] = read_cells(grid, pos[i], nbr, thresholds, first, second)
+        for i in range(pos.shape[0]):
+            s = advance(advance(advance(s)))
+            actions[i] = sample_action(cum, 0 if shared else i, obs[i], unit(mix64(s)))
         state[0] = s
     else:
         choose_actions(grid, pos, nbr, cum, uniform, state, obs, actions)
