@@ -31,6 +31,12 @@ move is ``move_unless``'s). The draws of a loop that draws several numbers an ag
 1 with sensor errors, ``act_fields``) run on a local copy of the stream's state
 (``agents.advance``, ``agents.mix64``), written back once a step: through the array it was
 stored and loaded at every draw, LLVM unable to tell it from the arrays the loop writes.
+Step 1 with sensor errors reads every agent, then draws the actions: the same draws (the
+``k``-th number after a state is ``mix64`` of the state plus ``k`` steps, worked out in any
+order), and the policy rows that the noisy readings pick, scattered over the table, are
+loaded for all the agents at once rather than one agent's after another's (measured:
+ring8's sensor errors and all at once ran 1.15x and 1.72x slower than off in one agent
+loop, 1.07x and 1.29x so, docs/benchmarks.md, "Perturbations").
 
 Which perturbations draw is a run's *kind* (``kind_of``: bits ``READS``, ``FAST``,
 ``STALLS``, ``IDLES``, ``SLIPS``), the argument of ``choose_perturbed`` and ``act_agents``:
@@ -44,6 +50,7 @@ import numpy as np
 from numba import njit
 
 from shapeform.kernels.agents import (
+    _GOLDEN,
     _LOW16,
     _S11,
     _S16,
@@ -66,9 +73,8 @@ _GATHER = np.uint64((1 << 48) | (1 << 33) | (1 << 18) | (1 << 3))
 _S15 = np.uint64(15)
 _S48 = np.uint64(48)
 _FAST_LIMIT = 0x8000
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)  # agents.advance's step, and 2 and 3 of them
-_GOLDEN2 = np.uint64(2 * 0x9E3779B97F4A7C15 % 2**64)
-_GOLDEN3 = np.uint64(3 * 0x9E3779B97F4A7C15 % 2**64)
+_GOLDEN2 = np.uint64(2 * int(_GOLDEN) % 2**64)  # 2 and 3 of agents.advance's steps
+_GOLDEN3 = np.uint64(3 * int(_GOLDEN) % 2**64)
 
 
 def _read_table() -> np.ndarray:

@@ -174,14 +174,14 @@ def _executed_fields(actions: Sequence[int], frozen: list[int], noise: Perturbat
     out = []
     for i, a in enumerate(actions):
         x = rng.next_u64()
-        fields = [(x >> (21 * k)) & (2**21 - 1) for k in range(3)]
+        stall_test, act_test, slip_test = ((x >> (21 * k)) & (2**21 - 1) for k in range(3))
         if frozen[i] > 0:
             frozen[i] -= 1
             a = 4
-        elif fields[0] < stall:
+        elif stall_test < stall:
             frozen[i] = noise.stall_steps - 1
             a = 4
-        elif fields[1] >= act or fields[2] < slip:
+        elif act_test >= act or slip_test < slip:
             a = 4  # it sits the step out, or its move slips (a stay stays)
         out.append(a)
     return out
