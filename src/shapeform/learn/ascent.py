@@ -42,6 +42,7 @@ from shapeform.learn.finals import EXPLORING, Finals
 from shapeform.learn.gpomdp import Estimate, GpomdpEstimator
 from shapeform.learn.mixture import TaskSetEstimator
 from shapeform.learn.restarts import RestartController
+from shapeform.learn.tied import tie
 from shapeform.learn.tschedule import TSchedule
 from shapeform.parallel import Executor
 from shapeform.policy import Policy, load_policy, task_metadata
@@ -152,10 +153,20 @@ class MaGradAscent:
     def _estimate(self, theta: np.ndarray, n_steps: int, key: tuple[int, ...],
                   direction: np.ndarray | None = None) -> Estimate:
         est = self.estimator.estimate(theta, n_steps, key, direction)
+        if self._tied():
+            est = dataclasses.replace(est, grad=tie(est.grad))
         self.simulated_steps += est.steps
         self._tally["estimates"] += 1
         self._tally["goals"] += est.goals
         return est
+
+    def _tied(self) -> bool:
+        """Whether this iteration's estimates give the tied gradient (``tie_iterations``:
+        an unpolished, exploring ascent's first iterations; ``learn.tied``)."""
+        return bool(self.config.gpomdp.tie_iterations and not self.restarts.polishing
+                    and self.finals.stage == EXPLORING
+                    and self.restarts.into_ascent(self.iteration)
+                    < self.config.gpomdp.tie_iterations)
 
     def _search(self, k: int, block: list[int]) -> Search:
         """What the ``k``-th CONJPOMDP iteration of this cycle takes besides the ascent."""

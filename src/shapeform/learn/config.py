@@ -158,6 +158,10 @@ class GpomdpConfig:
     polish_t: float = setting(16.0, "restarts: the polished ascent's estimates may grow "
                               "to this many times t_min steps, doubling while the line "
                               "search cannot tell the gradient from its noise")
+    tie_iterations: int = setting(0, "the first this many iterations of every unpolished "
+                                  "ascent move the table along the tied gradient, as an "
+                                  "additive model of the view's cells would move "
+                                  "(learn.tied; 0: off)")
     finalists: int = setting(0, "restarts: once polish_after ascents stalled, polish "
                              "this many lowest stalls at polish_range for final_trial "
                              "iterations each, then hold the best (a long estimate, common "
