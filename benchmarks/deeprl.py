@@ -10,8 +10,9 @@ finished run is reused):
 
 - ``gpomdp``: shapeform's gradient ascent with the defaults (Table I's) and the task's
   ``OURS_SETTINGS``, ``--ours-seconds`` of training time; on ``square16`` (16 agents in
-  6x6) the stages of ``docs/large-groups/square16.toml`` up to its 6x6 stage, the
-  curriculum's time counted from its first stage (its 5x5 stage gives no 6x6 evaluation);
+  6x6) the curriculum ``docs/deeprl/square16-6x6.toml`` (``docs/large-groups/square16.toml``'s
+  6x6 stages, from the uniform table: no 5x5 stage, so every stage's evaluations are in
+  6x6), the curriculum's time counted from its first stage;
 - ``hql``: hysteretic Q-learning with the paper's settings, ``--ours-seconds``;
 - ``ppo-puffer``: PPO (``examples/pufferlib_ppo.py``: one MLP for every agent, on
   PufferLib's vectorisation of ``VectorEnv``), ``--seconds``;
@@ -93,7 +94,7 @@ TASKS: dict[str, tuple[str, str]] = {
 }
 """Task name -> (shape, world): Table I's line2, square4, ring8, and 16 agents in the
 curriculum's 6x6 world."""
-SQUARE16_CURRICULUM = "docs/large-groups/square16.toml"
+SQUARE16_CURRICULUM = "docs/deeprl/square16-6x6.toml"
 SQUARE16_LAST_STAGE = "6x6"
 PPO_METHODS = ("ppo-puffer", "ppo-sb3")
 METHODS = ("gpomdp", "hql", *PPO_METHODS)
@@ -103,7 +104,8 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
 NETWORK = "best-network.npz"
 OURS_SETTINGS: dict[str, dict[str, object]] = {
     "line2": {"preset": "projected-finals", "finalists": 8, "polish_after": 16},
-    "square4": {"preset": "wide-polish", "chains": 32, "chain_min": 50_000},
+    "square4": {"preset": "wide-polish", "chains": 32, "chain_min": 50_000,
+                "tie_iterations": 40},
 }
 """Task name -> settings of our gradient ascent (``gpomdp``) on that task, by flat name
 (``shapeform train --help``), laid over ``benchmarks.anytime.METHODS["gpomdp"]`` (on
@@ -120,7 +122,9 @@ wide-polish`` (the polished ascent's floor at range 12, later ascents polished t
 the defaults' 32 chains an estimate instead of ``anytime``'s one (issue 25,
 ``docs/deeprl/square4-ours-tried.txt``: 8.04, 8.07, 8.10 on Table I's 10,000 starts after
 600 CPU s, seeds 0-2, against 8.52, 8.26, 8.10 with the defaults after 300; PPO's:
-7.98-8.10, so not a win on the mean). The settings are part of
+7.98-8.10, so not a win on the mean), and every unpolished ascent's first 40 iterations
+tied (``learn.tied``: the table moved as an additive model of the view would move; 7.94
+and 7.98 after 300 CPU s, seeds 0-1, ``docs/deeprl/square4-ours-tried.txt`` (8)). The settings are part of
 each run's ``config.json``, and of ``--json``'s ``settings``; a run folder made with
 other settings is refused (another ``--out``)."""
 
@@ -384,7 +388,7 @@ def finished_table_learner(folder: Path, clock: str) -> tuple[dict, list[dict[st
 
 def square16_curriculum(seed: int, folder: Path,
                         clock: str = "wall") -> tuple[dict, list[dict[str, float]]]:
-    """The square16 curriculum's stages up to its 6x6 one, seed ``seed``, each stage's
+    """``SQUARE16_CURRICULUM``'s stages up to its 6x6 one, seed ``seed``, each stage's
     ``time_limit`` on ``clock``; the history of its 6x6 stages with each stage's times (on
     ``clock``) offset by the stages before."""
     curriculum = load_curriculum(SQUARE16_CURRICULUM)

@@ -233,3 +233,17 @@ def test_no_train_reads_each_table_learners_run_at_its_own_budget(tmp_path, caps
     assert main(["deeprl", "--tasks", "square4", "--methods", "hql", "--seeds", "0",
                  "--clock", "wall", "--no-train", "--out", str(out)]) == 2
     assert "a run on the cpu clock, not --clock wall" in capsys.readouterr().err
+
+
+def test_the_square16_curriculum_evaluates_in_the_benchmarks_world_from_its_first_stage():
+    """Every stage the benchmark runs on square16 is in its 6x6 world, so the best-so-far
+    curve has a figure from the first iteration (a 5x5 stage first left it blank for its
+    budget); the last is the exact square."""
+    from shapeform.learn.curriculum import load_curriculum
+    curriculum = load_curriculum(ROOT / deeprl.SQUARE16_CURRICULUM)
+    names = [name for name, _ in curriculum.stages]
+    stages = curriculum.stages[:names.index(deeprl.SQUARE16_LAST_STAGE) + 1]
+    worlds = [{**curriculum.fixed, **own}.get("world") for _, own in stages]
+    assert worlds == [deeprl.TASKS["square16"][1]] * len(stages)
+    assert {**curriculum.fixed, **stages[-1][1]}.get("goal_slack", 0) == 0
+    assert sum(own["time_limit"] for _, own in stages) == 780
