@@ -26,9 +26,10 @@ they take 8.44-8.59 steps, within 8 8.01-8.12, within 12 7.99-8.11, as they are 
 ascents keep range 5, where the basins are found (range 8 from the start ended at 8.85).
 Measured (``docs/deeprl/square4-ours-tried.txt``): with one chain an estimate, seed 0, 8.19
 on Table I's 10,000 starts after 300 CPU s (Table I's group: 8.21); with the defaults' 32
-chains, as ``benchmarks.deeprl.OURS_SETTINGS["square4"]`` runs it, 8.04, 8.07 and 8.10 after
-600 CPU s (seeds 0-2), so it does **not** beat PPO's mean (8.02), only its worst seed
-(8.10). Off by default: it changes every seeded run that polishes."""
+chains, as ``benchmarks.deeprl.OURS_SETTINGS["square4"]`` ran it before the tied start, 8.04,
+8.07 and 8.10 after 600 CPU s (seeds 0-2), so it does **not** beat PPO's mean (8.02), only
+its worst seed (8.10); with 40 tied iterations (``learn.tied``, what the benchmark runs
+now) 7.94, 7.98 and 7.99. Off by default: it changes every seeded run that polishes."""
 
 
 PROJECTED = {"anneal_start": 0.5, "anneal_rate": 0.1, "theta_range": 8.0, "floor_mask": True,
