@@ -123,10 +123,10 @@ the defaults' 32 chains an estimate instead of ``anytime``'s one (issue 25,
 ``docs/deeprl/square4-ours-tried.txt``: 8.04, 8.07, 8.10 on Table I's 10,000 starts after
 600 CPU s, seeds 0-2, against 8.52, 8.26, 8.10 with the defaults after 300; PPO's:
 7.98-8.10, so not a win on the mean), and every unpolished ascent's first 40 iterations
-tied (``learn.tied``: the table moved as an additive model of the view would move; 7.94
-and 7.98 after 300 CPU s, seeds 0-1, ``docs/deeprl/square4-ours-tried.txt`` (8)). The settings are part of
-each run's ``config.json``, and of ``--json``'s ``settings``; a run folder made with
-other settings is refused (another ``--out``)."""
+tied (``learn.tied``: the table moved as an additive model of the view would move; 7.94,
+7.98 and 7.99 after 600 CPU s, seeds 0-2, ``docs/deeprl/square4-ours-tried.txt`` (9) and
+(10)). The settings are part of each run's ``config.json``, and of ``--json``'s
+``settings``; a run folder made with other settings is refused (another ``--out``)."""
 
 
 LIBRARIES = {"ppo-puffer": ("torch", "pufferlib"), "ppo-sb3": ("torch", "stable_baselines3")}
