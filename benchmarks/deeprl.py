@@ -67,6 +67,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks import held
 from benchmarks.anytime import METHODS as TABLE_METHODS
 from benchmarks.anytime import mean_curve, plot_curves
 from benchmarks.machine import describe
@@ -79,6 +80,7 @@ from shapeform.learn import rundir
 from shapeform.learn.config import TrainConfig, preset_changes
 from shapeform.learn.curriculum import load_curriculum, run_curriculum
 from shapeform.learn.run import ensure_trained, eval_seed
+from shapeform.learn.snapshots import Marks, folder_writer, read_snapshots
 from shapeform.output import check_output
 from shapeform.policy import Policy, load_policy, save_policy, task_metadata
 from shapeform.studies import deeprl_peers
@@ -188,6 +190,8 @@ class Checkpoints:
         self.best_report = math.nan
         self.best_params: dict[str, np.ndarray] | None = None
         self.best_policy: Policy | None = None
+        self.held: dict[float, Policy] = {}  # --at time -> the best network's table then
+        self.marks = Marks(tuple(args.at), self.held.__setitem__, budget=seconds)
 
     def due(self) -> bool:
         return bool(self.times) and self.clock.elapsed() >= self.times[0]
@@ -203,6 +207,7 @@ class Checkpoints:
                agent_steps: int) -> None:
         """Evaluate now (the clock stopped) and drop the checkpoints passed."""
         elapsed = self.clock.elapsed()
+        self.marks.passed(elapsed, lambda: self.best_policy)
 
         def evaluate() -> float:
             policy = table()
@@ -320,6 +325,10 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
     write_atomic(folder / NETWORK, lambda h: np.savez(h, **points.best_params))
     policy = points.best_policy
     save_policy(folder / rundir.POLICY, policy)
+    points.marks.finish(lambda: policy)
+    write = folder_writer(folder)
+    for mark, table in points.held.items():
+        write(mark, table)
     final = steps_to_goal(points.task, policy, args.final_episodes, eval_seed(seed, True),
                           args.eval_max_steps)
     rundir.write_history(folder, points.rows)
@@ -364,6 +373,8 @@ def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Names
         return finished_table_learner(folder, args.clock)
     shape, world = TASKS[name]
     own = ours_settings(name) if method == "gpomdp" else {}
+    if args.held:
+        own["snapshot_at"] = ",".join(f"{t:g}" for t in args.at)
     config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,
                                     "seed": seed, "time_limit": args.ours_seconds,
                                     "time_clock": args.clock, **TABLE_METHODS[method], **own})
@@ -472,6 +483,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="use the finished runs in --out only (a task, method or seed "
                              "without one is left out, and said); train nothing")
     parser.add_argument("--json", default=None, help="write the tables' figures here")
+    parser.add_argument("--held", action="store_true",
+                        help="gradient ascent and HQL also write the policy held at each "
+                             "--at time (PPO always does), and the held-policy table measures "
+                             "every run's (benchmarks.held)")
+    parser.add_argument("--held-episodes", type=positive_int, default=10_000,
+                        help="--held: random starts of a task without an exact value")
     args = parser.parse_args(argv)
     check_output(args.out, "folder")
     if args.json:
@@ -486,6 +503,7 @@ def main(argv: list[str] | None = None) -> int:
     histories: dict[tuple[str, str], list] = {}
     finals: dict[tuple[str, str], list[float]] = {}
     groups: dict[str, list[tuple[str, Path]]] = {}
+    folders: dict[tuple[str, str], list[Path]] = {}
     for name in args.tasks:
         for method in args.methods:
             for seed in args.seeds:
@@ -502,12 +520,14 @@ def main(argv: list[str] | None = None) -> int:
                 if name == "square4":
                     groups.setdefault(method, []).append((method, folder))
                 histories.setdefault((name, method), []).append(history)
+                folders.setdefault((name, method), []).append(folder)
                 finals.setdefault((name, method), []).append(summary["steps_to_goal_mean"])
                 print(f"{name} {method} seed {seed}: {summary['wall_seconds']:.0f} s, "
                       f"best-so-far {history[-1]['best_steps_mean'] if history else math.nan:.4g}"
                       f", returned group {summary['steps_to_goal_mean']:.4g} steps",
                       flush=True)
     curves = report(histories, finals, args)
+    held = held_table(folders, args) if args.held else {}
     worlds = obstacles(groups, args) if args.obstacles and "square4" in args.tasks else {}
     if args.json:
         found = {"machine": describe(), "settings": {k: v for k, v in vars(args).items()
@@ -515,7 +535,7 @@ def main(argv: list[str] | None = None) -> int:
                  "ours_settings": {name: ours_settings(name) for name in args.tasks
                                    if "gpomdp" in args.methods},
                  "curves": curves, "finals": {f"{t} {m}": v for (t, m), v in finals.items()},
-                 "obstacles": worlds}
+                 "obstacles": worlds, "held": held}
         write_json_atomic(args.json, found)
         print(f"wrote {args.json}")
     if args.plot:
@@ -524,6 +544,27 @@ def main(argv: list[str] | None = None) -> int:
                     f"training time ({'CPU ' if args.clock == 'cpu' else ''}s)")
         print(f"wrote {args.plot}")
     return 0
+
+
+def held_table(folders: dict[tuple[str, str], list[Path]],
+               args: argparse.Namespace) -> dict[str, dict]:
+    """``--held``: every run's held policies measured (``benchmarks.held``); a run
+    without them (a curriculum's, or one made without ``--held``) is left out, and said."""
+    curves: dict[tuple[str, str], list[list[float]]] = {}
+    labels: dict[str, str] = {}
+    for name in args.tasks:
+        shape, world = TASKS[name]
+        measure = held.Measure(make_task(load_world(world), load_shape(shape)),
+                               args.held_episodes, held.MAX_STEPS)
+        labels[name] = measure.label
+        for method in args.methods:
+            for folder in folders.get((name, method), []):
+                if not read_snapshots(folder):
+                    print(f"{folder}: no held policies (--held: left out)")
+                    continue
+                curves.setdefault((name, method), []).append(
+                    held.held_curve(folder, list(args.at), measure))
+    return held.report(curves, labels, args.tasks, args.methods, list(args.at), PPO_METHODS)
 
 
 def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:

@@ -72,7 +72,8 @@ def test_a_network_becomes_the_table_of_its_action_probabilities():
 
 def test_checkpoints_choose_on_one_set_of_starts_and_report_another():
     task = line2()
-    args = argparse.Namespace(eval_episodes=40, eval_max_steps=10_000, clock="cpu")
+    args = argparse.Namespace(eval_episodes=40, eval_max_steps=10_000, clock="cpu",
+                              at=[10.0])
     points = Checkpoints(task, seed=3, seconds=5.0, args=args)
     assert points.times == [1, 2, 3, 5.0]
     uniform = Policy(theta=np.zeros((1, 6561, 5)), agents=2)
@@ -133,7 +134,8 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: rows)
     monkeypatch.setitem(deeprl.OURS_SETTINGS, "line2",
                         {"preset": "continuation", "restart_patience": 40})
-    args = argparse.Namespace(ours_seconds=300.0, clock="cpu", no_train=False)
+    args = argparse.Namespace(ours_seconds=300.0, clock="cpu", no_train=False, held=False,
+                              at=[10.0, 300.0])
     summary, history = deeprl.ensure_table_learner("line2", "gpomdp", 1, args, tmp_path)
     g = made["gpomdp"]
     assert g.time_clock == "cpu" and g.time_limit == 300.0 and g.seed == 1
@@ -146,6 +148,11 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     summary, history = deeprl.ensure_table_learner("ring8", "gpomdp", 0, args, tmp_path)
     assert made["gpomdp"].time_clock == "wall" and made["gpomdp"].gpomdp.anneal_start == 0.0
     assert summary["wall_seconds"] == 300.5 and history[0]["wall_seconds"] == 10.0
+    assert made["gpomdp"].eval.snapshot_at == ""
+    args.held = True  # --held: both learners write the policies held at the --at times
+    for method in ("gpomdp", "hql"):
+        deeprl.ensure_table_learner("ring8", method, 0, args, tmp_path)
+        assert made[method].eval.snapshot_at == "10,300"
 
 
 def test_square4s_committed_settings_reach_its_run_over_the_one_chain_estimate(
@@ -158,7 +165,7 @@ def test_square4s_committed_settings_reach_its_run_over_the_one_chain_estimate(
 
     monkeypatch.setattr(deeprl, "ensure_trained", trained)
     monkeypatch.setattr(deeprl.rundir, "read_history", lambda folder: [])
-    args = argparse.Namespace(ours_seconds=900.0, clock="cpu", no_train=False)
+    args = argparse.Namespace(ours_seconds=900.0, clock="cpu", no_train=False, held=False)
     deeprl.ensure_table_learner("square4", "gpomdp", 2, args, tmp_path)
     g = made["config"].gpomdp
     # the preset's wide polish, and the defaults' chains instead of benchmarks.anytime's one

@@ -8,6 +8,7 @@ from typing import Any
 
 from shapeform.errors import ShapeformError
 from shapeform.kernels.rules import REWARDS
+from shapeform.learn.snapshots import parse_marks
 from shapeform.parallel.executors import BACKENDS
 from shapeform.taskset import WEIGHTINGS, home_index, parse_shares, parse_task_spec
 
@@ -58,6 +59,7 @@ def check(c: Any) -> None:
     _choose("cg_rule", g.cg_rule, CG_RULES)
     _choose("refresh", g.refresh, REFRESH)
     _choose("time_clock", c.time_clock, TIME_CLOCKS)
+    parse_marks(e.snapshot_at)
     check_clock(c.time_clock, c.backend)
     if c.preset and c.preset not in PRESET_NAMES:
         raise ShapeformError(f"unknown preset {c.preset!r} (use {'|'.join(PRESET_NAMES)})")

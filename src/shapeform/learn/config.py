@@ -73,6 +73,10 @@ class EvalConfig:
                              "the estimate at the new point (train: many more goals, so "
                              "less luck; final: train's, then the finals' held ascent's "
                              "latest iterate)", choices=SELECT_BY)
+    snapshot_at: str = setting("", "training times (seconds on time_clock, comma-separated, "
+                               "increasing) at which the policy the run holds (its best "
+                               "choice so far) is written to snapshots/at-<t>s.npz; a time "
+                               "after the run's end gets the returned policy ('': none)")
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.finals import HELD
 from shapeform.learn.learner import make_learner
 from shapeform.learn.mixture import evaluate_tasks
+from shapeform.learn.snapshots import Marks, folder_writer, parse_marks
 from shapeform.learn.warmup import warm_up
 from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
@@ -170,6 +171,7 @@ class Run:
         self.warmup_seconds: float | None = None  # this process's warm-up (None: not yet)
         self.warmup_cpu = 0.0
         self.lock: rundir.FolderLock | None = None
+        self._marks: Marks | None = None  # eval.snapshot_at's marks to pass (first step)
 
     # --- folder ---------------------------------------------------------------------
 
@@ -297,6 +299,17 @@ class Run:
                                  "CPU seconds (a run from before they were recorded)")
         return self.cpu
 
+    def snapshots(self) -> Marks:
+        """``eval.snapshot_at``'s marks not yet passed (``learn.snapshots``): set at the
+        first step in this process from the training time then (a resumed run's marks
+        before its checkpoint were passed before)."""
+        if self._marks is None:
+            limit = self.config.time_limit
+            self._marks = Marks(parse_marks(self.config.eval.snapshot_at),
+                                folder_writer(self.out), self.spent(),
+                                limit if limit > 0 else math.inf)
+        return self._marks
+
     def budget_left(self) -> bool:
         c = self.config
         if c.iterations and self.iteration >= c.iterations:
@@ -357,6 +370,7 @@ class Run:
         self.elapsed += time.perf_counter() - start
         self.cpu += time.process_time() - cpu
         mean, episodes, censored = self._evaluate(policy, row)
+        self.snapshots().passed(self.spent(), lambda: self.best)
         self.iteration += 1
         self.last_mean = mean
         score = self._score(mean, row)
@@ -416,6 +430,7 @@ class Run:
         policy = self.best if self.best is not None else self._at_home(self.learner.policy())
         if self.best is None:
             save_policy(self.out / rundir.POLICY, policy)
+        self.snapshots().finish(lambda: policy)
         final = steps_to_goal(self.task, policy, c.eval.final_episodes,
                               eval_seed(c.seed, True), c.eval.max_steps, executor=self.executor)
         last = self.history[-1] if self.history else {}
