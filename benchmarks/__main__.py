@@ -28,7 +28,7 @@ QUICK: dict[str, list[str]] = {
                  "--json", "{tmp}/cost-law.json"],
     "deeprl": ["--tasks", "line2", "--seeds", "0", "--seconds", "1", "--ours-seconds", "0.5",
                "--at", "0.5", "1", "--eval-episodes", "20", "--final-episodes", "20",
-               "--out", "{tmp}/deeprl", "--json", "{tmp}/deeprl.json"],
+               "--held", "--out", "{tmp}/deeprl", "--json", "{tmp}/deeprl.json"],
     "deeprl_throughput": ["--seconds", "0.05", "--repeats", "1", "--instances", "16",
                           "--tasks", "line2:5x5"],
     "distribution": ["--show", "0"],
@@ -68,10 +68,14 @@ QUICK: dict[str, list[str]] = {
 """Each benchmark's tiny budget (every benchmark has one: ``tests/test_benchmarks.py``)."""
 
 
+HELPERS = ("__init__", "__main__", "machine", "held")
+"""The modules here that are not benchmarks: this runner, ``machine`` (the line every
+benchmark prints first) and ``held`` (``deeprl --held``'s measure)."""
+
+
 def names() -> list[str]:
-    """Every benchmark: the modules here but this runner and ``machine``."""
-    return sorted(p.stem for p in HERE.glob("*.py")
-                  if p.stem not in ("__init__", "__main__", "machine"))
+    """Every benchmark: the modules here but ``HELPERS``."""
+    return sorted(p.stem for p in HERE.glob("*.py") if p.stem not in HELPERS)
 
 
 def summary(name: str) -> str:

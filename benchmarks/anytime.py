@@ -54,6 +54,13 @@ def train_all(args: argparse.Namespace, changes: dict) -> dict[tuple[str, str], 
     return histories
 
 
+def wins(ours: list[float], peer: list[float]) -> list[str]:
+    """At each time: "yes" if ``ours`` is at most ``peer`` (or the peer has no figure yet),
+    "no" if not, "-" if ours has none."""
+    return ["-" if math.isnan(g) else ("yes" if math.isnan(p) or g <= p else "no")
+            for g, p in zip(ours, peer)]
+
+
 def mean_curve(runs: list, times: list[float]) -> list[float]:
     values = [[best_at(h, t) for h in runs] for t in times]
     return [math.nan if any(math.isnan(v) for v in vs) else sum(vs) / len(vs)

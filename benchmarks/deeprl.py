@@ -69,7 +69,7 @@ import numpy as np
 
 from benchmarks import held
 from benchmarks.anytime import METHODS as TABLE_METHODS
-from benchmarks.anytime import mean_curve, plot_curves
+from benchmarks.anytime import mean_curve, plot_curves, wins
 from benchmarks.machine import describe
 from shapeform.atomic import write_atomic, write_json_atomic
 from shapeform.cli.common import positive_float, positive_int
@@ -595,10 +595,8 @@ def report(histories: dict, finals: dict, args: argparse.Namespace) -> dict:
                 + f" | {sum(final) / len(final):,.2f} |")
         for peer in (m for m in curves if m in PPO_METHODS):
             if "gpomdp" in curves:
-                wins = ["-" if math.isnan(g) else
-                        ("yes" if math.isnan(p) or g <= p else "no")
-                        for g, p in zip(curves["gpomdp"], curves[peer])]
-                print(f"| {name} | gpomdp <= {peer} | | " + " | ".join(wins) + " | |")
+                print(f"| {name} | gpomdp <= {peer} | | "
+                      + " | ".join(wins(curves["gpomdp"], curves[peer])) + " | |")
     return found
 
 

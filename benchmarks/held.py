@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from benchmarks.anytime import wins
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.exact import build_chain, exact_steps
@@ -88,7 +89,6 @@ def report(curves: dict[tuple[str, str], list[list[float]]], labels: dict[str, s
                 "-" if math.isnan(v) else f"{v:,.4f}" for v in mean) + " |")
         for peer in (m for m in means if m in peers):
             if "gpomdp" in means:
-                wins = ["-" if math.isnan(g) else ("yes" if math.isnan(p) or g <= p else "no")
-                        for g, p in zip(means["gpomdp"], means[peer])]
-                print(f"| {name} | gpomdp <= {peer} | | | " + " | ".join(wins) + " |")
+                print(f"| {name} | gpomdp <= {peer} | | | "
+                      + " | ".join(wins(means["gpomdp"], means[peer])) + " |")
     return found

@@ -118,6 +118,19 @@ TIMING_COLUMNS = {"wall_seconds", "cpu_seconds"}
 """history.csv columns that measure time (they differ between any two runs)."""
 
 
+class StoppedClock:
+    """A training clock that stands at ``now`` (evaluations run outside it)."""
+
+    def __init__(self, now: float) -> None:
+        self.now = now
+
+    def elapsed(self) -> float:
+        return self.now
+
+    def exclude(self, call):
+        return call()
+
+
 def run_numbers(folder: Path) -> tuple[np.ndarray, list[dict]]:
     """A finished run's policy tables and history rows without the timing columns: what
     two runs of one configuration must share, whatever backend ran them."""

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import StoppedClock
 
 from benchmarks import deeprl
 from benchmarks.__main__ import main
@@ -39,19 +40,6 @@ def network_of(theta: np.ndarray):
         return theta[codes] + 7.5
 
     return logits
-
-
-class StoppedClock:
-    """A training clock that stands at ``now`` (evaluations run outside it)."""
-
-    def __init__(self, now: float) -> None:
-        self.now = now
-
-    def elapsed(self) -> float:
-        return self.now
-
-    def exclude(self, call):
-        return call()
 
 
 def softmax(theta: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import StoppedClock
 
 from benchmarks import held
 from benchmarks.deeprl import Checkpoints
@@ -112,20 +113,9 @@ def test_ppo_checkpoints_hold_the_best_network_before_each_mark():
     points = Checkpoints(task, seed=3, seconds=5.0, args=args)
     uniform = Policy(theta=np.zeros((1, 6561, 5)), agents=2)
     good = load_policy(ROOT / "docs/reproduction/policies/line2-beta0.9-seed0.npz")
-
-    class At:
-        def __init__(self, now: float) -> None:
-            self.now = now
-
-        def elapsed(self) -> float:
-            return self.now
-
-        def exclude(self, call):
-            return call()
-
-    points.clock = At(1.5)
+    points.clock = StoppedClock(1.5)
     points.record(lambda: uniform, dict, 100)
-    points.clock = At(3.2)
+    points.clock = StoppedClock(3.2)
     points.record(lambda: good, dict, 200)
     assert points.held == {2.0: uniform, 3.0: uniform}  # 1 s: no checkpoint yet
     points.marks.finish(lambda: points.best_policy)
