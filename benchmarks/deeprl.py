@@ -49,6 +49,14 @@ shows a task and method with none as not measured), and nothing is trained. A fi
 run of gradient ascent or HQL is read at its own budget (its ``config.json``), not checked
 against ``--ours-seconds``; one on another clock than ``--clock`` is refused.
 
+``--held``: every run also writes the policy it holds at each ``--at`` time
+(``learn.snapshots``; a PPO run always does, our learners with ``eval.snapshot_at``), and a
+second table measures those policies by one measure for every method: exactly where the
+task's chain is small enough (line2), else on ``--held-episodes`` common starts
+(``benchmarks.held``). Unlike the best-so-far curve it carries no evaluation's luck. A PPO
+run's choice among its checkpoints is still made on ``--eval-episodes`` starts: on line2,
+200 let a lucky early network be kept to the end (``docs/deeprl/held.txt``); use 2,000.
+
 ``--obstacles``: the square4 groups (the last training run of each method) are also
 measured in the five Fig. 6 worlds (``world.OBSTACLE_WORLDS``), with the untrained group:
 the paper argues that actor-critic methods assume the environment will not change.
