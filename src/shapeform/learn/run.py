@@ -1,16 +1,15 @@
 """A training run: a learner driven iteration by iteration into its run folder.
 
 ``Run`` calls the learner's ``iterate``, evaluates its policy after every iteration (the
-learning curve, and the best policy kept), records the history, checkpoints, and at the
-end evaluates the best policy and writes the summary; the folder's files are
-``shapeform.learn.rundir``'s. Before its first iteration in a process a run warms up
-(``shapeform.learn.warmup``): its kernels are compiled before the training clock starts.
-A run killed at any point resumes from its last checkpointed iteration, and its history
-continues.
+learning curve, the best policy kept, the policies held at ``eval.snapshot_at``'s times:
+``learn.snapshots``), records the history, checkpoints, and at the end evaluates the best
+policy and writes the summary (the files: ``shapeform.learn.rundir``'s). A run warms up
+before its first iteration in a process (``learn.warmup``: its kernels compiled before
+the training clock starts). A run killed at any point resumes from its last checkpoint.
 
 Randomness: the learner's streams are keyed by the run's seed and the iteration; the
-per-iteration evaluation uses one fixed seed derived from the run's seed (so successive
-evaluations share their random starts), the final evaluation another one.
+per-iteration evaluations share one seed derived from the run's (the same random starts
+each time), the final evaluation another.
 
 Library entry points: ``train`` (new or resumed), ``resume``, ``ensure_trained`` (reuse a
 finished run, resume an unfinished one, or start it: what studies and sweeps need).
@@ -38,7 +37,7 @@ from shapeform.learn.config import BUDGET_FIELDS, EXECUTION_FIELDS, TrainConfig
 from shapeform.learn.finals import HELD
 from shapeform.learn.learner import make_learner
 from shapeform.learn.mixture import evaluate_tasks
-from shapeform.learn.snapshots import Marks, folder_writer, parse_marks
+from shapeform.learn.snapshots import Marks, run_marks
 from shapeform.learn.warmup import warm_up
 from shapeform.parallel import Executor, make_executor
 from shapeform.policy import Policy, load_policy, save_policy
@@ -300,14 +299,9 @@ class Run:
         return self.cpu
 
     def snapshots(self) -> Marks:
-        """``eval.snapshot_at``'s marks not yet passed (``learn.snapshots``): set at the
-        first step in this process from the training time then (a resumed run's marks
-        before its checkpoint were passed before)."""
+        """``learn.snapshots.run_marks``, set at this process's first step (or finish)."""
         if self._marks is None:
-            limit = self.config.time_limit
-            self._marks = Marks(parse_marks(self.config.eval.snapshot_at),
-                                folder_writer(self.out), self.spent(),
-                                limit if limit > 0 else math.inf)
+            self._marks = run_marks(self.config, self.out, self.spent())
         return self._marks
 
     def budget_left(self) -> bool:
@@ -498,9 +492,8 @@ def ensure_trained(config: TrainConfig, out: str | Path, progress: bool = False,
 
 def train_job(job: tuple[TrainConfig, str | Path],
               executor: Executor | None = None) -> tuple[dict[str, Any], float]:
-    """``ensure_trained`` for one ``(config, folder)``: the run's summary and the seconds
-    it took here, evaluations included. Module-level, so that a process pool can map it
-    over many runs (each then serial inside its worker)."""
+    """``ensure_trained`` for one ``(config, folder)``: the run's summary and the seconds it
+    took here, evaluations included (module-level: a process pool maps it, serial inside)."""
     config, folder = job
     start = time.perf_counter()
     summary = ensure_trained(config, folder, executor=executor)

@@ -17,6 +17,7 @@ import itertools
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from shapeform import schema
 from shapeform.errors import ShapeformError
@@ -95,3 +96,12 @@ def folder_writer(folder: str | Path) -> Callable[[float, Policy], None]:
         save_policy(path, policy)
 
     return write
+
+
+def run_marks(config: Any, folder: str | Path, now: float) -> Marks:
+    """A run's marks (``config``: a ``TrainConfig``; its ``eval.snapshot_at``, its
+    ``time_limit`` the budget) into ``folder``, from training time ``now`` (a resumed
+    run's marks before its checkpoint were passed before)."""
+    limit = config.time_limit
+    return Marks(parse_marks(config.eval.snapshot_at), folder_writer(folder), now,
+                 limit if limit > 0 else math.inf)
