@@ -567,11 +567,12 @@ def held_table(folders: dict[tuple[str, str], list[Path]],
         labels[name] = measure.label
         for method in args.methods:
             for folder in folders.get((name, method), []):
-                if not read_snapshots(folder):
+                files = read_snapshots(folder)
+                if not files:
                     print(f"{folder}: no held policies (--held: left out)")
                     continue
                 curves.setdefault((name, method), []).append(
-                    held.held_curve(folder, list(args.at), measure))
+                    held.held_curve(files, list(args.at), measure))
     return held.report(curves, labels, args.tasks, args.methods, list(args.at), PPO_METHODS)
 
 

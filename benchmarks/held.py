@@ -23,7 +23,6 @@ from benchmarks.anytime import wins
 from shapeform.errors import ShapeformError
 from shapeform.evaluate import steps_to_goal
 from shapeform.exact import build_chain, exact_steps
-from shapeform.learn.snapshots import read_snapshots
 from shapeform.policy import load_policy
 from shapeform.task import Task
 
@@ -54,10 +53,9 @@ class Measure:
         return steps_to_goal(self.task, policy, self.episodes, SEED, self.max_steps).mean
 
 
-def held_curve(folder: Path, times: list[float], measure: Measure) -> list[float]:
-    """The run's held policy at each of ``times`` measured (nan: no file for that time,
-    no iteration had finished by then)."""
-    files = read_snapshots(folder)
+def held_curve(files: dict[float, Path], times: list[float], measure: Measure) -> list[float]:
+    """A run's held policies (``learn.snapshots.read_snapshots``) at each of ``times``
+    measured (nan: no file for that time, no iteration had finished by then)."""
     return [measure(files[t]) if t in files else math.nan for t in times]
 
 

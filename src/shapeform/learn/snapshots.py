@@ -36,7 +36,7 @@ def parse_marks(text: str) -> tuple[float, ...]:
     if len(items) > MAX_MARKS:
         raise ShapeformError(f"snapshot_at: {len(items)} marks, at most {MAX_MARKS}")
     marks = tuple(schema.real(x, "snapshot_at", "a time in seconds", 0.0, 1e9) for x in items)
-    if not all(m > 0 and math.isfinite(m) for m in marks):
+    if not all(m > 0 for m in marks):  # schema.real refused the non-finite
         raise ShapeformError(f"snapshot_at {text[:60]!r}: every time must be positive")
     if any(b <= a for a, b in itertools.pairwise(marks)):
         raise ShapeformError(f"snapshot_at {text[:60]!r}: the times must increase")
@@ -51,7 +51,7 @@ def snapshot_path(folder: str | Path, mark: float) -> Path:
 def read_snapshots(folder: str | Path) -> dict[float, Path]:
     """Mark -> file of the held policies written in ``folder`` (none: empty)."""
     found: dict[float, Path] = {}
-    for path in sorted((Path(folder) / SNAPSHOTS).glob("at-*s.npz")):
+    for path in (Path(folder) / SNAPSHOTS).glob("at-*s.npz"):
         try:
             found[float(path.name[3:-5])] = path
         except ValueError:
