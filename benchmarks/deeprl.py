@@ -13,7 +13,8 @@ finished run is reused):
   6x6) the curriculum ``docs/deeprl/square16-6x6.toml`` (``docs/large-groups/square16.toml``'s
   6x6 stages, from the uniform table: no 5x5 stage, so every stage's evaluations are in
   6x6), the curriculum's time counted from its first stage;
-- ``hql``: hysteretic Q-learning with the paper's settings, ``--ours-seconds``;
+- ``hql``: hysteretic Q-learning with the paper's settings and the task's ``HQL_SETTINGS``,
+  ``--ours-seconds``;
 - ``ppo-puffer``: PPO (``examples/pufferlib_ppo.py``: one MLP for every agent, on
   PufferLib's vectorisation of ``VectorEnv``), ``--seconds``;
 - ``ppo-sb3``: Stable-Baselines3's PPO (``examples/sb3_supersuit.py``'s settings) on
@@ -113,7 +114,8 @@ CHECKPOINTS = (1, 2, 3, 5, 7, 10, 15, 20, 30, 45, 60, 90, 120, 180, 240, 300, 45
 """Training seconds after which a PPO network is evaluated (and at the end of its budget)."""
 NETWORK = "best-network.npz"
 OURS_SETTINGS: dict[str, dict[str, object]] = {
-    "line2": {"preset": "projected-finals", "finalists": 8, "polish_after": 16},
+    "line2": {"preset": "projected-finals", "finalists": 2, "polish_after": 3,
+              "tie_iterations": 40, "final_trial": 5, "final_steps": 1_000_000},
     "square4": {"preset": "wide-polish", "chains": 32, "chain_min": 50_000,
                 "tie_iterations": 40},
 }
@@ -125,9 +127,13 @@ other entries over them. A task not here runs the defaults. line2: ``--preset
 projected-finals`` (issue 25: ``--preset projected``'s restarts, 20 of 20 seeds within 1 %
 of the optimum at 130 M steps, ``docs/optimum/README.md`` section 6, then the finals of
 ``learn.finals`` at range 16, so that the returned table is not one ascent's point at range
-8, chosen by luck: ``docs/benchmarks.md``, "Deep-RL peers"), with 8 finalists after 16
-stalled ascents instead of the preset's 4 after 12 (seeds 0-2, 300 CPU s: every returned
-table exactly below every PPO table; with 4, seed 1 was not). square4: ``--preset
+8, chosen by luck: ``docs/benchmarks.md``, "Deep-RL peers"), with 2 finalists after 3
+stalled ascents instead of the preset's 4 after 12, 5-iteration trials of 1 M-step
+estimates instead of 15 of 2 M, and every exploring ascent's first 40 iterations tied
+(``learn.tied``), so that the finals begin within the first 30 s: SB3's PPO holds 3.1687
+and 3.1816 there, where 8 finalists after 16 stalls (the setting before) held range-8
+tables of 3.18-3.19 until their finals began at 65-77 CPU s (``docs/deeprl/held.txt``,
+``docs/deeprl/line2-30s-tried.txt``). square4: ``--preset
 wide-polish`` (the polished ascent's floor at range 12, later ascents polished too) with
 the defaults' 32 chains an estimate instead of ``anytime``'s one (issue 25,
 ``docs/deeprl/square4-ours-tried.txt``: 8.04, 8.07, 8.10 on Table I's 10,000 starts after
@@ -351,6 +357,14 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
     return summary
 
 
+HQL_SETTINGS: dict[str, dict[str, object]] = {"square16": {"eval_max_steps": 10_000}}
+"""Task name -> settings of HQL on that task, laid over ``benchmarks.anytime.METHODS["hql"]``.
+square16: its evaluations (per iteration and final) censored at 10,000 steps, the cap of
+the PPO runs' (``--eval-max-steps``), instead of the default 1e6: HQL's 16 agents do not
+form the square, and 200 of 200 per-iteration episodes at the 1e6 cap made one 300-s run
+take hours of evaluation."""
+
+
 def ours_settings(name: str) -> dict[str, object]:
     """``OURS_SETTINGS[name]`` as flat settings, its preset's changes expanded."""
     own = dict(OURS_SETTINGS.get(name, {}))
@@ -380,7 +394,7 @@ def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Names
     if args.no_train:
         return finished_table_learner(folder, args.clock)
     shape, world = TASKS[name]
-    own = ours_settings(name) if method == "gpomdp" else {}
+    own = ours_settings(name) if method == "gpomdp" else dict(HQL_SETTINGS.get(name, {}))
     if args.held:
         own["snapshot_at"] = ",".join(f"{t:g}" for t in args.at)
     config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,

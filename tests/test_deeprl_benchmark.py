@@ -132,6 +132,9 @@ def test_our_learners_train_on_the_benchmarks_clock_with_the_tasks_settings(
     assert summary["wall_seconds"] == 299.0 and history[0]["wall_seconds"] == 8.0
     deeprl.ensure_table_learner("line2", "hql", 1, args, tmp_path)
     assert made["hql"].gpomdp.anneal_start == 0.0  # the settings are gradient ascent's
+    assert made["hql"].eval.max_steps == 1_000_000  # the default cap, but on square16:
+    deeprl.ensure_table_learner("square16", "hql", 1, args, tmp_path)
+    assert made["hql"].eval.max_steps == 10_000 and made["hql"].world == "6x6"
     args.clock = "wall"
     summary, history = deeprl.ensure_table_learner("ring8", "gpomdp", 0, args, tmp_path)
     assert made["gpomdp"].time_clock == "wall" and made["gpomdp"].gpomdp.anneal_start == 0.0
