@@ -145,6 +145,14 @@ tied (``learn.tied``: the table moved as an additive model of the view would mov
 ``settings``; a run folder made with other settings is refused (another ``--out``)."""
 
 
+HQL_SETTINGS: dict[str, dict[str, object]] = {"square16": {"eval_max_steps": 10_000}}
+"""Task name -> settings of HQL on that task, laid over ``benchmarks.anytime.METHODS["hql"]``.
+square16: its evaluations (per iteration and final) censored at 10,000 steps, the cap of
+the PPO runs' (``--eval-max-steps``), instead of the default 1e6: HQL's 16 agents do not
+form the square, and 200 of 200 per-iteration episodes at the 1e6 cap made one 300-s run
+take hours of evaluation."""
+
+
 LIBRARIES = {"ppo-puffer": ("torch", "pufferlib"), "ppo-sb3": ("torch", "stable_baselines3")}
 
 
@@ -357,19 +365,17 @@ def ensure_ppo(name: str, method: str, seed: int, args: argparse.Namespace,
     return summary
 
 
-HQL_SETTINGS: dict[str, dict[str, object]] = {"square16": {"eval_max_steps": 10_000}}
-"""Task name -> settings of HQL on that task, laid over ``benchmarks.anytime.METHODS["hql"]``.
-square16: its evaluations (per iteration and final) censored at 10,000 steps, the cap of
-the PPO runs' (``--eval-max-steps``), instead of the default 1e6: HQL's 16 agents do not
-form the square, and 200 of 200 per-iteration episodes at the 1e6 cap made one 300-s run
-take hours of evaluation."""
-
-
 def ours_settings(name: str) -> dict[str, object]:
     """``OURS_SETTINGS[name]`` as flat settings, its preset's changes expanded."""
     own = dict(OURS_SETTINGS.get(name, {}))
     preset = own.pop("preset", None)
     return {**(preset_changes(str(preset)) if preset else {}), **own}
+
+
+def table_settings(name: str, method: str) -> dict[str, object]:
+    """The task's own settings of a table learner: ``ours_settings`` for gradient ascent,
+    ``HQL_SETTINGS`` for HQL (a copy: the caller may add to it)."""
+    return ours_settings(name) if method == "gpomdp" else dict(HQL_SETTINGS.get(name, {}))
 
 
 SECONDS_COLUMN = {"wall": "wall_seconds", "cpu": "cpu_seconds"}
@@ -386,15 +392,15 @@ def on_clock(rows: list[dict[str, float]], clock: str) -> list[dict[str, float]]
 
 def ensure_table_learner(name: str, method: str, seed: int, args: argparse.Namespace,
                          folder: Path) -> tuple[dict, list[dict[str, float]]]:
-    """A gradient-ascent or HQL run (``benchmarks.anytime``'s settings, ``OURS_SETTINGS``
-    for gradient ascent) on ``--clock``: its summary and its history, ``wall_seconds`` the
+    """A gradient-ascent or HQL run (``benchmarks.anytime``'s settings, then the task's
+    ``table_settings``) on ``--clock``: its summary and its history, ``wall_seconds`` the
     training time on that clock from the start of training (the summary's too)."""
     if name == "square16" and method == "gpomdp":
         return square16_curriculum(seed, folder, args.clock)
     if args.no_train:
         return finished_table_learner(folder, args.clock)
     shape, world = TASKS[name]
-    own = ours_settings(name) if method == "gpomdp" else dict(HQL_SETTINGS.get(name, {}))
+    own = table_settings(name, method)
     if args.held:
         own["snapshot_at"] = ",".join(f"{t:g}" for t in args.at)
     config = TrainConfig.from_flat({"shape": shape, "world": world, "method": method,
@@ -556,6 +562,8 @@ def main(argv: list[str] | None = None) -> int:
                                                      if k not in ("json", "plot", "out")},
                  "ours_settings": {name: ours_settings(name) for name in args.tasks
                                    if "gpomdp" in args.methods},
+                 "hql_settings": {name: table_settings(name, "hql") for name in args.tasks
+                                  if "hql" in args.methods},
                  "curves": curves, "finals": {f"{t} {m}": v for (t, m), v in finals.items()},
                  "obstacles": worlds, "held": held}
         write_json_atomic(args.json, found)
